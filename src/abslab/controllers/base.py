@@ -1,0 +1,87 @@
+"""The controller interface: ``reset(...)`` once per run, then ``step(measurement)`` per sample."""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from abslab.errors import SensorError
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """What a real slip controller has at one sampling instant.
+
+    The plant's hidden state (brake torque, friction, normal force) is not in here.
+
+    Attributes
+    ----------
+    t
+        Time [s].
+    omega1, omega2
+        Measured angular speeds of the car wheel and the road (vehicle) wheel [rad/s].
+    slip
+        Slip derived from the measured speeds [-].
+    slip_ref
+        Reference slip λd [-].
+    """
+
+    t: float
+    omega1: float
+    omega2: float
+    slip: float
+    slip_ref: float
+
+    def check(self) -> None:
+        """Raise :class:`SensorError` naming the first field that is not finite."""
+        for name in ("t", "omega1", "omega2", "slip", "slip_ref"):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise SensorError(f"measurement.{name} = {v!r} at t = {self.t}: must be finite")
+
+
+class Controller(ABC):
+    """A sampled slip controller.
+
+    Subclasses set :attr:`signal_names` to the internal signals they expose and return their
+    values of the latest step from :meth:`signals`; the simulator records them all.
+    """
+
+    name: str = "controller"
+    signal_names: tuple[str, ...] = ()
+
+    def reset(
+        self,
+        *,
+        Ts: float,
+        command_range: tuple[float, float],
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        """Prepare for a new run sampled every ``Ts`` seconds with inputs in ``command_range``."""
+        self.Ts = Ts
+        self.command_range = command_range
+        self.rng = rng if rng is not None else np.random.default_rng()
+
+    @abstractmethod
+    def step(self, m: Measurement) -> float:
+        """Return the command held over the next sample period."""
+
+    def signals(self) -> tuple[float, ...]:
+        """Values of :attr:`signal_names` at the latest step."""
+        return ()
+
+    def describe(self) -> dict[str, object]:
+        """Plain-data description for manifests."""
+        return {"kind": self.name}
+
+    def _finite_on(self, on: float | None) -> float:
+        hi = self.command_range[1] if on is None else on
+        if not math.isfinite(hi):
+            raise ValueError(
+                f"controller.on = {on!r}: the plant's command range has no finite upper limit, "
+                "so give the 'on' command explicitly (or set plant.torque_limit)"
+            )
+        return hi

@@ -1,0 +1,188 @@
+"""Tyre-road friction curves μ(λ): the Inteco rig's curve, Burckhardt and the magic formula.
+
+Each curve is a frozen parameter object with vectorized :meth:`FrictionCurve.mu` and
+:meth:`FrictionCurve.dmu` (the slope dμ/dλ) and a numerically located peak
+:attr:`FrictionCurve.peak`.  The formulas themselves are plain functions of floats or arrays
+(:func:`curve_mu`) selected by an integer ``kind`` and a flat parameter vector, so that the
+closed-loop simulator, the plots and any compiled core evaluate the very same code.
+
+The slip argument is the braking slip λ ∈ [0, 1]; values outside are clipped to that interval.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field
+from scipy.optimize import minimize_scalar
+
+from abslab.errors import NoInteriorPeakError
+
+#: Slip interval on which :attr:`FrictionCurve.peak` searches for the maximum.  The upper end
+#: 0.6 is chosen because the rig's curve dips after its peak (≈0.187) and rises again slightly
+#: towards λ = 1, so a global arg-max over [0, 1] would find the wrong point; every curve of
+#: the named-surface library has its peak well below 0.6.
+PEAK_SEARCH_INTERVAL: tuple[float, float] = (0.0, 0.6)
+
+KIND_RIG = 0
+KIND_BURCKHARDT = 1
+KIND_MAGIC = 2
+N_CURVE_PARAMS = 6
+
+FloatOrArray = float | NDArray[np.float64]
+
+
+def curve_mu(kind: int, cp: NDArray[np.float64], lam: FloatOrArray) -> FloatOrArray:
+    """Evaluate μ(λ) of a curve given by its integer kind and flat parameter vector.
+
+    Parameters
+    ----------
+    kind
+        ``KIND_RIG``, ``KIND_BURCKHARDT`` or ``KIND_MAGIC``.
+    cp
+        Parameter vector of length :data:`N_CURVE_PARAMS` (see each curve's ``params``).
+    lam
+        Slip, scalar or array; clipped to [0, 1].
+    """
+    lam = np.minimum(np.maximum(lam, 0.0), 1.0)
+    if kind == KIND_RIG:
+        w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
+        lp = lam**p
+        return w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam  # type: ignore[no-any-return]
+    if kind == KIND_BURCKHARDT:
+        c1, c2, c3 = cp[0], cp[1], cp[2]
+        return c1 * (1.0 - np.exp(-c2 * lam)) - c3 * lam  # type: ignore[no-any-return]
+    b, c, d, e = cp[0], cp[1], cp[2], cp[3]
+    z = b * lam
+    return d * np.sin(c * np.arctan(z - e * (z - np.arctan(z))))  # type: ignore[no-any-return]
+
+
+def curve_dmu(kind: int, cp: NDArray[np.float64], lam: FloatOrArray) -> FloatOrArray:
+    """Evaluate the slope dμ/dλ of a curve (same arguments as :func:`curve_mu`)."""
+    lam = np.minimum(np.maximum(lam, 0.0), 1.0)
+    if kind == KIND_RIG:
+        w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
+        lp = lam**p
+        # d/dλ [λ^p / (a + λ^p)] = a p λ^(p-1) / (a + λ^p)^2, written without λ^(p-1) so that
+        # λ = 0 needs no special case (p > 1 for the rig, so the slope there is w1).
+        safe = np.maximum(lam, 1e-300)
+        frac = a * p * lp / safe / (a + lp) ** 2
+        return w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1  # type: ignore[no-any-return]
+    if kind == KIND_BURCKHARDT:
+        c1, c2, c3 = cp[0], cp[1], cp[2]
+        return c1 * c2 * np.exp(-c2 * lam) - c3  # type: ignore[no-any-return]
+    b, c, d, e = cp[0], cp[1], cp[2], cp[3]
+    z = b * lam
+    phi = z - e * (z - np.arctan(z))
+    dphi = b * (1.0 - e + e / (1.0 + z * z))
+    return d * np.cos(c * np.arctan(phi)) * c / (1.0 + phi * phi) * dphi  # type: ignore[no-any-return]
+
+
+class FrictionCurve(BaseModel):
+    """Base class of a friction curve μ(λ); use one of the concrete subclasses."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    kind: ClassVar[int]
+
+    @property
+    def params(self) -> NDArray[np.float64]:
+        """The flat parameter vector passed to :func:`curve_mu` (length 6, zero-padded)."""
+        raise NotImplementedError
+
+    def mu(self, lam: ArrayLike) -> FloatOrArray:
+        """Adhesion coefficient μ at slip ``lam`` (scalar or array)."""
+        out = curve_mu(self.kind, self.params, np.asarray(lam, dtype=float))
+        return float(out) if np.ndim(out) == 0 else out
+
+    def dmu(self, lam: ArrayLike) -> FloatOrArray:
+        """Slope dμ/dλ at slip ``lam`` (scalar or array)."""
+        out = curve_dmu(self.kind, self.params, np.asarray(lam, dtype=float))
+        return float(out) if np.ndim(out) == 0 else out
+
+    @cached_property
+    def peak(self) -> tuple[float, float]:
+        """The peak (λ*, μ*) on :data:`PEAK_SEARCH_INTERVAL`.
+
+        Found by a grid of 2001 points followed by bounded Brent refinement between the grid
+        neighbours of the best point (tolerance 1e-10 in λ).
+
+        Raises
+        ------
+        NoInteriorPeakError
+            If the maximum on the interval lies at its upper end (the curve is monotone there,
+            as Burckhardt's ice is), so that no peak slip exists to track.
+        """
+        lo, hi = PEAK_SEARCH_INTERVAL
+        grid = np.linspace(lo, hi, 2001)
+        vals = np.asarray(self.mu(grid))
+        k = int(np.argmax(vals))
+        if k >= len(grid) - 2:
+            raise NoInteriorPeakError(
+                f"{type(self).__name__} has no interior peak on λ ∈ {PEAK_SEARCH_INTERVAL}: "
+                f"μ still rises at λ = {hi}; give the reference slip explicitly"
+            )
+        a, b = grid[max(k - 1, 0)], grid[k + 1]
+        res = minimize_scalar(
+            lambda x: -float(self.mu(x)), bounds=(a, b), method="bounded",
+            options={"xatol": 1e-10},
+        )
+        lam_star = float(res.x)
+        return lam_star, float(self.mu(lam_star))
+
+
+class RigCurve(FrictionCurve):
+    """The Inteco rig's identified curve μ = w4 λ^p/(a + λ^p) + w3 λ³ + w2 λ² + w1 λ.
+
+    Source: Inteco "ABS — Laboratory Antilock Braking System, User's Manual", section 5.2.5.
+    """
+
+    kind: ClassVar[int] = KIND_RIG
+    w1: float = Field(-0.04240011450454, description="linear coefficient [-]")
+    w2: float = Field(0.00000000029375, description="quadratic coefficient [-]")
+    w3: float = Field(0.03508217905067, description="cubic coefficient [-]")
+    w4: float = Field(0.40662691102315, description="rational-term gain [-]")
+    a: float = Field(0.00025724985785, gt=0, description="rational-term offset [-]")
+    p: float = Field(2.09945271667129, gt=1, description="rational-term exponent [-]")
+
+    @property
+    def params(self) -> NDArray[np.float64]:  # noqa: D102
+        return np.array([self.w1, self.w2, self.w3, self.w4, self.a, self.p])
+
+
+class Burckhardt(FrictionCurve):
+    """Burckhardt's curve μ = c1 (1 − exp(−c2 λ)) − c3 λ.
+
+    Its peak has the closed form λ* = ln(c1 c2 / c3) / c2 (when c1 c2 > c3 > 0).
+    Source: Burckhardt (1993); Kiencke and Nielsen, *Automotive Control Systems*.
+    """
+
+    kind: ClassVar[int] = KIND_BURCKHARDT
+    c1: float = Field(gt=0, description="saturation level [-]")
+    c2: float = Field(gt=0, description="initial-slope shape factor [-]")
+    c3: float = Field(ge=0, description="post-peak linear decrease [-]")
+
+    @property
+    def params(self) -> NDArray[np.float64]:  # noqa: D102
+        return np.array([self.c1, self.c2, self.c3, 0.0, 0.0, 0.0])
+
+
+class MagicFormula(FrictionCurve):
+    """Pacejka's longitudinal magic formula μ = D sin(C arctan(Bλ − E(Bλ − arctan Bλ))).
+
+    Source of the typical per-road values: MathWorks Simscape documentation of the
+    Tire-Road Interaction (Magic Formula) block.
+    """
+
+    kind: ClassVar[int] = KIND_MAGIC
+    B: float = Field(gt=0, description="stiffness factor [-]")
+    C: float = Field(gt=0, lt=4, description="shape factor [-]")
+    D: float = Field(gt=0, description="peak value [-]")
+    E: float = Field(le=1, description="curvature factor [-]")
+
+    @property
+    def params(self) -> NDArray[np.float64]:  # noqa: D102
+        return np.array([self.B, self.C, self.D, self.E, 0.0, 0.0])

@@ -1,0 +1,276 @@
+"""The Inteco two-wheel ABS laboratory rig: the plant of the paper's equations (1)-(5).
+
+States ``x = [ω1, ω2, M1, s]``: upper ("car") wheel speed [rad/s], lower ("road") wheel speed
+[rad/s], brake torque [N m] and distance travelled by the road-wheel rim ``s = r2 ∫ω2 dt`` [m].
+
+With the manual's sign factors ``σ = sgn(r2ω2 − r1ω1)``, ``s1 = sgn(ω1)``, ``s2 = sgn(ω2)``::
+
+    J1 ω1' =  Fn r1 σμ(λ) − d1 ω1 − s1 (M10 + M1)
+    J2 ω2' = −Fn r2 σμ(λ) − d2 ω2 − s2 M20
+    Fn     = (Mg + s1 (M1 + M10) + d1 ω1) / (L (sin φ − σμ(λ) cos φ))
+
+which are the paper's (1)-(4) while braking (σ = s1 = s2 = 1, ``T_B = M1``).  Two actuator
+modes: ``"torque"`` takes the brake torque as the input (the paper's eq. (1)), clipped to
+[0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's DC-motor brake
+``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for ``u ≥ u0`` and 0 below.
+
+Well-definedness: slip follows the manual's piecewise definition and so stays in [0, 1]; it is
+0 when both rims are (numerically) at rest; the denominator of Fn is kept at least 5 % of
+``L sin φ`` so that a curve with μ near tan φ ≈ 2.2 cannot divide by zero; wheel speeds are
+clipped at zero after each integration step (a locked wheel stays locked while the brake holds).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from abslab.errors import ConfigError
+from abslab.friction import curve_mu
+
+_V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
+
+IDX_W1, IDX_W2, IDX_M1, IDX_S = 0, 1, 2, 3
+N_STATES = 4
+
+
+class IntecoParams(BaseModel):
+    """Physical parameters of the Inteco ABS rig (SI units).
+
+    Defaults are the user manual's tables 2-4 and section 5.2.5.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    r1: float = Field(0.0995, gt=0, description="radius of the upper (car) wheel [m]")
+    r2: float = Field(0.099, gt=0, description="radius of the lower (road) wheel [m]")
+    J1: float = Field(7.53e-3, gt=0, description="inertia of the upper wheel [kg m^2]")
+    J2: float = Field(25.60e-3, gt=0, description="inertia of the lower wheel [kg m^2]")
+    d1: float = Field(1.1874e-4, ge=0, description="viscous friction, upper wheel [kg m^2/s]")
+    d2: float = Field(2.1468e-4, ge=0, description="viscous friction, lower wheel [kg m^2/s]")
+    M10: float = Field(0.0032, ge=0, description="static friction, upper wheel [N m]")
+    M20: float = Field(0.0925, ge=0, description="static friction, lower wheel [N m]")
+    Mg: float = Field(19.62, ge=0, description="gravity and shock-absorber torque on lever [N m]")
+    L: float = Field(0.370, gt=0, description="contact point to balance-lever axis [m]")
+    phi_deg: float = Field(65.61, gt=0, lt=90, description="angle of L to contact normal [deg]")
+    c31: float = Field(20.37, gt=0, description="brake-actuator bandwidth [1/s]")
+    b1: float = Field(15.24, description="brake-actuator gain [N m]")
+    b2: float = Field(-6.21, description="brake-actuator offset [N m]")
+    u0: float = Field(0.415, ge=0, lt=1, description="brake-actuator dead zone [-]")
+
+    @property
+    def tan_phi(self) -> float:
+        """tan φ: Fn grows without bound as μ approaches it."""
+        return math.tan(math.radians(self.phi_deg))
+
+    @property
+    def max_brake_torque(self) -> float:
+        """The PWM actuator's largest torque b(1) [N m]."""
+        return self.b1 + self.b2
+
+    def as_array(self) -> NDArray[np.float64]:
+        """Flat vector used by :func:`inteco_rhs` (order of ``PARAM_ORDER``)."""
+        p = [getattr(self, k) for k in PARAM_ORDER[:-2]]
+        phi = math.radians(self.phi_deg)
+        return np.array([*p, math.sin(phi), math.cos(phi)], dtype=float)
+
+    @classmethod
+    def named(cls, name: str, **overrides: float) -> IntecoParams:
+        """A named parameter set (see :data:`PARAMETER_SETS`) with optional field overrides."""
+        if name not in PARAMETER_SETS:
+            raise ConfigError(
+                f"plant.params = {name!r}: unknown parameter set; known: "
+                f"{', '.join(PARAMETER_SETS)}"
+            )
+        data = PARAMETER_SETS[name].model_dump() | overrides
+        try:
+            return cls(**data)
+        except ValidationError as exc:
+            from abslab.config import format_validation_error
+
+            raise ConfigError(format_validation_error(exc, prefix="plant.overrides")) from None
+
+
+PARAM_ORDER = (
+    "r1", "r2", "J1", "J2", "d1", "d2", "M10", "M20", "Mg", "L",
+    "c31", "b1", "b2", "u0", "sin_phi", "cos_phi",
+)
+
+#: Named parameter sets: the manual's tables, and the maker's Simulink identification (the
+#: second, equally real set used for "model uncertainty" runs).
+PARAMETER_SETS: dict[str, IntecoParams] = {
+    "manual": IntecoParams(),
+    "simulink": IntecoParams(
+        J1=7.5281e-3, J2=25.603e-3, d1=1.2e-4, d2=2.25e-4, M10=3e-3, M20=93e-3,
+        Mg=19.6181, u0=0.40748, c31=1.0 / 0.048,
+    ),
+}
+
+
+def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
+    """Slip λ ∈ [0, 1] and friction direction σ from the two rim speeds (manual's definition).
+
+    Braking (``v_car ≥ v_wheel ≥ 0``): λ = (v_car − v_wheel)/v_car, σ = +1.  Driving
+    (``v_wheel > v_car ≥ 0``): λ = (v_wheel − v_car)/v_wheel, σ = −1.  Either rim turning
+    backwards: λ = 1.  Both at rest: λ = 0, σ = 0.
+    """
+    if v_car < 0.0 or v_wheel < 0.0:
+        diff = v_car - v_wheel
+        return 1.0, (1.0 if diff > 0 else (-1.0 if diff < 0 else 0.0))
+    if v_car >= v_wheel:
+        if v_car < _V_EPS:
+            return 0.0, 0.0
+        return (v_car - v_wheel) / v_car, 1.0
+    return (v_wheel - v_car) / v_wheel, -1.0
+
+
+def _sgn(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def inteco_forces(
+    x: NDArray[np.float64], p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
+) -> tuple[float, float, float, float]:
+    """Slip, signed μ, normal force Fn [N] and friction force Ft = μ Fn [N] at state ``x``."""
+    w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
+    r1, r2, d1 = p[0], p[1], p[4]
+    m10, mg, ell, sphi, cphi = p[6], p[8], p[9], p[14], p[15]
+    lam, sig = slip_and_sign(r2 * w2, r1 * w1)
+    mu = sig * float(curve_mu(kind, cp, lam))
+    s1 = _sgn(w1)
+    den = max(ell * (sphi - mu * cphi), 0.05 * ell * sphi)
+    fn = max((mg + s1 * (m1 + m10) + d1 * w1) / den, 0.0)
+    return lam, mu, fn, mu * fn
+
+
+def inteco_rhs(
+    x: NDArray[np.float64],
+    u: float,
+    pwm: bool,
+    p: NDArray[np.float64],
+    kind: int,
+    cp: NDArray[np.float64],
+    dx: NDArray[np.float64],
+) -> None:
+    """Write the state derivative of the rig into ``dx``.
+
+    Parameters
+    ----------
+    x
+        State ``[ω1, ω2, M1, s]``.
+    u
+        Held input: PWM duty in [0, 1] when ``pwm``; otherwise unused (the torque is ``x[2]``).
+    pwm
+        Whether the DC-motor actuator is modelled.
+    p
+        Parameter vector from :meth:`IntecoParams.as_array`.
+    kind, cp
+        Friction curve of the current surface (see :func:`abslab.friction.curve_mu`).
+    dx
+        Output array of length 4.
+    """
+    w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
+    r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    _, mu, fn, ft = inteco_forces(x, p, kind, cp)
+    s1, s2 = _sgn(w1), _sgn(w2)
+    dx[IDX_W1] = (ft * r1 - d1 * w1 - s1 * (m10 + m1)) / j1
+    dx[IDX_W2] = (-ft * r2 - d2 * w2 - s2 * m20) / j2
+    if pwm:
+        c31, b1, b2, u0 = p[10], p[11], p[12], p[13]
+        b = b1 * u + b2 if u >= u0 else 0.0
+        dx[IDX_M1] = c31 * (b - m1)
+    else:
+        dx[IDX_M1] = 0.0
+    dx[IDX_S] = r2 * w2
+
+
+class IntecoRig:
+    """The rig as a plant object: parameters, actuator mode and the functions above.
+
+    Parameters
+    ----------
+    params
+        Physical parameters; a name of :data:`PARAMETER_SETS` or an :class:`IntecoParams`.
+    actuator
+        ``"torque"`` (input = brake torque [N m], paper's eq. (1)) or ``"pwm"`` (input = duty
+        cycle in [0, 1] through the DC-motor brake model).
+    torque_limit
+        Upper limit of the brake torque in ``"torque"`` mode [N m]; ``None`` for no limit.
+    """
+
+    name = "inteco"
+    state_names = ("omega1", "omega2", "M1", "distance")
+
+    def __init__(
+        self,
+        params: IntecoParams | str = "manual",
+        *,
+        actuator: Literal["torque", "pwm"] = "torque",
+        torque_limit: float | None = None,
+    ) -> None:
+        self.params = IntecoParams.named(params) if isinstance(params, str) else params
+        if actuator not in ("torque", "pwm"):
+            raise ConfigError(f"plant.actuator = {actuator!r}: must be 'torque' or 'pwm'")
+        if torque_limit is not None and not torque_limit > 0:
+            raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
+        self.actuator = actuator
+        self.torque_limit = torque_limit
+        self.p = self.params.as_array()
+
+    @property
+    def pwm(self) -> bool:
+        """Whether the input is a PWM duty cycle through the actuator model."""
+        return self.actuator == "pwm"
+
+    @property
+    def command_range(self) -> tuple[float, float]:
+        """Admissible input range: [0, 1] for PWM, [0, torque_limit] for torque [N m]."""
+        if self.pwm:
+            return 0.0, 1.0
+        return 0.0, (math.inf if self.torque_limit is None else self.torque_limit)
+
+    def initial_state(self, speed: float, slip: float = 0.0) -> NDArray[np.float64]:
+        """State with road-wheel rim speed ``speed`` [m/s] and the given braking slip."""
+        return np.array(
+            [speed * (1.0 - slip) / self.params.r1, speed / self.params.r2, 0.0, 0.0]
+        )
+
+    def apply_command(self, x: NDArray[np.float64], u: float) -> float:
+        """Clip ``u`` to :attr:`command_range`; in torque mode, hold it as the state's M1."""
+        lo, hi = self.command_range
+        u = min(max(u, lo), hi)
+        if not self.pwm:
+            x[IDX_M1] = u
+        return u
+
+    def rhs(self, x: NDArray[np.float64], u: float, kind: int, cp: NDArray[np.float64],
+            dx: NDArray[np.float64]) -> None:
+        """State derivative (see :func:`inteco_rhs`)."""
+        inteco_rhs(x, u, self.pwm, self.p, kind, cp, dx)
+
+    def forces(self, x: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
+               ) -> tuple[float, float, float, float]:
+        """Slip, signed μ, Fn and Ft at state ``x`` (see :func:`inteco_forces`)."""
+        return inteco_forces(x, self.p, kind, cp)
+
+    def speeds(self, x: NDArray[np.float64]) -> tuple[float, float]:
+        """Rim speeds (car = r2 ω2, wheel = r1 ω1) [m/s]."""
+        return float(self.p[1] * x[IDX_W2]), float(self.p[0] * x[IDX_W1])
+
+    def project(self, x: NDArray[np.float64]) -> None:
+        """Keep the state physical after an integration step: wheel speeds never negative."""
+        if x[IDX_W1] < 0.0:
+            x[IDX_W1] = 0.0
+        if x[IDX_W2] < 0.0:
+            x[IDX_W2] = 0.0
+
+    def describe(self) -> dict[str, object]:
+        """Plain-data description for manifests."""
+        return {
+            "kind": self.name, "actuator": self.actuator, "torque_limit": self.torque_limit,
+            "params": self.params.model_dump(),
+        }
