@@ -1,3 +1,38 @@
-"""abslab: antilock-braking (wheel-slip) control toolkit."""
+"""abslab: antilock-braking (wheel-slip) control toolkit.
+
+The public API: plants, friction curves and roads, controllers, the closed-loop simulator, its
+result, scenarios and metrics.
+"""
 
 __version__ = "0.1.0"
+
+from abslab.config import Scenario, load_toml, scenario_from_dict
+from abslab.controllers import (
+    PID,
+    Constant,
+    Controller,
+    Measurement,
+    NetworkSpec,
+    NeuroFuzzy,
+    Relay,
+    SlipControlScheme,
+)
+from abslab.errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
+from abslab.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.learning import LearningLaw
+from abslab.metrics import braking_metrics, learning_metrics, tracking_errors
+from abslab.plants import PARAMETER_SETS, IntecoParams, IntecoRig
+from abslab.result import Result
+from abslab.roads import PAPER_SURFACES, SURFACES, RoadProfile, Surface, get_surface
+from abslab.scenarios import builtin_names, get_scenario, run_scenario
+from abslab.simulate import simulate
+
+__all__ = [
+    "PARAMETER_SETS", "PAPER_SURFACES", "PID", "SURFACES", "AbslabError", "Burckhardt",
+    "ConfigError", "Constant", "Controller", "FrictionCurve", "IntecoParams", "IntecoRig",
+    "LearningLaw", "MagicFormula", "Measurement", "NetworkSpec", "NeuroFuzzy",
+    "NoInteriorPeakError", "Relay", "Result", "RigCurve", "RoadProfile", "Scenario",
+    "SensorError", "SlipControlScheme", "Surface", "__version__", "braking_metrics",
+    "builtin_names", "get_scenario", "get_surface", "learning_metrics", "load_toml",
+    "run_scenario", "scenario_from_dict", "simulate", "tracking_errors",
+]

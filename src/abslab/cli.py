@@ -1,0 +1,184 @@
+"""The ``abslab`` command line: a thin layer over the Python API."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from abslab import __version__
+from abslab.config import CONTROLLER_KINDS, scenario_from_dict, set_dotted
+from abslab.errors import AbslabError
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _scenario_dict(name_or_path: str) -> dict[str, Any]:
+    from abslab.scenarios import builtin_dict
+
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.exists():
+            raise AbslabError(f"scenario file {p} does not exist")
+        try:
+            return tomllib.loads(p.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise AbslabError(f"{p}: not valid TOML: {exc}") from None
+    return builtin_dict(name_or_path)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run one scenario, write its signals and manifest, print a summary."""
+    from abslab.metrics import braking_metrics
+    from abslab.scenarios import run_scenario
+
+    data = _scenario_dict(args.scenario)
+    if args.controller:
+        data["controller"] = {"kind": args.controller}
+        if args.controller == "constant":
+            data["controller"]["value"] = 1.0
+    for item in args.set or []:
+        if "=" not in item:
+            raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")
+        k, v = item.split("=", 1)
+        set_dotted(data, k.strip(), _parse_value(v.strip()))
+    sc = scenario_from_dict(data)
+    res = run_scenario(sc, seed=args.seed)
+    out = Path(args.out) if args.out else Path("runs") / sc.name
+    paths = res.save(out, formats=tuple(args.format))
+    m = braking_metrics(res)
+    print(f"scenario   {sc.name}  ({sc.controller.kind} on {sc.plant.kind}/{sc.plant.params}, "
+          f"{sc.plant.actuator} input)")
+    print(f"outcome    {res.status} at t = {res.t_end:.4f} s" + (f" ({res.reason})" if res.reason
+                                                                  else ""))
+    print(f"stop time  {m['stop_time']:.4f} s" if res.terminated else
+          f"stop time  not stopped (speed {res['v_car'][-1]:.3f} m/s at t_max)")
+    print(f"distance   {res.stop_distance:.4f} m")
+    print(f"slip error IAE {m['iae']:.5f} s   RMSE {m['rmse']:.5f}")
+    for p in paths:
+        print(f"wrote      {p}")
+    if args.plot:
+        from abslab.plotting import plot_run
+
+        fig = plot_run(res)
+        fig.savefig(out / "run.png", dpi=110)
+        print(f"wrote      {out / 'run.png'}")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    """List the built-in scenarios, or print one as TOML."""
+    from abslab.scenarios import builtin_names, builtin_toml, get_scenario
+
+    if args.show:
+        print(builtin_toml(args.show), end="")
+        return 0
+    for n in builtin_names():
+        sc = get_scenario(n)
+        print(f"{n:<20} {sc.description}")
+    return 0
+
+
+def cmd_friction(args: argparse.Namespace) -> int:
+    """Plot friction curves of named surfaces and their peaks to a PNG."""
+    from abslab.plotting import plot_friction
+    from abslab.roads import SURFACES, get_surface
+
+    names = args.surfaces or ["rig", "rough-ice", "compact-snow", "dry-asphalt",
+                              "burckhardt-dry-asphalt", "burckhardt-snow"]
+    if args.list:
+        for n, s in SURFACES.items():
+            try:
+                pk = "λ*=%.4f μ*=%.4f" % s.curve.peak
+            except ValueError:
+                pk = "no interior peak"
+            print(f"{n:<28} {type(s.curve).__name__:<13} {pk:<24} {s.source}")
+        return 0
+    for n in names:
+        get_surface(n)
+    fig = plot_friction(names)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run the paper's study and write figures, metrics and report."""
+    from abslab.reproduce import reproduce
+
+    reproduce(args.out, large_error=not args.no_large_error)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``abslab`` command."""
+    p = argparse.ArgumentParser(
+        prog="abslab",
+        description="Wheel-slip (ABS) control: the Inteco rig, the paper's neuro-fuzzy "
+                    "controller with sliding-mode learning, and classical baselines.",
+    )
+    p.add_argument("--version", action="version", version=f"abslab {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("simulate", help="run one scenario and write its signals",
+                       description="Run a built-in scenario or a scenario TOML file; write the "
+                                   "signals (Parquet, CSV) and a manifest; print a summary.")
+    s.add_argument("scenario", help="built-in name (see 'abslab scenarios') or path to a .toml")
+    s.add_argument("--controller", choices=CONTROLLER_KINDS,
+                   help="replace the scenario's controller by this kind with its defaults")
+    s.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario field, e.g. --set sim.t_max=2 "
+                        "--set controller.kp=2 (repeatable; TOML values)")
+    s.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    s.add_argument("--out", help="output directory (default runs/SCENARIO_NAME)")
+    s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
+                   default=["parquet", "csv"], help="signal file formats (default both)")
+    s.add_argument("--plot", action="store_true", help="also write run.png")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios",
+                       description="List the built-in scenarios, or print one as TOML to "
+                                   "start your own from.")
+    s.add_argument("--show", metavar="NAME", help="print this scenario's TOML")
+    s.set_defaults(func=cmd_scenarios)
+
+    s = sub.add_parser("friction", help="plot friction curves and their peaks",
+                       description="Plot μ(λ) of named surfaces with their peaks to a PNG.")
+    s.add_argument("surfaces", nargs="*", help="surface names (default: a representative set)")
+    s.add_argument("--out", default="friction.png", help="PNG file (default friction.png)")
+    s.add_argument("--list", action="store_true", help="list all surfaces, peaks and sources")
+    s.set_defaults(func=cmd_friction)
+
+    s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
+                       description="Run PID alone and the neuro-fuzzy scheme on the paper "
+                                   "scenario; write fig3_slip.png, fig4_control.png, "
+                                   "fig5_phase.png, signals, metrics.json and report.md.")
+    s.add_argument("--out", default="abslab-reproduce", help="output directory")
+    s.add_argument("--no-large-error", action="store_true",
+                   help="skip the large-initial-error variant")
+    s.set_defaults(func=cmd_reproduce)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``abslab`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (AbslabError, ValueError) as exc:
+        print(f"abslab: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

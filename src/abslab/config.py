@@ -1,0 +1,257 @@
+"""Scenario configuration: a validated, plain-data description of one closed-loop run.
+
+A scenario is plant + road + initial condition + timing + controller.  It loads from TOML (or
+a dict) and is validated on load: an unknown key, a wrong type or an out-of-range value raises
+:class:`~abslab.errors.ConfigError` naming the field, its value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from abslab.errors import ConfigError
+
+# --- how the paper's scheme is configured by default (see docs/paper.md for how chosen) ----
+PAPER_KP = 1.0
+PAPER_KD = 0.02
+PAPER_K_OUT = 30.0
+PAPER_K_INT = 1000.0
+PAPER_DERIVATIVE_TF = 0.002
+PAPER_ALPHA = 3.0
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class PlantConfig(_Model):
+    """Which plant, which parameter set, which actuator."""
+
+    kind: Literal["inteco"] = "inteco"
+    params: Literal["manual", "simulink"] = "manual"
+    overrides: dict[str, float] = Field(default_factory=dict)
+    actuator: Literal["torque", "pwm"] = "torque"
+    torque_limit: float | None = Field(None, gt=0)
+
+
+class SegmentConfig(_Model):
+    """One road segment: ``surface`` applies from ``start`` (s or m) on."""
+
+    surface: str
+    start: float = Field(0.0, ge=0)
+
+
+class RoadConfig(_Model):
+    """The road profile; ``slip_ref`` fixes the reference, else it follows each peak."""
+
+    by: Literal["time", "distance"] = "time"
+    segments: list[SegmentConfig] = Field(min_length=1)
+    slip_ref: float | None = Field(None, gt=0, lt=1)
+
+
+class InitialConfig(_Model):
+    """Initial car (road-wheel rim) speed [m/s] and slip."""
+
+    speed: float = Field(gt=0)
+    slip: float = Field(0.0, ge=0, lt=1)
+
+
+class SimConfig(_Model):
+    """Sampling period, RK4 sub-steps, horizon and stop speed."""
+
+    Ts: float = Field(5e-4, gt=0, le=0.1)
+    substeps: int = Field(4, ge=1, le=1000)
+    t_max: float = Field(5.0, gt=0)
+    v_stop: float = Field(0.5, gt=0)
+
+
+class RelayConfig(_Model):
+    """The maker's relay on slip."""
+
+    kind: Literal["relay"]
+    switch_slip: float = Field(0.1, gt=0, lt=1)
+    on: float | None = Field(None, ge=0)
+    off: float = Field(0.0, ge=0)
+
+
+class ConstantConfig(_Model):
+    """A constant command."""
+
+    kind: Literal["constant"]
+    value: float = Field(ge=0)
+
+
+class PIDConfig(_Model):
+    """The paper's PD law followed by the common integrating block ("PID alone")."""
+
+    kind: Literal["pid"]
+    kp: float = Field(PAPER_KP, ge=0)
+    kd: float = Field(PAPER_KD, gt=0)
+    k_out: float = Field(PAPER_K_OUT, ge=0)
+    k_int: float = Field(PAPER_K_INT, ge=0)
+    derivative_tf: float = Field(PAPER_DERIVATIVE_TF, ge=0)
+
+
+class LearningConfig(_Model):
+    """The sliding-mode learning law (see :class:`abslab.learning.LearningLaw`)."""
+
+    alpha: float = Field(PAPER_ALPHA, gt=0)
+    variant: Literal["paper", "follow"] = "paper"
+    boundary_layer: float = Field(0.0, ge=0)
+    eps: float = Field(1e-3, gt=0)
+    sigma_min: float = Field(0.05, gt=0)
+    B_sigma: float = Field(10.0, gt=0)
+    B_c: float = Field(5.0, gt=0)
+    B_f: float = Field(100.0, gt=0)
+    gamma: float = Field(0.0, ge=0)
+    nu: float = Field(0.0, ge=0)
+
+
+class NetworkConfig(_Model):
+    """Size, input scaling and initial parameters of the TS network."""
+
+    I: int = Field(3, ge=1, le=15)
+    J: int = Field(3, ge=1, le=15)
+    e_scale: float = Field(0.2, gt=0)
+    de_scale: float = Field(5.0, gt=0)
+    span: float = Field(1.0, gt=0)
+    sigma0: float | None = Field(None, gt=0)
+    f0: float = 0.0
+    learning: LearningConfig = Field(default_factory=LearningConfig)
+
+
+class NeuroFuzzyConfig(PIDConfig):
+    """The paper's scheme: PID diagram plus the neuro-fuzzy feedback controller."""
+
+    kind: Literal["neurofuzzy"]  # type: ignore[assignment]
+    network: NetworkConfig = Field(default_factory=NetworkConfig)
+
+
+ControllerConfig = Annotated[
+    RelayConfig | ConstantConfig | PIDConfig | NeuroFuzzyConfig, Field(discriminator="kind")
+]
+CONTROLLER_KINDS = ("relay", "constant", "pid", "neurofuzzy")
+
+
+class Scenario(_Model):
+    """A complete closed-loop run.
+
+    Build the objects with :meth:`build` or run it with :func:`abslab.run_scenario`.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    seed: int = Field(0, ge=0)
+    plant: PlantConfig = Field(default_factory=PlantConfig)
+    road: RoadConfig
+    initial: InitialConfig
+    sim: SimConfig = Field(default_factory=SimConfig)
+    controller: ControllerConfig
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        if self.sim.v_stop >= self.initial.speed:
+            raise ValueError(
+                f"sim.v_stop = {self.sim.v_stop}: must be below initial.speed = "
+                f"{self.initial.speed}"
+            )
+        if self.sim.t_max < self.sim.Ts:
+            raise ValueError(f"sim.t_max = {self.sim.t_max}: must be at least sim.Ts")
+        return self
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
+    """Field names of the sub-model at ``loc`` (the parent of an unknown key), if resolvable."""
+    cur: Any = model
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(cur, "model_fields", None)
+        if fields is None:
+            return None
+        if part in fields:
+            ann = fields[part].annotation
+            args = getattr(ann, "__args__", ())
+            cand = [a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)]
+            if not cand and args:
+                inner = [a for x in args for a in getattr(x, "__args__", ())]
+                cand = [a for a in inner if isinstance(a, type) and issubclass(a, BaseModel)]
+            if not cand:
+                return None
+            cur = cand[0]
+        else:  # discriminator tag of a union, e.g. controller.pid
+            kinds = {
+                "relay": RelayConfig, "constant": ConstantConfig, "pid": PIDConfig,
+                "neurofuzzy": NeuroFuzzyConfig,
+            }
+            if part not in kinds:
+                return None
+            cur = kinds[part]
+    return sorted(cur.model_fields) if hasattr(cur, "model_fields") else None
+
+
+def format_validation_error(
+    exc: ValidationError, *, prefix: str = "", model: type[BaseModel] | None = None
+) -> str:
+    """One line per problem: ``field = value: what is allowed``."""
+    lines = []
+    for err in exc.errors():
+        loc = tuple(err["loc"])
+        path = ".".join(str(p) for p in ((prefix,) if prefix else ()) + loc)
+        if err["type"] == "extra_forbidden":
+            allowed = _allowed_keys(model, loc[:-1]) if model is not None else None
+            hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
+            lines.append(f"{path}: unknown key{hint}")
+        elif err["type"] == "missing":
+            lines.append(f"{path}: required field is missing")
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            if msg.startswith(path.split(".")[-1]) or " = " in msg.split(":")[0]:
+                lines.append(msg)
+            else:
+                lines.append(f"{path} = {err.get('input')!r}: {msg}")
+    return "invalid scenario:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Validate a plain dict (e.g. parsed TOML) into a :class:`Scenario`."""
+    try:
+        sc = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, model=Scenario)) from None
+    from abslab.plants.inteco import IntecoParams
+
+    IntecoParams.named(sc.plant.params, **sc.plant.overrides)  # validates the overrides
+    from abslab.roads import RoadProfile
+
+    RoadProfile(  # validates surfaces, starts and that every surface has a peak to track
+        tuple(s.surface for s in sc.road.segments), tuple(s.start for s in sc.road.segments),
+        sc.road.by, sc.road.slip_ref,
+    )
+    return sc
+
+
+def load_toml(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return scenario_from_dict(data)
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating tables as needed."""
+    parts = key.split(".")
+    cur = data
+    for p in parts[:-1]:
+        nxt = cur.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"--set {key}: '{p}' is not a table")
+        cur = nxt
+    cur[parts[-1]] = value

@@ -1,0 +1,234 @@
+"""``abslab reproduce``: the paper's simulation study, its figures, metrics and report."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+
+from abslab.config import NeuroFuzzyConfig, Scenario
+from abslab.fuzzy import Layout
+from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
+from abslab.plotting import plot_control, plot_phase, plot_slip
+from abslab.result import Result
+from abslab.scenarios import get_scenario, run_scenario
+from abslab.theorem import theorem_check
+
+#: Thresholds with which the paper's qualitative claims are stated as numbers (docs/paper.md).
+PD_SHARE_MAX = 0.25          # "zero output from the PD controller" after learning
+BAND_REL_MAX = 0.10          # τc stays within 10 % of |τc(0)| after t_h (outside road changes)
+PHASE_SHRINK = 0.2           # distance to S_p = 0 in [0.11, 0.22] s below 20 % of the start
+CHANGE_WINDOW = 0.05         # s after each road change excluded from "after learning"
+
+
+def _phase_shrink(res: Result, chi: float) -> float:
+    d = sliding_line_distance(res, chi, 0.22)
+    t = res.t[res.t <= 0.22]
+    late = d[t >= 0.11]
+    start = float(d[1:6].max()) if len(d) > 6 else float(d.max())
+    return float(late.max() / start) if start > 0 else math.nan
+
+
+def evaluate(results: dict[str, Result], nf_scenario: Scenario) -> dict[str, Any]:
+    """Metrics of each run, learning metrics and the theorem check of the neuro-fuzzy run."""
+    c = nf_scenario.controller
+    if not isinstance(c, NeuroFuzzyConfig):
+        raise TypeError("the neuro-fuzzy scenario must have a neurofuzzy controller")
+    chi = c.kp / c.kd
+    out: dict[str, Any] = {}
+    for label, r in results.items():
+        m = braking_metrics(r)
+        if "ctrl.tau_n" in r.signals and label.startswith("neuro-fuzzy"):
+            m["learning"] = learning_metrics(r, window=CHANGE_WINDOW)
+            m["theorem"] = theorem_check(
+                r, Layout(c.network.I, c.network.J), c.network.learning.alpha
+            )
+        m["phase_distance_ratio"] = _phase_shrink(r, chi)
+        out[label] = m
+    return out
+
+
+def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    """The paper's claims, each with the number measured and whether it holds."""
+    pid, nf = metrics["PID alone"], metrics["neuro-fuzzy"]
+    lm = nf["learning"]
+    th = nf["theorem"]
+    rows = [
+        {
+            "claim": "NFFC improves on PID alone (Fig. 3)",
+            "measure": "slip IAE, neuro-fuzzy / PID",
+            "value": nf["iae"] / pid["iae"], "holds": nf["iae"] < pid["iae"],
+        },
+        {
+            "claim": "learning error τc reaches zero in finite time t_h (Theorem 1)",
+            "measure": "t_h [s]", "value": lm["t_h"], "holds": math.isfinite(lm["t_h"]),
+        },
+        {
+            "claim": "... and stays in a small neighbourhood (sliding motion)",
+            "measure": "max |τc| after t_h / |τc(0)|, outside road changes",
+            "value": lm["band_after_t_h_rel"], "holds": lm["band_after_t_h_rel"] < BAND_REL_MAX,
+        },
+        {
+            "claim": "NFFC takes over; PD output ≈ 0 except at road changes (Fig. 4)",
+            "measure": "mean|τc| / mean|τ| after t_h, outside road changes",
+            "value": lm["pd_share"], "holds": lm["pd_share"] < PD_SHARE_MAX,
+        },
+        {
+            "claim": "... PD output nonzero when the road changes",
+            "measure": f"mean|τc| / mean|τ| within {CHANGE_WINDOW} s after a change",
+            "value": lm["pd_share_near_changes"],
+            "holds": lm["pd_share_near_changes"] > lm["pd_share"],
+        },
+        {
+            "claim": "reaching condition τc·τ̇c < 0 before t_h",
+            "measure": "share of samples before t_h", "value": lm["reaching_fraction"],
+            "holds": lm["reaching_fraction"] > 0.5,
+        },
+        {
+            "claim": "S_p = 0 is attracting in the first 0.22 s (Fig. 5)",
+            "measure": "max distance to S_p=0 in [0.11, 0.22] s / at start",
+            "value": nf["phase_distance_ratio"], "holds": nf["phase_distance_ratio"] < PHASE_SHRINK,
+        },
+        {
+            "claim": "α satisfies condition (19), bounds by (25)",
+            "measure": "α required by (19)", "value": th["eq25"]["alpha_required_eq19"],
+            "holds": th["eq25"]["eq19_satisfied"],
+        },
+        {
+            "claim": "α satisfies condition (19), bounds measured along the run",
+            "measure": "α required by (19)", "value": th["measured"]["alpha_required_eq19"],
+            "holds": th["measured"]["eq19_satisfied"],
+        },
+    ]
+    if "neuro-fuzzy, large initial error" in metrics:
+        le, lp = metrics["neuro-fuzzy, large initial error"], metrics["PID alone, large initial error"]
+        rows.append({
+            "claim": "handles a large initial error (abstract)",
+            "measure": "slip IAE from λ(0) = 0.9, neuro-fuzzy / PID",
+            "value": le["iae"] / lp["iae"],
+            "holds": le["status"] == "terminated" and le["iae"] < lp["iae"],
+        })
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if math.isinf(v) else f"{v:.4g}")
+    return str(v)
+
+
+def metrics_table(metrics: dict[str, Any]) -> str:
+    """Markdown table of the headline metrics of each run."""
+    cols = ["status", "stop_time", "stop_distance", "iae", "ise", "rmse"]
+    lines = ["| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for label, m in metrics.items():
+        lines.append(f"| {label} | " + " | ".join(_fmt(m[c]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def phase_table(metrics: dict[str, Any]) -> str:
+    """Markdown table of the slip IAE per road phase."""
+    phases = list(next(iter(metrics.values()))["phases"])
+    lines = ["| run | " + " | ".join(f"IAE {p}" for p in phases) + " |",
+             "|---" * (len(phases) + 1) + "|"]
+    for label, m in metrics.items():
+        lines.append(f"| {label} | " + " | ".join(
+            _fmt(m["phases"].get(p, {}).get("iae", math.nan)) for p in phases) + " |")
+    return "\n".join(lines)
+
+
+def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenario) -> str:
+    """The report that sets the measured numbers against the paper's claims."""
+    th = metrics["neuro-fuzzy"]["theorem"]
+    b = th["bounds"]
+    lines = [
+        "# abslab reproduce: the paper's simulation study",
+        "",
+        f"Scenario `{nf_sc.name}`: {nf_sc.description}.",
+        "",
+        "## Runs", "", metrics_table(metrics), "", phase_table(metrics), "",
+        "## The paper's claims, as numbers", "",
+        "| claim | measure | value | holds |", "|---|---|---|---|",
+        *[f"| {r['claim']} | {r['measure']} | {_fmt(r['value'])} | "
+          f"{'yes' if r['holds'] else '**no**'} |" for r in rows],
+        "",
+        "## Theorem 1 on this run", "",
+        "Bounds estimated from the run: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in b.items()),
+        "",
+        f"- learning gain α = {_fmt(th['alpha'])}; |τc(0)| = {_fmt(th['tau_c0_abs'])}; "
+        f"measured t_h = {_fmt(th['t_h_measured'])} s",
+    ]
+    for label in ("eq25", "measured"):
+        d = th[label]
+        lines.append(
+            f"- B_r, B_q {'by (25)' if label == 'eq25' else 'measured'}: 1 − 8 B_q B_f = "
+            f"{_fmt(d['1-8BqBf'])}; (19) requires α > {_fmt(d['alpha_required_eq19'])}: "
+            f"{'satisfied' if d['eq19_satisfied'] else 'NOT satisfied'}; predicted t_h ≤ "
+            f"{_fmt(d['t_h_bound'])} s"
+        )
+    lines += [
+        "",
+        "Condition (19) is sufficient, not necessary: where it fails, the convergence seen",
+        "above is not covered by the theorem's guarantee. (25) divides by B_σ, an upper",
+        "bound on σ, so it is no upper bound on r and q; the measured maxima of (24) are the",
+        "honest figures. See docs/paper.md.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
+              progress: Callable[[str], None] | None = print) -> dict[str, Any]:
+    """Run PID alone and the neuro-fuzzy scheme on the paper scenario and write all outputs.
+
+    Writes ``fig3_slip.png``, ``fig4_control.png``, ``fig5_phase.png``, the signals of every
+    run (Parquet and CSV) with manifests, ``metrics.json`` and ``report.md`` into ``out``.
+    Returns the metrics.
+    """
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda _s: None)
+    nf_sc = get_scenario("paper")
+    plan = {"PID alone": get_scenario("paper-pid"), "neuro-fuzzy": nf_sc}
+    if large_error:
+        plan["neuro-fuzzy, large initial error"] = get_scenario("paper-large-error")
+        plan["PID alone, large initial error"] = get_scenario("paper-large-error").model_copy(
+            update={"controller": get_scenario("paper-pid").controller,
+                    "name": "paper-large-error-pid"})
+    results: dict[str, Result] = {}
+    for label, sc in plan.items():
+        t0 = time.perf_counter()
+        r = run_scenario(sc)
+        stem = "signals_" + sc.name.replace("-", "_")
+        r.save(d, stem=stem)
+        results[label] = r
+        say(f"ran {label:<34} {r.status:>10} at t = {r.t_end:.3f} s "
+            f"({time.perf_counter() - t0:.1f} s wall)")
+    main = {k: results[k] for k in ("PID alone", "neuro-fuzzy")}
+    c = nf_sc.controller
+    chi = c.kp / c.kd if isinstance(c, NeuroFuzzyConfig) else 0.0
+    for name, fig in (
+        ("fig3_slip.png", plot_slip(main)),
+        ("fig4_control.png", plot_control(main)),
+        ("fig5_phase.png", plot_phase(main, chi)),
+    ):
+        fig.savefig(d / name, dpi=120)
+        plt.close(fig)
+    metrics = evaluate(results, nf_sc)
+    rows = claims(metrics)
+    payload = {"runs": metrics, "claims": rows}
+    (d / "metrics.json").write_text(json.dumps(payload, indent=2, default=str))
+    (d / "report.md").write_text(report_md(metrics, rows, nf_sc))
+    say("")
+    say(metrics_table(metrics))
+    say("")
+    for r_ in rows:
+        say(f"  [{'ok' if r_['holds'] else 'NO'}] {r_['claim']}: {r_['measure']} = "
+            f"{_fmt(r_['value'])}")
+    say(f"\nwrote figures, signals, metrics.json and report.md to {d}/")
+    return payload
