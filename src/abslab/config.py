@@ -21,7 +21,7 @@ PAPER_KD = 0.02
 PAPER_K_OUT = 30.0
 PAPER_K_INT = 1000.0
 PAPER_DERIVATIVE_TF = 0.002
-PAPER_ALPHA = 3.0
+PAPER_ALPHA = 10.0
 
 
 class _Model(BaseModel):
@@ -121,6 +121,7 @@ class NetworkConfig(_Model):
     span: float = Field(1.0, gt=0)
     sigma0: float | None = Field(None, gt=0)
     f0: float = 0.0
+    freeze_when_saturated: bool = True
     learning: LearningConfig = Field(default_factory=LearningConfig)
 
 

@@ -84,7 +84,7 @@ def outside_change_windows(res: Result, window: float) -> NDArray[np.bool_]:
     return mask
 
 
-def learning_metrics(res: Result, *, window: float = 0.05) -> dict[str, Any]:
+def learning_metrics(res: Result, *, window: float = 0.05, settle: float = 0.1) -> dict[str, Any]:
     """Metrics of the neuro-fuzzy scheme's learning.
 
     - ``t_h``: :func:`reaching_time`;
@@ -94,7 +94,11 @@ def learning_metrics(res: Result, *, window: float = 0.05) -> dict[str, Any]:
     - ``reaching_fraction``: share of samples before t_h with τc·τ̇c < 0 (τ̇c by backward
       difference), the reaching condition of the paper's definition;
     - ``band_after_t_h``: largest |τc| after t_h outside the windows, and the same relative to
-      |τc(0)|;
+      |τc(0)| (this includes the overshoot right after the first crossing);
+    - ``band_by_phase``: per road segment, the largest |τc| / |τc(0)| from ``settle`` seconds
+      after t_h (and after the segment's change window) on, with the segment's settled
+      duration: a segment that ends before it settles (the rig's dry-asphalt phase, where the
+      car stops within about 0.15 s) has no sliding phase to judge;
     - guard and projection counts of the learning law.
     """
     tc = res["ctrl.tau_c"]
@@ -121,9 +125,20 @@ def learning_metrics(res: Result, *, window: float = 0.05) -> dict[str, Any]:
     else:
         out["reaching_fraction"] = math.nan
     out["band_after_t_h"] = float(np.max(np.abs(tc[after]))) if after.any() else math.nan
-    out["band_after_t_h_rel"] = (
-        out["band_after_t_h"] / abs(out["tau_c0"]) if out["tau_c0"] != 0 else math.nan
-    )
+    tc0 = abs(out["tau_c0"])
+    out["band_after_t_h_rel"] = out["band_after_t_h"] / tc0 if tc0 != 0 else math.nan
+    seg = res["surface"].astype(int)
+    dt = _dt(res)
+    by_phase = {}
+    settled = after & (t >= t_h + settle) if math.isfinite(t_h) else after
+    for k in np.unique(seg):
+        m = settled & (seg == k)
+        name = res.surface_names[k] if k < len(res.surface_names) else str(k)
+        by_phase[f"{k}:{name}"] = {
+            "settled_duration": float(m.sum() * dt),
+            "band_rel": float(np.max(np.abs(tc[m])) / tc0) if m.any() and tc0 else math.nan,
+        }
+    out["band_by_phase"] = by_phase
     for name in ("guard_x_c", "proj_sigma", "proj_c", "proj_f"):
         col = f"ctrl.{name}"
         if col in res.signals and len(t):

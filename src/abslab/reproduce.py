@@ -21,7 +21,8 @@ from abslab.theorem import theorem_check
 
 #: Thresholds with which the paper's qualitative claims are stated as numbers (docs/paper.md).
 PD_SHARE_MAX = 0.25          # "zero output from the PD controller" after learning
-BAND_REL_MAX = 0.10          # τc stays within 10 % of |τc(0)| after t_h (outside road changes)
+BAND_REL_MAX = 0.05          # from 0.1 s after t_h, τc stays within 5 % of |τc(0)|
+SETTLED_MIN = 0.2            # s of settled time a road phase needs for the band claim
 PHASE_SHRINK = 0.2           # distance to S_p = 0 in [0.11, 0.22] s below 20 % of the start
 CHANGE_WINDOW = 0.05         # s after each road change excluded from "after learning"
 
@@ -58,6 +59,9 @@ def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
     pid, nf = metrics["PID alone"], metrics["neuro-fuzzy"]
     lm = nf["learning"]
     th = nf["theorem"]
+    settled = [p["band_rel"] for p in lm["band_by_phase"].values()
+               if p["settled_duration"] >= SETTLED_MIN]
+    band = max(settled) if settled else math.nan
     rows = [
         {
             "claim": "NFFC improves on PID alone (Fig. 3)",
@@ -70,8 +74,8 @@ def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
         },
         {
             "claim": "... and stays in a small neighbourhood (sliding motion)",
-            "measure": "max |τc| after t_h / |τc(0)|, outside road changes",
-            "value": lm["band_after_t_h_rel"], "holds": lm["band_after_t_h_rel"] < BAND_REL_MAX,
+            "measure": f"max |τc| / |τc(0)| from t_h + 0.1 s, phases settled ≥ {SETTLED_MIN} s",
+            "value": band, "holds": band < BAND_REL_MAX,
         },
         {
             "claim": "NFFC takes over; PD output ≈ 0 except at road changes (Fig. 4)",

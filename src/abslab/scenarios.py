@@ -91,6 +91,7 @@ def build_controller(sc: Scenario) -> Controller:
             n.I, n.J, law=LearningLaw(**n.learning.model_dump()), e_scale=n.e_scale,
             de_scale=n.de_scale, theta0=initial_theta(layout, span=n.span, sigma=n.sigma0,
                                                       f0=n.f0),
+            freeze_when_saturated=n.freeze_when_saturated,
         )
     if not isinstance(c, PIDConfig):  # pragma: no cover - the union above is exhaustive
         raise TypeError(f"controller config of unknown type {type(c).__name__}")

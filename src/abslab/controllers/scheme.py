@@ -43,6 +43,10 @@ class NetworkSpec:
     theta0
         Initial parameters; default: centres evenly on [−1, 1], widths equal to the spacing,
         consequents 0 (the network starts silent and the PD controller in charge).
+    freeze_when_saturated
+        Skip the learning step while the command is saturated on the side the step would push
+        it (the anti-windup of the network, like the integral's).  Not in the paper, whose
+        theorem assumes the loop unsaturated; counted in the ``frozen_sat`` signal.
     """
 
     def __init__(
@@ -54,7 +58,9 @@ class NetworkSpec:
         e_scale: float = 0.2,
         de_scale: float = 5.0,
         theta0: NDArray[np.float64] | None = None,
+        freeze_when_saturated: bool = True,
     ) -> None:
+        self.freeze_when_saturated = freeze_when_saturated
         self.layout = Layout(I, J)
         self.law = law if law is not None else LearningLaw()
         self.e_scale = check_range("network.e_scale", e_scale, gt=0.0)
@@ -103,7 +109,8 @@ class SlipControlScheme(Controller):
         self.name = "pid" if network is None else "neurofuzzy"
         names = ["e", "de", "tau_c", "tau_n", "tau", "integral", "S_p"]
         if network is not None:
-            names += ["x1", "x2", "alpha", *COUNTER_NAMES, *network.layout.names()]
+            names += ["x1", "x2", "alpha", "frozen_sat", *COUNTER_NAMES,
+                      *network.layout.names()]
         self.signal_names = tuple(names)
 
     @property
@@ -124,6 +131,7 @@ class SlipControlScheme(Controller):
             self.theta = self.network.theta0.copy()
             self.alpha = self.network.law.alpha
             self.counts = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
+            self.frozen = 0
 
     def step(self, m: Measurement) -> float:  # noqa: D102
         m.check()
@@ -134,27 +142,38 @@ class SlipControlScheme(Controller):
         de = self._de
         tau_c = self.kd * de + self.kp * e
         tau_n = 0.0
-        extra: tuple[float, ...] = ()
         net = self.network
         if net is not None:
             x1, x2 = e / net.e_scale, de / net.de_scale
-            dx1, dx2 = de / net.e_scale, (x2 - self._x2_prev) / self.Ts
-            self._x2_prev = x2
             tau_n, _ = output(net.layout, self.theta, x1, x2)
-            theta_used = self.theta
-            self.theta, self.alpha = learn_step(
-                net.law, net.layout, self.theta, self.alpha, x1, x2, dx1, dx2, tau_c,
-                self.Ts, self.counts,
-            )
-            extra = (x1, x2, self.alpha, *self.counts.astype(float), *theta_used)
         tau = tau_c - tau_n
         lo, hi = self.command_range
         integral = self._integral + self.Ts * tau
         u = self.k_out * tau + self.k_int * integral
-        if (u > hi and tau > 0.0) or (u < lo and tau < 0.0):
+        sat_hi, sat_lo = u > hi, u < lo
+        if (sat_hi and tau > 0.0) or (sat_lo and tau < 0.0):
             integral = self._integral
             u = self.k_out * tau + self.k_int * integral
         self._integral = integral
+        extra: tuple[float, ...] = ()
+        if net is not None:
+            dx1, dx2 = de / net.e_scale, (x2 - self._x2_prev) / self.Ts
+            self._x2_prev = x2
+            theta_used = self.theta
+            # Learning moves τ towards sgn(τc); while the command is saturated on that side the
+            # move cannot act and would only wind the network up (see freeze_when_saturated).
+            frozen = net.freeze_when_saturated and (
+                (sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)
+            )
+            if frozen:
+                self.frozen += 1
+            else:
+                self.theta, self.alpha = learn_step(
+                    net.law, net.layout, self.theta, self.alpha, x1, x2, dx1, dx2, tau_c,
+                    self.Ts, self.counts,
+                )
+            extra = (x1, x2, self.alpha, float(self.frozen), *self.counts.astype(float),
+                     *theta_used)
         self._last = (e, de, tau_c, tau_n, tau, integral, de + self.chi * e, *extra)
         return u
 
@@ -172,6 +191,7 @@ class SlipControlScheme(Controller):
             d["network"] = {
                 "I": net.layout.I, "J": net.layout.J, "e_scale": net.e_scale,
                 "de_scale": net.de_scale, "theta0": net.theta0.tolist(),
+                "freeze_when_saturated": net.freeze_when_saturated,
                 "law": {k: getattr(law, k) for k in law.__dataclass_fields__},
             }
         return d
