@@ -97,7 +97,8 @@ def cmd_friction(args: argparse.Namespace) -> int:
     if args.list:
         for n, s in SURFACES.items():
             try:
-                pk = "λ*=%.4f μ*=%.4f" % s.curve.peak
+                ls_, ms_ = s.curve.peak
+                pk = f"λ*={ls_:.4f} μ*={ms_:.4f}"
             except ValueError:
                 pk = "no interior peak"
             print(f"{n:<28} {type(s.curve).__name__:<13} {pk:<24} {s.source}")

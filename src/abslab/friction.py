@@ -120,10 +120,12 @@ class FrictionCurve(BaseModel):
         grid = np.linspace(lo, hi, 2001)
         vals = np.asarray(self.mu(grid))
         k = int(np.argmax(vals))
-        if k >= len(grid) - 2:
+        # A maximum at the end, or a plateau that never falls again (Burckhardt's ice with
+        # c3 = 0 saturates to c1 in floating point), is no peak slip to track.
+        if k >= len(grid) - 2 or vals[k] - vals[-1] <= 1e-6 * abs(vals[k]):
             raise NoInteriorPeakError(
                 f"{type(self).__name__} has no interior peak on λ ∈ {PEAK_SEARCH_INTERVAL}: "
-                f"μ still rises at λ = {hi}; give the reference slip explicitly"
+                f"μ does not fall again before λ = {hi}; give the reference slip explicitly"
             )
         a, b = grid[max(k - 1, 0)], grid[k + 1]
         res = minimize_scalar(

@@ -21,9 +21,14 @@ def _fig_ax(ax: Axes | None, figsize: tuple[float, float] = (8, 4)) -> tuple[Fig
     if ax is None:
         fig, ax = plt.subplots(figsize=figsize, layout="constrained")
         return fig, ax
-    fig = ax.figure
-    assert isinstance(fig, Figure)  # narrows SubFigure for mypy
-    return fig, ax
+    return _figure_of(ax), ax
+
+
+def _figure_of(ax: Axes) -> Figure:
+    fig = ax.get_figure(root=True)
+    if not isinstance(fig, Figure):  # pragma: no cover - an Axes always has a root figure
+        raise TypeError("axes are not attached to a figure")
+    return fig
 
 
 def _mark_changes(ax: Axes, res: Result) -> None:
@@ -74,8 +79,7 @@ def plot_control(results: Mapping[str, Result], axes: Sequence[Axes] | None = No
     if axes is None:
         fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
         axes = list(axs)
-    fig = axes[0].figure
-    assert isinstance(fig, Figure)  # narrows SubFigure for mypy
+    fig = _figure_of(axes[0])
     a0, a1 = axes[0], axes[1]
     for label, r in results.items():
         a0.plot(r.t, r["command_applied"], label=f"{label}: command u", lw=1.1)
@@ -123,8 +127,7 @@ def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
     if axes is None:
         fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True, layout="constrained")
         axes = list(axs)
-    fig = axes[0].figure
-    assert isinstance(fig, Figure)  # narrows SubFigure for mypy
+    fig = _figure_of(axes[0])
     axes[0].plot(res.t, res["v_car"], label="car (road wheel) r2ω2")
     axes[0].plot(res.t, res["v_wheel"], label="wheel r1ω1")
     axes[0].set_ylabel("rim speed [m/s]")

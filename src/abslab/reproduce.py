@@ -110,7 +110,8 @@ def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
         },
     ]
     if "neuro-fuzzy, large initial error" in metrics:
-        le, lp = metrics["neuro-fuzzy, large initial error"], metrics["PID alone, large initial error"]
+        le = metrics["neuro-fuzzy, large initial error"]
+        lp = metrics["PID alone, large initial error"]
         rows.append({
             "claim": "handles a large initial error (abstract)",
             "measure": "slip IAE from λ(0) = 0.9, neuro-fuzzy / PID",

@@ -104,7 +104,7 @@ def simulate(
         raise ConfigError(f"sim.substeps = {substeps!r}: must be an integer >= 1")
     rng = np.random.default_rng(seed)
     controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
-    n_max = int(math.floor(t_max / Ts + 1e-9))
+    n_max = math.floor(t_max / Ts + 1e-9)
     refs = road.references
     curves = [(s.curve.kind, s.curve.params) for s in road.surfaces]
     x = plant.initial_state(speed, slip0)
@@ -118,7 +118,7 @@ def simulate(
     status: Status = "truncated"
     reason = ""
     k = 0
-    for k in range(n_max + 1):  # noqa: B007 - k is the number of finished samples after the loop
+    for k in range(n_max + 1):
         t = k * Ts
         if not np.all(np.isfinite(x)):
             status, reason = "failed", f"non-finite plant state {x.tolist()} at t = {t:.6g} s"

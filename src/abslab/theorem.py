@@ -23,7 +23,7 @@ from abslab.result import Result
 
 
 def theorem_check(res: Result, layout: Layout, alpha: float) -> dict[str, Any]:
-    """Estimate the bounds of Theorem 1 from a neuro-fuzzy run and evaluate (19) and the t_h bound."""
+    """Estimate Theorem 1's bounds from a neuro-fuzzy run; evaluate (19) and the t_h bound."""
     names = layout.names()
     theta = np.stack([res[f"ctrl.{n}"] for n in names], axis=1)
     i, j = layout.I, layout.J

@@ -2,11 +2,11 @@
 
 Per sample, with e = λd − λ::
 
-    ė   first-order filtered backward difference of e            (time constant ``derivative_tf``)
-    τc  = kD ė + kP e                                             PD law (6), also the learning error
-    τn  = TS network of (x1, x2) = (e/e_scale, ė/de_scale)        eq. (8); 0 without the network
-    τ   = τc − τn                                                 eq. (12)
-    u   = k_out τ + k_int ∫τ dt                                   the common integrating block
+    ė  = filtered backward difference of e     (first order, time constant derivative_tf)
+    τc = kD ė + kP e                           PD law (6), also the learning error
+    τn = TS network of (e/e_scale, ė/de_scale) eq. (8); 0 without the network
+    τ  = τc − τn                               eq. (12)
+    u  = k_out τ + k_int ∫τ dt                 the common integrating block
 
 The integrating block is the one the paper places "after the summing junction"; its Fig. 2
 calls its two gains α and β, which are *not* the learning gain α of eqs. (16)-(19): here they
@@ -197,13 +197,13 @@ class SlipControlScheme(Controller):
         return d
 
 
-def PID(*, kp: float, kd: float, k_out: float, k_int: float,  # noqa: N802
+def PID(*, kp: float, kd: float, k_out: float, k_int: float,
         derivative_tf: float = 0.002) -> SlipControlScheme:
     """The paper's "PID alone": PD law (6) followed by the common integrating block."""
     return SlipControlScheme(kp=kp, kd=kd, k_out=k_out, k_int=k_int, derivative_tf=derivative_tf)
 
 
-def NeuroFuzzy(*, kp: float, kd: float, k_out: float, k_int: float,  # noqa: N802
+def NeuroFuzzy(*, kp: float, kd: float, k_out: float, k_int: float,
                derivative_tf: float = 0.002,
                network: NetworkSpec | None = None) -> SlipControlScheme:
     """The paper's scheme: PD + neuro-fuzzy feedback controller + common integrating block."""

@@ -3,15 +3,19 @@
 States ``x = [ω1, ω2, M1, s]``: upper ("car") wheel speed [rad/s], lower ("road") wheel speed
 [rad/s], brake torque [N m] and distance travelled by the road-wheel rim ``s = r2 ∫ω2 dt`` [m].
 
-With the manual's sign factors ``σ = sgn(r2ω2 − r1ω1)``, ``s1 = sgn(ω1)``, ``s2 = sgn(ω2)``::
+With the manual's sign factor ``σ = sgn(r2ω2 − r1ω1)`` on μ and wheels turning forwards::
 
-    J1 ω1' =  Fn r1 σμ(λ) − d1 ω1 − s1 (M10 + M1)
-    J2 ω2' = −Fn r2 σμ(λ) − d2 ω2 − s2 M20
-    Fn     = (Mg + s1 (M1 + M10) + d1 ω1) / (L (sin φ − σμ(λ) cos φ))
+    J1 ω1' =  Fn r1 σμ(λ) − d1 ω1 − (M10 + M1)
+    J2 ω2' = −Fn r2 σμ(λ) − d2 ω2 − M20
+    Fn     = (Mg + M1 + M10 + d1 ω1) / (L (sin φ − σμ(λ) cos φ))
 
-which are the paper's (1)-(4) while braking (σ = s1 = s2 = 1, ``T_B = M1``).  Two actuator
-modes: ``"torque"`` takes the brake torque as the input (the paper's eq. (1)), clipped to
-[0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's DC-motor brake
+which are the paper's (1)-(4) while braking (σ = 1, ``T_B = M1``).  The manual's sign factors
+sgn(ω1), sgn(ω2) on the Coulomb terms are replaced at ω = 0 by stiction (Karnopp's model, see
+:func:`inteco_forces`): a wheel at rest stays at rest while its static friction and brake can
+hold it, which is what sgn() means physically and keeps the integration from chattering.
+Two actuator modes: ``"torque"`` takes the brake torque as the input (the paper's eq. (1)),
+[0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's DC-motor
+brake
 ``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for ``u ≥ u0`` and 0 below.
 
 Well-definedness: slip follows the manual's piecewise definition and so stays in [0, 1]; it is
@@ -64,7 +68,7 @@ class IntecoParams(BaseModel):
 
     @property
     def tan_phi(self) -> float:
-        """tan φ: Fn grows without bound as μ approaches it."""
+        """Tan φ: Fn grows without bound as μ approaches it."""
         return math.tan(math.radians(self.phi_deg))
 
     @property
@@ -128,23 +132,29 @@ def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
     return (v_wheel - v_car) / v_wheel, -1.0
 
 
-def _sgn(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
 def inteco_forces(
     x: NDArray[np.float64], p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
-) -> tuple[float, float, float, float]:
-    """Slip, signed μ, normal force Fn [N] and friction force Ft = μ Fn [N] at state ``x``."""
+) -> tuple[float, float, float, float, bool]:
+    """Slip, signed μ, Fn [N], Ft = μ Fn [N] and whether the brake holds the wheel locked.
+
+    At ω1 ≤ 0 the brake acts as Coulomb friction at rest (Karnopp's model): the wheel stays
+    locked while the road's torque μ Fn r1 is at most M1 + M10, and the lever then carries the
+    holding torque, so Fn = Mg / (L (sin φ − μ cos φ) − μ r1).  Otherwise it breaks away
+    forwards with the sliding formula.  This keeps a locked wheel locked instead of letting
+    sgn(ω1) flip inside the integration stages.
+    """
     w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
     r1, r2, d1 = p[0], p[1], p[4]
     m10, mg, ell, sphi, cphi = p[6], p[8], p[9], p[14], p[15]
-    lam, sig = slip_and_sign(r2 * w2, r1 * w1)
+    lam, sig = slip_and_sign(r2 * w2, r1 * max(w1, 0.0))
     mu = sig * float(curve_mu(kind, cp, lam))
-    s1 = _sgn(w1)
     den = max(ell * (sphi - mu * cphi), 0.05 * ell * sphi)
-    fn = max((mg + s1 * (m1 + m10) + d1 * w1) / den, 0.0)
-    return lam, mu, fn, mu * fn
+    if w1 <= 0.0:
+        fn_stuck = mg / max(den - mu * r1, 0.05 * ell * sphi)
+        if mu * fn_stuck * r1 <= m1 + m10:
+            return lam, mu, fn_stuck, mu * fn_stuck, True
+    fn = max((mg + m1 + m10 + d1 * max(w1, 0.0)) / den, 0.0)
+    return lam, mu, fn, mu * fn, False
 
 
 def inteco_rhs(
@@ -175,17 +185,20 @@ def inteco_rhs(
     """
     w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
     r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    _, mu, fn, ft = inteco_forces(x, p, kind, cp)
-    s1, s2 = _sgn(w1), _sgn(w2)
-    dx[IDX_W1] = (ft * r1 - d1 * w1 - s1 * (m10 + m1)) / j1
-    dx[IDX_W2] = (-ft * r2 - d2 * w2 - s2 * m20) / j2
+    _, _, _, ft, stuck = inteco_forces(x, p, kind, cp)
+    dx[IDX_W1] = 0.0 if stuck else (ft * r1 - d1 * max(w1, 0.0) - (m10 + m1)) / j1
+    drive2 = -ft * r2 - d2 * max(w2, 0.0)
+    if w2 > 0.0:
+        dx[IDX_W2] = (drive2 - m20) / j2
+    else:  # the road wheel at rest: static friction M20 holds it up to its limit
+        dx[IDX_W2] = (drive2 - math.copysign(m20, drive2)) / j2 if abs(drive2) > m20 else 0.0
     if pwm:
         c31, b1, b2, u0 = p[10], p[11], p[12], p[13]
         b = b1 * u + b2 if u >= u0 else 0.0
         dx[IDX_M1] = c31 * (b - m1)
     else:
         dx[IDX_M1] = 0.0
-    dx[IDX_S] = r2 * w2
+    dx[IDX_S] = r2 * max(w2, 0.0)
 
 
 class IntecoRig:
@@ -255,7 +268,8 @@ class IntecoRig:
     def forces(self, x: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
                ) -> tuple[float, float, float, float]:
         """Slip, signed μ, Fn and Ft at state ``x`` (see :func:`inteco_forces`)."""
-        return inteco_forces(x, self.p, kind, cp)
+        lam, mu, fn, ft, _ = inteco_forces(x, self.p, kind, cp)
+        return lam, mu, fn, ft
 
     def speeds(self, x: NDArray[np.float64]) -> tuple[float, float]:
         """Rim speeds (car = r2 ω2, wheel = r1 ω1) [m/s]."""

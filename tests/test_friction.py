@@ -1,0 +1,111 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from abslab.errors import NoInteriorPeakError
+from abslab.friction import Burckhardt, MagicFormula, RigCurve
+from abslab.roads import PAPER_SURFACES, SURFACES, RoadProfile, get_surface
+
+BURCKHARDT_TABLE = {  # surface: (λ*, μ*) as printed in the reference table
+    "burckhardt-dry-asphalt": (0.170, 1.170),
+    "burckhardt-wet-asphalt": (0.131, 0.801),
+    "burckhardt-dry-concrete": (0.160, 1.090),
+    "burckhardt-dry-cobblestone": (0.400, 1.000),
+    "burckhardt-wet-cobblestone": (0.140, 0.380),
+    "burckhardt-snow": (0.060, 0.190),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BURCKHARDT_TABLE))
+def test_burckhardt_peak_matches_closed_form(name):
+    c = get_surface(name).curve
+    assert isinstance(c, Burckhardt)
+    closed = math.log(c.c1 * c.c2 / c.c3) / c.c2
+    lam, mu = c.peak
+    assert lam == pytest.approx(closed, abs=1e-7)
+    assert mu == pytest.approx(c.c1 * (1 - math.exp(-c.c2 * closed)) - c.c3 * closed, abs=1e-12)
+    # and against the reference table's rounded figures
+    assert lam == pytest.approx(BURCKHARDT_TABLE[name][0], abs=6e-4)
+    assert mu == pytest.approx(BURCKHARDT_TABLE[name][1], abs=6e-4)
+
+
+@pytest.mark.parametrize("b", [4.0, 5.0, 12.0])
+def test_magic_formula_peak_closed_form_for_c2_e1(b):
+    # with C = 2, E = 1 the argument is arctan(Bλ), so the peak is at arctan(Bλ*) = 1
+    c = MagicFormula(B=b, C=2.0, D=0.3, E=1.0)
+    lam, mu = c.peak
+    assert lam == pytest.approx(math.tan(1.0) / b, abs=1e-7)
+    assert mu == pytest.approx(0.3, abs=1e-12)
+
+
+def test_rig_curve_peak_is_the_interior_one():
+    lam, mu = RigCurve().peak
+    assert lam == pytest.approx(0.1874, abs=5e-4)
+    assert mu == pytest.approx(0.3954, abs=5e-4)
+    # the curve dips after the peak and rises again towards λ = 1, above the interior peak:
+    # a global arg-max over [0, 1] would pick λ = 1, which is why the search stops at 0.6
+    assert RigCurve().mu(0.5) < mu < RigCurve().mu(1.0)
+
+
+def test_monotone_ice_has_no_peak():
+    with pytest.raises(NoInteriorPeakError, match="no interior peak"):
+        _ = get_surface("burckhardt-ice").curve.peak
+
+
+def test_paper_surfaces_have_peaks_in_order():
+    refs = [get_surface(n).curve.peak[0] for n in PAPER_SURFACES]
+    assert refs == pytest.approx([math.tan(1) / 4, math.tan(1) / 5, 0.1802], abs=1e-3)
+
+
+@pytest.mark.parametrize("name", sorted(SURFACES))
+def test_vectorized_equals_scalar(name):
+    c = get_surface(name).curve
+    lam = np.linspace(0, 1, 37)
+    vec = np.asarray(c.mu(lam))
+    assert vec.shape == lam.shape
+    assert np.array_equal(vec, np.array([c.mu(float(x)) for x in lam]))
+    assert c.mu(0.0) == pytest.approx(0.0, abs=1e-12)
+
+
+@given(st.sampled_from(sorted(SURFACES)), st.floats(0.005, 0.995))
+def test_slope_matches_central_difference(name, lam):
+    c = get_surface(name).curve
+    h = 1e-6
+    fd = (c.mu(lam + h) - c.mu(lam - h)) / (2 * h)
+    assert c.dmu(lam) == pytest.approx(fd, rel=1e-4, abs=1e-5)
+
+
+def test_slip_is_clipped_to_unit_interval():
+    c = RigCurve()
+    assert c.mu(-0.5) == c.mu(0.0)
+    assert c.mu(1.7) == c.mu(1.0)
+
+
+def test_road_profile_by_time_and_distance():
+    road = RoadProfile(("rough-ice", "compact-snow", "dry-asphalt"), (0.0, 0.5, 1.0))
+    assert [road.segment_at(t, 0.0) for t in (0.0, 0.4999, 0.5, 0.99, 1.0, 7.0)] == [
+        0, 0, 1, 1, 2, 2]
+    road_d = RoadProfile(("rig", "mf-snow"), (0.0, 10.0), by="distance")
+    assert road_d.segment_at(100.0, 9.99) == 0
+    assert road_d.segment_at(0.0, 10.0) == 1
+    assert road.references[1] == pytest.approx(get_surface("compact-snow").curve.peak[0])
+    fixed = RoadProfile.constant("rig", slip_ref=0.12)
+    assert fixed.references == (0.12,)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"names": ("rig",), "starts": (0.3,)}, r"segments\[0\].start = 0.3"),
+        ({"names": ("rig", "rig"), "starts": (0.0, 0.0)}, r"segments\[1\].start"),
+        ({"names": ("nope",), "starts": (0.0,)}, "unknown surface"),
+        ({"names": ("rig",), "starts": (0.0,), "slip_ref": 1.2}, r"slip_ref = 1.2.*\(0, 1\)"),
+        ({"names": ("burckhardt-ice",), "starts": (0.0,)}, "no interior peak"),
+    ],
+)
+def test_road_profile_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RoadProfile(**kwargs)

@@ -1,0 +1,74 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from abslab.fuzzy import Layout, firing, initial_theta, output, output_grid
+
+
+def hand_network(x1, x2, ca, sa, cb, sb, f):
+    """Eqs. (7)-(8) written out with loops."""
+    num = den = 0.0
+    for i in range(len(ca)):
+        for j in range(len(cb)):
+            w = math.exp(-(((x1 - ca[i]) / sa[i]) ** 2)) * math.exp(-(((x2 - cb[j]) / sb[j]) ** 2))
+            num += w * f[i][j]
+            den += w
+    return num / den
+
+
+def test_two_by_two_against_hand_computed_numbers():
+    lay = Layout(2, 2)
+    theta = np.array([-1.0, 1.0, 0.5, 2.0, 0.0, 3.0, 1.0, 1.0, 1.0, 2.0, 3.0, 4.0])
+    x1, x2 = 0.0, 1.0
+    # by hand: μA = [e^-4, e^-0.25], μB = [e^-1, e^-4]
+    w = np.array([[math.exp(-5), math.exp(-8)], [math.exp(-1.25), math.exp(-4.25)]])
+    expect = float((w * np.array([[1, 2], [3, 4]])).sum() / w.sum())
+    tau, wbar = output(lay, theta, x1, x2)
+    assert tau == pytest.approx(expect, rel=1e-13)
+    assert tau == pytest.approx(0.923980 / 0.307842, abs=1e-5)  # sums worked by hand
+    assert wbar.sum() == pytest.approx(1.0)
+    assert np.allclose(wbar, w / w.sum(), rtol=1e-13)
+
+
+@given(
+    x1=st.floats(-3, 3), x2=st.floats(-3, 3),
+    seed=st.integers(0, 2**31 - 1), i=st.integers(1, 5), j=st.integers(1, 5),
+)
+def test_output_equals_loop_formula(x1, x2, seed, i, j):
+    rng = np.random.default_rng(seed)
+    lay = Layout(i, j)
+    theta = initial_theta(lay)
+    ca, sa, cb, sb, f = lay.split(theta)
+    ca += rng.normal(0, 0.2, i)
+    sa[:] = rng.uniform(0.2, 2, i)
+    sb[:] = rng.uniform(0.2, 2, j)
+    f[:] = rng.normal(0, 3, (i, j))
+    tau, _ = output(lay, theta, x1, x2)
+    assert tau == pytest.approx(hand_network(x1, x2, ca, sa, cb, sb, f), rel=1e-9, abs=1e-12)
+    assert float(output_grid(lay, theta, np.array([x1]), np.array([x2]))[0]) == pytest.approx(tau)
+
+
+def test_far_inputs_do_not_divide_zero_by_zero():
+    lay = Layout(3, 3)
+    theta = initial_theta(lay, sigma=0.1)
+    tau, wbar = output(lay, theta, 1e3, -1e3)
+    assert math.isfinite(tau) and wbar.sum() == pytest.approx(1.0)
+    # the nearest rule (largest c_A, smallest c_B) takes all the weight
+    assert wbar[2, 0] == pytest.approx(1.0)
+
+
+def test_layout_and_initial_parameters():
+    lay = Layout(3, 3)
+    th = initial_theta(lay)
+    assert lay.size == 21 == th.size
+    ca, sa, cb, sb, f = lay.split(th)
+    assert np.allclose(ca, [-1, 0, 1]) and np.allclose(sa, 1.0) and np.all(f == 0)
+    assert np.array_equal(cb, ca) and np.array_equal(sb, sa)
+    assert lay.names()[:3] == ["cA0", "cA1", "cA2"] and lay.names()[-1] == "f22"
+    _, a, b = firing(lay, th, 0.5, -0.5)
+    assert np.allclose(a, [1.5, 0.5, -0.5]) and np.allclose(b, [0.5, -0.5, -1.5])
+    with pytest.raises(ValueError, match="I = 0"):
+        Layout(0, 3)

@@ -1,0 +1,116 @@
+"""The paper's claims, stated as numbers, on the paper scenario.
+
+The controller was tuned on the manual parameter set and runs on the Simulink set.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from abslab.config import scenario_from_dict, set_dotted
+from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
+from abslab.reproduce import reproduce
+from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {"pid": run_scenario(get_scenario("paper-pid")),
+            "nf": run_scenario(get_scenario("paper"))}
+
+
+def test_both_stop_and_neuro_fuzzy_tracks_slip_better(runs):
+    pid, nf = braking_metrics(runs["pid"]), braking_metrics(runs["nf"])
+    assert pid["status"] == nf["status"] == "terminated"
+    assert nf["iae"] < 0.6 * pid["iae"]
+    assert nf["rmse"] < pid["rmse"]
+    # on each of the two long phases (ice, snow) too
+    for ph in ("0:rough-ice", "1:compact-snow"):
+        assert nf["phases"][ph]["iae"] < pid["phases"][ph]["iae"]
+
+
+def test_reference_follows_the_surface_peaks(runs):
+    r = runs["nf"]
+    for seg, lam_star in enumerate((math.tan(1) / 4, math.tan(1) / 5)):
+        assert np.allclose(r["slip_ref"][r["surface"] == seg], lam_star, atol=1e-6)
+    assert np.flatnonzero(np.diff(r["surface"]))[:2] * 5e-4 == pytest.approx([0.4995, 0.9995])
+
+
+def test_learning_error_reaches_zero_in_finite_time_and_stays_near_it(runs):
+    lm = learning_metrics(runs["nf"])
+    assert 0.0 < lm["t_h"] < 0.1
+    assert lm["reaching_fraction"] > 0.9  # τc·τ̇c < 0 on the way
+    for ph in ("0:rough-ice", "1:compact-snow"):
+        b = lm["band_by_phase"][ph]
+        assert b["settled_duration"] > 0.3
+        assert b["band_rel"] < 0.05  # |τc| < 5 % of |τc(0)| from t_h + 0.1 s on
+
+
+def test_network_takes_over_except_near_road_changes(runs):
+    lm = learning_metrics(runs["nf"])
+    assert lm["pd_share"] < 0.25
+    assert lm["pd_share_near_changes"] > 2 * lm["pd_share"]
+    r = runs["nf"]
+    quiet = (r.t > 0.2) & (r.t < 0.5)
+    assert np.mean(np.abs(r["ctrl.tau_n"][quiet])) > 5 * np.mean(np.abs(r["ctrl.tau_c"][quiet]))
+
+
+def test_phase_trajectory_approaches_the_sliding_line(runs):
+    r = runs["nf"]
+    sc = get_scenario("paper")
+    chi = sc.controller.kp / sc.controller.kd
+    assert np.allclose(r["ctrl.S_p"], r["ctrl.de"] + chi * r["ctrl.e"])
+    d = sliding_line_distance(r, chi, 0.22)
+    t = r.t[r.t <= 0.22]
+    assert d[(t > 0.11)].max() < 0.05 * d[:6].max()
+
+
+def test_large_initial_error_is_recovered():
+    r = run_scenario(get_scenario("paper-large-error"))
+    assert r.terminated and r["slip"][0] == pytest.approx(0.9)
+    late = (r.t > 0.8) & (r["surface"] == 1)
+    assert np.sqrt(np.mean((r["slip_ref"] - r["slip"])[late] ** 2)) < 0.01
+
+
+@given(
+    kp=st.floats(0.1, 10), kd=st.floats(0.002, 0.1), k_out=st.floats(0.0, 100.0),
+    k_int=st.floats(0.0, 3000.0), alpha=st.floats(0.1, 50.0), slip0=st.floats(0.0, 0.95),
+    speed=st.floats(5.0, 30.0), variant=st.sampled_from(["paper", "follow"]),
+    bl=st.sampled_from([0.0, 0.05]),
+)
+def test_no_nan_or_inf_in_any_signal(kp, kd, k_out, k_int, alpha, slip0, speed, variant, bl):
+    d = builtin_dict("paper")
+    for k, v in {"controller.kp": kp, "controller.kd": kd, "controller.k_out": k_out,
+                 "controller.k_int": k_int, "controller.network.learning.alpha": alpha,
+                 "controller.network.learning.variant": variant,
+                 "controller.network.learning.boundary_layer": bl,
+                 "initial.slip": slip0, "initial.speed": speed, "sim.t_max": 0.6}.items():
+        set_dotted(d, k, v)
+    r = run_scenario(scenario_from_dict(d))
+    assert r.status in ("terminated", "truncated")
+    for k, v in r.signals.items():
+        assert np.all(np.isfinite(v)), k
+
+
+def test_reproduce_writes_figures_metrics_and_report(tmp_path):
+    payload = reproduce(tmp_path, progress=None)
+    for f in ("fig3_slip.png", "fig4_control.png", "fig5_phase.png", "metrics.json",
+              "report.md", "signals_paper.parquet", "signals_paper_pid.csv",
+              "signals_paper_manifest.json"):
+        assert (tmp_path / f).stat().st_size > 500, f
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    nf = m["runs"]["neuro-fuzzy"]
+    for key in ("iae", "ise", "rmse", "stop_time", "stop_distance", "phases"):
+        assert key in nf and key in m["runs"]["PID alone"]
+    for key in ("pd_share", "t_h", "reaching_fraction"):
+        assert key in nf["learning"]
+    th = nf["theorem"]
+    assert set(th) >= {"bounds", "eq25", "measured", "t_h_measured"}
+    assert "B_r_eq25" in th["bounds"] and "B_q_measured" in th["bounds"]
+    report = (tmp_path / "report.md").read_text()
+    assert "Theorem 1" in report and "| claim |" in report
+    assert len(payload["claims"]) >= 8
