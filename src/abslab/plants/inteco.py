@@ -14,9 +14,8 @@ sgn(ω1), sgn(ω2) on the Coulomb terms are replaced at ω = 0 by stiction (Karn
 :func:`inteco_forces`): a wheel at rest stays at rest while its static friction and brake can
 hold it, which is what sgn() means physically and keeps the integration from chattering.
 Two actuator modes: ``"torque"`` takes the brake torque as the input (the paper's eq. (1)),
-[0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's DC-motor
-brake
-``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for ``u ≥ u0`` and 0 below.
+clipped to [0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's
+DC-motor brake ``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for ``u ≥ u0`` and 0 below.
 
 Well-definedness: slip follows the manual's piecewise definition and so stays in [0, 1]; it is
 0 when both rims are (numerically) at rest; the denominator of Fn is kept at least 5 % of
