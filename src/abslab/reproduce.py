@@ -46,8 +46,10 @@ def evaluate(results: dict[str, Result], nf_scenario: Scenario) -> dict[str, Any
         m = braking_metrics(r)
         if "ctrl.tau_n" in r.signals and label.startswith("neuro-fuzzy"):
             m["learning"] = learning_metrics(r, window=CHANGE_WINDOW)
-            m["theorem"] = theorem_check(
-                r, Layout(c.network.I, c.network.J), c.network.learning.alpha
+            lay = Layout(c.network.I, c.network.J)
+            m["theorem"] = theorem_check(r, lay, c.network.learning.alpha)
+            m["theorem_first_phase"] = theorem_check(
+                r, lay, c.network.learning.alpha, first_phase_only=True
             )
         m["phase_distance_ratio"] = _phase_shrink(r, chi)
         out[label] = m
@@ -98,16 +100,15 @@ def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
             "measure": "max distance to S_p=0 in [0.11, 0.22] s / at start",
             "value": nf["phase_distance_ratio"], "holds": nf["phase_distance_ratio"] < PHASE_SHRINK,
         },
-        {
-            "claim": "α satisfies condition (19), bounds by (25)",
-            "measure": "α required by (19)", "value": th["eq25"]["alpha_required_eq19"],
-            "holds": th["eq25"]["eq19_satisfied"],
-        },
-        {
-            "claim": "α satisfies condition (19), bounds measured along the run",
-            "measure": "α required by (19)", "value": th["measured"]["alpha_required_eq19"],
-            "holds": th["measured"]["eq19_satisfied"],
-        },
+        *[
+            {
+                "claim": f"α satisfies condition (19), bounds {how}, {t['window']}",
+                "measure": "α required by (19)", "value": t[key]["alpha_required_eq19"],
+                "holds": t[key]["eq19_satisfied"],
+            }
+            for t in (nf["theorem_first_phase"], th)
+            for key, how in (("eq25", "by (25)"), ("measured", "measured"))
+        ],
     ]
     if "neuro-fuzzy, large initial error" in metrics:
         le = metrics["neuro-fuzzy, large initial error"]
@@ -147,10 +148,28 @@ def phase_table(metrics: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _theorem_lines(th: dict[str, Any]) -> list[str]:
+    b = th["bounds"]
+    lines = [
+        f"### Bounds over the {th['window']} (to t = {_fmt(th['window_end'])} s)", "",
+        ", ".join(f"{k} = {_fmt(v)}" for k, v in b.items()), "",
+        f"- learning gain α = {_fmt(th['alpha'])}; |τc(0)| = {_fmt(th['tau_c0_abs'])}; "
+        f"measured t_h = {_fmt(th['t_h_measured'])} s",
+    ]
+    for label in ("eq25", "measured"):
+        d = th[label]
+        lines.append(
+            f"- B_r, B_q {'by (25)' if label == 'eq25' else 'measured'}: 1 − 8 B_q B_f = "
+            f"{_fmt(d['1-8BqBf'])}; (19) requires α > {_fmt(d['alpha_required_eq19'])}: "
+            f"{'satisfied' if d['eq19_satisfied'] else 'NOT satisfied'}; predicted t_h ≤ "
+            f"{_fmt(d['t_h_bound'])} s"
+        )
+    return [*lines, ""]
+
+
 def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenario) -> str:
     """The report that sets the measured numbers against the paper's claims."""
-    th = metrics["neuro-fuzzy"]["theorem"]
-    b = th["bounds"]
+    nf = metrics["neuro-fuzzy"]
     lines = [
         "# abslab reproduce: the paper's simulation study",
         "",
@@ -163,25 +182,13 @@ def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenar
           f"{'yes' if r['holds'] else '**no**'} |" for r in rows],
         "",
         "## Theorem 1 on this run", "",
-        "Bounds estimated from the run: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in b.items()),
-        "",
-        f"- learning gain α = {_fmt(th['alpha'])}; |τc(0)| = {_fmt(th['tau_c0_abs'])}; "
-        f"measured t_h = {_fmt(th['t_h_measured'])} s",
-    ]
-    for label in ("eq25", "measured"):
-        d = th[label]
-        lines.append(
-            f"- B_r, B_q {'by (25)' if label == 'eq25' else 'measured'}: 1 − 8 B_q B_f = "
-            f"{_fmt(d['1-8BqBf'])}; (19) requires α > {_fmt(d['alpha_required_eq19'])}: "
-            f"{'satisfied' if d['eq19_satisfied'] else 'NOT satisfied'}; predicted t_h ≤ "
-            f"{_fmt(d['t_h_bound'])} s"
-        )
-    lines += [
-        "",
+        *_theorem_lines(nf["theorem_first_phase"]),
+        *_theorem_lines(nf["theorem"]),
         "Condition (19) is sufficient, not necessary: where it fails, the convergence seen",
         "above is not covered by the theorem's guarantee. (25) divides by B_σ, an upper",
         "bound on σ, so it is no upper bound on r and q; the measured maxima of (24) are the",
-        "honest figures. See docs/paper.md.",
+        "honest figures. (19) is written with B_τ, the proof's (29)-(30) with B_τ̇; the t_h",
+        "bound here uses B_τ̇ as in (29). See docs/paper.md.",
         "",
     ]
     return "\n".join(lines)

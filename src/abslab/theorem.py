@@ -22,19 +22,31 @@ from abslab.metrics import reaching_time
 from abslab.result import Result
 
 
-def theorem_check(res: Result, layout: Layout, alpha: float) -> dict[str, Any]:
-    """Estimate Theorem 1's bounds from a neuro-fuzzy run; evaluate (19) and the t_h bound."""
+def theorem_check(
+    res: Result, layout: Layout, alpha: float, *, first_phase_only: bool = False
+) -> dict[str, Any]:
+    """Estimate Theorem 1's bounds from a neuro-fuzzy run; evaluate (19) and the t_h bound.
+
+    With ``first_phase_only`` the bounds are taken over the samples before the first road
+    change: the theorem is about one plant and one reference, and a reference step makes ė,
+    hence x2 and its derivative, jump by orders of magnitude.
+    """
     names = layout.names()
-    theta = np.stack([res[f"ctrl.{n}"] for n in names], axis=1)
+    n = len(res.t)
+    if first_phase_only:
+        seg = res["surface"]
+        changes = np.flatnonzero(np.diff(seg) != 0)
+        n = int(changes[0]) + 1 if changes.size else n
+    theta = np.stack([res[f"ctrl.{k}"][:n] for k in names], axis=1)
     i, j = layout.I, layout.J
     ca, sa = theta[:, :i], theta[:, i:2 * i]
     cb, sb = theta[:, 2 * i:2 * i + j], theta[:, 2 * i + j:2 * i + 2 * j]
     f = theta[:, 2 * i + 2 * j:]
-    x1, x2 = res["ctrl.x1"], res["ctrl.x2"]
+    x1, x2 = res["ctrl.x1"][:n], res["ctrl.x2"][:n]
     ts = float(res.t[1] - res.t[0])
     dx1 = np.diff(x1, prepend=x1[0]) / ts
     dx2 = np.diff(x2, prepend=x2[0]) / ts
-    tau = res["ctrl.tau"]
+    tau = res["ctrl.tau"][:n]
     dtau = np.diff(tau, prepend=tau[0]) / ts
     a = (x1[:, None] - ca) / sa
     b = (x2[:, None] - cb) / sb
@@ -57,7 +69,9 @@ def theorem_check(res: Result, layout: Layout, alpha: float) -> dict[str, Any]:
     bounds["B_q_eq25"] = 2 * (bx + bc) / bs**3
     tc0 = abs(float(res["ctrl.tau_c"][0]))
     out: dict[str, Any] = {"alpha": alpha, "bounds": bounds, "tau_c0_abs": tc0,
-                           "t_h_measured": reaching_time(res)}
+                           "t_h_measured": reaching_time(res),
+                           "window": "first road phase" if first_phase_only else "whole run",
+                           "window_end": float(res.t[n - 1])}
     for label in ("eq25", "measured"):
         br, bq = bounds[f"B_r_{label}"], bounds[f"B_q_{label}"]
         bf = bounds["B_f"]
