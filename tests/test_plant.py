@@ -10,7 +10,8 @@ from abslab.errors import ConfigError
 from abslab.friction import KIND_BURCKHARDT, RigCurve
 from abslab.plants.inteco import PARAMETER_SETS, IntecoParams, IntecoRig, slip_and_sign
 from abslab.roads import RoadProfile
-from abslab.simulate import rk4_step, simulate
+from abslab.plants.inteco import inteco_advance
+from abslab.simulate import simulate
 
 RIG = RigCurve()
 
@@ -91,15 +92,11 @@ def test_free_run_down_matches_analytic_solution():
     # ω(t) = (ω0 + M0/d) exp(−d t / J) − M0/d
     plant = IntecoRig("manual")
     zero = np.zeros(6)  # Burckhardt with c1 = c3 = 0: μ ≡ 0
-
-    def f(x, dx):
-        plant.rhs(x, 0.0, KIND_BURCKHARDT, zero, dx)
-
     x = np.array([150.0, 120.0, 0.0, 0.0])
     work = np.empty((5, 4))
     h, n = 1e-3, 5000
-    for _ in range(n):
-        rk4_step(f, x, h, work)
+    for _ in range(n // 10):  # 10 RK4 sub-steps per call, as the simulator does per sample
+        inteco_advance(x, 0.0, False, plant.p, KIND_BURCKHARDT, zero, 10 * h, 10)
     t = h * n
     prm = plant.params
     for w0, d, m0, j, got in ((150.0, prm.d1, prm.M10, prm.J1, x[0]),

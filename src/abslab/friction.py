@@ -2,15 +2,17 @@
 
 Each curve is a frozen parameter object with vectorized :meth:`FrictionCurve.mu` and
 :meth:`FrictionCurve.dmu` (the slope dμ/dλ) and a numerically located peak
-:attr:`FrictionCurve.peak`.  The formulas themselves are plain functions of floats or arrays
-(:func:`curve_mu`) selected by an integer ``kind`` and a flat parameter vector, so that the
-closed-loop simulator, the plots and any compiled core evaluate the very same code.
+:attr:`FrictionCurve.peak`.  The formulas themselves are compiled scalar functions
+(:func:`mu_scalar`, :func:`dmu_scalar`) selected by an integer ``kind`` and a flat parameter
+vector, so that the closed-loop simulator, the plots and the batch runner evaluate the very
+same code.
 
 The slip argument is the braking slip λ ∈ [0, 1]; values outside are clipped to that interval.
 """
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 from typing import ClassVar
 
@@ -19,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import minimize_scalar
 
+from abslab._jit import jit
 from abslab.errors import NoInteriorPeakError
 
 #: Slip interval on which :attr:`FrictionCurve.peak` searches for the maximum.  The upper end
@@ -35,8 +38,9 @@ N_CURVE_PARAMS = 6
 FloatOrArray = float | NDArray[np.float64]
 
 
-def curve_mu(kind: int, cp: NDArray[np.float64], lam: FloatOrArray) -> FloatOrArray:
-    """Evaluate μ(λ) of a curve given by its integer kind and flat parameter vector.
+@jit
+def mu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
+    """μ(λ) of the curve given by its integer kind and flat parameter vector.
 
     Parameters
     ----------
@@ -45,40 +49,64 @@ def curve_mu(kind: int, cp: NDArray[np.float64], lam: FloatOrArray) -> FloatOrAr
     cp
         Parameter vector of length :data:`N_CURVE_PARAMS` (see each curve's ``params``).
     lam
-        Slip, scalar or array; clipped to [0, 1].
+        Slip; clipped to [0, 1].
     """
-    lam = np.minimum(np.maximum(lam, 0.0), 1.0)
+    lam = min(max(lam, 0.0), 1.0)
     if kind == KIND_RIG:
         w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
         lp = lam**p
-        return w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam  # type: ignore[no-any-return]
+        return w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam
     if kind == KIND_BURCKHARDT:
-        c1, c2, c3 = cp[0], cp[1], cp[2]
-        return c1 * (1.0 - np.exp(-c2 * lam)) - c3 * lam  # type: ignore[no-any-return]
+        return cp[0] * (1.0 - math.exp(-cp[1] * lam)) - cp[2] * lam
     b, c, d, e = cp[0], cp[1], cp[2], cp[3]
     z = b * lam
-    return d * np.sin(c * np.arctan(z - e * (z - np.arctan(z))))  # type: ignore[no-any-return]
+    return d * math.sin(c * math.atan(z - e * (z - math.atan(z))))
 
 
-def curve_dmu(kind: int, cp: NDArray[np.float64], lam: FloatOrArray) -> FloatOrArray:
-    """Evaluate the slope dμ/dλ of a curve (same arguments as :func:`curve_mu`)."""
-    lam = np.minimum(np.maximum(lam, 0.0), 1.0)
+@jit
+def dmu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
+    """Slope dμ/dλ (same arguments as :func:`mu_scalar`)."""
+    lam = min(max(lam, 0.0), 1.0)
     if kind == KIND_RIG:
         w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
         lp = lam**p
         # d/dλ [λ^p / (a + λ^p)] = a p λ^(p-1) / (a + λ^p)^2, written without λ^(p-1) so that
         # λ = 0 needs no special case (p > 1 for the rig, so the slope there is w1).
-        safe = np.maximum(lam, 1e-300)
-        frac = a * p * lp / safe / (a + lp) ** 2
-        return w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1  # type: ignore[no-any-return]
+        frac = a * p * lp / max(lam, 1e-300) / (a + lp) ** 2
+        return w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1
     if kind == KIND_BURCKHARDT:
-        c1, c2, c3 = cp[0], cp[1], cp[2]
-        return c1 * c2 * np.exp(-c2 * lam) - c3  # type: ignore[no-any-return]
+        return cp[0] * cp[1] * math.exp(-cp[1] * lam) - cp[2]
     b, c, d, e = cp[0], cp[1], cp[2], cp[3]
     z = b * lam
-    phi = z - e * (z - np.arctan(z))
+    phi = z - e * (z - math.atan(z))
     dphi = b * (1.0 - e + e / (1.0 + z * z))
-    return d * np.cos(c * np.arctan(phi)) * c / (1.0 + phi * phi) * dphi  # type: ignore[no-any-return]
+    return d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi
+
+
+@jit
+def _map_curve(kind: int, cp: NDArray[np.float64], lam: NDArray[np.float64],
+               slope: bool) -> NDArray[np.float64]:
+    out = np.empty(lam.size)
+    flat = lam.ravel()
+    for i in range(flat.size):
+        out[i] = dmu_scalar(kind, cp, flat[i]) if slope else mu_scalar(kind, cp, flat[i])
+    return out
+
+
+def curve_mu(kind: int, cp: NDArray[np.float64], lam: ArrayLike) -> FloatOrArray:
+    """Vectorized :func:`mu_scalar`: a float for a scalar, an array of the same shape else."""
+    a = np.asarray(lam, dtype=float)
+    if a.ndim == 0:
+        return float(mu_scalar(kind, cp, float(a)))
+    return _map_curve(kind, cp, a, False).reshape(a.shape)
+
+
+def curve_dmu(kind: int, cp: NDArray[np.float64], lam: ArrayLike) -> FloatOrArray:
+    """Vectorized :func:`dmu_scalar`."""
+    a = np.asarray(lam, dtype=float)
+    if a.ndim == 0:
+        return float(dmu_scalar(kind, cp, float(a)))
+    return _map_curve(kind, cp, a, True).reshape(a.shape)
 
 
 class FrictionCurve(BaseModel):
@@ -95,13 +123,11 @@ class FrictionCurve(BaseModel):
 
     def mu(self, lam: ArrayLike) -> FloatOrArray:
         """Adhesion coefficient μ at slip ``lam`` (scalar or array)."""
-        out = curve_mu(self.kind, self.params, np.asarray(lam, dtype=float))
-        return float(out) if np.ndim(out) == 0 else out
+        return curve_mu(self.kind, self.params, lam)
 
     def dmu(self, lam: ArrayLike) -> FloatOrArray:
         """Slope dμ/dλ at slip ``lam`` (scalar or array)."""
-        out = curve_dmu(self.kind, self.params, np.asarray(lam, dtype=float))
-        return float(out) if np.ndim(out) == 0 else out
+        return curve_dmu(self.kind, self.params, lam)
 
     @cached_property
     def peak(self) -> tuple[float, float]:

@@ -12,10 +12,13 @@ from every centre.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+from abslab._jit import jit
 
 Array = NDArray[np.float64]
 
@@ -74,33 +77,78 @@ def initial_theta(
     return th
 
 
-def firing(layout: Layout, theta: Array, x1: float, x2: float) -> tuple[Array, Array, Array]:
-    """Normalized firing strengths W̄ (I×J) and the scaled offsets A = (x1−c_A)/σ_A, B.
+@jit
+def ts_firing(
+    I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
+) -> None:
+    """Write W̄ (flat, row-major I×J) and the offsets A = (x1 − c_A)/σ_A, B into the buffers.
 
-    Raises no error for any finite input: W̄ is a softmax and sums to 1.
+    ``b`` has room for 2J values: B in the first J, exp(−B²) (shifted) as scratch in the rest.
+    The product T-norm (7) factorizes, W_ij = exp(−A_i²) exp(−B_j²), so I + J exponentials
+    suffice.  Each factor is shifted by its input's smallest A², B² before exponentiating,
+    which W/ΣW cancels exactly, so W̄ sums to 1 and never turns into 0/0 for any finite input.
     """
-    ca, sa, cb, sb, _ = layout.split(theta)
-    a = (x1 - ca) / sa
-    b = (x2 - cb) / sb
-    k = a[:, None] ** 2 + b[None, :] ** 2
-    w = np.exp(-(k - k.min()))
-    return w / w.sum(), a, b
+    amin = math.inf
+    for i in range(I):
+        a[i] = (x1 - theta[i]) / theta[I + i]
+        amin = min(amin, a[i] * a[i])
+    bmin = math.inf
+    for j in range(J):
+        b[j] = (x2 - theta[2 * I + j]) / theta[2 * I + J + j]
+        bmin = min(bmin, b[j] * b[j])
+    for j in range(J):
+        b[J + j] = math.exp(-(b[j] * b[j] - bmin))
+    total = 0.0
+    for i in range(I):
+        ea = math.exp(-(a[i] * a[i] - amin))
+        for j in range(J):
+            w = ea * b[J + j]
+            wbar[i * J + j] = w
+            total += w
+    inv = 1.0 / total
+    for n in range(I * J):
+        wbar[n] *= inv
+
+
+@jit
+def ts_output(
+    I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
+) -> float:
+    """Network output τn = Σ f_ij W̄_ij (eq. 8); W̄, A, B are left in the buffers."""
+    ts_firing(I, J, theta, x1, x2, wbar, a, b)
+    off = 2 * I + 2 * J
+    tau = 0.0
+    for n in range(I * J):
+        tau += theta[off + n] * wbar[n]
+    return tau
+
+
+@jit
+def _output_many(I: int, J: int, theta: Array, x1: Array, x2: Array) -> Array:
+    out = np.empty(x1.size)
+    wbar, a, b = np.empty(I * J), np.empty(I), np.empty(2 * J)
+    for n in range(x1.size):
+        out[n] = ts_output(I, J, theta, x1[n], x2[n], wbar, a, b)
+    return out
+
+
+def firing(layout: Layout, theta: Array, x1: float, x2: float) -> tuple[Array, Array, Array]:
+    """Normalized firing strengths W̄ (I×J) and the scaled offsets A = (x1−c_A)/σ_A, B."""
+    wbar, a, b = np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
+    ts_firing(layout.I, layout.J, theta, float(x1), float(x2), wbar, a, b)
+    return wbar.reshape(layout.I, layout.J), a, b[:layout.J]
 
 
 def output(layout: Layout, theta: Array, x1: float, x2: float) -> tuple[float, Array]:
-    """Network output τn = Σ f_ij W̄_ij (eq. 8) and W̄."""
-    wbar, _, _ = firing(layout, theta, x1, x2)
-    f = layout.split(theta)[4]
-    return float((f * wbar).sum()), wbar
+    """Network output τn = Σ f_ij W̄_ij (eq. 8) and W̄ (I×J)."""
+    wbar, a, b = np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
+    tau = ts_output(layout.I, layout.J, theta, float(x1), float(x2), wbar, a, b)
+    return float(tau), wbar.reshape(layout.I, layout.J)
 
 
-def output_grid(layout: Layout, theta: Array, x1: Array, x2: Array) -> Array:
-    """Vectorized τn over arrays of inputs (any broadcastable shapes)."""
-    ca, sa, cb, sb, f = layout.split(theta)
+def output_grid(layout: Layout, theta: Array, x1: ArrayLike, x2: ArrayLike) -> Array:
+    """τn over arrays of inputs (any broadcastable shapes), e.g. for a control-surface plot."""
     x1b, x2b = np.broadcast_arrays(np.asarray(x1, float), np.asarray(x2, float))
-    a = (x1b[..., None] - ca) / sa
-    b = (x2b[..., None] - cb) / sb
-    k = a[..., :, None] ** 2 + b[..., None, :] ** 2
-    k = k - k.min(axis=(-2, -1), keepdims=True)
-    w = np.exp(-k)
-    return np.asarray((w * f).sum(axis=(-2, -1)) / w.sum(axis=(-2, -1)))
+    flat = _output_many(layout.I, layout.J, theta, np.ascontiguousarray(x1b).ravel(),
+                        np.ascontiguousarray(x2b).ravel())
+    return np.asarray(flat.reshape(x1b.shape))

@@ -19,6 +19,10 @@ Guards, each counted: (17) divides by x − c, so |x − c| is kept at least ``e
 [sigma_min, B_sigma]; centres in [−B_c, B_c]; consequents in [−B_f, B_f] (elementwise boxes,
 the simplest projection that keeps the norms of (10)-(11) bounded).  The laws are integrated
 by forward Euler once per sample.
+
+The compiled functions (:func:`law_rates`, :func:`law_project`, :func:`law_step`) take the law
+packed by :meth:`LearningLaw.packed`; the Python functions of the same names without ``law_``
+wrap them.
 """
 
 from __future__ import annotations
@@ -29,13 +33,18 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from abslab._jit import jit
 from abslab.errors import check_range
-from abslab.fuzzy import Layout, firing
+from abslab.fuzzy import Layout, ts_firing
 
 Array = NDArray[np.float64]
 
-#: Names of the guard/projection counters, in the order of :func:`learn_step`'s count vector.
+#: Names of the guard/projection counters, in the order of the count vector.
 COUNTER_NAMES = ("guard_x_c", "proj_sigma", "proj_c", "proj_f")
+
+# positions in the packed law vector
+_VARIANT, _BL, _EPS, _SMIN, _BSIG, _BC, _BF, _GAMMA, _NU = range(1, 10)
+N_LAW = 10
 
 
 @dataclass(frozen=True)
@@ -45,7 +54,7 @@ class LearningLaw:
     Attributes
     ----------
     alpha
-        Learning gain α > 0 [units of τ per second].
+        Learning gain α > 0 [units of τ per second] (the initial value when adaptive).
     variant
         ``"paper"`` for eqs. (16)-(18); ``"follow"`` for centres following the inputs.
     boundary_layer
@@ -82,85 +91,134 @@ class LearningLaw:
         check_range("learning.gamma", self.gamma, ge=0.0)
         check_range("learning.nu", self.nu, ge=0.0)
 
+    def packed(self) -> Array:
+        """The law as the flat vector the compiled functions take."""
+        return np.array([
+            self.alpha, 1.0 if self.variant == "follow" else 0.0, self.boundary_layer, self.eps,
+            self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma, self.nu,
+        ])
+
     def switching(self, tau_c: float) -> float:
         """sgn(τc), or sat(τc/φ) with a boundary layer."""
-        if self.boundary_layer > 0.0:
-            return float(min(1.0, max(-1.0, tau_c / self.boundary_layer)))
-        return float(np.sign(tau_c))
+        return float(switching(self.boundary_layer, float(tau_c)))
+
+
+@jit
+def switching(boundary_layer: float, tau_c: float) -> float:
+    """sgn(τc) for φ = 0, else sat(τc/φ)."""
+    if boundary_layer > 0.0:
+        return min(1.0, max(-1.0, tau_c / boundary_layer))
+    return 1.0 if tau_c > 0.0 else (-1.0 if tau_c < 0.0 else 0.0)
+
+
+@jit
+def law_rates(
+    lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
+    dx1: float, dx2: float, tau_c: float, counts: NDArray[np.int64],
+    wbar: Array, a: Array, b: Array, out: Array, have_firing: bool,
+) -> None:
+    """Write dθ/dt into ``out``; ``counts[0]`` counts guarded divisors of (17).
+
+    ``dx1``, ``dx2`` are the input derivatives, used only by the ``"follow"`` variant;
+    ``wbar``, ``a``, ``b`` are buffers of sizes I·J, I, 2J; with ``have_firing`` they already
+    hold W̄ for this θ and input (the controller has just evaluated τn), else they are filled.
+    """
+    if not have_firing:
+        ts_firing(I, J, theta, x1, x2, wbar, a, b)
+    g = alpha * switching(lawp[_BL], tau_c)
+    eps = lawp[_EPS]
+    follow = lawp[_VARIANT] > 0.5
+    for inp in range(2):
+        n = I if inp == 0 else J
+        c0 = 0 if inp == 0 else 2 * I
+        s0 = I if inp == 0 else 2 * I + J
+        x = x1 if inp == 0 else x2
+        dx = dx1 if inp == 0 else dx2
+        for k in range(n):
+            c, s = theta[c0 + k], theta[s0 + k]
+            d = x - c
+            if follow:
+                out[c0 + k] = dx
+                out[s0 + k] = -(s**3) / (d * d + eps) * g
+            else:
+                if abs(d) < eps:
+                    counts[0] += 1
+                    d = eps if d >= 0.0 else -eps
+                out[c0 + k] = -g / s
+                out[s0 + k] = -g / d
+    ww = 0.0
+    for m in range(I * J):
+        ww += wbar[m] * wbar[m]
+    off = 2 * I + 2 * J
+    gw = -g / ww
+    for m in range(I * J):
+        out[off + m] = gw * wbar[m]
+
+
+@jit
+def law_project(lawp: Array, I: int, J: int, theta: Array, counts: NDArray[np.int64]) -> None:
+    """Clip θ into the bounds in place, counting each clipped σ, c and f."""
+    smin, bsig, bc, bf = lawp[_SMIN], lawp[_BSIG], lawp[_BC], lawp[_BF]
+    for k in range(I + J):
+        ci = k if k < I else 2 * I + (k - I)
+        si = I + k if k < I else 2 * I + J + (k - I)
+        if theta[si] < smin or theta[si] > bsig:
+            counts[1] += 1
+            theta[si] = min(max(theta[si], smin), bsig)
+        if theta[ci] < -bc or theta[ci] > bc:
+            counts[2] += 1
+            theta[ci] = min(max(theta[ci], -bc), bc)
+    off = 2 * I + 2 * J
+    for m in range(I * J):
+        if theta[off + m] < -bf or theta[off + m] > bf:
+            counts[3] += 1
+            theta[off + m] = min(max(theta[off + m], -bf), bf)
+
+
+@jit
+def law_step(
+    lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
+    dx1: float, dx2: float, tau_c: float, ts: float, counts: NDArray[np.int64],
+    wbar: Array, a: Array, b: Array, rates_buf: Array, have_firing: bool,
+) -> float:
+    """One Euler step of the law over ``ts``, in place on θ (then projected); returns new α."""
+    law_rates(lawp, I, J, theta, alpha, x1, x2, dx1, dx2, tau_c, counts, wbar, a, b,
+              rates_buf, have_firing)
+    for m in range(theta.size):
+        theta[m] += ts * rates_buf[m]
+    law_project(lawp, I, J, theta, counts)
+    if lawp[_GAMMA] > 0.0:
+        alpha = max(alpha + ts * lawp[_GAMMA] * (abs(tau_c) - lawp[_NU] * alpha), 1e-12)
+    return alpha
+
+
+def _buffers(layout: Layout) -> tuple[Array, Array, Array]:
+    return np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
 
 
 def rates(
-    law: LearningLaw,
-    layout: Layout,
-    theta: Array,
-    alpha: float,
-    x1: float,
-    x2: float,
-    dx1: float,
-    dx2: float,
-    tau_c: float,
-    counts: NDArray[np.int64],
+    law: LearningLaw, layout: Layout, theta: Array, alpha: float, x1: float, x2: float,
+    dx1: float, dx2: float, tau_c: float, counts: NDArray[np.int64],
 ) -> Array:
-    """Time derivative of ``theta`` under the law; increments ``counts[0]`` per guarded divisor.
-
-    ``dx1``, ``dx2`` are the input derivatives, used only by the ``"follow"`` variant.
-    """
-    ca, sa, cb, sb, _ = layout.split(theta)
-    wbar, _, _ = firing(layout, theta, x1, x2)
-    g = alpha * law.switching(tau_c)
+    """Time derivative of ``theta`` under the law (a new array); see :func:`law_rates`."""
     out = np.empty_like(theta)
-    dca, dsa, dcb, dsb, df = layout.split(out)
-    eps = law.eps
-    for x, dx, c, s, dc, ds in ((x1, dx1, ca, sa, dca, dsa), (x2, dx2, cb, sb, dcb, dsb)):
-        d = x - c
-        if law.variant == "paper":
-            small = np.abs(d) < eps
-            counts[0] += int(small.sum())
-            d_safe = np.where(small, np.where(d >= 0.0, eps, -eps), d)
-            dc[:] = -g / s
-            ds[:] = -g / d_safe
-        else:
-            dc[:] = dx
-            ds[:] = -(s**3) / (d * d + eps) * g
-    df[:] = -g * wbar / float((wbar * wbar).sum())
+    law_rates(law.packed(), layout.I, layout.J, theta, float(alpha), float(x1), float(x2),
+              float(dx1), float(dx2), float(tau_c), counts, *_buffers(layout), out, False)
     return out
 
 
 def project(law: LearningLaw, layout: Layout, theta: Array, counts: NDArray[np.int64]) -> None:
-    """Clip ``theta`` into the bounds in place, counting each group where a clip acted."""
-    ca, sa, cb, sb, f = layout.split(theta)
-    for k, (arr, lo, hi) in enumerate(
-        (
-            (np.concatenate([sa, sb]), law.sigma_min, law.B_sigma),
-            (np.concatenate([ca, cb]), -law.B_c, law.B_c),
-            (f.ravel(), -law.B_f, law.B_f),
-        ),
-        start=1,
-    ):
-        counts[k] += int(((arr < lo) | (arr > hi)).sum())
-    np.clip(sa, law.sigma_min, law.B_sigma, out=sa)
-    np.clip(sb, law.sigma_min, law.B_sigma, out=sb)
-    np.clip(ca, -law.B_c, law.B_c, out=ca)
-    np.clip(cb, -law.B_c, law.B_c, out=cb)
-    np.clip(f, -law.B_f, law.B_f, out=f)
+    """Clip ``theta`` into the law's bounds in place (see :func:`law_project`)."""
+    law_project(law.packed(), layout.I, layout.J, theta, counts)
 
 
 def learn_step(
-    law: LearningLaw,
-    layout: Layout,
-    theta: Array,
-    alpha: float,
-    x1: float,
-    x2: float,
-    dx1: float,
-    dx2: float,
-    tau_c: float,
-    Ts: float,
-    counts: NDArray[np.int64],
+    law: LearningLaw, layout: Layout, theta: Array, alpha: float, x1: float, x2: float,
+    dx1: float, dx2: float, tau_c: float, Ts: float, counts: NDArray[np.int64],
 ) -> tuple[Array, float]:
     """One Euler step of the law over ``Ts``: returns the new (projected) θ and α."""
-    new = theta + Ts * rates(law, layout, theta, alpha, x1, x2, dx1, dx2, tau_c, counts)
-    project(law, layout, new, counts)
-    if law.gamma > 0.0:
-        alpha = max(alpha + Ts * law.gamma * (abs(tau_c) - law.nu * alpha), 1e-12)
-    return new, alpha
+    new = theta.copy()
+    a = law_step(law.packed(), layout.I, layout.J, new, float(alpha), float(x1), float(x2),
+                 float(dx1), float(dx2), float(tau_c), float(Ts), counts, *_buffers(layout),
+                 np.empty_like(theta), False)
+    return new, float(a)

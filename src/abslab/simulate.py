@@ -5,48 +5,163 @@ t_k (by time or by travelled distance), (2) stops if the car's rim speed is belo
 or t_k has reached ``t_max``, (3) hands the controller a :class:`Measurement`, (4) holds its
 command over [t_k, t_k + Ts) and integrates the plant there by ``substeps`` fixed RK4 steps
 with the surface of step (1).  Wheel speeds are clipped at 0 after each RK4 step.
+
+Built-in controllers run inside one compiled loop (:func:`run_loop`); any other controller
+is stepped from Python by :func:`_python_loop`.  Both call the same compiled functions for
+the road, the measurement, the plant and, through the controllers, the control laws, and a
+test runs one scenario through both and compares every signal.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab.controllers.base import Controller, Measurement
+from abslab._jit import jit
+from abslab.controllers.base import (
+    KIND_CONSTANT,
+    KIND_RELAY,
+    Controller,
+    ControllerSpec,
+    Measurement,
+)
+from abslab.controllers.scheme import scheme_step
+from abslab.controllers.simple import relay_step
 from abslab.errors import ConfigError, check_range
-from abslab.plants.inteco import IntecoRig, slip_and_sign
+from abslab.friction import N_CURVE_PARAMS
+from abslab.plants.inteco import IntecoRig, inteco_advance, slip_and_sign
 from abslab.result import Result, Status
 from abslab.roads import RoadProfile
 
 Array = NDArray[np.float64]
 
-
-def rk4_step(f: Callable[[Array, Array], None], x: Array, h: float, work: Array) -> None:
-    """Advance ``x`` in place by one classical RK4 step of size ``h`` for x' = f(x).
-
-    ``f(x, dx)`` writes the derivative into ``dx``; ``work`` is scratch of shape (5, n).
-    """
-    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    f(x, k1)
-    np.multiply(k1, 0.5 * h, out=xt)
-    xt += x
-    f(xt, k2)
-    np.multiply(k2, 0.5 * h, out=xt)
-    xt += x
-    f(xt, k3)
-    np.multiply(k3, h, out=xt)
-    xt += x
-    f(xt, k4)
-    x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 PLANT_SIGNALS = (
     "t", "omega1", "omega2", "M1", "distance", "v_car", "v_wheel", "slip", "slip_ref", "mu",
     "Fn", "Ft", "command", "command_applied", "surface",
 )
+N_PLANT_SIGNALS = len(PLANT_SIGNALS)
+
+ST_TRUNCATED, ST_TERMINATED, ST_BAD_STATE, ST_BAD_COMMAND, ST_BAD_MEASUREMENT = range(5)
+
+
+@jit
+def segment_index(starts: Array, by_distance: bool, t: float, distance: float) -> int:
+    """Index of the road segment in force at time ``t`` and travelled ``distance``."""
+    x = distance if by_distance else t
+    k = 0
+    for i in range(1, starts.size):
+        if x >= starts[i]:
+            k = i
+    return k
+
+
+@jit
+def sample(rows: Array, k: int, x: Array, ua: float, pwm: bool, p: Array, kind: int,
+           cp: Array, ts: float, substeps: int, t: float, ref: float, u: float,
+           seg: int) -> None:
+    """Write row ``k`` of :data:`PLANT_SIGNALS` at time ``t``, then advance ``x`` over ``ts``."""
+    rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4] = t, x[0], x[1], x[2], x[3]
+    rows[k, 5], rows[k, 6] = p[1] * x[1], p[0] * x[0]
+    lam, mu, fn, ft = inteco_advance(x, ua, pwm, p, kind, cp, ts, substeps)
+    rows[k, 7], rows[k, 8], rows[k, 9] = lam, ref, mu
+    rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13] = fn, ft, u, ua
+    rows[k, 14] = float(seg)
+
+
+@jit
+def run_loop(
+    x: Array, p: Array, pwm: bool, lo: float, hi: float,
+    starts: Array, by_distance: bool, kinds: NDArray[np.int64], cps: Array, refs: Array,
+    ts: float, substeps: int, n_max: int, v_stop: float,
+    ckind: int, cpar: Array, cst: Array, counts: NDArray[np.int64], theta: Array,
+    lawp: Array, I: int, J: int, cwork: Array,
+    rows: Array, crow: Array,
+) -> tuple[int, int]:
+    """The whole run, compiled.  Returns (samples done, status code ``ST_…``).
+
+    ``x`` is advanced in place; ``rows`` (n_max × 15) and ``crow`` (n_max × n_signals) get
+    the plant and controller signals of each sample.
+    """
+    r1, r2 = p[0], p[1]
+    status = ST_TRUNCATED
+    k = 0
+    seg_now = 0
+    cp = cps[0]
+    while True:
+        t = k * ts
+        finite = True
+        for i in range(x.size):
+            if not math.isfinite(x[i]):
+                finite = False
+        if not finite:
+            status = ST_BAD_STATE
+            break
+        seg = segment_index(starts, by_distance, t, x[3])
+        if seg != seg_now:
+            seg_now = seg
+            cp = cps[seg]
+        kind, ref = kinds[seg], refs[seg]
+        v_car = r2 * x[1]
+        if v_car < v_stop:
+            status = ST_TERMINATED
+            break
+        if k == n_max:
+            break
+        lam_meas, _ = slip_and_sign(v_car, r1 * x[0])
+        if not (math.isfinite(lam_meas) and math.isfinite(ref)):
+            status = ST_BAD_MEASUREMENT
+            break
+        if ckind == KIND_CONSTANT:
+            u = cpar[0]
+        elif ckind == KIND_RELAY:
+            u = relay_step(cpar[0], cpar[1], cpar[2], lam_meas)
+        else:
+            u = scheme_step(cpar, cst, counts, theta, lawp, I, J, lam_meas, ref, ts, lo, hi,
+                            crow, k, cwork)
+        if not math.isfinite(u):
+            status = ST_BAD_COMMAND
+            break
+        ua = min(max(u, lo), hi)
+        if not pwm:
+            x[2] = ua
+        sample(rows, k, x, ua, pwm, p, kind, cp, ts, substeps, t, ref, u, seg)
+        k += 1
+    return k, status
+
+
+def _python_loop(plant: IntecoRig, road: RoadProfile, controller: Controller, x: Array,
+                 ts: float, substeps: int, n_max: int, v_stop: float, rows: Array,
+                 crow: Array) -> tuple[int, int, str]:
+    starts = np.asarray(road.starts, dtype=float)
+    by_d = road.by == "distance"
+    curves = [(s.curve.kind, s.curve.params) for s in road.surfaces]
+    refs = road.references
+    p = plant.p
+    lo, hi = plant.command_range
+    k = 0
+    while True:
+        t = k * ts
+        if not np.all(np.isfinite(x)):
+            return k, ST_BAD_STATE, ""
+        seg = int(segment_index(starts, by_d, t, float(x[3])))
+        kind, cp = curves[seg]
+        v_car = float(p[1] * x[1])
+        if v_car < v_stop:
+            return k, ST_TERMINATED, ""
+        if k == n_max:
+            return k, ST_TRUNCATED, ""
+        lam_meas, _ = slip_and_sign(v_car, float(p[0] * x[0]))
+        u = float(controller.step(Measurement(t, float(x[0]), float(x[1]), lam_meas, refs[seg])))
+        if not math.isfinite(u):
+            return k, ST_BAD_COMMAND, ""
+        ua = min(max(u, lo), hi)
+        if not plant.pwm:
+            x[2] = ua
+        crow[k] = controller.signals()
+        sample(rows, k, x, ua, plant.pwm, p, kind, cp, ts, substeps, t, refs[seg], u, seg)
+        k += 1
 
 
 def simulate(
@@ -62,6 +177,7 @@ def simulate(
     v_stop: float = 0.5,
     seed: int | None = 0,
     config: dict[str, object] | None = None,
+    compiled: bool = True,
 ) -> Result:
     """Run one closed-loop braking manoeuvre.
 
@@ -86,6 +202,9 @@ def simulate(
         Seed of the run's random generator (handed to the controller).
     config
         Plain-data description stored in the result's manifest.
+    compiled
+        Use the compiled loop when the controller supports it (built-in controllers do);
+        ``False`` steps the controller from Python (same results, slower).
 
     Returns
     -------
@@ -102,56 +221,60 @@ def simulate(
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
     if int(substeps) != substeps or substeps < 1:
         raise ConfigError(f"sim.substeps = {substeps!r}: must be an integer >= 1")
+    substeps = int(substeps)
     rng = np.random.default_rng(seed)
     controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     n_max = math.floor(t_max / Ts + 1e-9)
-    refs = road.references
-    curves = [(s.curve.kind, s.curve.params) for s in road.surfaces]
     x = plant.initial_state(speed, slip0)
-    r1, r2 = plant.params.r1, plant.params.r2
-    n_sig = len(PLANT_SIGNALS)
-    rows = np.empty((n_max, n_sig))
+    rows = np.empty((n_max, N_PLANT_SIGNALS))
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
-    crow = np.empty((n_max, len(names)))
-    work = np.empty((5, x.size))
-    h = Ts / substeps
-    status: Status = "truncated"
+    crow = np.zeros((n_max, len(names)))
+    spec = controller.compiled_spec() if compiled else None
     reason = ""
-    k = 0
-    for k in range(n_max + 1):
-        t = k * Ts
-        if not np.all(np.isfinite(x)):
-            status, reason = "failed", f"non-finite plant state {x.tolist()} at t = {t:.6g} s"
-            break
-        seg = road.segment_at(t, float(x[3]))
-        kind, cp = curves[seg]
-        v_car = r2 * x[1]
-        if v_car < v_stop:
-            status = "terminated"
-            break
-        if k == n_max:
-            break
-        lam_meas, _ = slip_and_sign(v_car, r1 * x[0])
-        meas = Measurement(t, float(x[0]), float(x[1]), lam_meas, refs[seg])
-        u = float(controller.step(meas))
-        if not math.isfinite(u):
-            status, reason = "failed", f"controller returned command {u!r} at t = {t:.6g} s"
-            break
-        ua = plant.apply_command(x, u)
-        lam, mu, fn, ft = plant.forces(x, kind, cp)
-        rows[k] = (t, x[0], x[1], x[2], x[3], v_car, r1 * x[0], lam, refs[seg], mu, fn, ft,
-                   u, ua, seg)
-        crow[k] = controller.signals()
-
-        def f(xs: Array, dx: Array, _u: float = ua, _k: int = kind, _cp: Array = cp) -> None:
-            plant.rhs(xs, _u, _k, _cp, dx)
-
-        for _ in range(substeps):
-            rk4_step(f, x, h, work)
-            plant.project(x)
+    if spec is not None:
+        k, code = _run_compiled(plant, road, spec, x, Ts, substeps, n_max, v_stop, rows, crow)
+    else:
+        k, code, reason = _python_loop(plant, road, controller, x, Ts, substeps, n_max,
+                                       v_stop, rows, crow)
+    status, reason = _status(code, reason, k * Ts, x)
     signals = {n: rows[:k, i].copy() for i, n in enumerate(PLANT_SIGNALS)}
     signals.update({n: crow[:k, i].copy() for i, n in enumerate(names)})
     return Result(
         signals=signals, status=status, t_end=k * Ts, final_state=x.copy(),
         config=config or {}, seed=seed, reason=reason, surface_names=road.names,
     )
+
+
+def road_arrays(road: RoadProfile) -> tuple[Array, bool, NDArray[np.int64], Array, Array]:
+    """The road as the compiled loop takes it: starts, by-distance flag, kinds, curves, refs."""
+    surf = road.surfaces
+    return (
+        np.asarray(road.starts, dtype=float), road.by == "distance",
+        np.array([s.curve.kind for s in surf], dtype=np.int64),
+        np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
+        np.asarray(road.references, dtype=float),
+    )
+
+
+def _run_compiled(plant: IntecoRig, road: RoadProfile, spec: ControllerSpec, x: Array,
+                  ts: float, substeps: int, n_max: int, v_stop: float, rows: Array,
+                  crow: Array) -> tuple[int, int]:
+    starts, by_d, kinds, cps, refs = road_arrays(road)
+    lo, hi = plant.command_range
+    k, code = run_loop(
+        x, plant.p, plant.pwm, lo, hi, starts, by_d, kinds, cps, refs, ts, substeps, n_max,
+        v_stop, spec.kind, spec.params, spec.state, spec.counts, spec.theta, spec.law,
+        spec.I, spec.J, spec.work, rows, crow if crow.shape[1] else np.zeros((n_max, 1)),
+    )
+    return int(k), int(code)
+
+
+def _status(code: int, reason: str, t: float, x: Array) -> tuple[Status, str]:
+    if code == ST_TERMINATED:
+        return "terminated", reason
+    if code == ST_TRUNCATED:
+        return "truncated", reason
+    what = {ST_BAD_STATE: f"non-finite plant state {x.tolist()}",
+            ST_BAD_COMMAND: "controller returned a non-finite command",
+            ST_BAD_MEASUREMENT: "non-finite measurement"}[code]
+    return "failed", reason or f"{what} at t = {t:.6g} s"

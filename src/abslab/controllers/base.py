@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from abslab.errors import SensorError
 
@@ -43,6 +45,32 @@ class Measurement:
                 raise SensorError(f"measurement.{name} = {v!r} at t = {self.t}: must be finite")
 
 
+KIND_CONSTANT, KIND_RELAY, KIND_SCHEME = 0, 1, 2
+
+
+class ControllerSpec(NamedTuple):
+    """A built-in controller's arrays, as the compiled closed loop takes them.
+
+    The arrays are the controller's own (not copies): a compiled run leaves the controller in
+    the state a step-by-step run would.
+    """
+
+    kind: int
+    params: NDArray[np.float64]
+    state: NDArray[np.float64]
+    counts: NDArray[np.int64]
+    theta: NDArray[np.float64]
+    law: NDArray[np.float64]
+    I: int
+    J: int
+    work: NDArray[np.float64]
+
+
+def _empty_spec(kind: int, params: NDArray[np.float64]) -> ControllerSpec:
+    z = np.zeros(1)
+    return ControllerSpec(kind, params, z, np.zeros(1, dtype=np.int64), z, z, 0, 0, z)
+
+
 class Controller(ABC):
     """A sampled slip controller.
 
@@ -76,6 +104,14 @@ class Controller(ABC):
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
         return {"kind": self.name}
+
+    def compiled_spec(self) -> ControllerSpec | None:
+        """The arrays for the compiled closed loop, or ``None`` to be stepped from Python.
+
+        Only built-in controllers have one; a user-defined controller is stepped by the
+        simulator's Python loop, which uses the same compiled plant functions.
+        """
+        return None
 
     def _finite_on(self, on: float | None) -> float:
         hi = self.command_range[1] if on is None else on

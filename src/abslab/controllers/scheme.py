@@ -22,10 +22,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab.controllers.base import Controller, Measurement
+from abslab._jit import jit
+from abslab.controllers.base import KIND_SCHEME, Controller, ControllerSpec, Measurement
 from abslab.errors import check_range
-from abslab.fuzzy import Layout, initial_theta, output
-from abslab.learning import COUNTER_NAMES, LearningLaw, learn_step
+from abslab.fuzzy import Layout, initial_theta, ts_output
+from abslab.learning import COUNTER_NAMES, LearningLaw, law_step
 
 
 class NetworkSpec:
@@ -72,6 +73,89 @@ class NetworkSpec:
                 f"I = {I}, J = {J}"
             )
         self.theta0 = th
+
+
+# layout of the parameter and state vectors of scheme_step
+_KP, _KD, _KOUT, _KINT, _AF, _NET, _ESC, _DESC, _FREEZE = range(9)
+_EPREV, _HAVE, _DE, _X2PREV, _INT, _ALPHA, _FROZEN = range(7)
+N_BASE_SIGNALS = 7
+N_NET_SIGNALS = 4 + len(COUNTER_NAMES)
+
+
+@jit
+def scheme_step(
+    cp: NDArray[np.float64],
+    st: NDArray[np.float64],
+    counts: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    lawp: NDArray[np.float64],
+    I: int,
+    J: int,
+    slip: float,
+    slip_ref: float,
+    ts: float,
+    lo: float,
+    hi: float,
+    sig: NDArray[np.float64],
+    row: int,
+    work: NDArray[np.float64],
+) -> float:
+    """One sample of the block diagram; returns the command and writes the signals to ``sig``.
+
+    ``sig`` is 2-D and gets the signals in row ``row``.
+
+    ``cp`` and ``st`` are the parameter and state vectors (layouts ``_KP``… and ``_EPREV``…);
+    ``theta`` is updated in place by the learning law when the network is on.  ``sig`` gets
+    e, ė, τc, τn, τ, ∫τ, S_p and, with the network, x1, x2, α, frozen count, the guard counts
+    and θ as used in this sample.
+    """
+    e = slip_ref - slip
+    if st[_HAVE] > 0.5:
+        st[_DE] = cp[_AF] * st[_DE] + (1.0 - cp[_AF]) * (e - st[_EPREV]) / ts
+    st[_EPREV] = e
+    st[_HAVE] = 1.0
+    de = st[_DE]
+    tau_c = cp[_KD] * de + cp[_KP] * e
+    net = cp[_NET] > 0.5
+    nr = I * J
+    x1 = 0.0
+    x2 = 0.0
+    tau_n = 0.0
+    if net:
+        wbar, a, b = work[0:nr], work[nr:nr + I], work[nr + I:nr + I + 2 * J]
+        x1 = e / cp[_ESC]
+        x2 = de / cp[_DESC]
+        tau_n = ts_output(I, J, theta, x1, x2, wbar, a, b)
+    tau = tau_c - tau_n
+    integral = st[_INT] + ts * tau
+    u = cp[_KOUT] * tau + cp[_KINT] * integral
+    sat_hi = u > hi
+    sat_lo = u < lo
+    if (sat_hi and tau > 0.0) or (sat_lo and tau < 0.0):
+        integral = st[_INT]
+        u = cp[_KOUT] * tau + cp[_KINT] * integral
+    st[_INT] = integral
+    sig[row, 0], sig[row, 1], sig[row, 2], sig[row, 3] = e, de, tau_c, tau_n
+    sig[row, 4], sig[row, 5], sig[row, 6] = tau, integral, de + cp[_KP] / cp[_KD] * e
+    if net:
+        dx1 = de / cp[_ESC]
+        dx2 = (x2 - st[_X2PREV]) / ts
+        st[_X2PREV] = x2
+        off = N_BASE_SIGNALS + N_NET_SIGNALS
+        for m in range(theta.size):
+            sig[row, off + m] = theta[m]
+        # Learning moves τ towards sgn(τc); while the command is saturated on that side the
+        # move cannot act and would only wind the network up (see freeze_when_saturated).
+        if cp[_FREEZE] > 0.5 and ((sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)):
+            st[_FROZEN] += 1.0
+        else:
+            st[_ALPHA] = law_step(lawp, I, J, theta, st[_ALPHA], x1, x2, dx1, dx2, tau_c, ts,
+                                  counts, wbar, a, b,
+                                  work[nr + I + 2 * J:nr + I + 2 * J + theta.size], True)
+        sig[row, 7], sig[row, 8], sig[row, 9], sig[row, 10] = x1, x2, st[_ALPHA], st[_FROZEN]
+        for m in range(counts.size):
+            sig[row, 11 + m] = float(counts[m])
+    return u
 
 
 class SlipControlScheme(Controller):
@@ -121,64 +205,51 @@ class SlipControlScheme(Controller):
     def reset(self, *, Ts: float, command_range: tuple[float, float],  # noqa: D102
               rng: np.random.Generator | None = None) -> None:
         super().reset(Ts=Ts, command_range=command_range, rng=rng)
-        self._e_prev: float | None = None
-        self._x2_prev = 0.0
-        self._de = 0.0
-        self._integral = 0.0
-        self._a = self.derivative_tf / (self.derivative_tf + Ts)
-        self._last: tuple[float, ...] = ()
-        if self.network is not None:
-            self.theta = self.network.theta0.copy()
-            self.alpha = self.network.law.alpha
-            self.counts = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
-            self.frozen = 0
+        net = self.network
+        af = self.derivative_tf / (self.derivative_tf + Ts)
+        self._cp = np.array([
+            self.kp, self.kd, self.k_out, self.k_int, af, 0.0 if net is None else 1.0,
+            1.0 if net is None else net.e_scale, 1.0 if net is None else net.de_scale,
+            1.0 if net is not None and net.freeze_when_saturated else 0.0,
+        ])
+        self._st = np.zeros(7)
+        self._counts = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
+        if net is None:
+            self._I = self._J = 0
+            self.theta = np.zeros(0)
+            self._law = np.zeros(1)
+        else:
+            self._I, self._J = net.layout.I, net.layout.J
+            self.theta = net.theta0.copy()
+            self._law = net.law.packed()
+            self._st[_ALPHA] = net.law.alpha
+        self._work = np.zeros(self._I * self._J + self._I + 2 * self._J + self.theta.size + 1)
+        self._sig = np.zeros((1, len(self.signal_names)))
+
+    @property
+    def alpha(self) -> float:
+        """Current learning gain (changes only with an adaptive law)."""
+        return float(self._st[_ALPHA])
+
+    @property
+    def counts(self) -> NDArray[np.int64]:
+        """Guard and projection counts so far (see :data:`abslab.learning.COUNTER_NAMES`)."""
+        return self._counts
 
     def step(self, m: Measurement) -> float:  # noqa: D102
         m.check()
-        e = m.slip_ref - m.slip
-        if self._e_prev is not None:
-            self._de = self._a * self._de + (1.0 - self._a) * (e - self._e_prev) / self.Ts
-        self._e_prev = e
-        de = self._de
-        tau_c = self.kd * de + self.kp * e
-        tau_n = 0.0
-        net = self.network
-        if net is not None:
-            x1, x2 = e / net.e_scale, de / net.de_scale
-            tau_n, _ = output(net.layout, self.theta, x1, x2)
-        tau = tau_c - tau_n
         lo, hi = self.command_range
-        integral = self._integral + self.Ts * tau
-        u = self.k_out * tau + self.k_int * integral
-        sat_hi, sat_lo = u > hi, u < lo
-        if (sat_hi and tau > 0.0) or (sat_lo and tau < 0.0):
-            integral = self._integral
-            u = self.k_out * tau + self.k_int * integral
-        self._integral = integral
-        extra: tuple[float, ...] = ()
-        if net is not None:
-            dx1, dx2 = de / net.e_scale, (x2 - self._x2_prev) / self.Ts
-            self._x2_prev = x2
-            theta_used = self.theta
-            # Learning moves τ towards sgn(τc); while the command is saturated on that side the
-            # move cannot act and would only wind the network up (see freeze_when_saturated).
-            frozen = net.freeze_when_saturated and (
-                (sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)
-            )
-            if frozen:
-                self.frozen += 1
-            else:
-                self.theta, self.alpha = learn_step(
-                    net.law, net.layout, self.theta, self.alpha, x1, x2, dx1, dx2, tau_c,
-                    self.Ts, self.counts,
-                )
-            extra = (x1, x2, self.alpha, float(self.frozen), *self.counts.astype(float),
-                     *theta_used)
-        self._last = (e, de, tau_c, tau_n, tau, integral, de + self.chi * e, *extra)
-        return u
+        return float(scheme_step(
+            self._cp, self._st, self._counts, self.theta, self._law, self._I, self._J,
+            m.slip, m.slip_ref, self.Ts, lo, hi, self._sig, 0, self._work,
+        ))
+
+    def compiled_spec(self) -> ControllerSpec:  # noqa: D102
+        return ControllerSpec(KIND_SCHEME, self._cp, self._st, self._counts, self.theta,
+                              self._law, self._I, self._J, self._work)
 
     def signals(self) -> tuple[float, ...]:  # noqa: D102
-        return self._last
+        return tuple(self._sig[0].tolist())
 
     def describe(self) -> dict[str, object]:  # noqa: D102
         d: dict[str, object] = {

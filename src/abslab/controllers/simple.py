@@ -2,8 +2,24 @@
 
 from __future__ import annotations
 
-from abslab.controllers.base import Controller, Measurement
+import numpy as np
+
+from abslab._jit import jit
+from abslab.controllers.base import (
+    KIND_CONSTANT,
+    KIND_RELAY,
+    Controller,
+    ControllerSpec,
+    Measurement,
+    _empty_spec,
+)
 from abslab.errors import check_range
+
+
+@jit
+def relay_step(switch_slip: float, on: float, off: float, slip: float) -> float:
+    """The relay law: ``on`` below the switch point, ``off`` at or above it."""
+    return on if slip < switch_slip else off
 
 
 class Relay(Controller):
@@ -27,9 +43,18 @@ class Relay(Controller):
         self.on = on
         self.off = off
 
+    def reset(self, *, Ts: float, command_range: tuple[float, float],  # noqa: D102
+              rng: np.random.Generator | None = None) -> None:
+        super().reset(Ts=Ts, command_range=command_range, rng=rng)
+        self._params = np.array([self.switch_slip, self._finite_on(self.on), self.off])
+
     def step(self, m: Measurement) -> float:  # noqa: D102
         m.check()
-        return self._finite_on(self.on) if m.slip < self.switch_slip else self.off
+        p = self._params
+        return float(relay_step(p[0], p[1], p[2], m.slip))
+
+    def compiled_spec(self) -> ControllerSpec:  # noqa: D102
+        return _empty_spec(KIND_RELAY, self._params)
 
     def describe(self) -> dict[str, object]:  # noqa: D102
         return {"kind": self.name, "switch_slip": self.switch_slip, "on": self.on, "off": self.off}
@@ -45,6 +70,9 @@ class Constant(Controller):
 
     def step(self, m: Measurement) -> float:  # noqa: D102
         return self.value
+
+    def compiled_spec(self) -> ControllerSpec:  # noqa: D102
+        return _empty_spec(KIND_CONSTANT, np.array([self.value]))
 
     def describe(self) -> dict[str, object]:  # noqa: D102
         return {"kind": self.name, "value": self.value}

@@ -33,7 +33,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from abslab.errors import ConfigError
-from abslab.friction import curve_mu
+from abslab._jit import jit
+from abslab.friction import mu_scalar
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
 
@@ -114,6 +115,7 @@ PARAMETER_SETS: dict[str, IntecoParams] = {
 }
 
 
+@jit
 def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
     """Slip λ ∈ [0, 1] and friction direction σ from the two rim speeds (manual's definition).
 
@@ -131,8 +133,9 @@ def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
     return (v_wheel - v_car) / v_wheel, -1.0
 
 
-def inteco_forces(
-    x: NDArray[np.float64], p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
+@jit
+def forces_s(
+    w1: float, w2: float, m1: float, p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
 ) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, Fn [N], Ft = μ Fn [N] and whether the brake holds the wheel locked.
 
@@ -142,11 +145,10 @@ def inteco_forces(
     forwards with the sliding formula.  This keeps a locked wheel locked instead of letting
     sgn(ω1) flip inside the integration stages.
     """
-    w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
     r1, r2, d1 = p[0], p[1], p[4]
     m10, mg, ell, sphi, cphi = p[6], p[8], p[9], p[14], p[15]
     lam, sig = slip_and_sign(r2 * w2, r1 * max(w1, 0.0))
-    mu = sig * float(curve_mu(kind, cp, lam))
+    mu = sig * mu_scalar(kind, cp, lam)
     den = max(ell * (sphi - mu * cphi), 0.05 * ell * sphi)
     if w1 <= 0.0:
         fn_stuck = mg / max(den - mu * r1, 0.05 * ell * sphi)
@@ -156,6 +158,39 @@ def inteco_forces(
     return lam, mu, fn, mu * fn, False
 
 
+@jit
+def deriv_s(
+    w1: float, w2: float, m1: float, u: float, pwm: bool, p: NDArray[np.float64], kind: int,
+    cp: NDArray[np.float64],
+) -> tuple[float, float, float, float]:
+    """Derivatives (ω1', ω2', M1', s') at the state (ω1, ω2, M1), as scalars."""
+    r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    _, _, _, ft, stuck = forces_s(w1, w2, m1, p, kind, cp)
+    dw1 = 0.0 if stuck else (ft * r1 - d1 * max(w1, 0.0) - (m10 + m1)) / j1
+    drive2 = -ft * r2 - d2 * max(w2, 0.0)
+    if w2 > 0.0:
+        dw2 = (drive2 - m20) / j2
+    elif abs(drive2) > m20:  # the road wheel at rest: static friction M20 holds it up to M20
+        dw2 = (drive2 - math.copysign(m20, drive2)) / j2
+    else:
+        dw2 = 0.0
+    dm1 = 0.0
+    if pwm:
+        c31, b1, b2, u0 = p[10], p[11], p[12], p[13]
+        b = b1 * u + b2 if u >= u0 else 0.0
+        dm1 = c31 * (b - m1)
+    return dw1, dw2, dm1, r2 * max(w2, 0.0)
+
+
+@jit
+def inteco_forces(
+    x: NDArray[np.float64], p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
+) -> tuple[float, float, float, float, bool]:
+    """:func:`forces_s` at the state vector ``x``."""
+    return forces_s(x[IDX_W1], x[IDX_W2], x[IDX_M1], p, kind, cp)
+
+
+@jit
 def inteco_rhs(
     x: NDArray[np.float64],
     u: float,
@@ -178,26 +213,47 @@ def inteco_rhs(
     p
         Parameter vector from :meth:`IntecoParams.as_array`.
     kind, cp
-        Friction curve of the current surface (see :func:`abslab.friction.curve_mu`).
+        Friction curve of the current surface (see :func:`abslab.friction.mu_scalar`).
     dx
         Output array of length 4.
     """
-    w1, w2, m1 = x[IDX_W1], x[IDX_W2], x[IDX_M1]
-    r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    _, _, _, ft, stuck = inteco_forces(x, p, kind, cp)
-    dx[IDX_W1] = 0.0 if stuck else (ft * r1 - d1 * max(w1, 0.0) - (m10 + m1)) / j1
-    drive2 = -ft * r2 - d2 * max(w2, 0.0)
-    if w2 > 0.0:
-        dx[IDX_W2] = (drive2 - m20) / j2
-    else:  # the road wheel at rest: static friction M20 holds it up to its limit
-        dx[IDX_W2] = (drive2 - math.copysign(m20, drive2)) / j2 if abs(drive2) > m20 else 0.0
-    if pwm:
-        c31, b1, b2, u0 = p[10], p[11], p[12], p[13]
-        b = b1 * u + b2 if u >= u0 else 0.0
-        dx[IDX_M1] = c31 * (b - m1)
-    else:
-        dx[IDX_M1] = 0.0
-    dx[IDX_S] = r2 * max(w2, 0.0)
+    d = deriv_s(x[IDX_W1], x[IDX_W2], x[IDX_M1], u, pwm, p, kind, cp)
+    dx[IDX_W1], dx[IDX_W2], dx[IDX_M1], dx[IDX_S] = d
+
+
+@jit
+def inteco_advance(
+    x: NDArray[np.float64],
+    u: float,
+    pwm: bool,
+    p: NDArray[np.float64],
+    kind: int,
+    cp: NDArray[np.float64],
+    ts: float,
+    substeps: int,
+) -> tuple[float, float, float, float]:
+    """Advance ``x`` in place over one sample ``ts`` with the input held (zero-order hold).
+
+    ``substeps`` classical RK4 steps of size ts/substeps; the wheel speeds are clipped at zero
+    after each.  Returns slip, μ, Fn and Ft at the initial state (the first RK4 stage needs
+    them anyway, and the simulator records them).
+    """
+    h = ts / substeps
+    w1, w2, m1, s = x[IDX_W1], x[IDX_W2], x[IDX_M1], x[IDX_S]
+    lam0, mu0, fn0, ft0, _ = forces_s(w1, w2, m1, p, kind, cp)
+    for _ in range(substeps):
+        a1, a2, a3, a4 = deriv_s(w1, w2, m1, u, pwm, p, kind, cp)
+        b1, b2, b3, b4 = deriv_s(w1 + 0.5 * h * a1, w2 + 0.5 * h * a2, m1 + 0.5 * h * a3, u,
+                                 pwm, p, kind, cp)
+        c1, c2, c3, c4 = deriv_s(w1 + 0.5 * h * b1, w2 + 0.5 * h * b2, m1 + 0.5 * h * b3, u,
+                                 pwm, p, kind, cp)
+        e1, e2, e3, e4 = deriv_s(w1 + h * c1, w2 + h * c2, m1 + h * c3, u, pwm, p, kind, cp)
+        w1 = max(w1 + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + e1), 0.0)
+        w2 = max(w2 + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + e2), 0.0)
+        m1 = m1 + (h / 6.0) * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
+        s = s + (h / 6.0) * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
+    x[IDX_W1], x[IDX_W2], x[IDX_M1], x[IDX_S] = w1, w2, m1, s
+    return lam0, mu0, fn0, ft0
 
 
 class IntecoRig:
@@ -274,12 +330,10 @@ class IntecoRig:
         """Rim speeds (car = r2 ω2, wheel = r1 ω1) [m/s]."""
         return float(self.p[1] * x[IDX_W2]), float(self.p[0] * x[IDX_W1])
 
-    def project(self, x: NDArray[np.float64]) -> None:
-        """Keep the state physical after an integration step: wheel speeds never negative."""
-        if x[IDX_W1] < 0.0:
-            x[IDX_W1] = 0.0
-        if x[IDX_W2] < 0.0:
-            x[IDX_W2] = 0.0
+    def advance(self, x: NDArray[np.float64], u: float, kind: int, cp: NDArray[np.float64],
+                ts: float, substeps: int) -> None:
+        """Advance the state over one sample with the input held (see :func:`inteco_advance`)."""
+        inteco_advance(x, u, self.pwm, self.p, kind, cp, ts, substeps)
 
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
