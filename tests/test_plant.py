@@ -8,9 +8,14 @@ from hypothesis import strategies as st
 from abslab.controllers import Constant
 from abslab.errors import ConfigError
 from abslab.friction import KIND_BURCKHARDT, RigCurve
-from abslab.plants.inteco import PARAMETER_SETS, IntecoParams, IntecoRig, slip_and_sign
+from abslab.plants.inteco import (
+    PARAMETER_SETS,
+    IntecoParams,
+    IntecoRig,
+    inteco_advance,
+    slip_and_sign,
+)
 from abslab.roads import RoadProfile
-from abslab.plants.inteco import inteco_advance
 from abslab.simulate import simulate
 
 RIG = RigCurve()
@@ -93,7 +98,6 @@ def test_free_run_down_matches_analytic_solution():
     plant = IntecoRig("manual")
     zero = np.zeros(6)  # Burckhardt with c1 = c3 = 0: μ ≡ 0
     x = np.array([150.0, 120.0, 0.0, 0.0])
-    work = np.empty((5, 4))
     h, n = 1e-3, 5000
     for _ in range(n // 10):  # 10 RK4 sub-steps per call, as the simulator does per sample
         inteco_advance(x, 0.0, False, plant.p, KIND_BURCKHARDT, zero, 10 * h, 10)

@@ -55,12 +55,12 @@ def mu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
     if kind == KIND_RIG:
         w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
         lp = lam**p
-        return w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam
+        return float(w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam)
     if kind == KIND_BURCKHARDT:
-        return cp[0] * (1.0 - math.exp(-cp[1] * lam)) - cp[2] * lam
+        return float(cp[0] * (1.0 - math.exp(-cp[1] * lam)) - cp[2] * lam)
     b, c, d, e = cp[0], cp[1], cp[2], cp[3]
     z = b * lam
-    return d * math.sin(c * math.atan(z - e * (z - math.atan(z))))
+    return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))
 
 
 @jit
@@ -73,14 +73,14 @@ def dmu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
         # d/dλ [λ^p / (a + λ^p)] = a p λ^(p-1) / (a + λ^p)^2, written without λ^(p-1) so that
         # λ = 0 needs no special case (p > 1 for the rig, so the slope there is w1).
         frac = a * p * lp / max(lam, 1e-300) / (a + lp) ** 2
-        return w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1
+        return float(w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1)
     if kind == KIND_BURCKHARDT:
-        return cp[0] * cp[1] * math.exp(-cp[1] * lam) - cp[2]
+        return float(cp[0] * cp[1] * math.exp(-cp[1] * lam) - cp[2])
     b, c, d, e = cp[0], cp[1], cp[2], cp[3]
     z = b * lam
     phi = z - e * (z - math.atan(z))
     dphi = b * (1.0 - e + e / (1.0 + z * z))
-    return d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi
+    return float(d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi)
 
 
 @jit

@@ -155,7 +155,7 @@ def scheme_step(
         sig[row, 7], sig[row, 8], sig[row, 9], sig[row, 10] = x1, x2, st[_ALPHA], st[_FROZEN]
         for m in range(counts.size):
             sig[row, 11 + m] = float(counts[m])
-    return u
+    return float(u)
 
 
 class SlipControlScheme(Controller):

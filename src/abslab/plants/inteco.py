@@ -32,8 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from abslab.errors import ConfigError
 from abslab._jit import jit
+from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0

@@ -1,0 +1,273 @@
+"""Speed and memory of abslab's closed loop (not part of the test run).
+
+Run from a fresh install with the benchmark extra:
+
+    pip install -e ".[bench]" && python benchmarks/bench_closed_loop.py
+
+Prints a table and writes benchmarks/results/bench_<date>.json.  The machines this runs on are
+shared and noisy: every timing is the median of repeats, and comparisons are ratios measured
+in the same run.  Sections (each can be picked with --only NAME):
+
+- loop:      closed-loop control steps per second on one core, neuro-fuzzy with learning and
+             PID, at 1 RK4 step per sample and at the default 4;
+- batch:     batch throughput on all cores and its speed-up over one core;
+- nojit:     the same run uncompiled (NUMBA_DISABLE_JIT=1), as the ratio compilation buys;
+- simpful:   per-sample cost of the 3x3 TS network in simpful beside ours;
+- step:      latency of one Python-level controller.step() call (median, 99th percentile);
+- reproduce: cold (empty compile cache) and warm wall time of `abslab reproduce`;
+- memory:    peak RSS of a 10,000-run metrics-only batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from abslab.config import Scenario, set_dotted
+from abslab.controllers import Measurement
+from abslab.roads import RoadProfile
+from abslab.scenarios import build_controller, build_plant, builtin_dict, get_scenario
+from abslab.simulate import simulate
+
+HERE = Path(__file__).resolve().parent
+LONG_ROAD = RoadProfile.constant("rough-ice")  # one surface, so one run lasts ~20,000 samples
+
+
+def median_time(fn: Any, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench_loop(repeats: int) -> dict[str, Any]:
+    """Steps/s of whole simulate() calls, and of the compiled loop alone inside them."""
+    sim_mod = importlib.import_module("abslab.simulate")
+    compiled_loop = sim_mod.run_loop
+    loop_times: list[float] = []
+
+    def timed_loop(*a: Any) -> Any:  # the same compiled function, with a clock around it
+        t0 = time.perf_counter()
+        r = compiled_loop(*a)
+        loop_times.append(time.perf_counter() - t0)
+        return r
+
+    out: dict[str, Any] = {}
+    sim_mod.run_loop = timed_loop
+    try:
+        for name, label in (("paper", "neurofuzzy"), ("paper-pid", "pid")):
+            sc = get_scenario(name)
+            plant, ctrl = build_plant(sc), build_controller(sc)
+            for sub in (1, sc.sim.substeps):
+                simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=0.05, substeps=sub)  # warm
+                n = len(simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=20.0,
+                                 substeps=sub).t)
+                loop_times.clear()
+                dt = median_time(lambda p=plant, c=ctrl, k=sub: simulate(
+                    p, LONG_ROAD, c, speed=30.0, t_max=20.0, substeps=k), repeats)
+                lt = statistics.median(loop_times)
+                out[f"{label}_substeps{sub}"] = {
+                    "samples": n, "seconds": dt, "steps_per_s": n / dt,
+                    "loop_seconds": lt, "loop_steps_per_s": n / lt,
+                }
+    finally:
+        sim_mod.run_loop = compiled_loop
+    return out
+
+
+def _variants(n: int) -> list[Scenario]:
+    base = builtin_dict("paper")
+    scs = []
+    for i in range(n):
+        d = json.loads(json.dumps(base))
+        set_dotted(d, "initial.speed", 15.0 + 10.0 * (i % 97) / 97)
+        set_dotted(d, "controller.network.learning.alpha", 5.0 + (i % 7))
+        if i % 2:
+            d["controller"] = {"kind": "pid"}
+        scs.append(Scenario.model_validate(d))
+    return scs
+
+
+def bench_batch(n: int) -> dict[str, Any]:
+    from abslab.batch import simulate_batch
+
+    scs = _variants(n)
+    simulate_batch(scs[:4], workers=1)
+    cores = os.cpu_count() or 1
+    t1 = median_time(lambda: simulate_batch(scs, workers=1), 3)
+    tn = median_time(lambda: simulate_batch(scs, workers=cores), 3)
+    return {"runs": n, "cores": cores, "seconds_1_core": t1, "seconds_all_cores": tn,
+            "runs_per_s_all_cores": n / tn, "speedup": t1 / tn}
+
+
+def bench_nojit() -> dict[str, Any]:
+    code = (
+        "import time; from abslab.scenarios import get_scenario, build_plant, build_controller;"
+        "from abslab.simulate import simulate; from abslab.roads import RoadProfile;"
+        "sc = get_scenario('paper'); p, c = build_plant(sc), build_controller(sc);"
+        "road = RoadProfile.constant('rough-ice');"
+        "t0 = time.perf_counter(); r = simulate(p, road, c, speed=30.0, t_max=2.0, substeps=1);"
+        "print(len(r.t), time.perf_counter() - t0)"
+    )
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()
+    n, dt = int(out[0]), float(out[1])
+    return {"samples": n, "seconds": dt, "steps_per_s": n / dt}
+
+
+def bench_simpful(n: int) -> dict[str, Any]:
+    try:
+        import simpful as sf
+    except ImportError:
+        return {"skipped": "simpful not installed (pip install -e '.[bench]')"}
+    from abslab.fuzzy import Layout, initial_theta, output
+
+    lay = Layout(3, 3)
+    theta = initial_theta(lay)
+    ca, sa, cb, sb, f = lay.split(theta)
+    f[:] = np.arange(9).reshape(3, 3) * 0.1 - 0.4
+    fs = sf.FuzzySystem(operators=["AND_PRODUCT"], show_banner=False, verbose=False)
+    terms = ("n", "z", "p")
+    for var, c, s in (("e", ca, sa), ("de", cb, sb)):
+        sets = [sf.FuzzySet(function=sf.Gaussian_MF(float(c[k]), float(s[k]) / np.sqrt(2)),
+                            term=terms[k]) for k in range(3)]
+        fs.add_linguistic_variable(var, sf.LinguisticVariable(sets, universe_of_discourse=[-3, 3]))
+    rules = []
+    for i in range(3):
+        for j in range(3):
+            fs.set_crisp_output_value(f"f{i}{j}", float(f[i, j]))
+            rules.append(f"IF (e IS {terms[i]}) AND (de IS {terms[j]}) THEN (u IS f{i}{j})")
+    fs.add_rules(rules, verbose=False)
+    rng = np.random.default_rng(0)
+    xs = rng.uniform(-1.5, 1.5, (n, 2))
+
+    def run_simpful() -> list[float]:
+        res = []
+        for x1, x2 in xs:
+            fs.set_variable("e", x1, verbose=False)
+            fs.set_variable("de", x2, verbose=False)
+            res.append(fs.Sugeno_inference(["u"], ignore_warnings=True)["u"])
+        return res
+
+    def run_ours() -> list[float]:
+        return [output(lay, theta, x1, x2)[0] for x1, x2 in xs]
+
+    ours = run_ours()
+    theirs = run_simpful()
+    t_s = median_time(run_simpful, 3) / n
+    t_o = median_time(run_ours, 5) / n
+    from abslab.fuzzy import output_grid
+
+    t_v = median_time(lambda: output_grid(lay, theta, xs[:, 0], xs[:, 1]), 5) / n
+    return {"evaluations": n, "simpful_us": t_s * 1e6, "abslab_python_call_us": t_o * 1e6,
+            "abslab_compiled_us": t_v * 1e6, "ratio_simpful_over_python_call": t_s / t_o,
+            "ratio_simpful_over_compiled": t_s / t_v,
+            "max_abs_difference": float(np.max(np.abs(np.array(ours) - np.array(theirs))))}
+
+
+def bench_step(n: int) -> dict[str, Any]:
+    sc = get_scenario("paper")
+    ctrl = build_controller(sc)
+    ctrl.reset(Ts=5e-4, command_range=(0.0, float("inf")))
+    rng = np.random.default_rng(1)
+    slips = 0.35 + 0.05 * rng.standard_normal(n)
+    lat = np.empty(n)
+    clock = time.perf_counter_ns
+    for k in range(n):
+        m = Measurement(k * 5e-4, 180.0, 200.0, float(slips[k]), 0.389)
+        t0 = clock()
+        ctrl.step(m)
+        lat[k] = clock() - t0
+    lat = lat[n // 10:] / 1e3  # drop the first tenth (warm-up)
+    return {"calls": n, "median_us": float(np.median(lat)), "p99_us": float(np.percentile(lat, 99)),
+            "note": "Measurement built outside the timed call"}
+
+
+def bench_reproduce() -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cmd = [sys.executable, "-m", "abslab.cli", "reproduce", "--out", out]
+        times = []
+        for _ in range(3):  # first: empty cache (cold); then warm
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return {"cold_s": times[0], "warm_s": statistics.median(times[1:])}
+
+
+def bench_memory(n: int) -> dict[str, Any]:
+    code = (
+        f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
+        "from bench_closed_loop import _variants; from abslab.batch import simulate_batch;"
+        f"scs = _variants({n}); br = simulate_batch(scs, mode='metrics');"
+        "me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "ch = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss;"
+        "print(len(br.rows), br.n_failed, me, ch)"
+    )
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    rows, failed, me, ch = (int(v) for v in out)
+    cores = os.cpu_count() or 1
+    return {"runs": rows, "failed": failed, "seconds": time.perf_counter() - t0,
+            "parent_peak_rss_mb": me / 1024, "largest_worker_peak_rss_mb": ch / 1024,
+            "bound_total_mb": (me + cores * ch) / 1024,
+            "note": "bound_total = parent + cores x largest worker (ru_maxrss gives no sum)"}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", nargs="+", choices=["loop", "batch", "nojit", "simpful", "step",
+                                                  "reproduce", "memory"])
+    ap.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke test")
+    args = ap.parse_args()
+    q = args.quick
+    sections = {
+        "loop": lambda: bench_loop(3 if q else 7),
+        "batch": lambda: bench_batch(40 if q else 400),
+        "nojit": bench_nojit,
+        "simpful": lambda: bench_simpful(200 if q else 2000),
+        "step": lambda: bench_step(20_000 if q else 200_000),
+        "reproduce": bench_reproduce,
+        "memory": lambda: bench_memory(200 if q else 10_000),
+    }
+    chosen = args.only or list(sections)
+    report: dict[str, Any] = {
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": {"cpu": platform.processor() or platform.machine(),
+                    "cores": os.cpu_count(), "python": platform.python_version(),
+                    "platform": platform.platform()},
+    }
+    for name in chosen:
+        t0 = time.perf_counter()
+        report[name] = sections[name]()
+        print(f"[{name} done in {time.perf_counter() - t0:.1f} s]", file=sys.stderr)
+    if "loop" in report and "nojit" in report:
+        report["nojit"]["compiled_over_uncompiled"] = (
+            report["loop"]["neurofuzzy_substeps1"]["steps_per_s"]
+            / report["nojit"]["steps_per_s"])
+    print(json.dumps(report, indent=2))
+    dest = HERE / "results" / f"bench_{report['date'][:10]}{'_quick' if q else ''}.json"
+    dest.parent.mkdir(exist_ok=True)
+    dest.write_text(json.dumps(report, indent=2))
+    print(f"wrote {dest}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
