@@ -76,7 +76,7 @@ def run_loop(
     starts: Array, by_distance: bool, kinds: NDArray[np.int64], cps: Array, refs: Array,
     ts: float, substeps: int, n_max: int, v_stop: float,
     ckind: int, cpar: Array, cst: Array, counts: NDArray[np.int64], theta: Array,
-    lawp: Array, I: int, J: int, cwork: Array,
+    lawp: Array, I: int, J: int, wbar: Array, wa: Array, wb: Array, rbuf: Array,
     rows: Array, crow: Array,
 ) -> tuple[int, int]:
     """The whole run, compiled.  Returns (samples done, status code ``ST_…``).
@@ -119,7 +119,7 @@ def run_loop(
             u = relay_step(cpar[0], cpar[1], cpar[2], lam_meas)
         else:
             u = scheme_step(cpar, cst, counts, theta, lawp, I, J, lam_meas, ref, ts, lo, hi,
-                            crow, k, cwork)
+                            crow, k, wbar, wa, wb, rbuf)
         if not math.isfinite(u):
             status = ST_BAD_COMMAND
             break
@@ -264,7 +264,8 @@ def _run_compiled(plant: IntecoRig, road: RoadProfile, spec: ControllerSpec, x: 
     k, code = run_loop(
         x, plant.p, plant.pwm, lo, hi, starts, by_d, kinds, cps, refs, ts, substeps, n_max,
         v_stop, spec.kind, spec.params, spec.state, spec.counts, spec.theta, spec.law,
-        spec.I, spec.J, spec.work, rows, crow if crow.shape[1] else np.zeros((n_max, 1)),
+        spec.I, spec.J, spec.wbar, spec.a, spec.b, spec.rates, rows,
+        crow if crow.shape[1] else np.zeros((n_max, 1)),
     )
     return int(k), int(code)
 

@@ -63,12 +63,15 @@ class ControllerSpec(NamedTuple):
     law: NDArray[np.float64]
     I: int
     J: int
-    work: NDArray[np.float64]
+    wbar: NDArray[np.float64]
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    rates: NDArray[np.float64]
 
 
 def _empty_spec(kind: int, params: NDArray[np.float64]) -> ControllerSpec:
     z = np.zeros(1)
-    return ControllerSpec(kind, params, z, np.zeros(1, dtype=np.int64), z, z, 0, 0, z)
+    return ControllerSpec(kind, params, z, np.zeros(1, dtype=np.int64), z, z, 0, 0, z, z, z, z)
 
 
 class Controller(ABC):

@@ -98,11 +98,15 @@ def scheme_step(
     hi: float,
     sig: NDArray[np.float64],
     row: int,
-    work: NDArray[np.float64],
+    wbar: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    rbuf: NDArray[np.float64],
 ) -> float:
     """One sample of the block diagram; returns the command and writes the signals to ``sig``.
 
-    ``sig`` is 2-D and gets the signals in row ``row``.
+    ``sig`` is 2-D and gets the signals in row ``row``; ``wbar``, ``a``, ``b``, ``rbuf`` are
+    the network's scratch buffers (sizes I·J, I, 2J, len(θ)).
 
     ``cp`` and ``st`` are the parameter and state vectors (layouts ``_KP``… and ``_EPREV``…);
     ``theta`` is updated in place by the learning law when the network is on.  ``sig`` gets
@@ -117,12 +121,10 @@ def scheme_step(
     de = st[_DE]
     tau_c = cp[_KD] * de + cp[_KP] * e
     net = cp[_NET] > 0.5
-    nr = I * J
     x1 = 0.0
     x2 = 0.0
     tau_n = 0.0
     if net:
-        wbar, a, b = work[0:nr], work[nr:nr + I], work[nr + I:nr + I + 2 * J]
         x1 = e / cp[_ESC]
         x2 = de / cp[_DESC]
         tau_n = ts_output(I, J, theta, x1, x2, wbar, a, b)
@@ -150,8 +152,7 @@ def scheme_step(
             st[_FROZEN] += 1.0
         else:
             st[_ALPHA] = law_step(lawp, I, J, theta, st[_ALPHA], x1, x2, dx1, dx2, tau_c, ts,
-                                  counts, wbar, a, b,
-                                  work[nr + I + 2 * J:nr + I + 2 * J + theta.size], True)
+                                  counts, wbar, a, b, rbuf, True)
         sig[row, 7], sig[row, 8], sig[row, 9], sig[row, 10] = x1, x2, st[_ALPHA], st[_FROZEN]
         for m in range(counts.size):
             sig[row, 11 + m] = float(counts[m])
@@ -223,7 +224,8 @@ class SlipControlScheme(Controller):
             self.theta = net.theta0.copy()
             self._law = net.law.packed()
             self._st[_ALPHA] = net.law.alpha
-        self._work = np.zeros(self._I * self._J + self._I + 2 * self._J + self.theta.size + 1)
+        self._work = (np.zeros(max(self._I * self._J, 1)), np.zeros(max(self._I, 1)),
+                      np.zeros(max(2 * self._J, 1)), np.zeros(max(self.theta.size, 1)))
         self._sig = np.zeros((1, len(self.signal_names)))
 
     @property
@@ -241,12 +243,12 @@ class SlipControlScheme(Controller):
         lo, hi = self.command_range
         return float(scheme_step(
             self._cp, self._st, self._counts, self.theta, self._law, self._I, self._J,
-            m.slip, m.slip_ref, self.Ts, lo, hi, self._sig, 0, self._work,
+            m.slip, m.slip_ref, self.Ts, lo, hi, self._sig, 0, *self._work,
         ))
 
     def compiled_spec(self) -> ControllerSpec:  # noqa: D102
         return ControllerSpec(KIND_SCHEME, self._cp, self._st, self._counts, self.theta,
-                              self._law, self._I, self._J, self._work)
+                              self._law, self._I, self._J, *self._work)
 
     def signals(self) -> tuple[float, ...]:  # noqa: D102
         return tuple(self._sig[0].tolist())
