@@ -190,7 +190,7 @@ def bench_step(n: int) -> dict[str, Any]:
     lat = np.empty(n)
     clock = time.perf_counter_ns
     for k in range(n):
-        m = Measurement(k * 5e-4, 180.0, 200.0, float(slips[k]), 0.389)
+        m = Measurement(k * 5e-4, 180.0, 19.8, float(slips[k]), 0.389)
         t0 = clock()
         ctrl.step(m)
         lat[k] = clock() - t0

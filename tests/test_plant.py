@@ -8,11 +8,11 @@ from hypothesis import strategies as st
 from abslab.controllers import Constant
 from abslab.errors import ConfigError
 from abslab.friction import KIND_BURCKHARDT, RigCurve
+from abslab.plants import IntecoRig
+from abslab.plants.core import plant_advance
 from abslab.plants.inteco import (
     PARAMETER_SETS,
     IntecoParams,
-    IntecoRig,
-    inteco_advance,
     slip_and_sign,
 )
 from abslab.roads import RoadProfile
@@ -22,8 +22,9 @@ RIG = RigCurve()
 
 
 def rhs(plant, x, u=0.0, curve=RIG):
-    dx = np.empty(4)
-    plant.rhs(np.asarray(x, float), u, curve.kind, curve.params, dx)
+    """Derivative at x = [ω1, ω2, M1, s] (angles appended as zeros)."""
+    dx = np.empty(6)
+    plant.rhs(np.asarray([*x, 0.0, 0.0], float), u, curve.kind, curve.params, dx)
     return dx
 
 
@@ -97,10 +98,11 @@ def test_free_run_down_matches_analytic_solution():
     # ω(t) = (ω0 + M0/d) exp(−d t / J) − M0/d
     plant = IntecoRig("manual")
     zero = np.zeros(6)  # Burckhardt with c1 = c3 = 0: μ ≡ 0
-    x = np.array([150.0, 120.0, 0.0, 0.0])
+    x = np.array([150.0, 120.0, 0.0, 0.0, 0.0, 0.0])
     h, n = 1e-3, 5000
     for _ in range(n // 10):  # 10 RK4 sub-steps per call, as the simulator does per sample
-        inteco_advance(x, 0.0, False, plant.p, KIND_BURCKHARDT, zero, 10 * h, 10)
+        plant_advance(plant.kind, plant.p, KIND_BURCKHARDT, zero, 0, plant.actuator.params, x,
+                      0.0, 10 * h, 10)
     t = h * n
     prm = plant.params
     for w0, d, m0, j, got in ((150.0, prm.d1, prm.M10, prm.J1, x[0]),
@@ -110,6 +112,8 @@ def test_free_run_down_matches_analytic_solution():
     exact_s = prm.r2 * ((120.0 + prm.M20 / prm.d2) * prm.J2 / prm.d2
                         * (1 - math.exp(-prm.d2 * t / prm.J2)) - prm.M20 / prm.d2 * t)
     assert x[3] == pytest.approx(exact_s, rel=1e-10)
+    # the road wheel's angle integrates its speed: θ2 = s / r2
+    assert x[5] == pytest.approx(exact_s / prm.r2, rel=1e-10)
 
 
 def test_rk4_error_falls_at_fourth_order():
@@ -140,12 +144,12 @@ def test_slip_in_unit_interval_and_speeds_nonnegative(speed, torque, slip0, surf
     r = simulate(plant, RoadProfile.constant(surface, slip_ref=0.2), Constant(torque),
                  speed=speed, slip0=slip0, t_max=0.15, v_stop=0.1)
     assert r.status in ("terminated", "truncated")
-    for k in ("slip", "mu", "Fn", "omega1", "omega2"):
+    for k in ("slip", "mu", "Fn", "omega_wheel", "omega_road"):
         assert np.all(np.isfinite(r[k])), k
     assert np.all((r["slip"] >= 0) & (r["slip"] <= 1))
-    assert np.all(r["omega1"] >= 0) and np.all(r["omega2"] >= 0)
+    assert np.all(r["omega_wheel"] >= 0) and np.all(r["omega_road"] >= 0)
     assert np.all(r["Fn"] > 0)
-    assert np.all(r.final_state[:2] >= 0)
+    assert np.all(r.final_state[:3] >= 0)
 
 
 @given(speed=st.floats(2.0, 30.0), duty=st.floats(0.0, 1.0))
@@ -154,8 +158,8 @@ def test_pwm_runs_stay_physical(speed, duty):
     r = simulate(plant, RoadProfile.constant("rig", slip_ref=0.2), Constant(duty),
                  speed=speed, t_max=0.2, v_stop=0.1)
     assert np.all((r["slip"] >= 0) & (r["slip"] <= 1))
-    assert np.all(r["omega1"] >= 0) and np.all(r["omega2"] >= 0)
-    assert np.all((r["M1"] >= 0) & (r["M1"] <= plant.params.max_brake_torque + 1e-9))
+    assert np.all(r["omega_wheel"] >= 0) and np.all(r["omega_road"] >= 0)
+    assert np.all((r["torque"] >= 0) & (r["torque"] <= plant.params.max_brake_torque + 1e-9))
 
 
 def test_parameter_sets_and_validation():
@@ -176,4 +180,4 @@ def test_torque_limit_clips_the_command():
                  t_max=0.05)
     assert np.all(r["command"] == 50.0)
     assert np.all(r["command_applied"] == 5.0)
-    assert np.all(r["M1"] == 5.0)
+    assert np.all(r["torque"] == 5.0)

@@ -8,7 +8,7 @@ import pytest
 from abslab import cli
 from abslab.controllers import PID, Constant, Measurement, Relay
 from abslab.errors import SensorError
-from abslab.plants.inteco import IntecoRig
+from abslab.plants import IntecoRig
 from abslab.roads import RoadProfile
 from abslab.scenarios import build_controller, get_scenario, run_scenario
 from abslab.simulate import simulate
@@ -40,14 +40,14 @@ def test_relay_demo_switches_at_its_switch_point():
     assert np.max(r["slip"][late]) < 0.2  # relay keeps the wheel from locking
     assert 1.0 < r.t_end < 2.0
     # road wheel at 1800 rpm
-    assert r["omega2"][0] == pytest.approx(1800 * 2 * math.pi / 60)
+    assert r["omega_road"][0] == pytest.approx(1800 * 2 * math.pi / 60)
 
 
 def test_constant_torque_locks_the_wheel():
     r = run_scenario(get_scenario("constant-torque"))
     assert r.terminated
     # 5 N m exceeds the largest friction torque r1 μ Fn ≈ 3.5 N m, so the wheel locks
-    locked = r["omega1"] < 1e-6
+    locked = r["omega_wheel"] < 1e-6
     assert locked.any() and np.all(locked[np.argmax(locked):])  # once locked, stays locked
     assert np.all(r["slip"][locked] == 1.0)
 
@@ -73,7 +73,7 @@ def test_pid_tracks_a_fixed_reference_on_the_rig():
 
 def test_measurement_nan_is_a_clear_error():
     m = Measurement(0.1, float("nan"), 100.0, 0.1, 0.2)
-    with pytest.raises(SensorError, match=r"measurement.omega1 = nan at t = 0.1"):
+    with pytest.raises(SensorError, match=r"measurement.wheel_speed = nan at t = 0.1"):
         m.check()
     relay = Relay(0.1)
     relay.reset(Ts=5e-4, command_range=(0.0, 1.0))

@@ -28,14 +28,62 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
-class PlantConfig(_Model):
-    """Which plant, which parameter set, which actuator."""
+class HydraulicConfig(_Model):
+    """The hydraulic brake actuator: lag, rate limit and torque limit."""
 
-    kind: Literal["inteco"] = "inteco"
-    params: Literal["manual", "simulink"] = "manual"
+    time_constant: float = Field(0.01, gt=0)
+    rate_limit: float = Field(30_000.0, gt=0)
+    limit: float = Field(3000.0, gt=0)
+
+
+class PlantConfig(_Model):
+    """Which plant, which parameter set, which actuator.
+
+    ``params`` defaults to ``"manual"`` for the rig and ``"passenger-car"`` for the quarter
+    car; ``actuator`` to ``"torque"`` for the rig and ``"hydraulic"`` for the quarter car.
+    """
+
+    kind: Literal["inteco", "quarter_car"] = "inteco"
+    params: str | None = None
     overrides: dict[str, float] = Field(default_factory=dict)
-    actuator: Literal["torque", "pwm"] = "torque"
+    actuator: Literal["torque", "pwm", "hydraulic"] | None = None
     torque_limit: float | None = Field(None, gt=0)
+    hydraulic: HydraulicConfig | None = None
+
+    @model_validator(mode="after")
+    def _kind_checks(self) -> PlantConfig:
+        if self.kind == "quarter_car" and self.actuator == "pwm":
+            raise ValueError("plant.actuator = 'pwm': the PWM DC-motor brake is the rig's only")
+        if self.hydraulic is not None and self.actuator not in (None, "hydraulic"):
+            raise ValueError(f"plant.hydraulic: given, but plant.actuator = {self.actuator!r}")
+        return self
+
+    @property
+    def params_name(self) -> str:
+        """The parameter set's name, with the per-kind default."""
+        if self.params is not None:
+            return self.params
+        return "manual" if self.kind == "inteco" else "passenger-car"
+
+    @property
+    def actuator_name(self) -> str:
+        """The actuator, with the per-kind default."""
+        if self.actuator is not None:
+            return self.actuator
+        if self.hydraulic is not None:
+            return "hydraulic"
+        return "torque" if self.kind == "inteco" else "hydraulic"
+
+
+class SensorConfig(_Model):
+    """Sensor models (see :mod:`abslab.sensors`); all off by default."""
+
+    counts: int = Field(0, ge=0, le=1_000_000)
+    wheel_noise: float = Field(0.0, ge=0)
+    vehicle_noise: float = Field(0.0, ge=0)
+    delay: int = Field(0, ge=0, le=1000)
+    vehicle_speed: Literal["measured", "estimated"] = "measured"
+    max_decel: float = Field(12.0, gt=0)
 
 
 class SegmentConfig(_Model):
@@ -85,6 +133,26 @@ class ConstantConfig(_Model):
     value: float = Field(ge=0)
 
 
+class BangBangConfig(_Model):
+    """MathWorks-style bang-bang slip control (torque ramp ± rate)."""
+
+    kind: Literal["bang_bang"]
+    rate: float = Field(20_000.0, gt=0)
+
+
+class SMCConfig(_Model):
+    """Kachroo-Tomizuka sliding-mode slip control; nominal model from the plant if omitted."""
+
+    kind: Literal["smc"]
+    J: float | None = Field(None, gt=0)
+    r: float | None = Field(None, gt=0)
+    m: float | None = Field(None, gt=0)
+    Fz: float | None = Field(None, gt=0)
+    mu_hat: float = Field(0.5, ge=0, le=2)
+    k: float = Field(50.0, gt=0)
+    phi: float = Field(0.02, gt=0, lt=1)
+
+
 class PIDConfig(_Model):
     """The paper's PD law followed by the common integrating block ("PID alone")."""
 
@@ -100,7 +168,7 @@ class LearningConfig(_Model):
     """The sliding-mode learning law (see :class:`abslab.learning.LearningLaw`)."""
 
     alpha: float = Field(PAPER_ALPHA, gt=0)
-    variant: Literal["paper", "follow"] = "paper"
+    variant: Literal["paper", "follow", "gradient"] = "paper"
     boundary_layer: float = Field(0.0, ge=0)
     eps: float = Field(1e-3, gt=0)
     sigma_min: float = Field(0.05, gt=0)
@@ -109,6 +177,7 @@ class LearningConfig(_Model):
     B_f: float = Field(100.0, gt=0)
     gamma: float = Field(0.0, ge=0)
     nu: float = Field(0.0, ge=0)
+    eta: float = Field(100.0, gt=0)
 
 
 class NetworkConfig(_Model):
@@ -133,9 +202,11 @@ class NeuroFuzzyConfig(PIDConfig):
 
 
 ControllerConfig = Annotated[
-    RelayConfig | ConstantConfig | PIDConfig | NeuroFuzzyConfig, Field(discriminator="kind")
+    RelayConfig | ConstantConfig | PIDConfig | NeuroFuzzyConfig | BangBangConfig | SMCConfig,
+    Field(discriminator="kind"),
 ]
-CONTROLLER_KINDS = ("relay", "constant", "pid", "neurofuzzy")
+CONTROLLER_KINDS = ("relay", "constant", "pid", "neurofuzzy", "bang_bang", "smc")
+CONTROLLER_CONFIGS: dict[str, type[BaseModel]] = {}
 
 
 class Scenario(_Model):
@@ -148,6 +219,7 @@ class Scenario(_Model):
     description: str = ""
     seed: int = Field(0, ge=0)
     plant: PlantConfig = Field(default_factory=PlantConfig)
+    sensors: SensorConfig = Field(default_factory=SensorConfig)
     road: RoadConfig
     initial: InitialConfig
     sim: SimConfig = Field(default_factory=SimConfig)
@@ -185,13 +257,9 @@ def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | N
                 return None
             cur = cand[0]
         else:  # discriminator tag of a union, e.g. controller.pid
-            kinds = {
-                "relay": RelayConfig, "constant": ConstantConfig, "pid": PIDConfig,
-                "neurofuzzy": NeuroFuzzyConfig,
-            }
-            if part not in kinds:
+            if part not in CONTROLLER_CONFIGS:
                 return None
-            cur = kinds[part]
+            cur = CONTROLLER_CONFIGS[part]
     return sorted(cur.model_fields) if hasattr(cur, "model_fields") else None
 
 
@@ -224,9 +292,9 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         sc = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, model=Scenario)) from None
-    from abslab.plants.inteco import IntecoParams
+    from abslab.scenarios import build_plant
 
-    IntecoParams.named(sc.plant.params, **sc.plant.overrides)  # validates the overrides
+    build_plant(sc)  # validates the parameter set, the overrides and the actuator
     from abslab.roads import RoadProfile
 
     RoadProfile(  # validates surfaces, starts and that every surface has a peak to track
@@ -256,3 +324,9 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
             raise ConfigError(f"--set {key}: '{p}' is not a table")
         cur = nxt
     cur[parts[-1]] = value
+
+
+CONTROLLER_CONFIGS.update({
+    "relay": RelayConfig, "constant": ConstantConfig, "pid": PIDConfig,
+    "neurofuzzy": NeuroFuzzyConfig, "bang_bang": BangBangConfig, "smc": SMCConfig,
+})

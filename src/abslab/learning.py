@@ -15,6 +15,11 @@ law of the group's later work: centres follow the inputs (ċ = ẋ) and
 σ̇ = −σ³/((x − c)² + ε) α sgn(τc), consequents as (18); ``gamma`` > 0 adapts α by
 α̇ = γ|τc| − γνα.
 
+``variant="gradient"`` is the comparison learner of classical ANFIS-style feedback-error
+learning: the same network trained by gradient descent on E = ½ τc², θ̇ = −η τc ∂τn/∂θ, with
+∂τn/∂f_ij = W̄_ij, ∂τn/∂c_Ai = Σ_j (f_ij − τn) W̄_ij 2A_i/σ_Ai and
+∂τn/∂σ_Ai = Σ_j (f_ij − τn) W̄_ij 2A_i²/σ_Ai (input 2 alike); the same projection applies.
+
 Guards, each counted: (17) divides by x − c, so |x − c| is kept at least ``eps``; σ is kept in
 [sigma_min, B_sigma]; centres in [−B_c, B_c]; consequents in [−B_f, B_f] (elementwise boxes,
 the simplest projection that keeps the norms of (10)-(11) bounded).  The laws are integrated
@@ -43,8 +48,9 @@ Array = NDArray[np.float64]
 COUNTER_NAMES = ("guard_x_c", "proj_sigma", "proj_c", "proj_f")
 
 # positions in the packed law vector
-_VARIANT, _BL, _EPS, _SMIN, _BSIG, _BC, _BF, _GAMMA, _NU = range(1, 10)
-N_LAW = 10
+_VARIANT, _BL, _EPS, _SMIN, _BSIG, _BC, _BF, _GAMMA, _NU, _ETA = range(1, 11)
+N_LAW = 11
+VARIANTS = ("paper", "follow", "gradient")
 
 
 @dataclass(frozen=True)
@@ -56,7 +62,8 @@ class LearningLaw:
     alpha
         Learning gain α > 0 [units of τ per second] (the initial value when adaptive).
     variant
-        ``"paper"`` for eqs. (16)-(18); ``"follow"`` for centres following the inputs.
+        ``"paper"`` for eqs. (16)-(18); ``"follow"`` for centres following the inputs;
+        ``"gradient"`` for gradient descent on ½τc² (the ANFIS-style comparison).
     boundary_layer
         φ ≥ 0; 0 uses sgn(τc), φ > 0 uses sat(τc/φ).
     eps
@@ -65,10 +72,12 @@ class LearningLaw:
         Projection bounds: σ ∈ [sigma_min, B_sigma], |c| ≤ B_c, |f| ≤ B_f.
     gamma, nu
         Adaptive α: α̇ = γ|τc| − γνα when γ > 0 (ν ≥ 0 is the leakage).
+    eta
+        Learning rate η of the ``"gradient"`` variant [1/(τ² s)].
     """
 
     alpha: float = 1.0
-    variant: Literal["paper", "follow"] = "paper"
+    variant: Literal["paper", "follow", "gradient"] = "paper"
     boundary_layer: float = 0.0
     eps: float = 1e-3
     sigma_min: float = 0.05
@@ -77,11 +86,15 @@ class LearningLaw:
     B_f: float = 100.0
     gamma: float = 0.0
     nu: float = 0.0
+    eta: float = 100.0
 
     def __post_init__(self) -> None:
         check_range("learning.alpha", self.alpha, gt=0.0)
-        if self.variant not in ("paper", "follow"):
-            raise ValueError(f"learning.variant = {self.variant!r}: must be 'paper' or 'follow'")
+        if self.variant not in VARIANTS:
+            raise ValueError(
+                f"learning.variant = {self.variant!r}: must be one of {', '.join(VARIANTS)}"
+            )
+        check_range("learning.eta", self.eta, gt=0.0)
         check_range("learning.boundary_layer", self.boundary_layer, ge=0.0)
         check_range("learning.eps", self.eps, gt=0.0)
         check_range("learning.sigma_min", self.sigma_min, gt=0.0)
@@ -94,8 +107,8 @@ class LearningLaw:
     def packed(self) -> Array:
         """The law as the flat vector the compiled functions take."""
         return np.array([
-            self.alpha, 1.0 if self.variant == "follow" else 0.0, self.boundary_layer, self.eps,
-            self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma, self.nu,
+            self.alpha, float(VARIANTS.index(self.variant)), self.boundary_layer, self.eps,
+            self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma, self.nu, self.eta,
         ])
 
     def switching(self, tau_c: float) -> float:
@@ -125,6 +138,9 @@ def law_rates(
     """
     if not have_firing:
         ts_firing(I, J, theta, x1, x2, wbar, a, b)
+    if lawp[_VARIANT] > 1.5:
+        _gradient_rates(lawp[_ETA] * tau_c, I, J, theta, wbar, a, b, out)
+        return
     g = alpha * switching(lawp[_BL], tau_c)
     eps = lawp[_EPS]
     follow = lawp[_VARIANT] > 0.5
@@ -153,6 +169,30 @@ def law_rates(
     gw = -g / ww
     for m in range(I * J):
         out[off + m] = gw * wbar[m]
+
+
+@jit
+def _gradient_rates(g: float, I: int, J: int, theta: Array, wbar: Array, a: Array, b: Array,
+                    out: Array) -> None:
+    """θ̇ = −g ∂τn/∂θ (g = η τc); ``a``, ``b`` hold A, B and ``wbar`` W̄ for this θ and x."""
+    off = 2 * I + 2 * J
+    tau_n = 0.0
+    for m in range(I * J):
+        tau_n += theta[off + m] * wbar[m]
+    for i in range(I):
+        acc = 0.0
+        for j in range(J):
+            acc += (theta[off + i * J + j] - tau_n) * wbar[i * J + j]
+        out[i] = -g * acc * 2.0 * a[i] / theta[I + i]
+        out[I + i] = -g * acc * 2.0 * a[i] * a[i] / theta[I + i]
+    for j in range(J):
+        acc = 0.0
+        for i in range(I):
+            acc += (theta[off + i * J + j] - tau_n) * wbar[i * J + j]
+        out[2 * I + j] = -g * acc * 2.0 * b[j] / theta[2 * I + J + j]
+        out[2 * I + J + j] = -g * acc * 2.0 * b[j] * b[j] / theta[2 * I + J + j]
+    for m in range(I * J):
+        out[off + m] = -g * wbar[m]
 
 
 @jit

@@ -8,21 +8,40 @@ from pathlib import Path
 from typing import Any
 
 from abslab.config import (
+    BangBangConfig,
     ConstantConfig,
     NeuroFuzzyConfig,
     PIDConfig,
     RelayConfig,
     Scenario,
+    SMCConfig,
     load_toml,
     scenario_from_dict,
 )
-from abslab.controllers import Constant, Controller, NetworkSpec, Relay, SlipControlScheme
+from abslab.controllers import (
+    BangBang,
+    Constant,
+    Controller,
+    NetworkSpec,
+    Relay,
+    SlidingMode,
+    SlipControlScheme,
+)
 from abslab.errors import ConfigError
 from abslab.fuzzy import Layout, initial_theta
 from abslab.learning import LearningLaw
-from abslab.plants.inteco import IntecoParams, IntecoRig
+from abslab.plants import (
+    Hydraulic,
+    IntecoParams,
+    IntecoRig,
+    Plant,
+    QuarterCar,
+    QuarterCarParams,
+)
+from abslab.plants.quarter_car import G
 from abslab.result import Result
 from abslab.roads import RoadProfile
+from abslab.sensors import SensorModel
 from abslab.simulate import simulate
 
 
@@ -62,10 +81,40 @@ def get_scenario(name_or_path: str | Path) -> Scenario:
     return scenario_from_dict(builtin_dict(str(name_or_path)))
 
 
-def build_plant(sc: Scenario) -> IntecoRig:
+def build_plant(sc: Scenario) -> Plant:
     """The plant object of a scenario."""
-    params = IntecoParams.named(sc.plant.params, **sc.plant.overrides)
-    return IntecoRig(params, actuator=sc.plant.actuator, torque_limit=sc.plant.torque_limit)
+    pc = sc.plant
+    hyd = pc.hydraulic
+    act: object = pc.actuator_name
+    if act == "hydraulic" and hyd is not None:
+        act = Hydraulic(hyd.time_constant, hyd.rate_limit,
+                        pc.torque_limit if pc.torque_limit is not None else hyd.limit)
+    if pc.kind == "inteco":
+        return IntecoRig(IntecoParams.named(pc.params_name, **pc.overrides),
+                         actuator=act, torque_limit=pc.torque_limit)  # type: ignore[arg-type]
+    return QuarterCar(QuarterCarParams.named(pc.params_name, **pc.overrides),
+                      actuator=act, torque_limit=pc.torque_limit)  # type: ignore[arg-type]
+
+
+def build_sensors(sc: Scenario) -> SensorModel:
+    """The sensor model of a scenario."""
+    return SensorModel(**sc.sensors.model_dump())
+
+
+def nominal_model(plant: Plant) -> dict[str, float]:
+    """The nominal quarter-car model a model-based controller is told for ``plant``.
+
+    On the rig the "vehicle" is the road wheel: mass J2/r2², load Mg/(L sin φ) (the lever's
+    load without friction or brake torque).
+    """
+    if isinstance(plant, IntecoRig):
+        q = plant.params
+        return {"J": q.J1, "r": q.r1, "m": q.J2 / q.r2**2,
+                "Fz": q.Mg / (q.L * float(plant.p[14]))}
+    if not isinstance(plant, QuarterCar):
+        raise TypeError(f"no nominal model for plant {type(plant).__name__}")
+    c = plant.params
+    return {"J": c.J, "r": c.r, "m": c.m, "Fz": c.m * G}
 
 
 def build_road(sc: Scenario) -> RoadProfile:
@@ -76,13 +125,19 @@ def build_road(sc: Scenario) -> RoadProfile:
     )
 
 
-def build_controller(sc: Scenario) -> Controller:
-    """The controller object of a scenario."""
+def build_controller(sc: Scenario, plant: Plant | None = None) -> Controller:
+    """The controller object of a scenario (``plant`` for model-based controllers)."""
     c = sc.controller
     if isinstance(c, RelayConfig):
         return Relay(c.switch_slip, on=c.on, off=c.off)
     if isinstance(c, ConstantConfig):
         return Constant(c.value)
+    if isinstance(c, BangBangConfig):
+        return BangBang(c.rate)
+    if isinstance(c, SMCConfig):
+        nom = nominal_model(plant if plant is not None else build_plant(sc))
+        given = {k: getattr(c, k) for k in ("J", "r", "m", "Fz") if getattr(c, k) is not None}
+        return SlidingMode(**(nom | given), mu_hat=c.mu_hat, k=c.k, phi=c.phi)
     net = None
     if isinstance(c, NeuroFuzzyConfig):
         n = c.network
@@ -104,8 +159,10 @@ def build_controller(sc: Scenario) -> Controller:
 def run_scenario(sc: Scenario, *, seed: int | None = None) -> Result:
     """Simulate a scenario; ``seed`` overrides the scenario's own."""
     s = sc.sim
+    plant = build_plant(sc)
     return simulate(
-        build_plant(sc), build_road(sc), build_controller(sc), speed=sc.initial.speed,
+        plant, build_road(sc), build_controller(sc, plant), sensors=build_sensors(sc),
+        speed=sc.initial.speed,
         slip0=sc.initial.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max, v_stop=s.v_stop,
         seed=sc.seed if seed is None else seed, config=sc.model_dump(mode="json"),
     )

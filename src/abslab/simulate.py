@@ -21,25 +21,32 @@ from numpy.typing import NDArray
 
 from abslab._jit import jit
 from abslab.controllers.base import (
+    KIND_BANG_BANG,
     KIND_CONSTANT,
     KIND_RELAY,
+    KIND_SCHEME,
     Controller,
     ControllerSpec,
     Measurement,
 )
 from abslab.controllers.scheme import scheme_step
-from abslab.controllers.simple import relay_step
+from abslab.controllers.simple import bang_bang_step, relay_step, smc_step
 from abslab.errors import ConfigError, check_range
 from abslab.friction import N_CURVE_PARAMS
-from abslab.plants.inteco import IntecoRig, inteco_advance, slip_and_sign
+from abslab.plants.core import IDX_T, Plant, car_speed, plant_advance
+from abslab.plants.inteco import slip_and_sign
 from abslab.result import Result, Status
 from abslab.roads import RoadProfile
+from abslab.sensors import N_SENSOR_STATE, SensorModel, sense
 
 Array = NDArray[np.float64]
 
+#: Recorded plant signals; ``y`` is renamed per plant (``omega_road`` on the rig, ``v`` on the
+#: quarter car).  ``*_meas`` are what the controller saw (after sensors).
 PLANT_SIGNALS = (
-    "t", "omega1", "omega2", "M1", "distance", "v_car", "v_wheel", "slip", "slip_ref", "mu",
-    "Fn", "Ft", "command", "command_applied", "surface",
+    "t", "omega_wheel", "y", "torque", "distance", "v_car", "v_wheel", "slip", "slip_ref",
+    "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
+    "slip_meas",
 )
 N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 
@@ -58,33 +65,44 @@ def segment_index(starts: Array, by_distance: bool, t: float, distance: float) -
 
 
 @jit
-def sample(rows: Array, k: int, x: Array, ua: float, pwm: bool, p: Array, kind: int,
-           cp: Array, ts: float, substeps: int, t: float, ref: float, u: float,
+def sample(pk: int, p: Array, ak: int, ap: Array, rows: Array, k: int, x: Array, ua: float,
+           kind: int, cp: Array, ts: float, substeps: int, t: float, ref: float, u: float,
            seg: int) -> None:
-    """Write row ``k`` of :data:`PLANT_SIGNALS` at time ``t``, then advance ``x`` over ``ts``."""
+    """Write row ``k`` of the plant signals at time ``t``, then advance ``x`` over ``ts``."""
     rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4] = t, x[0], x[1], x[2], x[3]
-    rows[k, 5], rows[k, 6] = p[1] * x[1], p[0] * x[0]
-    lam, mu, fn, ft = inteco_advance(x, ua, pwm, p, kind, cp, ts, substeps)
+    rows[k, 5], rows[k, 6] = car_speed(pk, p, x[1]), p[0] * x[0]
+    lam, mu, fn, ft = plant_advance(pk, p, kind, cp, ak, ap, x, ua, ts, substeps)
     rows[k, 7], rows[k, 8], rows[k, 9] = lam, ref, mu
     rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13] = fn, ft, u, ua
     rows[k, 14] = float(seg)
 
 
 @jit
+def measure(pk: int, p: Array, sp: Array, sst: Array, ring: Array, noise: Array, k: int,
+            x: Array, ts: float, rows: Array) -> tuple[float, float, float]:
+    """The controller's view at sample ``k``: wheel speed, vehicle speed and their slip."""
+    w_m, v_m = sense(pk, p, sp, sst, ring, k, x, ts, noise[k, 0], noise[k, 1])
+    lam_m, _ = slip_and_sign(v_m, p[0] * w_m)
+    rows[k, 15], rows[k, 16], rows[k, 17] = w_m, v_m, lam_m
+    return w_m, v_m, lam_m
+
+
+@jit
 def run_loop(
-    x: Array, p: Array, pwm: bool, lo: float, hi: float,
+    pk: int, p: Array, ak: int, ap: Array, lo: float, hi: float, x: Array,
     starts: Array, by_distance: bool, kinds: NDArray[np.int64], cps: Array, refs: Array,
     ts: float, substeps: int, n_max: int, v_stop: float,
+    sp: Array, sst: Array, ring: Array, noise: Array,
     ckind: int, cpar: Array, cst: Array, counts: NDArray[np.int64], theta: Array,
     lawp: Array, I: int, J: int, wbar: Array, wa: Array, wb: Array, rbuf: Array,
     rows: Array, crow: Array,
 ) -> tuple[int, int]:
     """The whole run, compiled.  Returns (samples done, status code ``ST_…``).
 
-    ``x`` is advanced in place; ``rows`` (n_max × 15) and ``crow`` (n_max × n_signals) get
+    ``x`` is advanced in place; ``rows`` (n_max × 18) and ``crow`` (n_max × n_signals) get
     the plant and controller signals of each sample.
     """
-    r1, r2 = p[0], p[1]
+    ideal = ak == 0
     status = ST_TRUNCATED
     k = 0
     seg_now = 0
@@ -103,42 +121,45 @@ def run_loop(
             seg_now = seg
             cp = cps[seg]
         kind, ref = kinds[seg], refs[seg]
-        v_car = r2 * x[1]
-        if v_car < v_stop:
+        if car_speed(pk, p, x[1]) < v_stop:
             status = ST_TERMINATED
             break
         if k == n_max:
             break
-        lam_meas, _ = slip_and_sign(v_car, r1 * x[0])
-        if not (math.isfinite(lam_meas) and math.isfinite(ref)):
+        w_m, v_m, lam_m = measure(pk, p, sp, sst, ring, noise, k, x, ts, rows)
+        if not (math.isfinite(lam_m) and math.isfinite(ref) and math.isfinite(w_m)
+                and math.isfinite(v_m)):
             status = ST_BAD_MEASUREMENT
             break
         if ckind == KIND_CONSTANT:
             u = cpar[0]
         elif ckind == KIND_RELAY:
-            u = relay_step(cpar[0], cpar[1], cpar[2], lam_meas)
-        else:
-            u = scheme_step(cpar, cst, counts, theta, lawp, I, J, lam_meas, ref, ts, lo, hi,
+            u = relay_step(cpar[0], cpar[1], cpar[2], lam_m)
+        elif ckind == KIND_SCHEME:
+            u = scheme_step(cpar, cst, counts, theta, lawp, I, J, lam_m, ref, ts, lo, hi,
                             crow, k, wbar, wa, wb, rbuf)
+        elif ckind == KIND_BANG_BANG:
+            u = bang_bang_step(cpar[0], cst, lam_m, ref, ts, lo, hi)
+            crow[k, 0] = u
+        else:
+            u = smc_step(cpar, lam_m, ref, w_m, v_m, lo, hi, crow, k)
         if not math.isfinite(u):
             status = ST_BAD_COMMAND
             break
         ua = min(max(u, lo), hi)
-        if not pwm:
+        if ideal:
             x[2] = ua
-        sample(rows, k, x, ua, pwm, p, kind, cp, ts, substeps, t, ref, u, seg)
+        sample(pk, p, ak, ap, rows, k, x, ua, kind, cp, ts, substeps, t, ref, u, seg)
         k += 1
     return k, status
 
 
-def _python_loop(plant: IntecoRig, road: RoadProfile, controller: Controller, x: Array,
-                 ts: float, substeps: int, n_max: int, v_stop: float, rows: Array,
-                 crow: Array) -> tuple[int, int, str]:
-    starts = np.asarray(road.starts, dtype=float)
-    by_d = road.by == "distance"
-    curves = [(s.curve.kind, s.curve.params) for s in road.surfaces]
-    refs = road.references
-    p = plant.p
+def _python_loop(plant: Plant, road: RoadProfile, controller: Controller, x: Array,
+                 ts: float, substeps: int, n_max: int, v_stop: float, sensor: tuple[Array, ...],
+                 rows: Array, crow: Array) -> tuple[int, int, str]:
+    starts, by_d, kinds, cps, refs = road_arrays(road)
+    sp, sst, ring, noise = sensor
+    pk, p, ak, ap = plant.kind, plant.p, plant.actuator.kind, plant.actuator.params
     lo, hi = plant.command_range
     k = 0
     while True:
@@ -146,29 +167,37 @@ def _python_loop(plant: IntecoRig, road: RoadProfile, controller: Controller, x:
         if not np.all(np.isfinite(x)):
             return k, ST_BAD_STATE, ""
         seg = int(segment_index(starts, by_d, t, float(x[3])))
-        kind, cp = curves[seg]
-        v_car = float(p[1] * x[1])
-        if v_car < v_stop:
+        if car_speed(pk, p, float(x[1])) < v_stop:
             return k, ST_TERMINATED, ""
         if k == n_max:
             return k, ST_TRUNCATED, ""
-        lam_meas, _ = slip_and_sign(v_car, float(p[0] * x[0]))
-        u = float(controller.step(Measurement(t, float(x[0]), float(x[1]), lam_meas, refs[seg])))
+        w_m, v_m, lam_m = measure(pk, p, sp, sst, ring, noise, k, x, ts, rows)
+        u = float(controller.step(Measurement(t, w_m, v_m, lam_m, float(refs[seg]))))
         if not math.isfinite(u):
             return k, ST_BAD_COMMAND, ""
         ua = min(max(u, lo), hi)
-        if not plant.pwm:
-            x[2] = ua
+        if plant.actuator.ideal:
+            x[IDX_T] = ua
         crow[k] = controller.signals()
-        sample(rows, k, x, ua, plant.pwm, p, kind, cp, ts, substeps, t, refs[seg], u, seg)
+        sample(pk, p, ak, ap, rows, k, x, ua, int(kinds[seg]), cps[seg], ts, substeps, t,
+               float(refs[seg]), u, seg)
         k += 1
 
 
+def _sensor_arrays(sensors: SensorModel, n_max: int,
+                   rng: np.random.Generator) -> tuple[Array, ...]:
+    noise = (rng.standard_normal((n_max + 1, 2)) if sensors.noisy
+             else np.zeros((n_max + 1, 2)))
+    return (sensors.packed(), np.zeros(N_SENSOR_STATE), np.zeros((sensors.delay + 1, 2)),
+            noise)
+
+
 def simulate(
-    plant: IntecoRig,
+    plant: Plant,
     road: RoadProfile,
     controller: Controller,
     *,
+    sensors: SensorModel | None = None,
     speed: float,
     slip0: float = 0.0,
     Ts: float = 5e-4,
@@ -185,6 +214,8 @@ def simulate(
     ----------
     plant, road, controller
         The plant, the road profile and the controller (reset here).
+    sensors
+        What the measurements go through; default ideal (the paper's assumption).
     speed
         Initial car (road-wheel rim) speed [m/s].
     slip0
@@ -199,7 +230,7 @@ def simulate(
         The run *terminates* when the car's rim speed falls below this [m/s]; must be below
         ``speed``.
     seed
-        Seed of the run's random generator (handed to the controller).
+        Seed of the run's random generator (sensor noise; handed to the controller).
     config
         Plain-data description stored in the result's manifest.
     compiled
@@ -223,8 +254,9 @@ def simulate(
         raise ConfigError(f"sim.substeps = {substeps!r}: must be an integer >= 1")
     substeps = int(substeps)
     rng = np.random.default_rng(seed)
-    controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     n_max = math.floor(t_max / Ts + 1e-9)
+    sensor = _sensor_arrays(sensors or SensorModel(), n_max, rng)
+    controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     x = plant.initial_state(speed, slip0)
     rows = np.empty((n_max, N_PLANT_SIGNALS))
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
@@ -232,12 +264,14 @@ def simulate(
     spec = controller.compiled_spec() if compiled else None
     reason = ""
     if spec is not None:
-        k, code = _run_compiled(plant, road, spec, x, Ts, substeps, n_max, v_stop, rows, crow)
+        k, code = _run_compiled(plant, road, spec, x, Ts, substeps, n_max, v_stop, sensor,
+                                rows, crow)
     else:
         k, code, reason = _python_loop(plant, road, controller, x, Ts, substeps, n_max,
-                                       v_stop, rows, crow)
+                                       v_stop, sensor, rows, crow)
     status, reason = _status(code, reason, k * Ts, x)
-    signals = {n: rows[:k, i].copy() for i, n in enumerate(PLANT_SIGNALS)}
+    signals = {(plant.y_name if n == "y" else n): rows[:k, i].copy()
+               for i, n in enumerate(PLANT_SIGNALS)}
     signals.update({n: crow[:k, i].copy() for i, n in enumerate(names)})
     return Result(
         signals=signals, status=status, t_end=k * Ts, final_state=x.copy(),
@@ -256,14 +290,16 @@ def road_arrays(road: RoadProfile) -> tuple[Array, bool, NDArray[np.int64], Arra
     )
 
 
-def _run_compiled(plant: IntecoRig, road: RoadProfile, spec: ControllerSpec, x: Array,
-                  ts: float, substeps: int, n_max: int, v_stop: float, rows: Array,
-                  crow: Array) -> tuple[int, int]:
+def _run_compiled(plant: Plant, road: RoadProfile, spec: ControllerSpec, x: Array,
+                  ts: float, substeps: int, n_max: int, v_stop: float,
+                  sensor: tuple[Array, ...], rows: Array, crow: Array) -> tuple[int, int]:
     starts, by_d, kinds, cps, refs = road_arrays(road)
     lo, hi = plant.command_range
+    sp, sst, ring, noise = sensor
     k, code = run_loop(
-        x, plant.p, plant.pwm, lo, hi, starts, by_d, kinds, cps, refs, ts, substeps, n_max,
-        v_stop, spec.kind, spec.params, spec.state, spec.counts, spec.theta, spec.law,
+        plant.kind, plant.p, plant.actuator.kind, plant.actuator.params, lo, hi, x,
+        starts, by_d, kinds, cps, refs, ts, substeps, n_max, v_stop, sp, sst, ring, noise,
+        spec.kind, spec.params, spec.state, spec.counts, spec.theta, spec.law,
         spec.I, spec.J, spec.wbar, spec.a, spec.b, spec.rates, rows,
         crow if crow.shape[1] else np.zeros((n_max, 1)),
     )

@@ -2,9 +2,9 @@
 
 from abslab.controllers.base import Controller, Measurement
 from abslab.controllers.scheme import PID, NetworkSpec, NeuroFuzzy, SlipControlScheme
-from abslab.controllers.simple import Constant, Relay
+from abslab.controllers.simple import BangBang, Constant, Relay, SlidingMode
 
 __all__ = [
-    "PID", "Constant", "Controller", "Measurement", "NetworkSpec", "NeuroFuzzy", "Relay",
-    "SlipControlScheme",
+    "PID", "BangBang", "Constant", "Controller", "Measurement", "NetworkSpec", "NeuroFuzzy",
+    "Relay", "SlidingMode", "SlipControlScheme",
 ]

@@ -23,8 +23,10 @@ class Measurement:
     ----------
     t
         Time [s].
-    omega1, omega2
-        Measured angular speeds of the car wheel and the road (vehicle) wheel [rad/s].
+    wheel_speed
+        Measured angular speed of the braked wheel [rad/s].
+    vehicle_speed
+        Measured (or estimated) vehicle speed [m/s]: the road-wheel rim speed on the rig.
     slip
         Slip derived from the measured speeds [-].
     slip_ref
@@ -32,20 +34,20 @@ class Measurement:
     """
 
     t: float
-    omega1: float
-    omega2: float
+    wheel_speed: float
+    vehicle_speed: float
     slip: float
     slip_ref: float
 
     def check(self) -> None:
         """Raise :class:`SensorError` naming the first field that is not finite."""
-        for name in ("t", "omega1", "omega2", "slip", "slip_ref"):
+        for name in ("t", "wheel_speed", "vehicle_speed", "slip", "slip_ref"):
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise SensorError(f"measurement.{name} = {v!r} at t = {self.t}: must be finite")
 
 
-KIND_CONSTANT, KIND_RELAY, KIND_SCHEME = 0, 1, 2
+KIND_CONSTANT, KIND_RELAY, KIND_SCHEME, KIND_BANG_BANG, KIND_SMC = 0, 1, 2, 3, 4
 
 
 class ControllerSpec(NamedTuple):

@@ -1,7 +1,9 @@
 """The Inteco two-wheel ABS laboratory rig: the plant of the paper's equations (1)-(5).
 
-States ``x = [ω1, ω2, M1, s]``: upper ("car") wheel speed [rad/s], lower ("road") wheel speed
-[rad/s], brake torque [N m] and distance travelled by the road-wheel rim ``s = r2 ∫ω2 dt`` [m].
+States (see :mod:`abslab.plants.core`) ``x = [ω1, ω2, M1, s, θ1, θ2]``: upper ("car") wheel
+speed [rad/s], lower ("road") wheel speed [rad/s], brake torque [N m] (the actuator's state),
+distance travelled by the road-wheel rim ``s = r2 ∫ω2 dt`` [m], and both wheel angles [rad]
+(for encoder models).
 
 With the manual's sign factor ``σ = sgn(r2ω2 − r1ω1)`` on μ and wheels turning forwards::
 
@@ -13,9 +15,10 @@ which are the paper's (1)-(4) while braking (σ = 1, ``T_B = M1``).  The manual'
 sgn(ω1), sgn(ω2) on the Coulomb terms are replaced at ω = 0 by stiction (Karnopp's model, see
 :func:`inteco_forces`): a wheel at rest stays at rest while its static friction and brake can
 hold it, which is what sgn() means physically and keeps the integration from chattering.
-Two actuator modes: ``"torque"`` takes the brake torque as the input (the paper's eq. (1)),
-clipped to [0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1] and models the rig's
-DC-motor brake ``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for ``u ≥ u0`` and 0 below.
+Actuators (:mod:`abslab.plants.actuators`): ``"torque"`` takes the brake torque as the input
+(the paper's eq. (1)), clipped to [0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1]
+and models the rig's DC-motor brake ``M1' = c31 (b(u) − M1)``, ``b(u) = b1 u + b2`` for
+``u ≥ u0`` and 0 below; ``"hydraulic"`` is the generic hydraulic brake.
 
 Well-definedness: slip follows the manual's piecewise definition and so stays in [0, 1]; it is
 0 when both rims are (numerically) at rest; the denominator of Fn is kept at least 5 % of
@@ -26,7 +29,6 @@ clipped at zero after each integration step (a locked wheel stays locked while t
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,8 +40,6 @@ from abslab.friction import mu_scalar
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
 
-IDX_W1, IDX_W2, IDX_M1, IDX_S = 0, 1, 2, 3
-N_STATES = 4
 
 
 class IntecoParams(BaseModel):
@@ -134,8 +134,8 @@ def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
 
 
 @jit
-def forces_s(
-    w1: float, w2: float, m1: float, p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
+def rig_forces(
+    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
 ) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, Fn [N], Ft = μ Fn [N] and whether the brake holds the wheel locked.
 
@@ -159,13 +159,12 @@ def forces_s(
 
 
 @jit
-def deriv_s(
-    w1: float, w2: float, m1: float, u: float, pwm: bool, p: NDArray[np.float64], kind: int,
-    cp: NDArray[np.float64],
-) -> tuple[float, float, float, float]:
-    """Derivatives (ω1', ω2', M1', s') at the state (ω1, ω2, M1), as scalars."""
+def rig_deriv(
+    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
+) -> tuple[float, float, float]:
+    """(ω1', ω2', s') of the rig at wheel speeds ω1, ω2 with brake torque M1."""
     r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    _, _, _, ft, stuck = forces_s(w1, w2, m1, p, kind, cp)
+    _, _, _, ft, stuck = rig_forces(p, kind, cp, w1, w2, m1)
     dw1 = 0.0 if stuck else (ft * r1 - d1 * max(w1, 0.0) - (m10 + m1)) / j1
     drive2 = -ft * r2 - d2 * max(w2, 0.0)
     if w2 > 0.0:
@@ -174,170 +173,4 @@ def deriv_s(
         dw2 = (drive2 - math.copysign(m20, drive2)) / j2
     else:
         dw2 = 0.0
-    dm1 = 0.0
-    if pwm:
-        c31, b1, b2, u0 = p[10], p[11], p[12], p[13]
-        b = b1 * u + b2 if u >= u0 else 0.0
-        dm1 = c31 * (b - m1)
-    return dw1, dw2, dm1, r2 * max(w2, 0.0)
-
-
-@jit
-def inteco_forces(
-    x: NDArray[np.float64], p: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
-) -> tuple[float, float, float, float, bool]:
-    """:func:`forces_s` at the state vector ``x``."""
-    return forces_s(x[IDX_W1], x[IDX_W2], x[IDX_M1], p, kind, cp)
-
-
-@jit
-def inteco_rhs(
-    x: NDArray[np.float64],
-    u: float,
-    pwm: bool,
-    p: NDArray[np.float64],
-    kind: int,
-    cp: NDArray[np.float64],
-    dx: NDArray[np.float64],
-) -> None:
-    """Write the state derivative of the rig into ``dx``.
-
-    Parameters
-    ----------
-    x
-        State ``[ω1, ω2, M1, s]``.
-    u
-        Held input: PWM duty in [0, 1] when ``pwm``; otherwise unused (the torque is ``x[2]``).
-    pwm
-        Whether the DC-motor actuator is modelled.
-    p
-        Parameter vector from :meth:`IntecoParams.as_array`.
-    kind, cp
-        Friction curve of the current surface (see :func:`abslab.friction.mu_scalar`).
-    dx
-        Output array of length 4.
-    """
-    d = deriv_s(x[IDX_W1], x[IDX_W2], x[IDX_M1], u, pwm, p, kind, cp)
-    dx[IDX_W1], dx[IDX_W2], dx[IDX_M1], dx[IDX_S] = d
-
-
-@jit
-def inteco_advance(
-    x: NDArray[np.float64],
-    u: float,
-    pwm: bool,
-    p: NDArray[np.float64],
-    kind: int,
-    cp: NDArray[np.float64],
-    ts: float,
-    substeps: int,
-) -> tuple[float, float, float, float]:
-    """Advance ``x`` in place over one sample ``ts`` with the input held (zero-order hold).
-
-    ``substeps`` classical RK4 steps of size ts/substeps; the wheel speeds are clipped at zero
-    after each.  Returns slip, μ, Fn and Ft at the initial state (the first RK4 stage needs
-    them anyway, and the simulator records them).
-    """
-    h = ts / substeps
-    w1, w2, m1, s = x[IDX_W1], x[IDX_W2], x[IDX_M1], x[IDX_S]
-    lam0, mu0, fn0, ft0, _ = forces_s(w1, w2, m1, p, kind, cp)
-    for _ in range(substeps):
-        a1, a2, a3, a4 = deriv_s(w1, w2, m1, u, pwm, p, kind, cp)
-        b1, b2, b3, b4 = deriv_s(w1 + 0.5 * h * a1, w2 + 0.5 * h * a2, m1 + 0.5 * h * a3, u,
-                                 pwm, p, kind, cp)
-        c1, c2, c3, c4 = deriv_s(w1 + 0.5 * h * b1, w2 + 0.5 * h * b2, m1 + 0.5 * h * b3, u,
-                                 pwm, p, kind, cp)
-        e1, e2, e3, e4 = deriv_s(w1 + h * c1, w2 + h * c2, m1 + h * c3, u, pwm, p, kind, cp)
-        w1 = max(w1 + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + e1), 0.0)
-        w2 = max(w2 + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + e2), 0.0)
-        m1 = m1 + (h / 6.0) * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
-        s = s + (h / 6.0) * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
-    x[IDX_W1], x[IDX_W2], x[IDX_M1], x[IDX_S] = w1, w2, m1, s
-    return lam0, mu0, fn0, ft0
-
-
-class IntecoRig:
-    """The rig as a plant object: parameters, actuator mode and the functions above.
-
-    Parameters
-    ----------
-    params
-        Physical parameters; a name of :data:`PARAMETER_SETS` or an :class:`IntecoParams`.
-    actuator
-        ``"torque"`` (input = brake torque [N m], paper's eq. (1)) or ``"pwm"`` (input = duty
-        cycle in [0, 1] through the DC-motor brake model).
-    torque_limit
-        Upper limit of the brake torque in ``"torque"`` mode [N m]; ``None`` for no limit.
-    """
-
-    name = "inteco"
-    state_names = ("omega1", "omega2", "M1", "distance")
-
-    def __init__(
-        self,
-        params: IntecoParams | str = "manual",
-        *,
-        actuator: Literal["torque", "pwm"] = "torque",
-        torque_limit: float | None = None,
-    ) -> None:
-        self.params = IntecoParams.named(params) if isinstance(params, str) else params
-        if actuator not in ("torque", "pwm"):
-            raise ConfigError(f"plant.actuator = {actuator!r}: must be 'torque' or 'pwm'")
-        if torque_limit is not None and not torque_limit > 0:
-            raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
-        self.actuator = actuator
-        self.torque_limit = torque_limit
-        self.p = self.params.as_array()
-
-    @property
-    def pwm(self) -> bool:
-        """Whether the input is a PWM duty cycle through the actuator model."""
-        return self.actuator == "pwm"
-
-    @property
-    def command_range(self) -> tuple[float, float]:
-        """Admissible input range: [0, 1] for PWM, [0, torque_limit] for torque [N m]."""
-        if self.pwm:
-            return 0.0, 1.0
-        return 0.0, (math.inf if self.torque_limit is None else self.torque_limit)
-
-    def initial_state(self, speed: float, slip: float = 0.0) -> NDArray[np.float64]:
-        """State with road-wheel rim speed ``speed`` [m/s] and the given braking slip."""
-        return np.array(
-            [speed * (1.0 - slip) / self.params.r1, speed / self.params.r2, 0.0, 0.0]
-        )
-
-    def apply_command(self, x: NDArray[np.float64], u: float) -> float:
-        """Clip ``u`` to :attr:`command_range`; in torque mode, hold it as the state's M1."""
-        lo, hi = self.command_range
-        u = min(max(u, lo), hi)
-        if not self.pwm:
-            x[IDX_M1] = u
-        return u
-
-    def rhs(self, x: NDArray[np.float64], u: float, kind: int, cp: NDArray[np.float64],
-            dx: NDArray[np.float64]) -> None:
-        """State derivative (see :func:`inteco_rhs`)."""
-        inteco_rhs(x, u, self.pwm, self.p, kind, cp, dx)
-
-    def forces(self, x: NDArray[np.float64], kind: int, cp: NDArray[np.float64]
-               ) -> tuple[float, float, float, float]:
-        """Slip, signed μ, Fn and Ft at state ``x`` (see :func:`inteco_forces`)."""
-        lam, mu, fn, ft, _ = inteco_forces(x, self.p, kind, cp)
-        return lam, mu, fn, ft
-
-    def speeds(self, x: NDArray[np.float64]) -> tuple[float, float]:
-        """Rim speeds (car = r2 ω2, wheel = r1 ω1) [m/s]."""
-        return float(self.p[1] * x[IDX_W2]), float(self.p[0] * x[IDX_W1])
-
-    def advance(self, x: NDArray[np.float64], u: float, kind: int, cp: NDArray[np.float64],
-                ts: float, substeps: int) -> None:
-        """Advance the state over one sample with the input held (see :func:`inteco_advance`)."""
-        inteco_advance(x, u, self.pwm, self.p, kind, cp, ts, substeps)
-
-    def describe(self) -> dict[str, object]:
-        """Plain-data description for manifests."""
-        return {
-            "kind": self.name, "actuator": self.actuator, "torque_limit": self.torque_limit,
-            "params": self.params.model_dump(),
-        }
+    return dw1, dw2, r2 * max(w2, 0.0)
