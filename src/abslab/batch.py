@@ -80,8 +80,11 @@ def _decimate(res: Result, every: int) -> Result:
     return res
 
 
-def run_one(index: int, scenario: ScenarioLike, mode: Mode = "metrics",
-            decimate: int = 1) -> tuple[dict[str, Any], Result | None]:
+MetricsFn = Callable[[Result, Scenario], dict[str, Any]]
+
+
+def run_one(index: int, scenario: ScenarioLike, mode: Mode = "metrics", decimate: int = 1,
+            metrics_fn: MetricsFn | None = None) -> tuple[dict[str, Any], Result | None]:
     """Run one scenario of a batch; never raises for a bad scenario or a failing run."""
     from abslab.scenarios import get_scenario, run_scenario
 
@@ -99,14 +102,18 @@ def run_one(index: int, scenario: ScenarioLike, mode: Mode = "metrics",
     except Exception as exc:  # a batch row records any failure of its scenario
         return {"index": index, "name": name, "status": "error",
                 "reason": f"{type(exc).__name__}: {exc}"}, None
+    try:
+        metrics = (metrics_fn or _flat_metrics)(res, sc)
+    except Exception as exc:  # a metric that cannot be computed must not lose the run
+        metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
     row = {"index": index, "name": name, "status": res.status, "reason": res.reason,
-           **_flat_metrics(res, sc)}
+           **metrics}
     return row, (_decimate(res, decimate) if mode == "full" else None)
 
 
-def _run_chunk(chunk: list[tuple[int, ScenarioLike]], mode: Mode,
-               decimate: int) -> list[tuple[dict[str, Any], Result | None]]:
-    return [run_one(i, s, mode, decimate) for i, s in chunk]
+def _run_chunk(chunk: list[tuple[int, ScenarioLike]], mode: Mode, decimate: int,
+               metrics_fn: MetricsFn | None) -> list[tuple[dict[str, Any], Result | None]]:
+    return [run_one(i, s, mode, decimate, metrics_fn) for i, s in chunk]
 
 
 def _warm_up() -> None:
@@ -138,6 +145,7 @@ def simulate_batch(
     chunksize: int | None = None,
     progress: bool = False,
     jsonl: str | Path | None = None,
+    metrics_fn: MetricsFn | None = None,
 ) -> BatchResult:
     """Run many scenarios in parallel over all cores.
 
@@ -159,6 +167,9 @@ def simulate_batch(
         Show a progress bar on stderr.
     jsonl
         Append each finished row, as it arrives, to this JSON-lines file.
+    metrics_fn
+        ``f(result, scenario) -> dict`` for each row (a module-level function, so that worker
+        processes can receive it); default: slip errors, stop time and distance, learning.
 
     Returns
     -------
@@ -194,11 +205,11 @@ def simulate_batch(
     try:
         if workers == 1 or n <= 1:
             for c in chunks:
-                take(_run_chunk(c, mode, int(decimate)))
+                take(_run_chunk(c, mode, int(decimate), metrics_fn))
         else:
             with ProcessPoolExecutor(max_workers=workers, initializer=_warm_up) as pool:
                 pending: set[Future[list[tuple[dict[str, Any], Result | None]]]] = {
-                    pool.submit(_run_chunk, c, mode, int(decimate)) for c in chunks
+                    pool.submit(_run_chunk, c, mode, int(decimate), metrics_fn) for c in chunks
                 }
                 try:
                     while pending:

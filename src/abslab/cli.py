@@ -84,6 +84,11 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     for n in builtin_names():
         sc = get_scenario(n)
         print(f"{n:<20} {sc.description}")
+    from abslab.standard import standard_tests
+
+    print("\nstandard braking tests (quarter car; run with 'abslab compare'):")
+    for n, t in standard_tests().items():
+        print(f"  {n:<26} {t['description']}")
     return 0
 
 
@@ -118,6 +123,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from abslab.reproduce import reproduce
 
     reproduce(args.out, large_error=not args.no_large_error)
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run the controllers × standard-tests matrix and write tables and plots."""
+    from abslab.compare import compare
+
+    df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
+                 workers=args.workers, progress=not args.no_progress)
+    print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
+    print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     return 0
 
 
@@ -160,6 +176,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--list", action="store_true", help="list all surfaces, peaks and sources")
     s.set_defaults(func=cmd_friction)
 
+    s = sub.add_parser("compare", help="controllers × standard braking tests matrix",
+                       description="Run every controller on every standard braking test "
+                                   "(straight stops from 20 m/s and 100 km/h on each surface, "
+                                   "μ-jumps), on all cores, and write table.csv, table.md and "
+                                   "plots. Finished cells are kept in cells.jsonl: an "
+                                   "interrupted run resumes where it stopped.")
+    s.add_argument("--plant", choices=["quarter_car", "inteco"], default="quarter_car",
+                   help="plant to run the tests on (default quarter_car)")
+    s.add_argument("--tests", nargs="+", metavar="TEST",
+                   help="tests to run (default all; see 'abslab scenarios')")
+    s.add_argument("--controllers", nargs="+", metavar="NAME",
+                   help="controllers (default: none relay bang_bang smc pid neurofuzzy "
+                        "nf_gradient)")
+    s.add_argument("--workers", type=int, default=None, help="worker processes (default: "
+                                                              "all cores)")
+    s.add_argument("--out", default="abslab-compare", help="output directory")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_compare)
+
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "
                                    "scenario; write fig3_slip.png, fig4_control.png, "
@@ -179,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (AbslabError, ValueError) as exc:
         print(f"abslab: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:
+        print(f"abslab: {exc or 'interrupted'}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

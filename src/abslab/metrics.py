@@ -152,3 +152,116 @@ def sliding_line_distance(res: Result, chi: float, t_until: float | None = None)
     if t_until is not None:
         d = d[res.t <= t_until]
     return np.asarray(d)
+
+
+# --- standard braking-test metrics ---------------------------------------------------------
+
+G = 9.81
+KMH = 1 / 3.6
+
+
+def _crossing(x: Array, y: Array, level: float) -> float:
+    """X where the decreasing signal y first falls to ``level`` (linear interpolation)."""
+    idx = np.flatnonzero(y <= level)
+    if idx.size == 0:
+        return math.nan
+    k = int(idx[0])
+    if k == 0:
+        return float(x[0])
+    y0, y1 = y[k - 1], y[k]
+    f = (y0 - level) / (y0 - y1) if y0 != y1 else 1.0
+    return float(x[k - 1] + f * (x[k] - x[k - 1]))
+
+
+def mfdd(res: Result) -> float:
+    """Mean fully developed deceleration [m/s²] as UN R13 defines it.
+
+    d_m = (v_b² − v_e²) / (2 (s_e − s_b)) with v_b = 0.8 v0 and v_e = 0.1 v0, s_b and s_e the
+    distances travelled when the vehicle passes those speeds.  NaN if it never reaches v_e.
+    """
+    v, s = res["v_car"], res["distance"]
+    v0 = float(v[0])
+    vb, ve = 0.8 * v0, 0.1 * v0
+    sb, se = _crossing(s, v, vb), _crossing(s, v, ve)
+    if not (math.isfinite(sb) and math.isfinite(se)) or se <= sb:
+        return math.nan
+    return (vb * vb - ve * ve) / (2.0 * (se - sb))
+
+
+def lockup_time(res: Result, threshold: float = 0.9) -> float:
+    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up)."""
+    return float(np.count_nonzero(res["slip"] > threshold) * _dt(res))
+
+
+def slip_spread(res: Result) -> float:
+    """Standard deviation of the slip error λd − λ over the run."""
+    e = res["slip_ref"] - res["slip"]
+    return float(np.std(e)) if e.size else math.nan
+
+
+def command_cycles_per_s(res: Result, rel_tol: float = 1e-3) -> float:
+    """Brake-command cycles per second: direction reversals of the applied command / 2 / time.
+
+    Changes smaller than ``rel_tol`` times the command's range are ignored, so that rounding
+    and a held command count as no movement.
+    """
+    u = res["command_applied"]
+    if u.size < 3:
+        return 0.0
+    du = np.diff(u)
+    span = float(u.max() - u.min())
+    du = du[np.abs(du) > rel_tol * span] if span > 0 else du[:0]
+    reversals = int(np.count_nonzero(np.sign(du[1:]) != np.sign(du[:-1])))
+    duration = float(len(u) * _dt(res))
+    return reversals / 2.0 / duration if duration > 0 else 0.0
+
+
+def adhesion_utilisation(res: Result, mu_peak: float) -> float:
+    """Adhesion utilisation ε of UN R13-H Annex 6, for a single corner.
+
+    z_AL = 0.566 / t_m, t_m the time to brake from 40 to 20 km/h with the ABS working
+    (0.566 = (40 − 20) km/h / 3.6 / g, so z_AL is that phase's mean deceleration in g), and
+    k_M the adhesion coefficient.  Assumptions for one corner: k_M is taken as the friction
+    curve's peak μ* (the regulation measures it by braking one axle without ABS at its best),
+    there is no other axle to share the load, and drag and rolling resistance, which the
+    regulation's vehicle also has, are included in z_AL.  ε = z_AL / k_M; R13-H asks ≥ 0.75.
+    NaN if the run does not pass both speeds.
+    """
+    t, v = res.t, res["v_car"]
+    t40, t20 = _crossing(t, v, 40 * KMH), _crossing(t, v, 20 * KMH)
+    if not (math.isfinite(t40) and math.isfinite(t20)) or t20 <= t40 or float(v[0]) < 40 * KMH:
+        return math.nan
+    return 0.566 / (t20 - t40) / mu_peak
+
+
+def fmvss135_limit(v0_kmh: float) -> float:
+    """FMVSS 135's stopping-distance limit [m], S ≤ 0.10 V + 0.0060 V² (V in km/h).
+
+    At 100 km/h it is 70 m, the service-brake requirement on a high-friction surface (peak
+    friction coefficient 0.9).
+    """
+    return 0.10 * v0_kmh + 0.0060 * v0_kmh * v0_kmh
+
+
+def standard_test_metrics(res: Result, mu_peak: float | None = None) -> dict[str, Any]:
+    """Stopping distance and time, MFDD, lock-up, slip errors, command cycles, ε, FMVSS 135.
+
+    ``mu_peak`` (the surface's μ*) enables ε; FMVSS 135 is evaluated for runs from 100 km/h
+    (within 1 km/h) on surfaces with μ* ≥ 0.9, and is ``None`` where it does not apply.
+    """
+    out = braking_metrics(res)
+    out.pop("phases")
+    v0_kmh = float(res["v_car"][0]) * 3.6 if len(res.t) else math.nan
+    out.update({
+        "v0_kmh": v0_kmh,
+        "mfdd": mfdd(res),
+        "lockup_time": lockup_time(res),
+        "slip_spread": slip_spread(res),
+        "cycles_per_s": command_cycles_per_s(res),
+        "epsilon": adhesion_utilisation(res, mu_peak) if mu_peak else math.nan,
+    })
+    applies = mu_peak is not None and mu_peak >= 0.9 and abs(v0_kmh - 100.0) < 1.0
+    out["fmvss135_limit"] = fmvss135_limit(v0_kmh) if applies else math.nan
+    out["fmvss135_pass"] = (bool(res.terminated and out["stop_distance"] <= out["fmvss135_limit"])
+                            if applies else None)
+    return out

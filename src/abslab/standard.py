@@ -1,0 +1,105 @@
+"""The standard braking tests as named scenarios, and controller presets for each plant.
+
+Tests (on the quarter car, hydraulic brake, ideal sensors), each with the "no ABS" reference
+in the controller matrix (``none``: full brake torque, the wheel locks):
+
+- ``stop-20-<surface>`` and ``stop-100-<surface>``: straight-line stops from 20 m/s and from
+  100 km/h on each of :data:`SURFACES`;
+- ``mujump-high-low``: dry asphalt for the first 20 m, then rough ice; ``mujump-low-high``:
+  rough ice for the first 20 m, then dry asphalt; both from 100 km/h, switching by travelled
+  distance as a test track does.
+
+Controller presets: the gains of each controller for each plant.  The rig's are the paper
+scenario's; the quarter car's were chosen by a small grid on the dry-asphalt 100 km/h and
+compact-snow 20 m/s stops (docs/standard-tests.md).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from abslab.config import Scenario, scenario_from_dict
+
+SURFACES = ("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice")
+V100 = 100 / 3.6
+
+#: Controller presets per plant kind: name -> controller table.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "quarter_car": {
+        "none": {"kind": "constant", "value": 3000.0},
+        "relay": {"kind": "relay", "switch_slip": 0.1, "on": 3000.0},
+        "bang_bang": {"kind": "bang_bang", "rate": 2000.0},
+        "smc": {"kind": "smc", "k": 200.0, "phi": 0.02, "mu_hat": 0.5},
+        "pid": {"kind": "pid", "kp": 1.0, "kd": 0.02, "k_out": 3000.0, "k_int": 100000.0},
+        "neurofuzzy": {"kind": "neurofuzzy", "kp": 1.0, "kd": 0.02, "k_out": 3000.0,
+                       "k_int": 100000.0, "network": {"learning": {"alpha": 10.0}}},
+        "nf_gradient": {"kind": "neurofuzzy", "kp": 1.0, "kd": 0.02, "k_out": 3000.0,
+                        "k_int": 100000.0,
+                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
+    },
+    "inteco": {
+        "none": {"kind": "constant", "value": 300.0},
+        "relay": {"kind": "relay", "switch_slip": 0.1, "on": 300.0},
+        "bang_bang": {"kind": "bang_bang", "rate": 200.0},
+        "smc": {"kind": "smc", "k": 200.0, "phi": 0.02, "mu_hat": 0.5},
+        "pid": {"kind": "pid"},
+        "neurofuzzy": {"kind": "neurofuzzy"},
+        "nf_gradient": {"kind": "neurofuzzy",
+                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
+    },
+}
+
+
+def _base(name: str, description: str, speed: float, segments: list[dict[str, Any]],
+          by: str) -> dict[str, Any]:
+    return {
+        "name": name, "description": description, "seed": 0,
+        "plant": {"kind": "quarter_car", "actuator": "hydraulic"},
+        "road": {"by": by, "segments": segments},
+        "initial": {"speed": speed, "slip": 0.0},
+        "sim": {"Ts": 5e-4, "substeps": 4, "t_max": 60.0, "v_stop": 0.5},
+        "controller": copy.deepcopy(PRESETS["quarter_car"]["pid"]),
+    }
+
+
+def standard_tests() -> dict[str, dict[str, Any]]:
+    """The standard tests as scenario dicts (controller: the PID preset; compare swaps it)."""
+    tests: dict[str, dict[str, Any]] = {}
+    for surf in SURFACES:
+        for label, v in (("20", 20.0), ("100", V100)):
+            unit = "m/s" if label == "20" else "km/h"
+            name = f"stop-{label}-{surf}"
+            tests[name] = _base(name, f"straight-line stop from {label} {unit} on {surf}", v,
+                                [{"surface": surf, "start": 0.0}], "time")
+    tests["mujump-high-low"] = _base(
+        "mujump-high-low", "μ-jump high -> low: dry asphalt for 20 m, then rough ice, "
+        "from 100 km/h", V100, [{"surface": "dry-asphalt", "start": 0.0},
+                                {"surface": "rough-ice", "start": 20.0}], "distance")
+    tests["mujump-low-high"] = _base(
+        "mujump-low-high", "μ-jump low -> high: rough ice for 20 m, then dry asphalt, "
+        "from 100 km/h", V100, [{"surface": "rough-ice", "start": 0.0},
+                                {"surface": "dry-asphalt", "start": 20.0}], "distance")
+    return tests
+
+
+def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None
+                    ) -> Scenario:
+    """A test (scenario dict) with a preset controller, as a validated scenario.
+
+    ``plant_kind`` replaces the plant (``"inteco"`` runs the same road on the rig with torque
+    input and the rig's own presets).
+    """
+    d = copy.deepcopy(test)
+    if plant_kind is not None and plant_kind != d["plant"]["kind"]:
+        d["plant"] = ({"kind": "inteco", "params": "simulink", "actuator": "torque",
+                       "torque_limit": 300.0} if plant_kind == "inteco"
+                      else {"kind": "quarter_car", "actuator": "hydraulic"})
+    presets = PRESETS[d["plant"]["kind"]]
+    if controller not in presets:
+        raise ValueError(
+            f"controller = {controller!r}: no preset; known: {', '.join(presets)}"
+        )
+    d["controller"] = copy.deepcopy(presets[controller])
+    d["name"] = f"{d['name']}/{controller}"
+    return scenario_from_dict(d)
