@@ -44,7 +44,7 @@ def evaluate(results: dict[str, Result], nf_scenario: Scenario) -> dict[str, Any
     out: dict[str, Any] = {}
     for label, r in results.items():
         m = braking_metrics(r)
-        if "ctrl.tau_n" in r.signals and label.startswith("neuro-fuzzy"):
+        if "ctrl.tau_n" in r.signals and label == "neuro-fuzzy":
             m["learning"] = learning_metrics(r, window=CHANGE_WINDOW)
             lay = Layout(c.network.I, c.network.J)
             m["theorem"] = theorem_check(r, lay, c.network.learning.alpha)
@@ -110,6 +110,13 @@ def claims(metrics: dict[str, Any]) -> list[dict[str, Any]]:
             for key, how in (("eq25", "by (25)"), ("measured", "measured"))
         ],
     ]
+    if "neuro-fuzzy, quarter car" in metrics:
+        q, qp = metrics["neuro-fuzzy, quarter car"], metrics["PID alone, quarter car"]
+        rows.append({
+            "claim": "the improvement carries over to the quarter car (beyond the paper)",
+            "measure": "slip IAE on the quarter car, neuro-fuzzy / PID",
+            "value": q["iae"] / qp["iae"], "holds": q["iae"] < qp["iae"],
+        })
     if "neuro-fuzzy, large initial error" in metrics:
         le = metrics["neuro-fuzzy, large initial error"]
         lp = metrics["PID alone, large initial error"]
@@ -212,6 +219,8 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
         plan["PID alone, large initial error"] = get_scenario("paper-large-error").model_copy(
             update={"controller": get_scenario("paper-pid").controller,
                     "name": "paper-large-error-pid"})
+    plan["PID alone, quarter car"] = get_scenario("paper-quarter-car-pid")
+    plan["neuro-fuzzy, quarter car"] = get_scenario("paper-quarter-car")
     results: dict[str, Result] = {}
     for label, sc in plan.items():
         t0 = time.perf_counter()
@@ -224,10 +233,13 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     main = {k: results[k] for k in ("PID alone", "neuro-fuzzy")}
     c = nf_sc.controller
     chi = c.kp / c.kd if isinstance(c, NeuroFuzzyConfig) else 0.0
+    qc = {k.removesuffix(", quarter car"): results[k]
+          for k in ("PID alone, quarter car", "neuro-fuzzy, quarter car")}
     for name, fig in (
         ("fig3_slip.png", plot_slip(main)),
         ("fig4_control.png", plot_control(main)),
         ("fig5_phase.png", plot_phase(main, chi)),
+        ("fig6_quarter_car_slip.png", plot_slip(qc)),
     ):
         fig.savefig(d / name, dpi=120)
         plt.close(fig)
