@@ -1,0 +1,66 @@
+import math
+
+import numpy as np
+import pytest
+
+from abslab.metrics import (
+    adhesion_utilisation,
+    command_cycles_per_s,
+    fmvss135_limit,
+    lockup_time,
+    mfdd,
+    slip_spread,
+    standard_test_metrics,
+)
+from abslab.result import Result
+
+
+def fake(v, slip=None, u=None, ts=1e-3, ref=0.1):
+    n = len(v)
+    t = np.arange(n) * ts
+    dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * ts)])
+    sig = {"t": t, "v_car": np.asarray(v, float), "distance": dist,
+           "slip": np.full(n, 0.1) if slip is None else np.asarray(slip, float),
+           "slip_ref": np.full(n, ref), "command_applied": np.zeros(n) if u is None else u,
+           "surface": np.zeros(n)}
+    return Result(signals=sig, status="terminated", t_end=n * ts,
+                  final_state=np.array([0, 0, 0, dist[-1], 0, 0]))
+
+
+def test_mfdd_of_constant_deceleration():
+    t = np.arange(0, 2.5, 1e-3)
+    v = 20.0 - 8.0 * t
+    assert mfdd(fake(v)) == pytest.approx(8.0, rel=1e-6)
+
+
+def test_adhesion_utilisation_by_r13h():
+    t = np.arange(0, 2.4, 1e-3)
+    v = 20.0 - 8.0 * t
+    # t_m = (40 − 20)/3.6/8 s; z_AL = 0.566/t_m; ε = z_AL/μ*
+    tm = (40 - 20) / 3.6 / 8.0
+    assert adhesion_utilisation(fake(v), 0.9) == pytest.approx(0.566 / tm / 0.9, rel=1e-6)
+    assert math.isnan(adhesion_utilisation(fake(np.full(100, 5.0)), 0.9))  # never at 40 km/h
+
+
+def test_lockup_spread_and_cycles():
+    n = 2000
+    slip = np.where(np.arange(n) < 300, 0.95, 0.1)
+    r = fake(np.linspace(20, 1, n), slip=slip)
+    assert lockup_time(r) == pytest.approx(0.3)
+    e = 0.1 - slip
+    assert slip_spread(r) == pytest.approx(np.std(e))
+    t = np.arange(n) * 1e-3
+    square = np.where(np.sin(2 * math.pi * 5 * t + 0.1) > 0, 1000.0, 0.0)  # 5 Hz for 2 s
+    r = fake(np.linspace(20, 1, n), u=square)
+    assert command_cycles_per_s(r) == pytest.approx(5.0, abs=0.3)
+    assert command_cycles_per_s(fake(np.linspace(20, 1, n), u=np.full(n, 7.0))) == 0.0
+
+
+def test_fmvss135():
+    assert fmvss135_limit(100.0) == pytest.approx(70.0)
+    v0 = 100 / 3.6
+    t = np.arange(0, v0 / 8.0, 1e-3)
+    m = standard_test_metrics(fake(v0 - 8.0 * t), mu_peak=1.0)
+    assert m["fmvss135_limit"] == pytest.approx(70.0, rel=1e-3)
+    assert m["fmvss135_pass"] is True  # v0²/(2·8) = 48 m
+    assert standard_test_metrics(fake(v0 - 8.0 * t), mu_peak=0.3)["fmvss135_pass"] is None
