@@ -64,3 +64,17 @@ def test_fmvss135():
     assert m["fmvss135_limit"] == pytest.approx(70.0, rel=1e-3)
     assert m["fmvss135_pass"] is True  # v0²/(2·8) = 48 m
     assert standard_test_metrics(fake(v0 - 8.0 * t), mu_peak=0.3)["fmvss135_pass"] is None
+
+
+def test_epsilon_and_fmvss_across_a_mu_jump():
+    v0 = 100 / 3.6
+    t = np.arange(0, v0 / 8.0, 1e-3)
+    r = fake(v0 - 8.0 * t)
+    r.signals["surface"] = (r.t > 1.0).astype(float)  # the road changes at 1 s, v ≈ 19.8 m/s
+    # 40 → 20 km/h happens on segment 1: its μ* is used
+    assert adhesion_utilisation(r, [0.3, 0.9]) == pytest.approx(
+        0.566 / ((40 - 20) / 3.6 / 8.0) / 0.9, rel=1e-6)
+    r.signals["surface"] = (r.t > 2.5).astype(float)  # changes between 40 (2.08 s) and 20 km/h
+    assert math.isnan(adhesion_utilisation(r, [0.9, 0.3]))
+    m = standard_test_metrics(r, [1.0, 0.3])
+    assert m["fmvss135_pass"] is None  # not a stop on a high-friction surface

@@ -123,7 +123,7 @@ def test_cli_overrides_and_errors(tmp_path, capsys):
     rc = cli.main(["simulate", "paper", "--controller", "pid", "--set", "sim.t_max=0.05",
                    "--out", str(tmp_path), "--format", "csv"])
     assert rc == 0
-    assert "pid on inteco" in capsys.readouterr().out
+    assert "pid on inteco/simulink, torque actuator" in capsys.readouterr().out
     rc = cli.main(["simulate", "paper", "--set", "sim.Ts=-1", "--out", str(tmp_path)])
     assert rc == 2
     assert "sim.Ts = -1" in capsys.readouterr().err

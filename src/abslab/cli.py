@@ -55,8 +55,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / sc.name
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
-    print(f"scenario   {sc.name}  ({sc.controller.kind} on {sc.plant.kind}/{sc.plant.params}, "
-          f"{sc.plant.actuator} input)")
+    print(f"scenario   {sc.name}  ({sc.controller.kind} on {sc.plant.kind}/"
+          f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator)")
     print(f"outcome    {res.status} at t = {res.t_end:.4f} s" + (f" ({res.reason})" if res.reason
                                                                   else ""))
     print(f"stop time  {m['stop_time']:.4f} s" if res.terminated else

@@ -30,13 +30,14 @@ DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy",
 
 
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
-    """The standard-test metrics of one cell; ε uses the first road segment's peak."""
+    """The standard-test metrics of one cell, with each road segment's peak μ*."""
     try:
-        mu_peak = get_surface(sc.road.segments[0].surface).curve.peak[1]
+        mu_peaks: list[float] | None = [get_surface(s.surface).curve.peak[1]
+                                        for s in sc.road.segments]
     except ValueError:
-        mu_peak = None
+        mu_peaks = None
     test, _, ctrl = sc.name.partition("/")
-    return {"test": test, "controller": ctrl, **standard_test_metrics(res, mu_peak)}
+    return {"test": test, "controller": ctrl, **standard_test_metrics(res, mu_peaks)}
 
 
 def _fmt(v: Any, nd: int = 2) -> str:

@@ -6,6 +6,7 @@ Slip-tracking errors use e = λd − λ at the sampling instants and rectangle s
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -216,7 +217,7 @@ def command_cycles_per_s(res: Result, rel_tol: float = 1e-3) -> float:
     return reversals / 2.0 / duration if duration > 0 else 0.0
 
 
-def adhesion_utilisation(res: Result, mu_peak: float) -> float:
+def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float:
     """Adhesion utilisation ε of UN R13-H Annex 6, for a single corner.
 
     z_AL = 0.566 / t_m, t_m the time to brake from 40 to 20 km/h with the ABS working
@@ -224,14 +225,22 @@ def adhesion_utilisation(res: Result, mu_peak: float) -> float:
     k_M the adhesion coefficient.  Assumptions for one corner: k_M is taken as the friction
     curve's peak μ* (the regulation measures it by braking one axle without ABS at its best),
     there is no other axle to share the load, and drag and rolling resistance, which the
-    regulation's vehicle also has, are included in z_AL.  ε = z_AL / k_M; R13-H asks ≥ 0.75.
-    NaN if the run does not pass both speeds.
+    regulation's vehicle also has, are included in z_AL (so ε can exceed 1 slightly on
+    low-μ roads).  ε = z_AL / k_M; R13-H asks ≥ 0.75.  ``mu_peak`` is one value or one per
+    road segment; NaN if the run does not pass both speeds, or changes road between them.
     """
     t, v = res.t, res["v_car"]
     t40, t20 = _crossing(t, v, 40 * KMH), _crossing(t, v, 20 * KMH)
     if not (math.isfinite(t40) and math.isfinite(t20)) or t20 <= t40 or float(v[0]) < 40 * KMH:
         return math.nan
-    return 0.566 / (t20 - t40) / mu_peak
+    seg = res["surface"]
+    k40 = min(int(np.searchsorted(t, t40)), len(t) - 1)
+    k20 = min(int(np.searchsorted(t, t20)), len(t) - 1)
+    s40, s20 = int(seg[k40]), int(seg[k20])
+    if s40 != s20:
+        return math.nan
+    mus = [mu_peak] if isinstance(mu_peak, float | int) else list(mu_peak)
+    return 0.566 / (t20 - t40) / float(mus[min(s40, len(mus) - 1)])
 
 
 def fmvss135_limit(v0_kmh: float) -> float:
@@ -243,11 +252,13 @@ def fmvss135_limit(v0_kmh: float) -> float:
     return 0.10 * v0_kmh + 0.0060 * v0_kmh * v0_kmh
 
 
-def standard_test_metrics(res: Result, mu_peak: float | None = None) -> dict[str, Any]:
+def standard_test_metrics(res: Result,
+                          mu_peak: float | Sequence[float] | None = None) -> dict[str, Any]:
     """Stopping distance and time, MFDD, lock-up, slip errors, command cycles, ε, FMVSS 135.
 
-    ``mu_peak`` (the surface's μ*) enables ε; FMVSS 135 is evaluated for runs from 100 km/h
-    (within 1 km/h) on surfaces with μ* ≥ 0.9, and is ``None`` where it does not apply.
+    ``mu_peak`` (the surface's μ*, or one per road segment) enables ε; FMVSS 135 is evaluated
+    for runs from 100 km/h (within 1 km/h) whose every segment has μ* ≥ 0.9, and is ``None``
+    where it does not apply.
     """
     out = braking_metrics(res)
     out.pop("phases")
@@ -260,7 +271,9 @@ def standard_test_metrics(res: Result, mu_peak: float | None = None) -> dict[str
         "cycles_per_s": command_cycles_per_s(res),
         "epsilon": adhesion_utilisation(res, mu_peak) if mu_peak else math.nan,
     })
-    applies = mu_peak is not None and mu_peak >= 0.9 and abs(v0_kmh - 100.0) < 1.0
+    mus = [] if mu_peak is None else (
+        [float(mu_peak)] if isinstance(mu_peak, float | int) else [float(m) for m in mu_peak])
+    applies = bool(mus) and min(mus) >= 0.9 and abs(v0_kmh - 100.0) < 1.0
     out["fmvss135_limit"] = fmvss135_limit(v0_kmh) if applies else math.nan
     out["fmvss135_pass"] = (bool(res.terminated and out["stop_distance"] <= out["fmvss135_limit"])
                             if applies else None)
