@@ -18,4 +18,15 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def jit(f: F) -> F:
     """Compile ``f`` with numba in nopython mode, cached on disk."""
+    return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy")(f))
+
+
+def jit_inline(f: F) -> F:
+    """Like :func:`jit`, and inlined into its callers at numba's IR level.
+
+    For the small functions of the inner loop (friction curve, slip, forces, derivatives):
+    inlining them removes a call and its array reference counting per use, which roughly
+    doubles the loop's speed, while keeping the large functions out of line keeps the
+    first-run compile time down.
+    """
     return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(f))

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import minimize_scalar
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import NoInteriorPeakError
 
 #: Slip interval on which :attr:`FrictionCurve.peak` searches for the maximum.  The upper end
@@ -38,7 +38,7 @@ N_CURVE_PARAMS = 6
 FloatOrArray = float | NDArray[np.float64]
 
 
-@jit
+@jit_inline
 def mu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
     """μ(λ) of the curve given by its integer kind and flat parameter vector.
 
@@ -63,7 +63,7 @@ def mu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
     return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))
 
 
-@jit
+@jit_inline
 def dmu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
     """Slope dμ/dλ (same arguments as :func:`mu_scalar`)."""
     lam = min(max(lam, 0.0), 1.0)

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import check_range
 from abslab.fuzzy import Layout, ts_firing
 
@@ -116,7 +116,7 @@ class LearningLaw:
         return float(switching(self.boundary_layer, float(tau_c)))
 
 
-@jit
+@jit_inline
 def switching(boundary_layer: float, tau_c: float) -> float:
     """sgn(τc) for φ = 0, else sat(τc/φ)."""
     if boundary_layer > 0.0:

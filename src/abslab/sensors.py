@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import ConfigError, check_range
 from abslab.plants.core import PLANT_RIG, car_speed
 
@@ -70,7 +70,7 @@ class SensorModel:
                          self.max_decel])
 
 
-@jit
+@jit_inline
 def sense(pk: int, p: Array, sp: Array, sst: Array, ring: Array, k: int, x: Array, ts: float,
           nz_w: float, nz_v: float) -> tuple[float, float]:
     """Measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.controllers.base import (
     KIND_BANG_BANG,
     KIND_CONSTANT,
@@ -53,7 +53,7 @@ N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 ST_TRUNCATED, ST_TERMINATED, ST_BAD_STATE, ST_BAD_COMMAND, ST_BAD_MEASUREMENT = range(5)
 
 
-@jit
+@jit_inline
 def segment_index(starts: Array, by_distance: bool, t: float, distance: float) -> int:
     """Index of the road segment in force at time ``t`` and travelled ``distance``."""
     x = distance if by_distance else t
@@ -64,7 +64,7 @@ def segment_index(starts: Array, by_distance: bool, t: float, distance: float) -
     return k
 
 
-@jit
+@jit_inline
 def sample(pk: int, p: Array, ak: int, ap: Array, rows: Array, k: int, x: Array, ua: float,
            kind: int, cp: Array, ts: float, substeps: int, t: float, ref: float, u: float,
            seg: int) -> None:
@@ -77,7 +77,7 @@ def sample(pk: int, p: Array, ak: int, ap: Array, rows: Array, k: int, x: Array,
     rows[k, 14] = float(seg)
 
 
-@jit
+@jit_inline
 def measure(pk: int, p: Array, sp: Array, sst: Array, ring: Array, noise: Array, k: int,
             x: Array, ts: float, rows: Array) -> tuple[float, float, float]:
     """The controller's view at sample ``k``: wheel speed, vehicle speed and their slip."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.controllers.base import (
     KIND_BANG_BANG,
     KIND_CONSTANT,
@@ -22,7 +22,7 @@ from abslab.controllers.base import (
 from abslab.errors import check_range
 
 
-@jit
+@jit_inline
 def relay_step(switch_slip: float, on: float, off: float, slip: float) -> float:
     """The relay law: ``on`` below the switch point, ``off`` at or above it."""
     return on if slip < switch_slip else off
@@ -84,7 +84,7 @@ class Constant(Controller):
         return {"kind": self.name, "value": self.value}
 
 
-@jit
+@jit_inline
 def bang_bang_step(rate: float, st: np.ndarray, slip: float, slip_ref: float, ts: float,
                    lo: float, hi: float) -> float:
     """Integrate ±rate by the sign of the slip error into the torque command (clipped)."""

@@ -19,13 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import check_range
 
 ACT_IDEAL, ACT_DC_MOTOR, ACT_HYDRAULIC = 0, 1, 2
 
 
-@jit
+@jit_inline
 def actuator_deriv(ak: int, ap: NDArray[np.float64], u: float, torque: float) -> float:
     """dT/dt of the brake torque under the held command ``u``."""
     if ak == ACT_DC_MOTOR:

@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import ConfigError
 from abslab.plants.actuators import (
     Actuator,
@@ -33,7 +33,7 @@ N_STATES = 6
 Array = NDArray[np.float64]
 
 
-@jit
+@jit_inline
 def plant_forces(pk: int, p: Array, kind: int, cp: Array, w: float, y: float,
                  torque: float) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, normal force, friction force and wheel-locked flag of either plant."""
@@ -42,13 +42,13 @@ def plant_forces(pk: int, p: Array, kind: int, cp: Array, w: float, y: float,
     return qc_forces(p, kind, cp, w, y, torque)
 
 
-@jit
+@jit_inline
 def car_speed(pk: int, p: Array, y: float) -> float:
     """Vehicle speed [m/s]: the road-wheel rim speed r2 ω2 on the rig, v on the quarter car."""
     return float(p[1] * y) if pk == PLANT_RIG else y
 
 
-@jit
+@jit_inline
 def plant_deriv(pk: int, p: Array, kind: int, cp: Array, ak: int, ap: Array, u: float,
                 w: float, y: float, torque: float) -> tuple[float, float, float, float]:
     """(ω', y', T', s') of either plant with its actuator under the held command ``u``."""

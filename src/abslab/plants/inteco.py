@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 
@@ -115,7 +115,7 @@ PARAMETER_SETS: dict[str, IntecoParams] = {
 }
 
 
-@jit
+@jit_inline
 def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
     """Slip λ ∈ [0, 1] and friction direction σ from the two rim speeds (manual's definition).
 
@@ -133,7 +133,7 @@ def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
     return (v_wheel - v_car) / v_wheel, -1.0
 
 
-@jit
+@jit_inline
 def rig_forces(
     p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
 ) -> tuple[float, float, float, float, bool]:
@@ -158,7 +158,7 @@ def rig_forces(
     return lam, mu, fn, mu * fn, False
 
 
-@jit
+@jit_inline
 def rig_deriv(
     p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
 ) -> tuple[float, float, float]:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 from abslab.plants.inteco import slip_and_sign
@@ -70,7 +70,7 @@ class QuarterCarParams(BaseModel):
 QUARTER_CAR_SETS: dict[str, QuarterCarParams] = {"passenger-car": QuarterCarParams()}
 
 
-@jit
+@jit_inline
 def qc_forces(
     p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w: float, v: float, torque: float
 ) -> tuple[float, float, float, float, bool]:
@@ -86,7 +86,7 @@ def qc_forces(
     return lam, mu, fz, fx, stuck
 
 
-@jit
+@jit_inline
 def qc_deriv(
     p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w: float, v: float, torque: float
 ) -> tuple[float, float, float]:
