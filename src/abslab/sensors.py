@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit, jit_inline
+from abslab._jit import jit_inline
 from abslab.errors import ConfigError, check_range
 from abslab.plants.core import PLANT_RIG, car_speed
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit, jit_inline
+from abslab._jit import jit_inline
 from abslab.errors import check_range
 
 ACT_IDEAL, ACT_DC_MOTOR, ACT_HYDRAULIC = 0, 1, 2

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from abslab._jit import jit, jit_inline
+from abslab._jit import jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 from abslab.plants.inteco import slip_and_sign
