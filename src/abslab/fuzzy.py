@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from abslab._jit import jit
+from abslab._jit import jit, jit_inline
 
 Array = NDArray[np.float64]
 
@@ -77,7 +77,7 @@ def initial_theta(
     return th
 
 
-@jit
+@jit_inline
 def ts_firing(
     I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
 ) -> None:
@@ -110,7 +110,7 @@ def ts_firing(
         wbar[n] *= inv
 
 
-@jit
+@jit_inline
 def ts_output(
     I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
 ) -> float:

@@ -124,7 +124,7 @@ def switching(boundary_layer: float, tau_c: float) -> float:
     return 1.0 if tau_c > 0.0 else (-1.0 if tau_c < 0.0 else 0.0)
 
 
-@jit
+@jit_inline
 def law_rates(
     lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
     dx1: float, dx2: float, tau_c: float, counts: NDArray[np.int64],
@@ -171,7 +171,7 @@ def law_rates(
         out[off + m] = gw * wbar[m]
 
 
-@jit
+@jit_inline
 def _gradient_rates(g: float, I: int, J: int, theta: Array, wbar: Array, a: Array, b: Array,
                     out: Array) -> None:
     """θ̇ = −g ∂τn/∂θ (g = η τc); ``a``, ``b`` hold A, B and ``wbar`` W̄ for this θ and x."""
@@ -195,7 +195,7 @@ def _gradient_rates(g: float, I: int, J: int, theta: Array, wbar: Array, a: Arra
         out[off + m] = -g * wbar[m]
 
 
-@jit
+@jit_inline
 def law_project(lawp: Array, I: int, J: int, theta: Array, counts: NDArray[np.int64]) -> None:
     """Clip θ into the bounds in place, counting each clipped σ, c and f."""
     smin, bsig, bc, bf = lawp[_SMIN], lawp[_BSIG], lawp[_BC], lawp[_BF]
@@ -215,7 +215,7 @@ def law_project(lawp: Array, I: int, J: int, theta: Array, counts: NDArray[np.in
             theta[off + m] = min(max(theta[off + m], -bf), bf)
 
 
-@jit
+@jit_inline
 def law_step(
     lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
     dx1: float, dx2: float, tau_c: float, ts: float, counts: NDArray[np.int64],
