@@ -84,6 +84,7 @@ def bench_loop(repeats: int) -> dict[str, Any]:
                 out[f"{label}_substeps{sub}"] = {
                     "samples": n, "seconds": dt, "steps_per_s": n / dt,
                     "loop_seconds": lt, "loop_steps_per_s": n / lt,
+                    "loop_steps_per_s_best": n / min(loop_times),
                 }
     finally:
         sim_mod.run_loop = compiled_loop
@@ -265,6 +266,10 @@ def main() -> None:
     print(json.dumps(report, indent=2))
     dest = HERE / "results" / f"bench_{report['date'][:10]}{'_quick' if q else ''}.json"
     dest.parent.mkdir(exist_ok=True)
+    if args.only and dest.exists():  # a partial run updates its sections of the day's file
+        merged = json.loads(dest.read_text())
+        merged.update(report)
+        report = merged
     dest.write_text(json.dumps(report, indent=2))
     print(f"wrote {dest}", file=sys.stderr)
 

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit, jit_inline
+from abslab._jit import jit_inline
 from abslab.errors import check_range
 from abslab.fuzzy import Layout, ts_firing
 
