@@ -139,3 +139,16 @@ def test_cli_scenarios_and_friction(tmp_path, capsys):
     assert png.stat().st_size > 10_000
     assert cli.main(["friction", "--list"]) == 0
     assert "no interior peak" in capsys.readouterr().out
+
+
+def test_cli_plot_and_standard_tests(tmp_path, capsys):
+    rc = cli.main(["simulate", "stop-20-dry-asphalt", "--controller", "smc", "--out",
+                   str(tmp_path), "--plot", "--format", "csv"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "smc on quarter_car/passenger-car, hydraulic actuator" in out
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+    man = json.loads((tmp_path / "signals_manifest.json").read_text())
+    assert man["config"]["controller"]["k"] == 200.0  # the quarter car's preset, not defaults
+    rc = cli.main(["simulate", "relay-demo", "--out", str(tmp_path / "r"), "--plot"])
+    assert rc == 0 and (tmp_path / "r" / "run.png").exists()

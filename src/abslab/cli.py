@@ -42,9 +42,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     data = _scenario_dict(args.scenario)
     if args.controller:
-        data["controller"] = {"kind": args.controller}
-        if args.controller == "constant":
-            data["controller"]["value"] = 1.0
+        import copy
+
+        from abslab.standard import PRESETS
+
+        kind = data.get("plant", {}).get("kind", "inteco")
+        preset = "none" if args.controller == "constant" else args.controller
+        if kind in PRESETS and preset in PRESETS[kind]:
+            data["controller"] = copy.deepcopy(PRESETS[kind][preset])
+        else:
+            data["controller"] = {"kind": args.controller}
     for item in args.set or []:
         if "=" not in item:
             raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")
@@ -150,9 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run one scenario and write its signals",
                        description="Run a built-in scenario or a scenario TOML file; write the "
                                    "signals (Parquet, CSV) and a manifest; print a summary.")
-    s.add_argument("scenario", help="built-in name (see 'abslab scenarios') or path to a .toml")
+    s.add_argument("scenario", help="built-in scenario or standard test (see 'abslab "
+                                    "scenarios'), or a path to a .toml")
     s.add_argument("--controller", choices=CONTROLLER_KINDS,
-                   help="replace the scenario's controller by this kind with its defaults")
+                   help="replace the scenario's controller by this kind with the plant's "
+                        "preset gains (constant: full brake, the 'no ABS' reference)")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set sim.t_max=2 "
                         "--set controller.kp=2 (repeatable; TOML values)")

@@ -37,7 +37,8 @@ def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     except ValueError:
         mu_peaks = None
     test, _, ctrl = sc.name.partition("/")
-    return {"test": test, "controller": ctrl, **standard_test_metrics(res, mu_peaks)}
+    return {"test": test, "controller": ctrl, "plant": sc.plant.kind,
+            **standard_test_metrics(res, mu_peaks)}
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
@@ -125,13 +126,12 @@ def compare(
             if sc.name not in done:
                 todo.append(sc)
     if todo:
+        # each finished cell goes to cells.jsonl at once, so a killed run keeps it too
         br = simulate_batch(todo, workers=workers, progress=progress, metrics_fn=cell_metrics,
-                            jsonl=None)
-        with cells_file.open("a") as f:
-            for row in br.rows:
-                row["plant"] = plant
-                f.write(json.dumps(row, default=str) + "\n")
-                done[row["name"]] = row
+                            jsonl=cells_file)
+        for row in br.rows:
+            row.setdefault("plant", plant)
+            done[row["name"]] = row
         if br.interrupted:
             raise KeyboardInterrupt(f"interrupted; {len(br.rows)} new cells kept in {cells_file}")
     wanted = {f"{t}/{c}" for t in tests for c in controllers}

@@ -134,7 +134,7 @@ def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
     axes[1].plot(res.t, res["slip"], label="slip λ")
     axes[1].plot(res.t, res["slip_ref"], "k--", label="reference")
     axes[1].set_ylabel("slip")
-    axes[2].plot(res.t, res["M1"], label="brake torque M1")
+    axes[2].plot(res.t, res["torque"], label="brake torque")
     axes[2].set_ylabel("torque [N m]")
     axes[2].set_xlabel("time [s]")
     for a in axes:

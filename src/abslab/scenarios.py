@@ -61,13 +61,18 @@ def builtin_toml(name: str) -> str:
     if name not in files:
         raise ConfigError(
             f"scenario = {name!r}: not a built-in scenario nor a file; built-ins: "
-            f"{', '.join(sorted(files))}"
+            f"{', '.join(sorted(files))}; standard tests: see 'abslab scenarios'"
         )
     return str(files[name].read_text())
 
 
 def builtin_dict(name: str) -> dict[str, Any]:
-    """A built-in scenario as a plain dict (to modify before validation)."""
+    """A built-in scenario (or standard test, with its PID preset) as a plain dict."""
+    from abslab.standard import standard_tests
+
+    tests = standard_tests()
+    if name in tests and name not in _files():
+        return tests[name]
     return tomllib.loads(builtin_toml(name))
 
 
