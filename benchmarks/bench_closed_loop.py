@@ -134,27 +134,16 @@ def bench_nojit() -> dict[str, Any]:
 
 def bench_simpful(n: int) -> dict[str, Any]:
     try:
-        import simpful as sf
+        import simpful  # noqa: F401
     except ImportError:
         return {"skipped": "simpful not installed (pip install -e '.[bench]')"}
-    from abslab.fuzzy import Layout, initial_theta, output
+    from abslab.fuzzy import Layout, initial_theta, output, to_simpful
 
     lay = Layout(3, 3)
     theta = initial_theta(lay)
-    ca, sa, cb, sb, f = lay.split(theta)
+    f = lay.split(theta)[4]
     f[:] = np.arange(9).reshape(3, 3) * 0.1 - 0.4
-    fs = sf.FuzzySystem(operators=["AND_PRODUCT"], show_banner=False, verbose=False)
-    terms = ("n", "z", "p")
-    for var, c, s in (("e", ca, sa), ("de", cb, sb)):
-        sets = [sf.FuzzySet(function=sf.Gaussian_MF(float(c[k]), float(s[k]) / np.sqrt(2)),
-                            term=terms[k]) for k in range(3)]
-        fs.add_linguistic_variable(var, sf.LinguisticVariable(sets, universe_of_discourse=[-3, 3]))
-    rules = []
-    for i in range(3):
-        for j in range(3):
-            fs.set_crisp_output_value(f"f{i}{j}", float(f[i, j]))
-            rules.append(f"IF (e IS {terms[i]}) AND (de IS {terms[j]}) THEN (u IS f{i}{j})")
-    fs.add_rules(rules, verbose=False)
+    fs = to_simpful(lay, theta)
     rng = np.random.default_rng(0)
     xs = rng.uniform(-1.5, 1.5, (n, 2))
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from abslab.fuzzy import Layout, firing, initial_theta, output, output_grid
+from abslab.fuzzy import Layout, firing, initial_theta, output, output_grid, to_simpful
 
 
 def hand_network(x1, x2, ca, sa, cb, sb, f):
@@ -75,28 +75,16 @@ def test_layout_and_initial_parameters():
 
 
 def test_agrees_with_simpful_an_independent_ts_implementation():
-    sf = pytest.importorskip("simpful")
+    pytest.importorskip("simpful")
     lay = Layout(3, 3)
     rng = np.random.default_rng(5)
     theta = initial_theta(lay)
-    ca, sa, cb, sb, f = lay.split(theta)
+    ca, sa, _, sb, f = lay.split(theta)
     ca += rng.normal(0, 0.1, 3)
     sa[:] = rng.uniform(0.5, 1.5, 3)
     sb[:] = rng.uniform(0.5, 1.5, 3)
     f[:] = rng.normal(0, 1, (3, 3))
-    fs = sf.FuzzySystem(operators=["AND_PRODUCT"], show_banner=False, verbose=False)
-    terms = ("n", "z", "p")
-    for var, c, s in (("e", ca, sa), ("de", cb, sb)):
-        # simpful's Gaussian is exp(−(x−μ)²/(2σ²)); ours exp(−((x−c)/σ)²): σ_simpful = σ/√2
-        sets = [sf.FuzzySet(function=sf.Gaussian_MF(float(c[k]), float(s[k]) / math.sqrt(2)),
-                            term=terms[k]) for k in range(3)]
-        fs.add_linguistic_variable(var, sf.LinguisticVariable(sets, universe_of_discourse=[-3, 3]))
-    rules = []
-    for i in range(3):
-        for j in range(3):
-            fs.set_crisp_output_value(f"f{i}{j}", float(f[i, j]))
-            rules.append(f"IF (e IS {terms[i]}) AND (de IS {terms[j]}) THEN (u IS f{i}{j})")
-    fs.add_rules(rules, verbose=False)
+    fs = to_simpful(lay, theta)  # simpful does the inference; our code only fills it in
     for x1, x2 in rng.uniform(-2, 2, (50, 2)):
         fs.set_variable("e", x1, verbose=False)
         fs.set_variable("de", x2, verbose=False)

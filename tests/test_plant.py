@@ -168,7 +168,7 @@ def test_parameter_sets_and_validation():
     assert PARAMETER_SETS["simulink"].c31 == pytest.approx(1 / 0.048)
     with pytest.raises(ConfigError, match=r"plant.overrides.J1 = -1.0: .*greater than 0"):
         IntecoParams.named("manual", J1=-1.0)
-    with pytest.raises(ConfigError, match="unknown parameter set"):
+    with pytest.raises(ConfigError, match="unknown rig parameter set; known: manual, simulink"):
         IntecoParams.named("lab")
     with pytest.raises(ConfigError, match="torque_limit"):
         IntecoRig("manual", torque_limit=-3.0)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -284,6 +284,26 @@ def format_validation_error(
             else:
                 lines.append(f"{path} = {err.get('input')!r}: {msg}")
     return "invalid scenario:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def named_set(sets: dict[str, M], name: str, overrides: dict[str, float], what: str) -> M:
+    """Parameter set ``name`` of ``sets`` with field ``overrides``, validated.
+
+    Raises :class:`ConfigError` naming an unknown set (with the known ones) or the overridden
+    field, its value and the allowed range.
+    """
+    if name not in sets:
+        raise ConfigError(
+            f"plant.params = {name!r}: unknown {what} parameter set; known: {', '.join(sets)}"
+        )
+    base = sets[name]
+    try:
+        return type(base).model_validate(base.model_dump() | overrides)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, prefix="plant.overrides")) from None
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -152,3 +153,29 @@ def output_grid(layout: Layout, theta: Array, x1: ArrayLike, x2: ArrayLike) -> A
     flat = _output_many(layout.I, layout.J, theta, np.ascontiguousarray(x1b).ravel(),
                         np.ascontiguousarray(x2b).ravel())
     return np.asarray(flat.reshape(x1b.shape))
+
+
+def to_simpful(layout: Layout, theta: Array, *, universe: tuple[float, float] = (-3.0, 3.0),
+               inputs: tuple[str, str] = ("e", "de"), output_name: str = "u") -> Any:
+    """The same network as a simpful ``FuzzySystem`` (zero-order Sugeno, product AND).
+
+    simpful's Gaussian is exp(−(x−μ)²/(2s²)) and ours exp(−((x−c)/σ)²), so s = σ/√2.  Needs
+    simpful (``pip install simpful``); for interoperability and independent cross-checks.
+    """
+    import simpful as sf
+
+    ca, sa, cb, sb, f = layout.split(theta)
+    fs = sf.FuzzySystem(operators=["AND_PRODUCT"], show_banner=False, verbose=False)
+    for var, c, s, n in ((inputs[0], ca, sa, layout.I), (inputs[1], cb, sb, layout.J)):
+        sets = [sf.FuzzySet(function=sf.Gaussian_MF(float(c[k]), float(s[k]) / math.sqrt(2)),
+                            term=f"m{k}") for k in range(n)]
+        fs.add_linguistic_variable(var, sf.LinguisticVariable(
+            sets, universe_of_discourse=list(universe)))
+    rules = []
+    for i in range(layout.I):
+        for j in range(layout.J):
+            fs.set_crisp_output_value(f"f{i}_{j}", float(f[i, j]))
+            rules.append(f"IF ({inputs[0]} IS m{i}) AND ({inputs[1]} IS m{j}) "
+                         f"THEN ({output_name} IS f{i}_{j})")
+    fs.add_rules(rules, verbose=False)
+    return fs

@@ -32,10 +32,9 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from abslab._jit import jit_inline
-from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
@@ -85,18 +84,9 @@ class IntecoParams(BaseModel):
     @classmethod
     def named(cls, name: str, **overrides: float) -> IntecoParams:
         """A named parameter set (see :data:`PARAMETER_SETS`) with optional field overrides."""
-        if name not in PARAMETER_SETS:
-            raise ConfigError(
-                f"plant.params = {name!r}: unknown parameter set; known: "
-                f"{', '.join(PARAMETER_SETS)}"
-            )
-        data = PARAMETER_SETS[name].model_dump() | overrides
-        try:
-            return cls(**data)
-        except ValidationError as exc:
-            from abslab.config import format_validation_error
+        from abslab.config import named_set
 
-            raise ConfigError(format_validation_error(exc, prefix="plant.overrides")) from None
+        return named_set(PARAMETER_SETS, name, overrides, "rig")
 
 
 PARAM_ORDER = (

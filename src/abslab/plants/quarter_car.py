@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from abslab._jit import jit_inline
-from abslab.errors import ConfigError
 from abslab.friction import mu_scalar
 from abslab.plants.inteco import slip_and_sign
 
@@ -54,17 +53,9 @@ class QuarterCarParams(BaseModel):
     @classmethod
     def named(cls, name: str, **overrides: float) -> QuarterCarParams:
         """A named parameter set (only ``"passenger-car"``) with optional overrides."""
-        if name not in QUARTER_CAR_SETS:
-            raise ConfigError(
-                f"plant.params = {name!r}: unknown quarter-car parameter set; known: "
-                f"{', '.join(QUARTER_CAR_SETS)}"
-            )
-        try:
-            return cls(**(QUARTER_CAR_SETS[name].model_dump() | overrides))
-        except ValidationError as exc:
-            from abslab.config import format_validation_error
+        from abslab.config import named_set
 
-            raise ConfigError(format_validation_error(exc, prefix="plant.overrides")) from None
+        return named_set(QUARTER_CAR_SETS, name, overrides, "quarter-car")
 
 
 QUARTER_CAR_SETS: dict[str, QuarterCarParams] = {"passenger-car": QuarterCarParams()}
