@@ -6,25 +6,44 @@ result, scenarios and metrics.
 
 __version__ = "0.1.0"
 
+from abslab.batch import BatchResult, simulate_batch
 from abslab.config import Scenario, load_toml, scenario_from_dict
 from abslab.controllers import (
     PID,
+    BangBang,
     Constant,
     Controller,
     Measurement,
     NetworkSpec,
     NeuroFuzzy,
     Relay,
+    SlidingMode,
     SlipControlScheme,
 )
 from abslab.errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
 from abslab.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
 from abslab.learning import LearningLaw
-from abslab.metrics import braking_metrics, learning_metrics, tracking_errors
-from abslab.plants import PARAMETER_SETS, IntecoParams, IntecoRig
+from abslab.metrics import (
+    braking_metrics,
+    learning_metrics,
+    standard_test_metrics,
+    tracking_errors,
+)
+from abslab.plants import (
+    PARAMETER_SETS,
+    Hydraulic,
+    IdealTorque,
+    IntecoParams,
+    IntecoRig,
+    Plant,
+    QuarterCar,
+    QuarterCarParams,
+    RigDCMotor,
+)
 from abslab.result import Result
 from abslab.roads import PAPER_SURFACES, SURFACES, RoadProfile, Surface, get_surface
 from abslab.scenarios import builtin_names, get_scenario, run_scenario
+from abslab.sensors import SensorModel
 from abslab.simulate import simulate
 
 __all__ = [
