@@ -49,7 +49,6 @@ COUNTER_NAMES = ("guard_x_c", "proj_sigma", "proj_c", "proj_f")
 
 # positions in the packed law vector
 _VARIANT, _BL, _EPS, _SMIN, _BSIG, _BC, _BF, _GAMMA, _NU, _ETA = range(1, 11)
-N_LAW = 11
 VARIANTS = ("paper", "follow", "gradient")
 
 

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
+from abslab._jit import jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
 
@@ -78,6 +80,17 @@ def get_surface(name: str) -> Surface:
         raise ConfigError(
             f"surface = {name!r}: unknown surface; known: {', '.join(sorted(SURFACES))}"
         ) from None
+
+
+@jit_inline
+def segment_index(starts: NDArray[np.float64], by_distance: bool, t: float, distance: float) -> int:
+    """Index of the road segment in force at time ``t`` and travelled ``distance``."""
+    x = distance if by_distance else t
+    k = 0
+    for i in range(1, starts.size):
+        if x >= starts[i]:
+            k = i
+    return k
 
 
 @dataclass(frozen=True)
@@ -145,5 +158,5 @@ class RoadProfile:
 
     def segment_at(self, t: float, distance: float) -> int:
         """Index of the segment in force at time ``t`` [s] and travelled ``distance`` [m]."""
-        x = t if self.by == "time" else distance
-        return int(np.searchsorted(self.starts, x, side="right") - 1)
+        return int(segment_index(np.asarray(self.starts, dtype=float), self.by == "distance",
+                                 float(t), float(distance)))

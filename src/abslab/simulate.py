@@ -36,7 +36,7 @@ from abslab.friction import N_CURVE_PARAMS
 from abslab.plants.core import IDX_T, Plant, car_speed, plant_advance
 from abslab.plants.inteco import slip_and_sign
 from abslab.result import Result, Status
-from abslab.roads import RoadProfile
+from abslab.roads import RoadProfile, segment_index
 from abslab.sensors import N_SENSOR_STATE, SensorModel, sense
 
 Array = NDArray[np.float64]
@@ -51,17 +51,6 @@ PLANT_SIGNALS = (
 N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 
 ST_TRUNCATED, ST_TERMINATED, ST_BAD_STATE, ST_BAD_COMMAND, ST_BAD_MEASUREMENT = range(5)
-
-
-@jit_inline
-def segment_index(starts: Array, by_distance: bool, t: float, distance: float) -> int:
-    """Index of the road segment in force at time ``t`` and travelled ``distance``."""
-    x = distance if by_distance else t
-    k = 0
-    for i in range(1, starts.size):
-        if x >= starts[i]:
-            k = i
-    return k
 
 
 @jit_inline

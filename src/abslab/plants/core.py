@@ -113,11 +113,6 @@ class Plant:
         """Admissible command range of the actuator."""
         return self.actuator.command_range
 
-    @property
-    def pwm(self) -> bool:
-        """Whether the command is a PWM duty (the rig's DC motor)."""
-        return isinstance(self.actuator, RigDCMotor)
-
     def y_of_speed(self, speed: float) -> float:
         """The state y for vehicle speed ``speed`` [m/s]."""
         raise NotImplementedError
@@ -126,14 +121,6 @@ class Plant:
         """State with vehicle speed ``speed`` [m/s] and braking slip ``slip``."""
         return np.array([speed * (1.0 - slip) / self.r_wheel, self.y_of_speed(speed), 0.0, 0.0,
                          0.0, 0.0])
-
-    def apply_command(self, x: Array, u: float) -> float:
-        """Clip ``u`` to the command range; for an ideal actuator, set it as the torque."""
-        lo, hi = self.command_range
-        u = min(max(u, lo), hi)
-        if self.actuator.ideal:
-            x[IDX_T] = u
-        return u
 
     def speeds(self, x: Array) -> tuple[float, float]:
         """Vehicle speed and wheel rim speed [m/s]."""

@@ -13,7 +13,7 @@ With the manual's sign factor ``σ = sgn(r2ω2 − r1ω1)`` on μ and wheels tur
 
 which are the paper's (1)-(4) while braking (σ = 1, ``T_B = M1``).  The manual's sign factors
 sgn(ω1), sgn(ω2) on the Coulomb terms are replaced at ω = 0 by stiction (Karnopp's model, see
-:func:`inteco_forces`): a wheel at rest stays at rest while its static friction and brake can
+:func:`rig_forces`): a wheel at rest stays at rest while its static friction and brake can
 hold it, which is what sgn() means physically and keeps the integration from chattering.
 Actuators (:mod:`abslab.plants.actuators`): ``"torque"`` takes the brake torque as the input
 (the paper's eq. (1)), clipped to [0, torque_limit]; ``"pwm"`` takes a duty cycle u ∈ [0, 1]
@@ -76,7 +76,7 @@ class IntecoParams(BaseModel):
         return self.b1 + self.b2
 
     def as_array(self) -> NDArray[np.float64]:
-        """Flat vector used by :func:`inteco_rhs` (order of ``PARAM_ORDER``)."""
+        """Flat vector used by the compiled core (order of ``PARAM_ORDER``)."""
         p = [getattr(self, k) for k in PARAM_ORDER[:-2]]
         phi = math.radians(self.phi_deg)
         return np.array([*p, math.sin(phi), math.cos(phi)], dtype=float)
