@@ -152,3 +152,21 @@ def test_cli_plot_and_standard_tests(tmp_path, capsys):
     assert man["config"]["controller"]["k"] == 200.0  # the quarter car's preset, not defaults
     rc = cli.main(["simulate", "relay-demo", "--out", str(tmp_path / "r"), "--plot"])
     assert rc == 0 and (tmp_path / "r" / "run.png").exists()
+
+
+class GoesBad(Relay):
+    """A user controller that returns NaN after 100 samples."""
+
+    def step(self, m):
+        self.k = getattr(self, "k", 0) + 1
+        return float("nan") if self.k > 100 else super().step(m)
+
+
+def test_a_run_that_goes_bad_keeps_what_it_finished():
+    plant = IntecoRig("manual", actuator="pwm")
+    r = simulate(plant, RoadProfile.constant("rig", 0.1), GoesBad(0.1), speed=18.0, t_max=1.0)
+    assert r.status == "failed"
+    assert "non-finite command" in r.reason and "t = 0.05" in r.reason
+    assert len(r.t) == 100 and np.all(np.isfinite(r["slip"]))
+    man = r.manifest()
+    assert man["status"] == "failed" and man["reason"] == r.reason

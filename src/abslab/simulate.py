@@ -250,7 +250,8 @@ def simulate(
     rows = np.empty((n_max, N_PLANT_SIGNALS))
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
     crow = np.zeros((n_max, len(names)))
-    spec = controller.compiled_spec() if compiled else None
+    spec = (controller.compiled_spec()
+            if compiled and not _step_overridden(controller) else None)
     reason = ""
     if spec is not None:
         k, code = _run_compiled(plant, road, spec, x, Ts, substeps, n_max, v_stop, sensor,
@@ -266,6 +267,18 @@ def simulate(
         signals=signals, status=status, t_end=k * Ts, final_state=x.copy(),
         config=config or {}, seed=seed, reason=reason, surface_names=road.names,
     )
+
+
+def _step_overridden(controller: Controller) -> bool:
+    """Whether a subclass redefines ``step`` below the class that gives ``compiled_spec``.
+
+    The compiled loop runs the built-in law, so a subclass that changes ``step`` must be
+    stepped from Python, or its change would be silently ignored.
+    """
+    mro = type(controller).__mro__
+    step_owner = next(k for k in mro if "step" in k.__dict__)
+    spec_owner = next(k for k in mro if "compiled_spec" in k.__dict__)
+    return step_owner is not spec_owner and issubclass(step_owner, spec_owner)
 
 
 def road_arrays(road: RoadProfile) -> tuple[Array, bool, NDArray[np.int64], Array, Array]:
