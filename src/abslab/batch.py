@@ -120,9 +120,8 @@ def _warm_up() -> None:
     # load the compiled loop from the on-disk cache once per worker, not inside the first task
     from abslab.scenarios import get_scenario, run_scenario
 
-    sc = get_scenario("paper").model_copy(update={"sim": get_scenario("paper").sim.model_copy(
-        update={"t_max": 0.01})})
-    run_scenario(sc)
+    sc = get_scenario("paper")
+    run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.01})}))
 
 
 def _progress_bar(total: int, enabled: bool) -> Callable[[int], None]:

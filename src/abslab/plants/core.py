@@ -13,6 +13,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel
 
 from abslab._jit import jit, jit_inline
 from abslab.errors import ConfigError
@@ -145,13 +146,18 @@ class Plant:
         return plant_advance(self.kind, self.p, kind, cp, self.actuator.kind,
                              self.actuator.params, x, float(u), float(ts), int(substeps))
 
+    params: BaseModel
+
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
-        return {"kind": self.name, "actuator": self.actuator.describe()}
+        return {"kind": self.name, "actuator": self.actuator.describe(),
+                "params": self.params.model_dump()}
 
 
 def _make_actuator(actuator: ActuatorName | Actuator, torque_limit: float | None,
                    dc: RigDCMotor | None, hyd_default: Hydraulic) -> Actuator:
+    if torque_limit is not None and not torque_limit > 0:
+        raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
     if isinstance(actuator, Actuator):
         return actuator
     if actuator == "torque":
@@ -186,13 +192,12 @@ class IntecoRig(Plant):
     kind = PLANT_RIG
     name = "inteco"
     y_name = "omega_road"
+    params: IntecoParams
 
     def __init__(self, params: IntecoParams | str = "manual", *,
                  actuator: ActuatorName | Actuator = "torque",
                  torque_limit: float | None = None) -> None:
         self.params = IntecoParams.named(params) if isinstance(params, str) else params
-        if torque_limit is not None and not torque_limit > 0:
-            raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
         prm = self.params
         dc = RigDCMotor(prm.c31, prm.b1, prm.b2, prm.u0)
         self.actuator = _make_actuator(actuator, torque_limit, dc, Hydraulic(0.01, 2000.0, 300.0))
@@ -200,9 +205,6 @@ class IntecoRig(Plant):
 
     def y_of_speed(self, speed: float) -> float:  # noqa: D102
         return speed / self.params.r2
-
-    def describe(self) -> dict[str, object]:  # noqa: D102
-        return {**super().describe(), "params": self.params.model_dump()}
 
 
 class QuarterCar(Plant):
@@ -221,19 +223,15 @@ class QuarterCar(Plant):
     kind = PLANT_QUARTER_CAR
     name = "quarter_car"
     y_name = "v"
+    params: QuarterCarParams
 
     def __init__(self, params: QuarterCarParams | str = "passenger-car", *,
                  actuator: ActuatorName | Actuator = "hydraulic",
                  torque_limit: float | None = None) -> None:
         self.params = QuarterCarParams.named(params) if isinstance(params, str) else params
-        if torque_limit is not None and not torque_limit > 0:
-            raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
         self.actuator = _make_actuator(actuator, torque_limit, None, Hydraulic())
         self.p = self.params.as_array()
 
     def y_of_speed(self, speed: float) -> float:  # noqa: D102
         return speed
-
-    def describe(self) -> dict[str, object]:  # noqa: D102
-        return {**super().describe(), "params": self.params.model_dump()}
 
