@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from abslab.controllers import Constant
 from abslab.errors import ConfigError
-from abslab.friction import KIND_BURCKHARDT, RigCurve
+from abslab.friction import Burckhardt, RigCurve
 from abslab.plants import IntecoRig
 from abslab.plants.core import plant_advance
 from abslab.plants.inteco import (
@@ -23,9 +23,7 @@ RIG = RigCurve()
 
 def rhs(plant, x, u=0.0, curve=RIG):
     """Derivative at x = [ω1, ω2, M1, s] (angles appended as zeros)."""
-    dx = np.empty(6)
-    plant.rhs(np.asarray([*x, 0.0, 0.0], float), u, curve.kind, curve.params, dx)
-    return dx
+    return plant.rhs(np.asarray([*x, 0.0, 0.0], float), u, curve)
 
 
 def test_rhs_at_zero_slip_is_bearing_friction_and_brake_only():
@@ -57,7 +55,7 @@ def test_rhs_while_braking_matches_equations_1_to_4():
     dx = rhs(plant, [w1, w2, m1, 0.0])
     assert dx[0] == pytest.approx(dw1, rel=1e-12)
     assert dx[1] == pytest.approx(dw2, rel=1e-12)
-    lam_o, mu_o, fn_o, ft_o = plant.forces(np.array([w1, w2, m1, 0.0]), RIG.kind, RIG.params)
+    lam_o, mu_o, fn_o, ft_o = plant.forces(np.array([w1, w2, m1, 0.0]), RIG)
     assert (lam_o, mu_o, fn_o) == pytest.approx((lam, mu, fn), rel=1e-12)
     assert ft_o == pytest.approx(mu * fn, rel=1e-12)
 
@@ -97,12 +95,11 @@ def test_free_run_down_matches_analytic_solution():
     # no road contact force (μ ≡ 0): J ω' = −d ω − M0, solved exactly by
     # ω(t) = (ω0 + M0/d) exp(−d t / J) − M0/d
     plant = IntecoRig("manual")
-    zero = np.zeros(6)  # Burckhardt with c1 = c3 = 0: μ ≡ 0
+    zero = Burckhardt(c1=1e-300, c2=1.0, c3=0.0)  # μ ≈ 0 (c1 must be > 0)
     x = np.array([150.0, 120.0, 0.0, 0.0, 0.0, 0.0])
     h, n = 1e-3, 5000
     for _ in range(n // 10):  # 10 RK4 sub-steps per call, as the simulator does per sample
-        plant_advance(plant.kind, plant.p, KIND_BURCKHARDT, zero, 0, plant.actuator.params, x,
-                      0.0, 10 * h, 10)
+        plant_advance(plant.kernel, zero.kernel(), x, 0.0, 10 * h, 10)
     t = h * n
     prm = plant.params
     for w0, d, m0, j, got in ((150.0, prm.d1, prm.M10, prm.J1, x[0]),

@@ -1,9 +1,22 @@
 """The one place where numerical functions are compiled.
 
 Every physics, friction, fuzzy-inference and learning function of abslab is a plain function
-over floats and NumPy arrays, decorated with :func:`jit`.  With numba it is compiled in
-nopython mode and cached on disk; with ``NUMBA_DISABLE_JIT=1`` the very same source runs as
-Python, which is how the benchmark measures what compilation buys.
+over floats, NumPy arrays and ``NamedTuple`` structs, decorated here.  With numba it is
+compiled in nopython mode and cached on disk; with ``NUMBA_DISABLE_JIT=1`` the very same
+source runs as Python, which is how the tests check that compilation changes nothing.
+
+Three decorators, chosen by measurement (docs/architecture.md, "Speed"):
+
+- :func:`jit_inline` for the small functions of the inner loop (friction curve, slip,
+  forces, derivatives, network, learning step): inlined into their callers at numba's IR
+  level, which removes a call per use;
+- :func:`kernel` for the few large per-sample functions (the loop, one sample of the plant,
+  each controller's step): compiled separately, so that each is typed once and the first
+  compile stays short, and compiled **without numba's reference counting** (``_nrt=False``).
+  These functions only read and write arrays their caller owns and never allocate; with
+  reference counting on, every access to an array inside a struct costs an atomic
+  increment and decrement, which took a third of the closed loop's time;
+- :func:`jit` for everything else (vectorized helpers that allocate their result).
 """
 
 from __future__ import annotations
@@ -15,18 +28,20 @@ import numba
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+_OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
+_njit: Any = numba.njit  # the options are passed as a dict, which numba's stubs cannot check
+
 
 def jit(f: F) -> F:
     """Compile ``f`` with numba in nopython mode, cached on disk."""
-    return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy")(f))
+    return cast(F, _njit(**_OPTIONS)(f))
+
+
+def kernel(f: F) -> F:
+    """Like :func:`jit`, without reference counting: ``f`` must not allocate arrays."""
+    return cast(F, _njit(**_OPTIONS, _nrt=False)(f))
 
 
 def jit_inline(f: F) -> F:
-    """Like :func:`jit`, and inlined into its callers at numba's IR level.
-
-    For the small functions of the inner loop (friction curve, slip, forces, derivatives):
-    inlining them removes a call and its array reference counting per use, which roughly
-    doubles the loop's speed, while keeping the large functions out of line keeps the
-    first-run compile time down.
-    """
-    return cast(F, numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(f))
+    """Like :func:`jit`, and inlined into its callers at numba's IR level."""
+    return cast(F, _njit(**_OPTIONS, inline="always")(f))

@@ -23,7 +23,8 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from abslab.config import NeuroFuzzyConfig, Scenario, scenario_from_dict
+from abslab.config import Scenario, scenario_from_dict
+from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.metrics import braking_metrics, learning_metrics
 from abslab.result import Result
 
@@ -65,7 +66,7 @@ def _flat_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {k: v for k, v in m.items() if k not in ("phases", "status")}
     for ph, d in m["phases"].items():
         out[f"iae[{ph}]"] = d["iae"]
-    if isinstance(sc.controller, NeuroFuzzyConfig) and len(res.t) > 1:
+    if isinstance(sc.controller, NeuroFuzzyConfig) and res.has_traces and res.n_samples > 1:
         lm = learning_metrics(res)
         for k in ("t_h", "pd_share", "reaching_fraction", "guard_x_c", "proj_sigma", "proj_c",
                   "proj_f"):
@@ -98,7 +99,7 @@ def run_one(index: int, scenario: ScenarioLike, mode: Mode = "metrics", decimate
         else:
             sc = scenario
         name = sc.name
-        res = run_scenario(sc)
+        res = run_scenario(sc, trace=mode == "full" or metrics_fn is not None)
     except Exception as exc:  # a batch row records any failure of its scenario
         return {"index": index, "name": name, "status": "error",
                 "reason": f"{type(exc).__name__}: {exc}"}, None
@@ -154,8 +155,10 @@ def simulate_batch(
         :class:`Scenario` objects, plain dicts (validated per row) or built-in names; they may
         differ in plant parameters, roads, initial speeds, gains and controllers.
     mode
-        ``"metrics"``: only the metrics of each run come back (memory O(N));
-        ``"full"``: also every signal, decimated by ``decimate``.
+        ``"metrics"``: only the metrics of each run come back (memory O(N)), accumulated by
+        the compiled loop while it runs, without per-sample traces (so the learning metrics
+        of the neuro-fuzzy scheme, which need traces, are left out);
+        ``"full"``: also every signal, decimated by ``decimate``, and the learning metrics.
     decimate
         Keep every ``decimate``-th sample of the traces in ``"full"`` mode (≥ 1).
     workers
@@ -168,7 +171,8 @@ def simulate_batch(
         Append each finished row, as it arrives, to this JSON-lines file.
     metrics_fn
         ``f(result, scenario) -> dict`` for each row (a module-level function, so that worker
-        processes can receive it); default: slip errors, stop time and distance, learning.
+        processes can receive it; runs with traces); default: slip errors, stop time and
+        distance, lock-up, command total variation, and in ``"full"`` mode learning.
 
     Returns
     -------

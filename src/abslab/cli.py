@@ -62,7 +62,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / sc.name
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
-    print(f"scenario   {sc.name}  ({sc.controller.kind} on {sc.plant.kind}/"
+    print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
           f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator)")
     print(f"outcome    {res.status} at t = {res.t_end:.4f} s" + (f" ({res.reason})" if res.reason
                                                                   else ""))

@@ -3,9 +3,10 @@
 Each curve is a frozen parameter object with vectorized :meth:`FrictionCurve.mu` and
 :meth:`FrictionCurve.dmu` (the slope dμ/dλ) and a numerically located peak
 :attr:`FrictionCurve.peak`.  The formulas themselves are compiled scalar functions
-(:func:`mu_scalar`, :func:`dmu_scalar`) selected by an integer ``kind`` and a flat parameter
-vector, so that the closed-loop simulator, the plots and the batch runner evaluate the very
-same code.
+(:func:`mu_scalar`, :func:`dmu_scalar`) selected by a :class:`~abslab.kinds.CurveKind` and a
+flat parameter vector whose layout each curve names once (:data:`RIG_FIELDS`,
+:data:`BURCKHARDT_FIELDS`, :data:`MAGIC_FIELDS`), so
+that the closed-loop simulator, the plots and the batch runner evaluate the very same code.
 
 The slip argument is the braking slip λ ∈ [0, 1]; values outside are clipped to that interval.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +24,7 @@ from scipy.optimize import minimize_scalar
 
 from abslab._jit import jit, jit_inline
 from abslab.errors import NoInteriorPeakError
+from abslab.kinds import CurveKind
 
 #: Slip interval on which :attr:`FrictionCurve.peak` searches for the maximum.  The upper end
 #: 0.6 is chosen because the rig's curve dips after its peak (≈0.187) and rises again slightly
@@ -30,53 +32,89 @@ from abslab.errors import NoInteriorPeakError
 #: the named-surface library has its peak well below 0.6.
 PEAK_SEARCH_INTERVAL: tuple[float, float] = (0.0, 0.6)
 
-KIND_RIG = 0
-KIND_BURCKHARDT = 1
-KIND_MAGIC = 2
-N_CURVE_PARAMS = 6
+#: Layout of each curve's parameter vector: one tuple of field names, used by the pydantic
+#: models below, by :attr:`FrictionCurve.params` and by the compiled formulas (which unpack
+#: the parameters into variables of these names, in this order).
+RIG_FIELDS = ("w1", "w2", "w3", "w4", "a", "p")
+BURCKHARDT_FIELDS = ("c1", "c2", "c3")
+MAGIC_FIELDS = ("B", "C", "D", "E")
+#: Length of every curve's parameter vector (the longest layout; shorter ones are 0-padded).
+N_CURVE_PARAMS = max(len(RIG_FIELDS), len(BURCKHARDT_FIELDS), len(MAGIC_FIELDS))
 
 FloatOrArray = float | NDArray[np.float64]
 
 
+class CurveKernel(NamedTuple):
+    """A friction curve as the compiled core takes it.
+
+    Attributes
+    ----------
+    kind
+        A :class:`~abslab.kinds.CurveKind` (as int).
+    params
+        The curve's parameters, a tuple of :data:`N_CURVE_PARAMS` floats (layout
+        :data:`RIG_FIELDS`, :data:`BURCKHARDT_FIELDS` or :data:`MAGIC_FIELDS`); a tuple rather
+        than an array, so that the compiled loop can switch curves without allocating.
+    """
+
+    kind: int
+    params: tuple[float, float, float, float, float, float]
+
+
 @jit_inline
-def mu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
-    """μ(λ) of the curve given by its integer kind and flat parameter vector.
+def curve_kernel(kind: int, params: NDArray[np.float64]) -> CurveKernel:
+    """The curve of ``kind`` with the parameter vector ``params`` as a :class:`CurveKernel`."""
+    return CurveKernel(kind, (params[0], params[1], params[2], params[3], params[4],
+                              params[5]))
+
+
+if N_CURVE_PARAMS != 6:  # pragma: no cover - curve_kernel spells out six parameters
+    raise RuntimeError("curve_kernel must list N_CURVE_PARAMS parameters")
+
+CurveParams = tuple[float, float, float, float, float, float]
+
+
+@jit_inline
+def mu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
+    """μ(λ) of the curve given by its kind and parameters.
 
     Parameters
     ----------
     kind
-        ``KIND_RIG``, ``KIND_BURCKHARDT`` or ``KIND_MAGIC``.
+        A :class:`~abslab.kinds.CurveKind`.
     cp
-        Parameter vector of length :data:`N_CURVE_PARAMS` (see each curve's ``params``).
+        The :data:`N_CURVE_PARAMS` parameters (see each curve's ``params``).
     lam
         Slip; clipped to [0, 1].
     """
     lam = min(max(lam, 0.0), 1.0)
-    if kind == KIND_RIG:
-        w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
+    if kind == CurveKind.RIG:
+        w1, w2, w3, w4, a, p = cp  # RIG_FIELDS
         lp = lam**p
         return float(w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam)
-    if kind == KIND_BURCKHARDT:
-        return float(cp[0] * (1.0 - math.exp(-cp[1] * lam)) - cp[2] * lam)
-    b, c, d, e = cp[0], cp[1], cp[2], cp[3]
+    if kind == CurveKind.BURCKHARDT:
+        c1, c2, c3, _, _, _ = cp  # BURCKHARDT_FIELDS
+        return float(c1 * (1.0 - math.exp(-c2 * lam)) - c3 * lam)
+    b, c, d, e, _, _ = cp  # MAGIC_FIELDS
     z = b * lam
     return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))
 
 
 @jit_inline
-def dmu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
+def dmu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
     """Slope dμ/dλ (same arguments as :func:`mu_scalar`)."""
     lam = min(max(lam, 0.0), 1.0)
-    if kind == KIND_RIG:
-        w1, w2, w3, w4, a, p = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
+    if kind == CurveKind.RIG:
+        w1, w2, w3, w4, a, p = cp  # RIG_FIELDS
         lp = lam**p
         # d/dλ [λ^p / (a + λ^p)] = a p λ^(p-1) / (a + λ^p)^2, written without λ^(p-1) so that
         # λ = 0 needs no special case (p > 1 for the rig, so the slope there is w1).
         frac = a * p * lp / max(lam, 1e-300) / (a + lp) ** 2
         return float(w4 * frac + 3.0 * w3 * lam**2 + 2.0 * w2 * lam + w1)
-    if kind == KIND_BURCKHARDT:
-        return float(cp[0] * cp[1] * math.exp(-cp[1] * lam) - cp[2])
-    b, c, d, e = cp[0], cp[1], cp[2], cp[3]
+    if kind == CurveKind.BURCKHARDT:
+        c1, c2, c3, _, _, _ = cp  # BURCKHARDT_FIELDS
+        return float(c1 * c2 * math.exp(-c2 * lam) - c3)
+    b, c, d, e, _, _ = cp  # MAGIC_FIELDS
     z = b * lam
     phi = z - e * (z - math.atan(z))
     dphi = b * (1.0 - e + e / (1.0 + z * z))
@@ -84,7 +122,7 @@ def dmu_scalar(kind: int, cp: NDArray[np.float64], lam: float) -> float:
 
 
 @jit
-def _map_curve(kind: int, cp: NDArray[np.float64], lam: NDArray[np.float64],
+def _map_curve(kind: int, cp: CurveParams, lam: NDArray[np.float64],
                slope: bool) -> NDArray[np.float64]:
     out = np.empty(lam.size)
     flat = lam.ravel()
@@ -93,16 +131,25 @@ def _map_curve(kind: int, cp: NDArray[np.float64], lam: NDArray[np.float64],
     return out
 
 
-def curve_mu(kind: int, cp: NDArray[np.float64], lam: ArrayLike) -> FloatOrArray:
+def _as_params(cp: ArrayLike) -> CurveParams:
+    v = [float(x) for x in np.asarray(cp, dtype=float).ravel()]
+    if len(v) != N_CURVE_PARAMS:
+        raise ValueError(f"curve parameters: {len(v)} given, {N_CURVE_PARAMS} expected")
+    return (v[0], v[1], v[2], v[3], v[4], v[5])
+
+
+def curve_mu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
     """Vectorized :func:`mu_scalar`: a float for a scalar, an array of the same shape else."""
+    cp = _as_params(cp)
     a = np.asarray(lam, dtype=float)
     if a.ndim == 0:
         return float(mu_scalar(kind, cp, float(a)))
     return _map_curve(kind, cp, a, False).reshape(a.shape)
 
 
-def curve_dmu(kind: int, cp: NDArray[np.float64], lam: ArrayLike) -> FloatOrArray:
+def curve_dmu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
     """Vectorized :func:`dmu_scalar`."""
+    cp = _as_params(cp)
     a = np.asarray(lam, dtype=float)
     if a.ndim == 0:
         return float(dmu_scalar(kind, cp, float(a)))
@@ -114,20 +161,30 @@ class FrictionCurve(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    kind: ClassVar[int]
+    kind: ClassVar[CurveKind]
+    fields: ClassVar[tuple[str, ...]]
 
     @property
     def params(self) -> NDArray[np.float64]:
-        """The flat parameter vector passed to :func:`curve_mu` (length 6, zero-padded)."""
-        raise NotImplementedError
+        """The flat parameter vector passed to :func:`curve_mu`, in the order of ``fields``.
+
+        Length :data:`N_CURVE_PARAMS`, zero-padded.
+        """
+        p = np.zeros(N_CURVE_PARAMS)
+        p[:len(self.fields)] = [getattr(self, f) for f in self.fields]
+        return p
 
     def mu(self, lam: ArrayLike) -> FloatOrArray:
         """Adhesion coefficient μ at slip ``lam`` (scalar or array)."""
-        return curve_mu(self.kind, self.params, lam)
+        return curve_mu(int(self.kind), self.params, lam)
 
     def dmu(self, lam: ArrayLike) -> FloatOrArray:
         """Slope dμ/dλ at slip ``lam`` (scalar or array)."""
-        return curve_dmu(self.kind, self.params, lam)
+        return curve_dmu(int(self.kind), self.params, lam)
+
+    def kernel(self) -> CurveKernel:
+        """The curve for the compiled core."""
+        return CurveKernel(int(self.kind), _as_params(self.params))
 
     @cached_property
     def peak(self) -> tuple[float, float]:
@@ -168,7 +225,8 @@ class RigCurve(FrictionCurve):
     Source: Inteco "ABS — Laboratory Antilock Braking System, User's Manual", section 5.2.5.
     """
 
-    kind: ClassVar[int] = KIND_RIG
+    kind: ClassVar[CurveKind] = CurveKind.RIG
+    fields: ClassVar[tuple[str, ...]] = RIG_FIELDS
     w1: float = Field(-0.04240011450454, description="linear coefficient [-]")
     w2: float = Field(0.00000000029375, description="quadratic coefficient [-]")
     w3: float = Field(0.03508217905067, description="cubic coefficient [-]")
@@ -176,9 +234,6 @@ class RigCurve(FrictionCurve):
     a: float = Field(0.00025724985785, gt=0, description="rational-term offset [-]")
     p: float = Field(2.09945271667129, gt=1, description="rational-term exponent [-]")
 
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([self.w1, self.w2, self.w3, self.w4, self.a, self.p])
 
 
 class Burckhardt(FrictionCurve):
@@ -188,14 +243,12 @@ class Burckhardt(FrictionCurve):
     Source: Burckhardt (1993); Kiencke and Nielsen, *Automotive Control Systems*.
     """
 
-    kind: ClassVar[int] = KIND_BURCKHARDT
+    kind: ClassVar[CurveKind] = CurveKind.BURCKHARDT
+    fields: ClassVar[tuple[str, ...]] = BURCKHARDT_FIELDS
     c1: float = Field(gt=0, description="saturation level [-]")
     c2: float = Field(gt=0, description="initial-slope shape factor [-]")
     c3: float = Field(ge=0, description="post-peak linear decrease [-]")
 
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([self.c1, self.c2, self.c3, 0.0, 0.0, 0.0])
 
 
 class MagicFormula(FrictionCurve):
@@ -205,12 +258,10 @@ class MagicFormula(FrictionCurve):
     Tire-Road Interaction (Magic Formula) block.
     """
 
-    kind: ClassVar[int] = KIND_MAGIC
+    kind: ClassVar[CurveKind] = CurveKind.MAGIC
+    fields: ClassVar[tuple[str, ...]] = MAGIC_FIELDS
     B: float = Field(gt=0, description="stiffness factor [-]")
     C: float = Field(gt=0, lt=4, description="shape factor [-]")
     D: float = Field(gt=0, description="peak value [-]")
     E: float = Field(le=1, description="curvature factor [-]")
 
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([self.B, self.C, self.D, self.E, 0.0, 0.0])

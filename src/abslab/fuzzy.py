@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,6 +22,39 @@ from numpy.typing import ArrayLike, NDArray
 from abslab._jit import jit, jit_inline
 
 Array = NDArray[np.float64]
+
+
+class NetBuffers(NamedTuple):
+    """Scratch space of one network, allocated once per run.
+
+    Attributes
+    ----------
+    wbar
+        The I·J normalized firing strengths W̄ (row-major).
+    a
+        The I offsets A_i = (x1 − c_Ai)/σ_Ai.
+    b
+        2J values: the offsets B_j, then exp(−B_j²) (shifted) as scratch.
+    rates
+        dθ/dt of the learning law (length of θ).
+    """
+
+    wbar: Array
+    a: Array
+    b: Array
+    rates: Array
+
+
+class Net(NamedTuple):
+    """A network as the compiled functions take it.
+
+    Its size, its parameters θ (updated in place by learning) and its scratch buffers.
+    """
+
+    I: int
+    J: int
+    theta: Array
+    buf: NetBuffers
 
 
 @dataclass(frozen=True)
@@ -47,6 +80,15 @@ class Layout:
             theta[0:i], theta[i:2 * i], theta[2 * i:2 * i + j], theta[2 * i + j:2 * i + 2 * j],
             theta[2 * i + 2 * j:].reshape(i, j),
         )
+
+    def buffers(self) -> NetBuffers:
+        """Fresh scratch buffers for this size."""
+        i, j = self.I, self.J
+        return NetBuffers(np.zeros(i * j), np.zeros(i), np.zeros(2 * j), np.zeros(self.size))
+
+    def net(self, theta: Array) -> Net:
+        """``theta`` with fresh buffers, for the compiled functions."""
+        return Net(self.I, self.J, theta, self.buffers())
 
     def names(self) -> list[str]:
         """Column names of the parameters, in ``theta`` order."""
@@ -79,16 +121,15 @@ def initial_theta(
 
 
 @jit_inline
-def ts_firing(
-    I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
-) -> None:
-    """Write W̄ (flat, row-major I×J) and the offsets A = (x1 − c_A)/σ_A, B into the buffers.
+def ts_firing(net: Net, x1: float, x2: float) -> None:
+    """Write W̄ and the offsets A = (x1 − c_A)/σ_A, B into the network's buffers.
 
-    ``b`` has room for 2J values: B in the first J, exp(−B²) (shifted) as scratch in the rest.
     The product T-norm (7) factorizes, W_ij = exp(−A_i²) exp(−B_j²), so I + J exponentials
     suffice.  Each factor is shifted by its input's smallest A², B² before exponentiating,
     which W/ΣW cancels exactly, so W̄ sums to 1 and never turns into 0/0 for any finite input.
     """
+    I, J, theta = net.I, net.J, net.theta
+    wbar, a, b = net.buf.wbar, net.buf.a, net.buf.b
     amin = math.inf
     for i in range(I):
         a[i] = (x1 - theta[i]) / theta[I + i]
@@ -112,45 +153,42 @@ def ts_firing(
 
 
 @jit_inline
-def ts_output(
-    I: int, J: int, theta: Array, x1: float, x2: float, wbar: Array, a: Array, b: Array
-) -> float:
+def ts_output(net: Net, x1: float, x2: float) -> float:
     """Network output τn = Σ f_ij W̄_ij (eq. 8); W̄, A, B are left in the buffers."""
-    ts_firing(I, J, theta, x1, x2, wbar, a, b)
-    off = 2 * I + 2 * J
+    ts_firing(net, x1, x2)
+    off = 2 * net.I + 2 * net.J
     tau = 0.0
-    for n in range(I * J):
-        tau += theta[off + n] * wbar[n]
+    for n in range(net.I * net.J):
+        tau += net.theta[off + n] * net.buf.wbar[n]
     return tau
 
 
 @jit
-def _output_many(I: int, J: int, theta: Array, x1: Array, x2: Array) -> Array:
+def _output_many(net: Net, x1: Array, x2: Array) -> Array:
     out = np.empty(x1.size)
-    wbar, a, b = np.empty(I * J), np.empty(I), np.empty(2 * J)
     for n in range(x1.size):
-        out[n] = ts_output(I, J, theta, x1[n], x2[n], wbar, a, b)
+        out[n] = ts_output(net, x1[n], x2[n])
     return out
 
 
 def firing(layout: Layout, theta: Array, x1: float, x2: float) -> tuple[Array, Array, Array]:
     """Normalized firing strengths W̄ (I×J) and the scaled offsets A = (x1−c_A)/σ_A, B."""
-    wbar, a, b = np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
-    ts_firing(layout.I, layout.J, theta, float(x1), float(x2), wbar, a, b)
-    return wbar.reshape(layout.I, layout.J), a, b[:layout.J]
+    net = layout.net(theta)
+    ts_firing(net, float(x1), float(x2))
+    return net.buf.wbar.reshape(layout.I, layout.J), net.buf.a, net.buf.b[:layout.J]
 
 
 def output(layout: Layout, theta: Array, x1: float, x2: float) -> tuple[float, Array]:
     """Network output τn = Σ f_ij W̄_ij (eq. 8) and W̄ (I×J)."""
-    wbar, a, b = np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
-    tau = ts_output(layout.I, layout.J, theta, float(x1), float(x2), wbar, a, b)
-    return float(tau), wbar.reshape(layout.I, layout.J)
+    net = layout.net(theta)
+    tau = ts_output(net, float(x1), float(x2))
+    return float(tau), net.buf.wbar.reshape(layout.I, layout.J)
 
 
 def output_grid(layout: Layout, theta: Array, x1: ArrayLike, x2: ArrayLike) -> Array:
     """τn over arrays of inputs (any broadcastable shapes), e.g. for a control-surface plot."""
     x1b, x2b = np.broadcast_arrays(np.asarray(x1, float), np.asarray(x2, float))
-    flat = _output_many(layout.I, layout.J, theta, np.ascontiguousarray(x1b).ravel(),
+    flat = _output_many(layout.net(theta), np.ascontiguousarray(x1b).ravel(),
                         np.ascontiguousarray(x2b).ravel())
     return np.asarray(flat.reshape(x1b.shape))
 

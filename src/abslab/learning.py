@@ -26,35 +26,36 @@ the simplest projection that keeps the norms of (10)-(11) bounded).  The laws ar
 by forward Euler once per sample.
 
 The compiled functions (:func:`law_rates`, :func:`law_project`, :func:`law_step`) take the law
-packed by :meth:`LearningLaw.packed`; the Python functions of the same names without ``law_``
-wrap them.
+as a :class:`LawKernel` (:meth:`LearningLaw.kernel`) and the network as a
+:class:`~abslab.fuzzy.Net`; the Python functions of the same names without ``law_`` wrap
+them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field, model_validator
 
 from abslab._jit import jit_inline
-from abslab.errors import check_range
-from abslab.fuzzy import Layout, ts_firing
+from abslab.fuzzy import Layout, Net, ts_firing
+from abslab.kinds import LawVariant
+from abslab.params import ParamModel
 
 Array = NDArray[np.float64]
 
 #: Names of the guard/projection counters, in the order of the count vector.
 COUNTER_NAMES = ("guard_x_c", "proj_sigma", "proj_c", "proj_f")
+GUARD_X_C, PROJ_SIGMA, PROJ_C, PROJ_F = range(len(COUNTER_NAMES))
+VARIANTS = tuple(v.name.lower() for v in LawVariant)
+#: The learning gain of the paper study (docs/paper.md says how it was chosen).
+PAPER_ALPHA = 10.0
 
-# positions in the packed law vector
-_VARIANT, _BL, _EPS, _SMIN, _BSIG, _BC, _BF, _GAMMA, _NU, _ETA = range(1, 11)
-VARIANTS = ("paper", "follow", "gradient")
 
-
-@dataclass(frozen=True)
-class LearningLaw:
-    """Options of the sliding-mode learning law.
+class LearningLaw(ParamModel):
+    """Options of the sliding-mode learning law (defaults: the paper study's).
 
     Attributes
     ----------
@@ -75,44 +76,65 @@ class LearningLaw:
         Learning rate η of the ``"gradient"`` variant [1/(τ² s)].
     """
 
-    alpha: float = 1.0
-    variant: Literal["paper", "follow", "gradient"] = "paper"
-    boundary_layer: float = 0.0
-    eps: float = 1e-3
-    sigma_min: float = 0.05
-    B_sigma: float = 10.0
-    B_c: float = 5.0
-    B_f: float = 100.0
-    gamma: float = 0.0
-    nu: float = 0.0
-    eta: float = 100.0
+    error_prefix: ClassVar[str] = "learning"
+    alpha: float = Field(PAPER_ALPHA, gt=0, description="learning gain α [τ/s]")
+    variant: Literal["paper", "follow", "gradient"] = Field(
+        "paper", description="learning law: eqs. (16)-(18), following centres, or gradient")
+    boundary_layer: float = Field(0.0, ge=0, description="φ of sat(τc/φ); 0: sgn(τc)")
+    eps: float = Field(1e-3, gt=0, description="guard on |x − c| in (17)")
+    sigma_min: float = Field(0.05, gt=0, description="smallest membership width")
+    B_sigma: float = Field(10.0, gt=0, description="largest membership width")
+    B_c: float = Field(5.0, gt=0, description="bound on |centre|")
+    B_f: float = Field(100.0, gt=0, description="bound on |consequent|")
+    gamma: float = Field(0.0, ge=0, description="adaptation rate of α; 0: fixed α")
+    nu: float = Field(0.0, ge=0, description="leakage of the adaptive α")
+    eta: float = Field(100.0, gt=0, description="learning rate of the gradient variant")
 
-    def __post_init__(self) -> None:
-        check_range("learning.alpha", self.alpha, gt=0.0)
-        if self.variant not in VARIANTS:
+    @model_validator(mode="after")
+    def _bounds(self) -> LearningLaw:
+        if not self.B_sigma > self.sigma_min:
             raise ValueError(
-                f"learning.variant = {self.variant!r}: must be one of {', '.join(VARIANTS)}"
-            )
-        check_range("learning.eta", self.eta, gt=0.0)
-        check_range("learning.boundary_layer", self.boundary_layer, ge=0.0)
-        check_range("learning.eps", self.eps, gt=0.0)
-        check_range("learning.sigma_min", self.sigma_min, gt=0.0)
-        check_range("learning.B_sigma", self.B_sigma, gt=self.sigma_min)
-        check_range("learning.B_c", self.B_c, gt=0.0)
-        check_range("learning.B_f", self.B_f, gt=0.0)
-        check_range("learning.gamma", self.gamma, ge=0.0)
-        check_range("learning.nu", self.nu, ge=0.0)
+                f"B_sigma = {self.B_sigma}: must be greater than sigma_min = {self.sigma_min}")
+        return self
 
-    def packed(self) -> Array:
-        """The law as the flat vector the compiled functions take."""
-        return np.array([
-            self.alpha, float(VARIANTS.index(self.variant)), self.boundary_layer, self.eps,
-            self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma, self.nu, self.eta,
-        ])
+    def kernel(self) -> LawKernel:
+        """The law for the compiled functions."""
+        return LawKernel(self.alpha, int(LawVariant[self.variant.upper()]), self.boundary_layer,
+                         self.eps, self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma,
+                         self.nu, self.eta)
 
     def switching(self, tau_c: float) -> float:
         """sgn(τc), or sat(τc/φ) with a boundary layer."""
         return float(switching(self.boundary_layer, float(tau_c)))
+
+
+class LawKernel(NamedTuple):
+    """The learning law as the compiled functions take it.
+
+    Fields as in :class:`LearningLaw`; ``variant`` a :class:`~abslab.kinds.LawVariant` (int).
+    """
+
+    alpha: float
+    variant: int
+    boundary_layer: float
+    eps: float
+    sigma_min: float
+    B_sigma: float
+    B_c: float
+    B_f: float
+    gamma: float
+    nu: float
+    eta: float
+
+
+class LawInput(NamedTuple):
+    """What one learning step sees: the network inputs, their rates and the error τc."""
+
+    x1: float
+    x2: float
+    dx1: float
+    dx2: float
+    tau_c: float
 
 
 @jit_inline
@@ -124,31 +146,30 @@ def switching(boundary_layer: float, tau_c: float) -> float:
 
 
 @jit_inline
-def law_rates(
-    lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
-    dx1: float, dx2: float, tau_c: float, counts: NDArray[np.int64],
-    wbar: Array, a: Array, b: Array, out: Array, have_firing: bool,
-) -> None:
-    """Write dθ/dt into ``out``; ``counts[0]`` counts guarded divisors of (17).
+def law_rates(law: LawKernel, net: Net, alpha: float, inp: LawInput,
+              counts: NDArray[np.int64], have_firing: bool) -> None:
+    """Write dθ/dt into ``net.buf.rates``; ``counts[GUARD_X_C]`` counts guarded divisors.
 
-    ``dx1``, ``dx2`` are the input derivatives, used only by the ``"follow"`` variant;
-    ``wbar``, ``a``, ``b`` are buffers of sizes I·J, I, 2J; with ``have_firing`` they already
-    hold W̄ for this θ and input (the controller has just evaluated τn), else they are filled.
+    ``inp.dx1``, ``inp.dx2`` are used only by the ``"follow"`` variant; with ``have_firing``
+    the buffers already hold W̄ for this θ and input (the controller has just evaluated τn),
+    else they are filled.
     """
     if not have_firing:
-        ts_firing(I, J, theta, x1, x2, wbar, a, b)
-    if lawp[_VARIANT] > 1.5:
-        _gradient_rates(lawp[_ETA] * tau_c, I, J, theta, wbar, a, b, out)
+        ts_firing(net, inp.x1, inp.x2)
+    I, J, theta, out = net.I, net.J, net.theta, net.buf.rates
+    wbar = net.buf.wbar
+    if law.variant == LawVariant.GRADIENT:
+        _gradient_rates(law.eta * inp.tau_c, net)
         return
-    g = alpha * switching(lawp[_BL], tau_c)
-    eps = lawp[_EPS]
-    follow = lawp[_VARIANT] > 0.5
-    for inp in range(2):
-        n = I if inp == 0 else J
-        c0 = 0 if inp == 0 else 2 * I
-        s0 = I if inp == 0 else 2 * I + J
-        x = x1 if inp == 0 else x2
-        dx = dx1 if inp == 0 else dx2
+    g = alpha * switching(law.boundary_layer, inp.tau_c)
+    eps = law.eps
+    follow = law.variant == LawVariant.FOLLOW
+    for which in range(2):
+        n = I if which == 0 else J
+        c0 = 0 if which == 0 else 2 * I
+        s0 = I if which == 0 else 2 * I + J
+        x = inp.x1 if which == 0 else inp.x2
+        dx = inp.dx1 if which == 0 else inp.dx2
         for k in range(n):
             c, s = theta[c0 + k], theta[s0 + k]
             d = x - c
@@ -157,7 +178,7 @@ def law_rates(
                 out[s0 + k] = -(s**3) / (d * d + eps) * g
             else:
                 if abs(d) < eps:
-                    counts[0] += 1
+                    counts[GUARD_X_C] += 1
                     d = eps if d >= 0.0 else -eps
                 out[c0 + k] = -g / s
                 out[s0 + k] = -g / d
@@ -171,9 +192,10 @@ def law_rates(
 
 
 @jit_inline
-def _gradient_rates(g: float, I: int, J: int, theta: Array, wbar: Array, a: Array, b: Array,
-                    out: Array) -> None:
-    """θ̇ = −g ∂τn/∂θ (g = η τc); ``a``, ``b`` hold A, B and ``wbar`` W̄ for this θ and x."""
+def _gradient_rates(g: float, net: Net) -> None:
+    """θ̇ = −g ∂τn/∂θ (g = η τc); the buffers hold A, B and W̄ for this θ and x."""
+    I, J, theta, out = net.I, net.J, net.theta, net.buf.rates
+    wbar, a, b = net.buf.wbar, net.buf.a, net.buf.b
     off = 2 * I + 2 * J
     tau_n = 0.0
     for m in range(I * J):
@@ -195,44 +217,42 @@ def _gradient_rates(g: float, I: int, J: int, theta: Array, wbar: Array, a: Arra
 
 
 @jit_inline
-def law_project(lawp: Array, I: int, J: int, theta: Array, counts: NDArray[np.int64]) -> None:
+def law_project(law: LawKernel, net: Net, counts: NDArray[np.int64]) -> None:
     """Clip θ into the bounds in place, counting each clipped σ, c and f."""
-    smin, bsig, bc, bf = lawp[_SMIN], lawp[_BSIG], lawp[_BC], lawp[_BF]
+    I, J, theta = net.I, net.J, net.theta
+    smin, bsig, bc, bf = law.sigma_min, law.B_sigma, law.B_c, law.B_f
     for k in range(I + J):
         ci = k if k < I else 2 * I + (k - I)
         si = I + k if k < I else 2 * I + J + (k - I)
         if theta[si] < smin or theta[si] > bsig:
-            counts[1] += 1
+            counts[PROJ_SIGMA] += 1
             theta[si] = min(max(theta[si], smin), bsig)
         if theta[ci] < -bc or theta[ci] > bc:
-            counts[2] += 1
+            counts[PROJ_C] += 1
             theta[ci] = min(max(theta[ci], -bc), bc)
     off = 2 * I + 2 * J
     for m in range(I * J):
         if theta[off + m] < -bf or theta[off + m] > bf:
-            counts[3] += 1
+            counts[PROJ_F] += 1
             theta[off + m] = min(max(theta[off + m], -bf), bf)
 
 
 @jit_inline
-def law_step(
-    lawp: Array, I: int, J: int, theta: Array, alpha: float, x1: float, x2: float,
-    dx1: float, dx2: float, tau_c: float, ts: float, counts: NDArray[np.int64],
-    wbar: Array, a: Array, b: Array, rates_buf: Array, have_firing: bool,
-) -> float:
+def law_step(law: LawKernel, net: Net, alpha: float, inp: LawInput, ts: float,
+             counts: NDArray[np.int64], have_firing: bool) -> float:
     """One Euler step of the law over ``ts``, in place on θ (then projected); returns new α."""
-    law_rates(lawp, I, J, theta, alpha, x1, x2, dx1, dx2, tau_c, counts, wbar, a, b,
-              rates_buf, have_firing)
+    law_rates(law, net, alpha, inp, counts, have_firing)
+    theta, rates = net.theta, net.buf.rates
     for m in range(theta.size):
-        theta[m] += ts * rates_buf[m]
-    law_project(lawp, I, J, theta, counts)
-    if lawp[_GAMMA] > 0.0:
-        alpha = max(alpha + ts * lawp[_GAMMA] * (abs(tau_c) - lawp[_NU] * alpha), 1e-12)
+        theta[m] += ts * rates[m]
+    law_project(law, net, counts)
+    if law.gamma > 0.0:
+        alpha = max(alpha + ts * law.gamma * (abs(inp.tau_c) - law.nu * alpha), 1e-12)
     return alpha
 
 
-def _buffers(layout: Layout) -> tuple[Array, Array, Array]:
-    return np.empty(layout.I * layout.J), np.empty(layout.I), np.empty(2 * layout.J)
+def _input(x1: float, x2: float, dx1: float, dx2: float, tau_c: float) -> LawInput:
+    return LawInput(float(x1), float(x2), float(dx1), float(dx2), float(tau_c))
 
 
 def rates(
@@ -240,15 +260,14 @@ def rates(
     dx1: float, dx2: float, tau_c: float, counts: NDArray[np.int64],
 ) -> Array:
     """Time derivative of ``theta`` under the law (a new array); see :func:`law_rates`."""
-    out = np.empty_like(theta)
-    law_rates(law.packed(), layout.I, layout.J, theta, float(alpha), float(x1), float(x2),
-              float(dx1), float(dx2), float(tau_c), counts, *_buffers(layout), out, False)
-    return out
+    net = layout.net(theta)
+    law_rates(law.kernel(), net, float(alpha), _input(x1, x2, dx1, dx2, tau_c), counts, False)
+    return net.buf.rates.copy()
 
 
 def project(law: LearningLaw, layout: Layout, theta: Array, counts: NDArray[np.int64]) -> None:
     """Clip ``theta`` into the law's bounds in place (see :func:`law_project`)."""
-    law_project(law.packed(), layout.I, layout.J, theta, counts)
+    law_project(law.kernel(), layout.net(theta), counts)
 
 
 def learn_step(
@@ -257,7 +276,6 @@ def learn_step(
 ) -> tuple[Array, float]:
     """One Euler step of the law over ``Ts``: returns the new (projected) θ and α."""
     new = theta.copy()
-    a = law_step(law.packed(), layout.I, layout.J, new, float(alpha), float(x1), float(x2),
-                 float(dx1), float(dx2), float(tau_c), float(Ts), counts, *_buffers(layout),
-                 np.empty_like(theta), False)
+    a = law_step(law.kernel(), layout.net(new), float(alpha), _input(x1, x2, dx1, dx2, tau_c),
+                 float(Ts), counts, False)
     return new, float(a)

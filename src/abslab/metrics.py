@@ -14,10 +14,19 @@ from numpy.typing import NDArray
 
 from abslab.result import Result
 
+#: Slip above which the wheel counts as locked (the compiled loop's accumulator uses it too).
+LOCKUP_SLIP = 0.9
+#: What the compiled loop accumulates per road segment while it runs: samples, Σ|e|, Σe²,
+#: samples with slip above :data:`LOCKUP_SLIP`, and Σ|Δu| of the applied command (each Δ
+#: counted in its later sample's segment).  :func:`braking_metrics` turns them into metrics.
+ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv")
+
 Array = NDArray[np.float64]
 
 
 def _dt(res: Result) -> float:
+    if math.isfinite(res.Ts):
+        return float(res.Ts)
     t = res.t
     return float(t[1] - t[0]) if len(t) > 1 else float(res.t_end)
 
@@ -45,21 +54,65 @@ def segment_starts(res: Result) -> list[float]:
     return [float(res.t[i]) for i in idx]
 
 
+def command_total_variation(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
+    """Σ|Δu| of the applied command [command units]; each Δ counts in its later sample."""
+    u = res["command_applied"]
+    du = np.zeros(u.size)
+    du[1:] = np.abs(np.diff(u))
+    return float(du[mask].sum() if mask is not None else du.sum())
+
+
+def _phase_name(res: Result, k: int) -> str:
+    name = res.surface_names[k] if k < len(res.surface_names) else str(k)
+    return f"{k}:{name}"
+
+
+def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
+    """Metrics from one set of :data:`ACC_FIELDS` sums."""
+    n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
+    lock, tv = acc["lockup_samples"], acc["command_tv"]
+    if n == 0:
+        return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0,
+                "lockup_time": 0.0, "command_tv": 0.0}
+    return {"iae": abs_e * dt, "ise": sq_e * dt, "rmse": math.sqrt(sq_e / n),
+            "duration": n * dt, "lockup_time": lock * dt, "command_tv": tv}
+
+
 def braking_metrics(res: Result) -> dict[str, Any]:
-    """Run outcome, stopping time and distance, and slip errors overall and per road segment."""
+    """Outcome, stop time and distance, slip errors, lock-up and command total variation.
+
+    Overall and per road segment.
+    Computed from the traces when the run has them, else from the sums the compiled loop
+    accumulated while it ran (equal up to the order of summation; a test compares them).
+    """
     out: dict[str, Any] = {
         "status": res.status,
         "stop_time": float(res.t_end) if res.terminated else math.nan,
         "stop_distance": res.stop_distance if res.terminated else math.nan,
         "distance": res.stop_distance,
         "t_end": float(res.t_end),
-        **tracking_errors(res),
     }
-    seg = res["surface"].astype(int)
-    phases = {}
-    for k in np.unique(seg):
-        name = res.surface_names[k] if k < len(res.surface_names) else str(k)
-        phases[f"{k}:{name}"] = tracking_errors(res, seg == k)
+    phases: dict[str, dict[str, float]] = {}
+    dt = _dt(res)
+    if res.has_traces:
+        out.update(tracking_errors(res))
+        out["lockup_time"] = lockup_time(res)
+        out["command_tv"] = command_total_variation(res)
+        seg = res["surface"].astype(int)
+        for k in np.unique(seg):
+            m = seg == k
+            phases[_phase_name(res, int(k))] = {
+                **tracking_errors(res, m),
+                "lockup_time": float(np.count_nonzero(res["slip"][m] > LOCKUP_SLIP) * dt),
+                "command_tv": command_total_variation(res, m),
+            }
+    else:
+        segs = res.accumulated.get("segments", [])
+        total = {key: sum(s[key] for s in segs) for key in ACC_FIELDS}
+        out.update(_from_sums(total, dt))
+        for k, s in enumerate(segs):
+            if s["samples"] > 0:
+                phases[_phase_name(res, k)] = _from_sums(s, dt)
     out["phases"] = phases
     return out
 
@@ -189,7 +242,7 @@ def mfdd(res: Result) -> float:
     return (vb * vb - ve * ve) / (2.0 * (se - sb))
 
 
-def lockup_time(res: Result, threshold: float = 0.9) -> float:
+def lockup_time(res: Result, threshold: float = LOCKUP_SLIP) -> float:
     """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up)."""
     return float(np.count_nonzero(res["slip"] > threshold) * _dt(res))
 

@@ -11,7 +11,8 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 
-from abslab.config import NeuroFuzzyConfig, Scenario
+from abslab.config import Scenario
+from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.fuzzy import Layout
 from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
 from abslab.plotting import plot_control, plot_phase, plot_slip

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 import platform
 import subprocess
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -50,6 +51,17 @@ class Result:
         The scenario as plain data.
     seed
         Seed of the run's random generator.
+    reason
+        Why a failed run failed.
+    surface_names
+        The road's surfaces, by segment index (the ``surface`` signal).
+    accumulated
+        The metrics accumulated while the run ran, per road segment (see
+        :data:`abslab.simulate.AccSlot`); present with and without traces.
+    n_samples
+        Number of samples taken.
+    Ts
+        Sampling period [s].
     """
 
     signals: dict[str, NDArray[np.float64]]
@@ -60,14 +72,29 @@ class Result:
     seed: int | None = None
     reason: str = ""
     surface_names: tuple[str, ...] = ()
+    accumulated: dict[str, Any] = field(default_factory=dict)
+    n_samples: int = -1
+    Ts: float = math.nan
+
+    def __post_init__(self) -> None:
+        if self.n_samples < 0:
+            self.n_samples = len(self.signals.get("t", ()))
 
     def __getitem__(self, key: str) -> NDArray[np.float64]:
+        if not self.signals:
+            raise KeyError(f"{key!r}: this run was simulated without traces (trace=False); "
+                           "only its accumulated metrics are kept")
         return self.signals[key]
+
+    @property
+    def has_traces(self) -> bool:
+        """Whether the per-sample signals were recorded."""
+        return bool(self.signals)
 
     @property
     def t(self) -> NDArray[np.float64]:
         """Sample times [s]."""
-        return self.signals["t"]
+        return self["t"]
 
     @property
     def terminated(self) -> bool:
@@ -103,7 +130,7 @@ class Result:
             "reason": self.reason,
             "t_end": self.t_end,
             "stop_distance": self.stop_distance,
-            "n_samples": len(self.t),
+            "n_samples": self.n_samples,
             "surfaces": list(self.surface_names),
             "config": self.config,
         }

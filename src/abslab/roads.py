@@ -10,14 +10,14 @@ choice is a one-line edit of :data:`PAPER_SURFACES`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from abslab._jit import jit_inline
 from abslab.errors import ConfigError
-from abslab.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.friction import N_CURVE_PARAMS, Burckhardt, FrictionCurve, MagicFormula, RigCurve
 
 _SIMSCAPE = "MathWorks Simscape, Tire-Road Interaction (Magic Formula) block, typical values"
 _BURCKHARDT = "Burckhardt (1993), table in Kiencke & Nielsen, Automotive Control Systems"
@@ -82,13 +82,37 @@ def get_surface(name: str) -> Surface:
         ) from None
 
 
+class RoadKernel(NamedTuple):
+    """A road profile as the compiled core takes it, one entry per segment.
+
+    Attributes
+    ----------
+    starts
+        Start of each segment [s or m].
+    by_distance
+        Whether ``starts`` are travelled distances (else times).
+    curve_kind
+        Each segment's :class:`~abslab.kinds.CurveKind` (int64).
+    curve_params
+        Each segment's curve parameters (segments × :data:`~abslab.friction.N_CURVE_PARAMS`).
+    slip_ref
+        Each segment's reference slip.
+    """
+
+    starts: NDArray[np.float64]
+    by_distance: bool
+    curve_kind: NDArray[np.int64]
+    curve_params: NDArray[np.float64]
+    slip_ref: NDArray[np.float64]
+
+
 @jit_inline
-def segment_index(starts: NDArray[np.float64], by_distance: bool, t: float, distance: float) -> int:
+def segment_index(road: RoadKernel, t: float, distance: float) -> int:
     """Index of the road segment in force at time ``t`` and travelled ``distance``."""
-    x = distance if by_distance else t
+    x = distance if road.by_distance else t
     k = 0
-    for i in range(1, starts.size):
-        if x >= starts[i]:
+    for i in range(1, road.starts.size):
+        if x >= road.starts[i]:
             k = i
     return k
 
@@ -158,5 +182,14 @@ class RoadProfile:
 
     def segment_at(self, t: float, distance: float) -> int:
         """Index of the segment in force at time ``t`` [s] and travelled ``distance`` [m]."""
-        return int(segment_index(np.asarray(self.starts, dtype=float), self.by == "distance",
-                                 float(t), float(distance)))
+        return int(segment_index(self.kernel(), float(t), float(distance)))
+
+    def kernel(self) -> RoadKernel:
+        """The road for the compiled core."""
+        surf = self.surfaces
+        return RoadKernel(
+            np.asarray(self.starts, dtype=float), self.by == "distance",
+            np.array([int(s.curve.kind) for s in surf], dtype=np.int64),
+            np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
+            np.asarray(self.references, dtype=float),
+        )

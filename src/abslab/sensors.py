@@ -15,43 +15,40 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from abslab._jit import jit_inline
-from abslab.errors import ConfigError, check_range
-from abslab.plants.core import PLANT_RIG, car_speed
+from abslab.kinds import PlantKind, slots
+from abslab.params import ParamModel
+from abslab.plants.core import PlantKernel, StateSlot, car_speed, wheel_radius
 
 Array = NDArray[np.float64]
-N_SENSOR_STATE = 4
+
+#: The sensor state vector: the previous encoder counts of the wheel and of y, the vehicle
+#: speed estimate, and whether a first sample has been taken.
+SensorSlot = slots("SensorSlot", ("prev_wheel_count", "prev_y_count", "speed_estimate",
+                                  "started"))
+_S = SensorSlot
+_X = StateSlot
 
 
-@dataclass(frozen=True)
-class SensorModel:
+class SensorModel(ParamModel):
     """What the controller's measurements go through (defaults: ideal, as in the paper)."""
 
-    counts: int = 0
-    wheel_noise: float = 0.0
-    vehicle_noise: float = 0.0
-    delay: int = 0
-    vehicle_speed: Literal["measured", "estimated"] = "measured"
-    max_decel: float = 12.0
-
-    def __post_init__(self) -> None:
-        if int(self.counts) != self.counts or self.counts < 0:
-            raise ConfigError(f"sensors.counts = {self.counts!r}: must be an integer >= 0")
-        if int(self.delay) != self.delay or not 0 <= self.delay <= 1000:
-            raise ConfigError(f"sensors.delay = {self.delay!r}: must be an integer in [0, 1000]")
-        check_range("sensors.wheel_noise", self.wheel_noise, ge=0.0)
-        check_range("sensors.vehicle_noise", self.vehicle_noise, ge=0.0)
-        check_range("sensors.max_decel", self.max_decel, gt=0.0)
-        if self.vehicle_speed not in ("measured", "estimated"):
-            raise ConfigError(
-                f"sensors.vehicle_speed = {self.vehicle_speed!r}: 'measured' or 'estimated'"
-            )
+    error_prefix: ClassVar[str] = "sensors"
+    counts: int = Field(0, ge=0, le=1_000_000,
+                        description="encoder counts per revolution; 0: exact speeds")
+    wheel_noise: float = Field(0.0, ge=0, description="wheel-speed noise std [rad/s]")
+    vehicle_noise: float = Field(0.0, ge=0, description="vehicle-speed noise std [m/s]")
+    delay: int = Field(0, ge=0, le=1000, description="measurement delay [samples]")
+    vehicle_speed: Literal["measured", "estimated"] = Field(
+        "measured", description="vehicle speed from a sensor, or estimated from the wheel")
+    max_decel: float = Field(12.0, gt=0,
+                             description="deceleration bound of the speed estimate [m/s^2]")
 
     @property
     def ideal(self) -> bool:
@@ -63,47 +60,80 @@ class SensorModel:
         """Whether random numbers are needed."""
         return self.wheel_noise > 0 or self.vehicle_noise > 0
 
-    def packed(self) -> Array:
-        """Flat vector for :func:`sense`."""
-        return np.array([float(self.counts), self.wheel_noise, self.vehicle_noise,
-                         float(self.delay), 1.0 if self.vehicle_speed == "estimated" else 0.0,
-                         self.max_decel])
+    def kernel(self) -> SensorKernel:
+        """The sensor model for the compiled core."""
+        return SensorKernel(float(self.counts), self.wheel_noise, self.vehicle_noise,
+                            int(self.delay), self.vehicle_speed == "estimated", self.max_decel)
+
+    def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
+        """Fresh state, delay ring and this run's noise draws for ``n_samples`` samples."""
+        noise = (rng.standard_normal((n_samples + 1, 2)) if self.noisy
+                 else np.zeros((1, 2)))
+        return SensorBuffers(np.zeros(len(SensorSlot)), np.zeros((self.delay + 1, 2)), noise)
+
+
+class SensorKernel(NamedTuple):
+    """The sensor model as the compiled core takes it (fields as in :class:`SensorModel`)."""
+
+    counts: float
+    wheel_noise: float
+    vehicle_noise: float
+    delay: int
+    estimate_speed: bool
+    max_decel: float
+
+
+class SensorBuffers(NamedTuple):
+    """The sensors' mutable state during a run.
+
+    Attributes
+    ----------
+    state
+        Layout :data:`SensorSlot`.
+    ring
+        (delay + 1) × 2 ring buffer of (wheel, vehicle) speeds for the delay.
+    noise
+        Standard normal draws, one row per sample ((1, 2) zeros without noise).
+    """
+
+    state: Array
+    ring: Array
+    noise: Array
 
 
 @jit_inline
-def sense(pk: int, p: Array, sp: Array, sst: Array, ring: Array, k: int, x: Array, ts: float,
-          nz_w: float, nz_v: float) -> tuple[float, float]:
-    """Measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
-
-    ``sst`` is the sensor state (previous counts, estimate, initialized flag) and ``ring`` a
-    (delay + 1) × 2 buffer; ``nz_w``, ``nz_v`` are this sample's standard normal draws.
-    """
-    counts = sp[0]
-    w, y = x[0], x[1]
-    if counts > 0.0:
-        q = counts / (2.0 * math.pi)
-        cw = math.floor(x[4] * q)
-        cy = math.floor(x[5] * q)
-        if sst[3] < 0.5:  # the first sample: as if the speeds had been constant before
-            sst[0] = math.floor((x[4] - w * ts) * q)
-            sst[1] = math.floor((x[5] - y * ts) * q)
-        w_m = (cw - sst[0]) / (q * ts)
-        y_m = (cy - sst[1]) / (q * ts)
-        sst[0], sst[1] = cw, cy
+def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int, x: Array,
+          ts: float) -> tuple[float, float]:
+    """Measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``."""
+    st = buf.state
+    w, y = x[_X.WHEEL], x[_X.Y]
+    if sensors.counts > 0.0:
+        q = sensors.counts / (2.0 * math.pi)
+        cw = math.floor(x[_X.WHEEL_ANGLE] * q)
+        cy = math.floor(x[_X.Y_ANGLE] * q)
+        if st[_S.STARTED] < 0.5:  # the first sample: as if the speeds had been constant before
+            st[_S.PREV_WHEEL_COUNT] = math.floor((x[_X.WHEEL_ANGLE] - w * ts) * q)
+            st[_S.PREV_Y_COUNT] = math.floor((x[_X.Y_ANGLE] - y * ts) * q)
+        w_m = (cw - st[_S.PREV_WHEEL_COUNT]) / (q * ts)
+        y_m = (cy - st[_S.PREV_Y_COUNT]) / (q * ts)
+        st[_S.PREV_WHEEL_COUNT], st[_S.PREV_Y_COUNT] = cw, cy
     else:
         w_m, y_m = w, y
-    w_m += sp[1] * nz_w
-    if pk == PLANT_RIG:
-        v_m = car_speed(pk, p, y_m) + sp[2] * nz_v
+    row = k if buf.noise.shape[0] > 1 else 0
+    w_m += sensors.wheel_noise * buf.noise[row, 0]
+    if plant.kind == PlantKind.RIG:
+        v_m = car_speed(plant, y_m) + sensors.vehicle_noise * buf.noise[row, 1]
     else:  # the quarter car's vehicle speed comes from a speed sensor, not an encoder
-        v_m = y + sp[2] * nz_v
-    if sp[4] > 0.5:
-        v_m = max(p[0] * w_m, sst[2] - sp[5] * ts) if sst[3] > 0.5 else v_m
-        sst[2] = v_m
-    sst[3] = 1.0
-    d = int(sp[3])
+        v_m = y + sensors.vehicle_noise * buf.noise[row, 1]
+    if sensors.estimate_speed:
+        if st[_S.STARTED] > 0.5:
+            v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
+        st[_S.SPEED_ESTIMATE] = v_m
+    st[_S.STARTED] = 1.0
+    d = sensors.delay
     if d == 0:
         return w_m, v_m
+    ring = buf.ring
     slot = k % (d + 1)
     ring[slot, 0], ring[slot, 1] = w_m, v_m
     old = (k - d) % (d + 1) if k >= d else 0

@@ -6,38 +6,43 @@ or t_k has reached ``t_max``, (3) hands the controller a :class:`Measurement`, (
 command over [t_k, t_k + Ts) and integrates the plant there by ``substeps`` fixed RK4 steps
 with the surface of step (1).  Wheel speeds are clipped at 0 after each RK4 step.
 
-Built-in controllers run inside one compiled loop (:func:`run_loop`); any other controller
-is stepped from Python by :func:`_python_loop`.  Both call the same compiled functions for
-the road, the measurement, the plant and, through the controllers, the control laws, and a
-test runs one scenario through both and compares every signal.
+Compiled controllers run inside one compiled loop (:func:`run_loop`, specialised by numba for
+the controller's spec type); any other controller is stepped from Python by
+:func:`_python_loop`.  Both call the same compiled per-sample functions
+(:func:`sample_start`, :func:`observe`, :func:`sample_finish`) for the road, the measurement,
+the plant and the recording, and a test runs one scenario through both and compares every
+signal.
+
+Every run accumulates its metrics while it runs (:data:`AccSlot`, per road segment); with
+``trace=False`` nothing else is written per sample, which is the batch runner's default.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import jit, jit_inline
-from abslab.controllers.base import (
-    KIND_BANG_BANG,
-    KIND_CONSTANT,
-    KIND_RELAY,
-    KIND_SCHEME,
-    Controller,
-    ControllerSpec,
-    Measurement,
-)
-from abslab.controllers.scheme import scheme_step
-from abslab.controllers.simple import bang_bang_step, relay_step, smc_step
+from abslab._jit import jit_inline, kernel
+from abslab.controllers.base import Controller, Measurement, StepContext, controller_step
 from abslab.errors import ConfigError, check_range
-from abslab.friction import N_CURVE_PARAMS
-from abslab.plants.core import IDX_T, Plant, car_speed, plant_advance
+from abslab.friction import curve_kernel
+from abslab.kinds import ActuatorKind, RunStatus, slots
+from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP
+from abslab.plants.core import (
+    Plant,
+    PlantKernel,
+    StateSlot,
+    car_speed,
+    plant_advance,
+    wheel_radius,
+)
 from abslab.plants.inteco import slip_and_sign
-from abslab.result import Result, Status
-from abslab.roads import RoadProfile, segment_index
-from abslab.sensors import N_SENSOR_STATE, SensorModel, sense
+from abslab.result import Result
+from abslab.roads import RoadKernel, RoadProfile, segment_index
+from abslab.sensors import SensorBuffers, SensorKernel, SensorModel, sense
 
 Array = NDArray[np.float64]
 
@@ -48,137 +53,169 @@ PLANT_SIGNALS = (
     "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
     "slip_meas",
 )
+PlantSignal = slots("PlantSignal", PLANT_SIGNALS)
 N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 
-ST_TRUNCATED, ST_TERMINATED, ST_BAD_STATE, ST_BAD_COMMAND, ST_BAD_MEASUREMENT = range(5)
+#: Index constants of the per-segment accumulators (fields :data:`abslab.metrics.ACC_FIELDS`).
+AccSlot = slots("AccSlot", ACC_FIELDS)
+# RunStatus values as plain ints, for the compiled functions' returns (numba types an IntEnum
+# member apart from an int, and a loop's status must be one type); -1 means "still running".
+_RUNNING = -1
+_TRUNCATED, _TERMINATED = int(RunStatus.TRUNCATED), int(RunStatus.TERMINATED)
+_BAD_STATE, _BAD_COMMAND = int(RunStatus.BAD_STATE), int(RunStatus.BAD_COMMAND)
+_BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
+_X, _P, _A = StateSlot, PlantSignal, AccSlot
 
 
-@jit_inline
-def sample(pk: int, p: Array, ak: int, ap: Array, rows: Array, k: int, x: Array, ua: float,
-           kind: int, cp: Array, ts: float, substeps: int, t: float, ref: float, u: float,
-           seg: int) -> None:
-    """Write row ``k`` of the plant signals at time ``t``, then advance ``x`` over ``ts``."""
-    rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4] = t, x[0], x[1], x[2], x[3]
-    rows[k, 5], rows[k, 6] = car_speed(pk, p, x[1]), p[0] * x[0]
-    lam, mu, fn, ft = plant_advance(pk, p, kind, cp, ak, ap, x, ua, ts, substeps)
-    rows[k, 7], rows[k, 8], rows[k, 9] = lam, ref, mu
-    rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13] = fn, ft, u, ua
-    rows[k, 14] = float(seg)
+class Timing(NamedTuple):
+    """The run's timing: sampling period [s], RK4 steps per sample, sample budget, stop speed."""
+
+    Ts: float
+    substeps: int
+    n_max: int
+    v_stop: float
 
 
-@jit_inline
-def measure(pk: int, p: Array, sp: Array, sst: Array, ring: Array, noise: Array, k: int,
-            x: Array, ts: float, rows: Array) -> tuple[float, float, float]:
-    """The controller's view at sample ``k``: wheel speed, vehicle speed and their slip."""
-    w_m, v_m = sense(pk, p, sp, sst, ring, k, x, ts, noise[k, 0], noise[k, 1])
-    lam_m, _ = slip_and_sign(v_m, p[0] * w_m)
-    rows[k, 15], rows[k, 16], rows[k, 17] = w_m, v_m, lam_m
-    return w_m, v_m, lam_m
+class Trace(NamedTuple):
+    """Where a run writes.
 
-
-@jit
-def run_loop(
-    pk: int, p: Array, ak: int, ap: Array, lo: float, hi: float, x: Array,
-    starts: Array, by_distance: bool, kinds: NDArray[np.int64], cps: Array, refs: Array,
-    ts: float, substeps: int, n_max: int, v_stop: float,
-    sp: Array, sst: Array, ring: Array, noise: Array,
-    ckind: int, cpar: Array, cst: Array, counts: NDArray[np.int64], theta: Array,
-    lawp: Array, I: int, J: int, wbar: Array, wa: Array, wb: Array, rbuf: Array,
-    rows: Array, crow: Array,
-) -> tuple[int, int]:
-    """The whole run, compiled.  Returns (samples done, status code ``ST_…``).
-
-    ``x`` is advanced in place; ``rows`` (n_max × 18) and ``crow`` (n_max × n_signals) get
-    the plant and controller signals of each sample.
+    Attributes
+    ----------
+    record
+        Whether the per-sample rows are written (else row 0 is reused as scratch).
+    plant
+        Rows × :data:`PLANT_SIGNALS` (one row when not recording).
+    ctrl
+        Rows × the controller's signals (at least one column).
+    acc
+        Segments × :data:`AccSlot`, the accumulated metrics.
+    prev
+        One value: the applied command of the previous sample (NaN before the first).
     """
-    ideal = ak == 0
-    status = ST_TRUNCATED
+
+    record: bool
+    plant: Array
+    ctrl: Array
+    acc: Array
+    prev: Array
+
+
+@jit_inline
+def sample_start(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array,
+                 k: int) -> tuple[int, int]:
+    """Before sample ``k``: (``_RUNNING`` or the :class:`RunStatus` that ends the run, segment)."""
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return _BAD_STATE, 0
+    seg = segment_index(road, k * timing.Ts, x[_X.DISTANCE])
+    if car_speed(plant, x[_X.Y]) < timing.v_stop:
+        return _TERMINATED, seg
+    if k == timing.n_max:
+        return _TRUNCATED, seg
+    return _RUNNING, seg
+
+
+@jit_inline
+def observe(plant: PlantKernel, road: RoadKernel, sensors: SensorKernel, buf: SensorBuffers,
+            timing: Timing, x: Array, k: int, seg: int, trace: Trace) -> Measurement:
+    """The controller's view at sample ``k`` (also recorded in the trace)."""
+    w_m, v_m = sense(plant, sensors, buf, k, x, timing.Ts)
+    lam_m, _ = slip_and_sign(v_m, wheel_radius(plant) * w_m)
+    row = k if trace.record else 0
+    rows = trace.plant
+    rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS], rows[row, _P.SLIP_MEAS] = w_m, v_m, lam_m
+    return Measurement(k * timing.Ts, w_m, v_m, lam_m, road.slip_ref[seg])
+
+
+@jit_inline
+def measurement_ok(m: Measurement) -> bool:
+    """Whether every field of the measurement is finite."""
+    return (math.isfinite(m.slip) and math.isfinite(m.slip_ref)
+            and math.isfinite(m.wheel_speed) and math.isfinite(m.vehicle_speed))
+
+
+@kernel
+def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array, k: int,
+                  seg: int, u: float, trace: Trace) -> int:
+    """Apply command ``u`` at sample ``k``: record, accumulate, advance ``x`` over one sample.
+
+    Returns ``_RUNNING``, or ``RunStatus.BAD_COMMAND`` for a non-finite command.
+    """
+    if not math.isfinite(u):
+        return _BAD_COMMAND
+    ua = min(max(u, plant.u_min), plant.u_max)
+    if plant.actuator.kind == ActuatorKind.IDEAL:  # the command is the torque at once
+        x[_X.TORQUE] = ua
+    rows = trace.plant
+    row = k if trace.record else 0
+    t = k * timing.Ts
+    ref = road.slip_ref[seg]
+    rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, x[_X.WHEEL], x[_X.Y]
+    rows[row, _P.TORQUE], rows[row, _P.DISTANCE] = x[_X.TORQUE], x[_X.DISTANCE]
+    rows[row, _P.V_CAR] = car_speed(plant, x[_X.Y])
+    rows[row, _P.V_WHEEL] = wheel_radius(plant) * x[_X.WHEEL]
+    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
+    lam, mu, fn, ft = plant_advance(plant, curve, x, ua, timing.Ts, timing.substeps)
+    rows[row, _P.SLIP], rows[row, _P.SLIP_REF], rows[row, _P.MU] = lam, ref, mu
+    rows[row, _P.FN], rows[row, _P.FT] = fn, ft
+    rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
+    rows[row, _P.SURFACE] = float(seg)
+    acc = trace.acc
+    e = ref - lam
+    acc[seg, _A.SAMPLES] += 1.0
+    acc[seg, _A.ABS_ERROR] += abs(e)
+    acc[seg, _A.SQ_ERROR] += e * e
+    if lam > LOCKUP_SLIP:
+        acc[seg, _A.LOCKUP_SAMPLES] += 1.0
+    if k > 0:
+        acc[seg, _A.COMMAND_TV] += abs(ua - trace.prev[0])
+    trace.prev[0] = ua
+    return _RUNNING
+
+
+@kernel
+def run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
+             buf: SensorBuffers, spec: Any, x: Array, trace: Trace) -> tuple[int, int]:
+    """The whole run, compiled.  Returns (samples done, :class:`RunStatus`).
+
+    ``x`` is advanced in place; ``trace`` gets the signals and the metrics.
+    """
+    ctx = StepContext(timing.Ts, plant.u_min, plant.u_max)
     k = 0
-    seg_now = 0
-    cp = cps[0]
     while True:
-        t = k * ts
-        finite = True
-        for i in range(x.size):
-            if not math.isfinite(x[i]):
-                finite = False
-        if not finite:
-            status = ST_BAD_STATE
+        status, seg = sample_start(plant, road, timing, x, k)
+        if status != _RUNNING:
             break
-        seg = segment_index(starts, by_distance, t, x[3])
-        if seg != seg_now:
-            seg_now = seg
-            cp = cps[seg]
-        kind, ref = kinds[seg], refs[seg]
-        if car_speed(pk, p, x[1]) < v_stop:
-            status = ST_TERMINATED
+        m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+        if not measurement_ok(m):
+            status = _BAD_MEASUREMENT
             break
-        if k == n_max:
+        u = controller_step(spec, m, ctx, trace.ctrl, k if trace.record else 0)
+        status = sample_finish(plant, road, timing, x, k, seg, u, trace)
+        if status != _RUNNING:
             break
-        w_m, v_m, lam_m = measure(pk, p, sp, sst, ring, noise, k, x, ts, rows)
-        if not (math.isfinite(lam_m) and math.isfinite(ref) and math.isfinite(w_m)
-                and math.isfinite(v_m)):
-            status = ST_BAD_MEASUREMENT
-            break
-        if ckind == KIND_CONSTANT:
-            u = cpar[0]
-        elif ckind == KIND_RELAY:
-            u = relay_step(cpar[0], cpar[1], cpar[2], lam_m)
-        elif ckind == KIND_SCHEME:
-            u = scheme_step(cpar, cst, counts, theta, lawp, I, J, lam_m, ref, ts, lo, hi,
-                            crow, k, wbar, wa, wb, rbuf)
-        elif ckind == KIND_BANG_BANG:
-            u = bang_bang_step(cpar[0], cst, lam_m, ref, ts, lo, hi)
-            crow[k, 0] = u
-        else:
-            u = smc_step(cpar, lam_m, ref, w_m, v_m, lo, hi, crow, k)
-        if not math.isfinite(u):
-            status = ST_BAD_COMMAND
-            break
-        ua = min(max(u, lo), hi)
-        if ideal:
-            x[2] = ua
-        sample(pk, p, ak, ap, rows, k, x, ua, kind, cp, ts, substeps, t, ref, u, seg)
         k += 1
     return k, status
 
 
-def _python_loop(plant: Plant, road: RoadProfile, controller: Controller, x: Array,
-                 ts: float, substeps: int, n_max: int, v_stop: float, sensor: tuple[Array, ...],
-                 rows: Array, crow: Array) -> tuple[int, int, str]:
-    starts, by_d, kinds, cps, refs = road_arrays(road)
-    sp, sst, ring, noise = sensor
-    pk, p, ak, ap = plant.kind, plant.p, plant.actuator.kind, plant.actuator.params
-    lo, hi = plant.command_range
+def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
+                 buf: SensorBuffers, controller: Controller, x: Array,
+                 trace: Trace) -> tuple[int, int]:
+    """:func:`run_loop` with the controller stepped from Python."""
     k = 0
+    ncols = len(controller.signal_names)
     while True:
-        t = k * ts
-        if not np.all(np.isfinite(x)):
-            return k, ST_BAD_STATE, ""
-        seg = int(segment_index(starts, by_d, t, float(x[3])))
-        if car_speed(pk, p, float(x[1])) < v_stop:
-            return k, ST_TERMINATED, ""
-        if k == n_max:
-            return k, ST_TRUNCATED, ""
-        w_m, v_m, lam_m = measure(pk, p, sp, sst, ring, noise, k, x, ts, rows)
-        u = float(controller.step(Measurement(t, w_m, v_m, lam_m, float(refs[seg]))))
-        if not math.isfinite(u):
-            return k, ST_BAD_COMMAND, ""
-        ua = min(max(u, lo), hi)
-        if plant.actuator.ideal:
-            x[IDX_T] = ua
-        crow[k] = controller.signals()
-        sample(pk, p, ak, ap, rows, k, x, ua, int(kinds[seg]), cps[seg], ts, substeps, t,
-               float(refs[seg]), u, seg)
+        status, seg = sample_start(plant, road, timing, x, k)
+        if status != _RUNNING:
+            return k, status
+        m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+        u = float(controller.step(m))
+        if ncols:
+            trace.ctrl[k if trace.record else 0, :ncols] = controller.signals()
+        status = sample_finish(plant, road, timing, x, k, seg, u, trace)
+        if status != _RUNNING:
+            return k, status
         k += 1
-
-
-def _sensor_arrays(sensors: SensorModel, n_max: int,
-                   rng: np.random.Generator) -> tuple[Array, ...]:
-    noise = (rng.standard_normal((n_max + 1, 2)) if sensors.noisy
-             else np.zeros((n_max + 1, 2)))
-    return (sensors.packed(), np.zeros(N_SENSOR_STATE), np.zeros((sensors.delay + 1, 2)),
-            noise)
 
 
 def simulate(
@@ -196,6 +233,7 @@ def simulate(
     seed: int | None = 0,
     config: dict[str, object] | None = None,
     compiled: bool = True,
+    trace: bool = True,
 ) -> Result:
     """Run one closed-loop braking manoeuvre.
 
@@ -225,12 +263,15 @@ def simulate(
     compiled
         Use the compiled loop when the controller supports it (built-in controllers do);
         ``False`` steps the controller from Python (same results, slower).
+    trace
+        Record every signal of every sample; ``False`` keeps only the metrics accumulated
+        during the run (``Result.summary``; no per-sample memory).
 
     Returns
     -------
     Result
         Every plant signal of :data:`PLANT_SIGNALS` and the controller's internal signals
-        (prefixed ``ctrl.``) at each sampling instant.
+        (prefixed ``ctrl.``) at each sampling instant, and the run's accumulated metrics.
     """
     check_range("sim.Ts", Ts, gt=0.0)
     check_range("sim.t_max", t_max, gt=0.0)
@@ -241,32 +282,46 @@ def simulate(
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
     if int(substeps) != substeps or substeps < 1:
         raise ConfigError(f"sim.substeps = {substeps!r}: must be an integer >= 1")
-    substeps = int(substeps)
     rng = np.random.default_rng(seed)
     n_max = math.floor(t_max / Ts + 1e-9)
-    sensor = _sensor_arrays(sensors or SensorModel(), n_max, rng)
+    timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop))
+    sensor_model = sensors or SensorModel()
+    buf = sensor_model.buffers(n_max, rng)
     controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     x = plant.initial_state(speed, slip0)
-    rows = np.empty((n_max, N_PLANT_SIGNALS))
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
-    crow = np.zeros((n_max, len(names)))
+    rows = n_max if trace else 1
+    out = Trace(bool(trace), np.zeros((rows, N_PLANT_SIGNALS)),
+                np.zeros((rows, max(len(names), 1))), np.zeros((len(road.names), len(AccSlot))),
+                np.full(1, math.nan))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
-    reason = ""
+    kernel, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
     if spec is not None:
-        k, code = _run_compiled(plant, road, spec, x, Ts, substeps, n_max, v_stop, sensor,
-                                rows, crow)
+        k, code = run_loop(kernel, road_k, timing, sens_k, buf, spec, x, out)
     else:
-        k, code, reason = _python_loop(plant, road, controller, x, Ts, substeps, n_max,
-                                       v_stop, sensor, rows, crow)
-    status, reason = _status(code, reason, k * Ts, x)
-    signals = {(plant.y_name if n == "y" else n): rows[:k, i].copy()
-               for i, n in enumerate(PLANT_SIGNALS)}
-    signals.update({n: crow[:k, i].copy() for i, n in enumerate(names)})
+        k, code = _python_loop(kernel, road_k, timing, sens_k, buf, controller, x, out)
+    k, status = int(k), RunStatus(int(code))
+    reason = (f"{status.message} at t = {k * Ts:.6g} s"
+              + (f": {x.tolist()}" if status is RunStatus.BAD_STATE else "")
+              if status.message else "")
+    signals: dict[str, Array] = {}
+    if trace:
+        signals = {(plant.y_name if n == "y" else n): out.plant[:k, i].copy()
+                   for i, n in enumerate(PLANT_SIGNALS)}
+        signals.update({n: out.ctrl[:k, i].copy() for i, n in enumerate(names)})
     return Result(
-        signals=signals, status=status, t_end=k * Ts, final_state=x.copy(),
-        config=config or {}, seed=seed, reason=reason, surface_names=road.names,
+        signals=signals, status=status.outcome, t_end=k * Ts,  # type: ignore[arg-type]
+        final_state=x.copy(), config=config or {}, seed=seed, reason=reason,
+        surface_names=road.names, accumulated=_accumulated(out.acc),
+        n_samples=k, Ts=float(Ts),
     )
+
+
+def _accumulated(acc: Array) -> dict[str, Any]:
+    """The accumulators as plain numbers per segment (see :func:`abslab.metrics`)."""
+    return {"segments": [{f: float(acc[s, i]) for i, f in enumerate(ACC_FIELDS)}
+                         for s in range(acc.shape[0])]}
 
 
 def _step_overridden(controller: Controller) -> bool:
@@ -279,41 +334,3 @@ def _step_overridden(controller: Controller) -> bool:
     step_owner = next(k for k in mro if "step" in k.__dict__)
     spec_owner = next(k for k in mro if "compiled_spec" in k.__dict__)
     return step_owner is not spec_owner and issubclass(step_owner, spec_owner)
-
-
-def road_arrays(road: RoadProfile) -> tuple[Array, bool, NDArray[np.int64], Array, Array]:
-    """The road as the compiled loop takes it: starts, by-distance flag, kinds, curves, refs."""
-    surf = road.surfaces
-    return (
-        np.asarray(road.starts, dtype=float), road.by == "distance",
-        np.array([s.curve.kind for s in surf], dtype=np.int64),
-        np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
-        np.asarray(road.references, dtype=float),
-    )
-
-
-def _run_compiled(plant: Plant, road: RoadProfile, spec: ControllerSpec, x: Array,
-                  ts: float, substeps: int, n_max: int, v_stop: float,
-                  sensor: tuple[Array, ...], rows: Array, crow: Array) -> tuple[int, int]:
-    starts, by_d, kinds, cps, refs = road_arrays(road)
-    lo, hi = plant.command_range
-    sp, sst, ring, noise = sensor
-    k, code = run_loop(
-        plant.kind, plant.p, plant.actuator.kind, plant.actuator.params, lo, hi, x,
-        starts, by_d, kinds, cps, refs, ts, substeps, n_max, v_stop, sp, sst, ring, noise,
-        spec.kind, spec.params, spec.state, spec.counts, spec.theta, spec.law,
-        spec.I, spec.J, spec.wbar, spec.a, spec.b, spec.rates, rows,
-        crow if crow.shape[1] else np.zeros((n_max, 1)),
-    )
-    return int(k), int(code)
-
-
-def _status(code: int, reason: str, t: float, x: Array) -> tuple[Status, str]:
-    if code == ST_TERMINATED:
-        return "terminated", reason
-    if code == ST_TRUNCATED:
-        return "truncated", reason
-    what = {ST_BAD_STATE: f"non-finite plant state {x.tolist()}",
-            ST_BAD_COMMAND: "controller returned a non-finite command",
-            ST_BAD_MEASUREMENT: "non-finite measurement"}[code]
-    return "failed", reason or f"{what} at t = {t:.6g} s"

@@ -9,9 +9,9 @@ in the controller matrix (``none``: full brake torque, the wheel locks):
   rough ice for the first 20 m, then dry asphalt; both from 100 km/h, switching by travelled
   distance as a test track does.
 
-Controller presets: the gains of each controller for each plant.  The rig's are the paper
-scenario's; the quarter car's were chosen by a small grid on the dry-asphalt 100 km/h and
-compact-snow 20 m/s stops (docs/standard-tests.md).
+Controller presets: the gains of each controller for each plant, defined in each controller's
+module.  The rig's are the paper scenario's; the quarter car's were chosen by a small grid on
+the dry-asphalt 100 km/h and compact-snow 20 m/s stops (docs/standard-tests.md).
 """
 
 from __future__ import annotations
@@ -20,34 +20,15 @@ import copy
 from typing import Any
 
 from abslab.config import Scenario, scenario_from_dict
+from abslab.controllers.registry import presets
 
 SURFACES = ("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice")
 V100 = 100 / 3.6
 
-#: Controller presets per plant kind: name -> controller table.
+#: Controller presets per plant kind: name -> controller table, from each registered
+#: controller's entry (:mod:`abslab.controllers.registry`).
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    "quarter_car": {
-        "none": {"kind": "constant", "value": 3000.0},
-        "relay": {"kind": "relay", "switch_slip": 0.1, "on": 3000.0},
-        "bang_bang": {"kind": "bang_bang", "rate": 2000.0},
-        "smc": {"kind": "smc", "k": 200.0, "phi": 0.02, "mu_hat": 0.5},
-        "pid": {"kind": "pid", "kp": 1.0, "kd": 0.02, "k_out": 3000.0, "k_int": 100000.0},
-        "neurofuzzy": {"kind": "neurofuzzy", "kp": 1.0, "kd": 0.02, "k_out": 3000.0,
-                       "k_int": 100000.0, "network": {"learning": {"alpha": 10.0}}},
-        "nf_gradient": {"kind": "neurofuzzy", "kp": 1.0, "kd": 0.02, "k_out": 3000.0,
-                        "k_int": 100000.0,
-                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
-    },
-    "inteco": {
-        "none": {"kind": "constant", "value": 300.0},
-        "relay": {"kind": "relay", "switch_slip": 0.1, "on": 300.0},
-        "bang_bang": {"kind": "bang_bang", "rate": 200.0},
-        "smc": {"kind": "smc", "k": 200.0, "phi": 0.02, "mu_hat": 0.5},
-        "pid": {"kind": "pid"},
-        "neurofuzzy": {"kind": "neurofuzzy"},
-        "nf_gradient": {"kind": "neurofuzzy",
-                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
-    },
+    kind: presets(kind) for kind in ("quarter_car", "inteco")
 }
 
 

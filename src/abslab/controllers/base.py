@@ -1,20 +1,34 @@
-"""The controller interface: ``reset(...)`` once per run, then ``step(measurement)`` per sample."""
+"""The controller interface, and how the compiled loop steps a built-in controller.
+
+A controller is any object with ``reset(*, Ts, command_range, rng)`` and
+``step(measurement) -> command``.  A *compiled* controller also gives the loop a spec: a
+``NamedTuple`` of its parameters, state and scratch arrays, whose type is registered with its
+compiled step function by :func:`register_step`.  The closed loop calls
+:func:`controller_step`, which numba resolves at compile time to the step registered for the
+spec's type, so each controller gets its own specialised loop and none pays for the others.
+Every compiled step has the same signature::
+
+    step(spec, m: Measurement, ctx: StepContext, sig: 2-D array, row: int) -> float
+
+writing its internal signals (:attr:`Controller.signal_names`) into ``sig[row]``.
+"""
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
+from numba.extending import overload
 from numpy.typing import NDArray
 
+from abslab._jit import kernel
 from abslab.errors import SensorError
 
 
-@dataclass(frozen=True, slots=True)
-class Measurement:
+class Measurement(NamedTuple):
     """What a real slip controller has at one sampling instant.
 
     The plant's hidden state (brake torque, friction, normal force) is not in here.
@@ -41,39 +55,77 @@ class Measurement:
 
     def check(self) -> None:
         """Raise :class:`SensorError` naming the first field that is not finite."""
-        for name in ("t", "wheel_speed", "vehicle_speed", "slip", "slip_ref"):
+        for name in self._fields:
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise SensorError(f"measurement.{name} = {v!r} at t = {self.t}: must be finite")
 
 
-KIND_CONSTANT, KIND_RELAY, KIND_SCHEME, KIND_BANG_BANG, KIND_SMC = 0, 1, 2, 3, 4
+class StepContext(NamedTuple):
+    """What every compiled step is told besides the measurement.
 
-
-class ControllerSpec(NamedTuple):
-    """A built-in controller's arrays, as the compiled closed loop takes them.
-
-    The arrays are the controller's own (not copies): a compiled run leaves the controller in
-    the state a step-by-step run would.
+    Attributes
+    ----------
+    Ts
+        Sampling period [s].
+    u_min, u_max
+        The plant's admissible command range (``u_max`` may be inf).
     """
 
-    kind: int
-    params: NDArray[np.float64]
-    state: NDArray[np.float64]
-    counts: NDArray[np.int64]
-    theta: NDArray[np.float64]
-    law: NDArray[np.float64]
-    I: int
-    J: int
-    wbar: NDArray[np.float64]
-    a: NDArray[np.float64]
-    b: NDArray[np.float64]
-    rates: NDArray[np.float64]
+    Ts: float
+    u_min: float
+    u_max: float
 
 
-def _empty_spec(kind: int, params: NDArray[np.float64]) -> ControllerSpec:
-    z = np.zeros(1)
-    return ControllerSpec(kind, params, z, np.zeros(1, dtype=np.int64), z, z, 0, 0, z, z, z, z)
+Spec = TypeVar("Spec", bound=tuple[Any, ...])
+StepFn = Callable[[Any, Measurement, StepContext, NDArray[np.float64], int], float]
+
+#: Compiled step function of each registered spec type.
+_STEPS: dict[type, StepFn] = {}
+
+
+def register_step(spec_type: type[Spec]) -> Callable[[StepFn], StepFn]:
+    """Decorator: compile ``fn`` and make it the step of controllers whose spec is ``spec_type``.
+
+    Usage, in the controller's module::
+
+        class MySpec(NamedTuple):
+            gain: float
+            state: NDArray[np.float64]
+
+        @register_step(MySpec)
+        def my_step(spec, m, ctx, sig, row):
+            ...
+
+    The step must not allocate arrays (it is compiled without reference counting, see
+    :mod:`abslab._jit`): everything it needs lives in its spec, allocated in ``make_spec``.
+    """
+
+    def deco(fn: StepFn) -> StepFn:
+        compiled = kernel(fn)
+        _STEPS[spec_type] = compiled
+        return compiled
+    return deco
+
+
+def controller_step(spec: Any, m: Measurement, ctx: StepContext, sig: NDArray[np.float64],
+                    row: int) -> float:
+    """Step the controller of ``spec`` (resolved at compile time by the spec's type)."""
+    return float(_STEPS[type(spec)](spec, m, ctx, sig, row))
+
+
+_OVERLOAD_OPTIONS: Any = {"cache": True}
+
+
+@overload(controller_step, jit_options=_OVERLOAD_OPTIONS, inline="always")
+def _controller_step_typed(spec: Any, m: Any, ctx: Any, sig: Any, row: Any) -> Any:
+    impl = _STEPS.get(getattr(spec, "instance_class", None))  # type: ignore[arg-type]
+    if impl is None:
+        return None
+
+    def call(spec: Any, m: Any, ctx: Any, sig: Any, row: Any) -> float:  # pragma: no cover
+        return impl(spec, m, ctx, sig, row)
+    return call
 
 
 class Controller(ABC):
@@ -85,6 +137,9 @@ class Controller(ABC):
 
     name: str = "controller"
     signal_names: tuple[str, ...] = ()
+    Ts: float
+    command_range: tuple[float, float]
+    rng: np.random.Generator
 
     def reset(
         self,
@@ -110,19 +165,53 @@ class Controller(ABC):
         """Plain-data description for manifests."""
         return {"kind": self.name}
 
-    def compiled_spec(self) -> ControllerSpec | None:
-        """The arrays for the compiled closed loop, or ``None`` to be stepped from Python.
+    def compiled_spec(self) -> tuple[Any, ...] | None:
+        """The spec for the compiled closed loop, or ``None`` to be stepped from Python.
 
-        Only built-in controllers have one; a user-defined controller is stepped by the
-        simulator's Python loop, which uses the same compiled plant functions.
+        Only compiled controllers have one (its type registered by :func:`register_step`);
+        any other controller is stepped by the simulator's Python loop, which uses the same
+        compiled plant functions.
         """
         return None
 
-    def _finite_on(self, on: float | None) -> float:
+
+class CompiledController(Controller):
+    """Base of the compiled controllers: the Python ``step`` runs the same compiled step.
+
+    A subclass sets :attr:`step_fn` (its registered step), builds its spec in :meth:`reset`
+    as ``self._spec`` and lists its signals in :attr:`signal_names`.
+    """
+
+    step_fn: ClassVar[StepFn]
+    _spec: tuple[Any, ...]
+
+    def reset(self, *, Ts: float, command_range: tuple[float, float],  # noqa: D102
+              rng: np.random.Generator | None = None) -> None:
+        super().reset(Ts=Ts, command_range=command_range, rng=rng)
+        self._ctx = StepContext(float(Ts), float(command_range[0]), float(command_range[1]))
+        self._sig = np.zeros((1, max(len(self.signal_names), 1)))
+        self._spec = self.make_spec()
+
+    def make_spec(self) -> tuple[Any, ...]:
+        """A fresh spec (parameters, zeroed state, scratch) for a run."""
+        raise NotImplementedError
+
+    def step(self, m: Measurement) -> float:  # noqa: D102
+        m.check()
+        return float(type(self).step_fn(self._spec, m, self._ctx, self._sig, 0))
+
+    def signals(self) -> tuple[float, ...]:  # noqa: D102
+        return tuple(self._sig[0, :len(self.signal_names)].tolist())
+
+    def compiled_spec(self) -> tuple[Any, ...]:  # noqa: D102
+        return self._spec
+
+    def finite_on(self, on: float | None) -> float:
+        """``on``, or the plant's largest command when ``on`` is None (must be finite)."""
         hi = self.command_range[1] if on is None else on
         if not math.isfinite(hi):
             raise ValueError(
                 f"controller.on = {on!r}: the plant's command range has no finite upper limit, "
                 "so give the 'on' command explicitly (or set plant.torque_limit)"
             )
-        return hi
+        return float(hi)

@@ -19,14 +19,64 @@ Without the network the same class is "PID alone": PD followed by the integratin
 
 from __future__ import annotations
 
+from typing import Any, ClassVar, Literal, NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
-from abslab._jit import jit
-from abslab.controllers.base import KIND_SCHEME, Controller, ControllerSpec, Measurement
-from abslab.errors import check_range
-from abslab.fuzzy import Layout, initial_theta, ts_output
-from abslab.learning import COUNTER_NAMES, LearningLaw, law_step
+from abslab.controllers.base import CompiledController, Measurement, StepContext, register_step
+from abslab.controllers.registry import ControllerEntry, register
+from abslab.errors import ConfigError
+from abslab.fuzzy import Layout, Net, initial_theta, ts_output
+from abslab.kinds import slots
+from abslab.learning import COUNTER_NAMES, LawInput, LawKernel, LearningLaw, law_step
+from abslab.params import ParamModel
+
+Array = NDArray[np.float64]
+
+# --- the paper study's gains (docs/paper.md says how they were chosen) ---------------------
+PAPER_KP = 1.0
+PAPER_KD = 0.02
+PAPER_K_OUT = 30.0
+PAPER_K_INT = 1000.0
+PAPER_DERIVATIVE_TF = 0.002
+
+
+class PIDConfig(ParamModel):
+    """The paper's PD law followed by the common integrating block ("PID alone")."""
+
+    error_prefix: ClassVar[str] = "controller"
+    kind: Literal["pid"]
+    kp: float = Field(PAPER_KP, ge=0, description="proportional gain of the PD law (6)")
+    kd: float = Field(PAPER_KD, gt=0, description="derivative gain of the PD law (6)")
+    k_out: float = Field(PAPER_K_OUT, ge=0, description="pass-through gain of the integrator")
+    k_int: float = Field(PAPER_K_INT, ge=0, description="integral gain of the integrator")
+    derivative_tf: float = Field(PAPER_DERIVATIVE_TF, ge=0,
+                                 description="time constant of the ė filter [s]; 0: raw")
+
+
+class NetworkConfig(ParamModel):
+    """Size, input scaling and initial parameters of the TS network."""
+
+    error_prefix: ClassVar[str] = "network"
+    I: int = Field(3, ge=1, le=15, description="memberships on e")
+    J: int = Field(3, ge=1, le=15, description="memberships on ė")
+    e_scale: float = Field(0.2, gt=0, description="x1 = e / e_scale")
+    de_scale: float = Field(5.0, gt=0, description="x2 = ė / de_scale [1/s]")
+    span: float = Field(1.0, gt=0, description="initial centres evenly on [−span, span]")
+    sigma0: float | None = Field(None, gt=0, description="initial widths; None: the spacing")
+    f0: float = Field(0.0, description="initial consequents")
+    freeze_when_saturated: bool = Field(
+        True, description="skip learning while the command is saturated (not in the paper)")
+    learning: LearningLaw = Field(default_factory=LearningLaw)
+
+
+class NeuroFuzzyConfig(PIDConfig):
+    """The paper's scheme: PID diagram plus the neuro-fuzzy feedback controller."""
+
+    kind: Literal["neurofuzzy"]  # type: ignore[assignment]
+    network: NetworkConfig = Field(default_factory=NetworkConfig)
 
 
 class NetworkSpec:
@@ -58,108 +108,137 @@ class NetworkSpec:
         law: LearningLaw | None = None,
         e_scale: float = 0.2,
         de_scale: float = 5.0,
-        theta0: NDArray[np.float64] | None = None,
+        theta0: Array | None = None,
         freeze_when_saturated: bool = True,
     ) -> None:
-        self.freeze_when_saturated = freeze_when_saturated
-        self.layout = Layout(I, J)
-        self.law = law if law is not None else LearningLaw()
-        self.e_scale = check_range("network.e_scale", e_scale, gt=0.0)
-        self.de_scale = check_range("network.de_scale", de_scale, gt=0.0)
+        cfg = NetworkConfig(I=I, J=J, e_scale=e_scale, de_scale=de_scale,
+                            freeze_when_saturated=freeze_when_saturated,
+                            learning=law if law is not None else LearningLaw())
+        self.freeze_when_saturated = cfg.freeze_when_saturated
+        self.layout = Layout(cfg.I, cfg.J)
+        self.law = cfg.learning
+        self.e_scale, self.de_scale = cfg.e_scale, cfg.de_scale
         th = initial_theta(self.layout) if theta0 is None else np.array(theta0, dtype=float)
         if th.shape != (self.layout.size,):
-            raise ValueError(
+            raise ConfigError(
                 f"network.theta0 has shape {th.shape}: expected ({self.layout.size},) for "
                 f"I = {I}, J = {J}"
             )
+        if not np.all(np.isfinite(th)):
+            raise ConfigError("network.theta0: every parameter must be finite")
         self.theta0 = th
 
+    @classmethod
+    def from_config(cls, n: NetworkConfig) -> NetworkSpec:
+        """The network of a validated ``[controller.network]`` table."""
+        layout = Layout(n.I, n.J)
+        return cls(n.I, n.J, law=n.learning, e_scale=n.e_scale, de_scale=n.de_scale,
+                   theta0=initial_theta(layout, span=n.span, sigma=n.sigma0, f0=n.f0),
+                   freeze_when_saturated=n.freeze_when_saturated)
 
-# layout of the parameter and state vectors of scheme_step
-_KP, _KD, _KOUT, _KINT, _AF, _NET, _ESC, _DESC, _FREEZE = range(9)
-_EPREV, _HAVE, _DE, _X2PREV, _INT, _ALPHA, _FROZEN = range(7)
-N_BASE_SIGNALS = 7
-N_NET_SIGNALS = 4 + len(COUNTER_NAMES)
+
+#: The scheme's state vector.
+SchemeSlot = slots("SchemeSlot", ("e_prev", "have_prev", "de", "x2_prev", "integral",
+                                  "alpha", "frozen"))
+#: The scheme's recorded signals, in the order of its signal vector; with the network they
+#: are followed by the counters of :data:`abslab.learning.COUNTER_NAMES` and θ.
+BASE_SIGNALS = ("e", "de", "tau_c", "tau_n", "tau", "integral", "S_p")
+NET_SIGNALS = ("x1", "x2", "alpha", "frozen_sat")
+SchemeSignal = slots("SchemeSignal", BASE_SIGNALS + NET_SIGNALS)
+_ST, _SIG = SchemeSlot, SchemeSignal
+_COUNTERS_AT = len(SchemeSignal)
+_THETA_AT = _COUNTERS_AT + len(COUNTER_NAMES)
 
 
-@jit
-def scheme_step(
-    cp: NDArray[np.float64],
-    st: NDArray[np.float64],
-    counts: NDArray[np.int64],
-    theta: NDArray[np.float64],
-    lawp: NDArray[np.float64],
-    I: int,
-    J: int,
-    slip: float,
-    slip_ref: float,
-    ts: float,
-    lo: float,
-    hi: float,
-    sig: NDArray[np.float64],
-    row: int,
-    wbar: NDArray[np.float64],
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    rbuf: NDArray[np.float64],
-) -> float:
-    """One sample of the block diagram; returns the command and writes the signals to ``sig``.
+class SchemeGains(NamedTuple):
+    """The block diagram's constants (see :class:`SlipControlScheme`).
 
-    ``sig`` is 2-D and gets the signals in row ``row``; ``wbar``, ``a``, ``b``, ``rbuf`` are
-    the network's scratch buffers (sizes I·J, I, 2J, len(θ)).
-
-    ``cp`` and ``st`` are the parameter and state vectors (layouts ``_KP``… and ``_EPREV``…);
-    ``theta`` is updated in place by the learning law when the network is on.  ``sig`` gets
-    e, ė, τc, τn, τ, ∫τ, S_p and, with the network, x1, x2, α, frozen count, the guard counts
-    and θ as used in this sample.
+    ``a_filter`` = derivative_tf / (derivative_tf + Ts) is the ė filter's pole; ``network``
+    says whether the neuro-fuzzy controller is on, ``freeze`` whether its learning stops
+    under saturation.
     """
-    e = slip_ref - slip
-    if st[_HAVE] > 0.5:
-        st[_DE] = cp[_AF] * st[_DE] + (1.0 - cp[_AF]) * (e - st[_EPREV]) / ts
-    st[_EPREV] = e
-    st[_HAVE] = 1.0
-    de = st[_DE]
-    tau_c = cp[_KD] * de + cp[_KP] * e
-    net = cp[_NET] > 0.5
+
+    kp: float
+    kd: float
+    k_out: float
+    k_int: float
+    a_filter: float
+    e_scale: float
+    de_scale: float
+    network: bool
+    freeze: bool
+
+
+class SchemeSpec(NamedTuple):
+    """The compiled scheme: gains, state (:data:`SchemeSlot`), guard counts, network, law."""
+
+    gains: SchemeGains
+    state: Array
+    counts: NDArray[np.int64]
+    net: Net
+    law: LawKernel
+
+
+@register_step(SchemeSpec)
+def scheme_step(spec: SchemeSpec, m: Measurement, ctx: StepContext, sig: Array,
+                row: int) -> float:
+    """One sample of the block diagram; returns the command, writes the signals to ``sig[row]``.
+
+    ``spec.net.theta`` is updated in place by the learning law when the network is on.
+    """
+    g, st = spec.gains, spec.state
+    ts = ctx.Ts
+    e = m.slip_ref - m.slip
+    if st[_ST.HAVE_PREV] > 0.5:
+        st[_ST.DE] = g.a_filter * st[_ST.DE] + (1.0 - g.a_filter) * (e - st[_ST.E_PREV]) / ts
+    st[_ST.E_PREV] = e
+    st[_ST.HAVE_PREV] = 1.0
+    de = st[_ST.DE]
+    tau_c = g.kd * de + g.kp * e
     x1 = 0.0
     x2 = 0.0
     tau_n = 0.0
-    if net:
-        x1 = e / cp[_ESC]
-        x2 = de / cp[_DESC]
-        tau_n = ts_output(I, J, theta, x1, x2, wbar, a, b)
+    if g.network:
+        x1 = e / g.e_scale
+        x2 = de / g.de_scale
+        tau_n = ts_output(spec.net, x1, x2)
     tau = tau_c - tau_n
-    integral = st[_INT] + ts * tau
-    u = cp[_KOUT] * tau + cp[_KINT] * integral
-    sat_hi = u > hi
-    sat_lo = u < lo
+    integral = st[_ST.INTEGRAL] + ts * tau
+    u = g.k_out * tau + g.k_int * integral
+    sat_hi = u > ctx.u_max
+    sat_lo = u < ctx.u_min
     if (sat_hi and tau > 0.0) or (sat_lo and tau < 0.0):
-        integral = st[_INT]
-        u = cp[_KOUT] * tau + cp[_KINT] * integral
-    st[_INT] = integral
-    sig[row, 0], sig[row, 1], sig[row, 2], sig[row, 3] = e, de, tau_c, tau_n
-    sig[row, 4], sig[row, 5], sig[row, 6] = tau, integral, de + cp[_KP] / cp[_KD] * e
-    if net:
-        dx1 = de / cp[_ESC]
-        dx2 = (x2 - st[_X2PREV]) / ts
-        st[_X2PREV] = x2
-        off = N_BASE_SIGNALS + N_NET_SIGNALS
-        for m in range(theta.size):
-            sig[row, off + m] = theta[m]
+        integral = st[_ST.INTEGRAL]
+        u = g.k_out * tau + g.k_int * integral
+    st[_ST.INTEGRAL] = integral
+    sig[row, _SIG.E], sig[row, _SIG.DE], sig[row, _SIG.TAU_C] = e, de, tau_c
+    sig[row, _SIG.TAU_N], sig[row, _SIG.TAU], sig[row, _SIG.INTEGRAL] = tau_n, tau, integral
+    sig[row, _SIG.S_P] = de + g.kp / g.kd * e
+    if g.network:
+        theta, counts = spec.net.theta, spec.counts
+        dx1 = de / g.e_scale
+        dx2 = (x2 - st[_ST.X2_PREV]) / ts
+        st[_ST.X2_PREV] = x2
+        for k in range(theta.size):
+            sig[row, _THETA_AT + k] = theta[k]
         # Learning moves τ towards sgn(τc); while the command is saturated on that side the
         # move cannot act and would only wind the network up (see freeze_when_saturated).
-        if cp[_FREEZE] > 0.5 and ((sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)):
-            st[_FROZEN] += 1.0
+        if g.freeze and ((sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)):
+            st[_ST.FROZEN] += 1.0
         else:
-            st[_ALPHA] = law_step(lawp, I, J, theta, st[_ALPHA], x1, x2, dx1, dx2, tau_c, ts,
-                                  counts, wbar, a, b, rbuf, True)
-        sig[row, 7], sig[row, 8], sig[row, 9], sig[row, 10] = x1, x2, st[_ALPHA], st[_FROZEN]
-        for m in range(counts.size):
-            sig[row, 11 + m] = float(counts[m])
+            st[_ST.ALPHA] = law_step(spec.law, spec.net, st[_ST.ALPHA],
+                                     LawInput(x1, x2, dx1, dx2, tau_c), ts, counts, True)
+        sig[row, _SIG.X1], sig[row, _SIG.X2] = x1, x2
+        sig[row, _SIG.ALPHA], sig[row, _SIG.FROZEN_SAT] = st[_ST.ALPHA], st[_ST.FROZEN]
+        for k in range(counts.size):
+            sig[row, _COUNTERS_AT + k] = float(counts[k])
     return float(u)
 
 
-class SlipControlScheme(Controller):
+_NO_LAW = LearningLaw().kernel()
+
+
+class SlipControlScheme(CompiledController):
     """PD + optional neuro-fuzzy feedback controller + common integrating block.
 
     Parameters
@@ -175,27 +254,29 @@ class SlipControlScheme(Controller):
         ``None`` for "PID alone"; otherwise the network to train online.
     """
 
+    step_fn = scheme_step
+    _spec: SchemeSpec
+
     def __init__(
         self,
         *,
-        kp: float,
-        kd: float,
-        k_out: float,
-        k_int: float,
-        derivative_tf: float = 0.002,
+        kp: float = PAPER_KP,
+        kd: float = PAPER_KD,
+        k_out: float = PAPER_K_OUT,
+        k_int: float = PAPER_K_INT,
+        derivative_tf: float = PAPER_DERIVATIVE_TF,
         network: NetworkSpec | None = None,
     ) -> None:
-        self.kp = check_range("controller.kp", kp, ge=0.0)
-        self.kd = check_range("controller.kd", kd, gt=0.0)
-        self.k_out = check_range("controller.k_out", k_out, ge=0.0)
-        self.k_int = check_range("controller.k_int", k_int, ge=0.0)
-        self.derivative_tf = check_range("controller.derivative_tf", derivative_tf, ge=0.0)
+        self.config = PIDConfig(kind="pid", kp=kp, kd=kd, k_out=k_out, k_int=k_int,
+                                derivative_tf=derivative_tf)
+        c = self.config
+        self.kp, self.kd, self.k_out, self.k_int = c.kp, c.kd, c.k_out, c.k_int
+        self.derivative_tf = c.derivative_tf
         self.network = network
         self.name = "pid" if network is None else "neurofuzzy"
-        names = ["e", "de", "tau_c", "tau_n", "tau", "integral", "S_p"]
+        names = list(BASE_SIGNALS)
         if network is not None:
-            names += ["x1", "x2", "alpha", "frozen_sat", *COUNTER_NAMES,
-                      *network.layout.names()]
+            names += [*NET_SIGNALS, *COUNTER_NAMES, *network.layout.names()]
         self.signal_names = tuple(names)
 
     @property
@@ -203,55 +284,40 @@ class SlipControlScheme(Controller):
         """Slope χ = kP/kD of the sliding line S_p = ė + χ e (eq. 15, 31)."""
         return self.kp / self.kd
 
-    def reset(self, *, Ts: float, command_range: tuple[float, float],  # noqa: D102
-              rng: np.random.Generator | None = None) -> None:
-        super().reset(Ts=Ts, command_range=command_range, rng=rng)
+    def make_spec(self) -> SchemeSpec:  # noqa: D102
         net = self.network
-        af = self.derivative_tf / (self.derivative_tf + Ts)
-        self._cp = np.array([
-            self.kp, self.kd, self.k_out, self.k_int, af, 0.0 if net is None else 1.0,
+        af = self.derivative_tf / (self.derivative_tf + self.Ts)
+        gains = SchemeGains(
+            self.kp, self.kd, self.k_out, self.k_int, af,
             1.0 if net is None else net.e_scale, 1.0 if net is None else net.de_scale,
-            1.0 if net is not None and net.freeze_when_saturated else 0.0,
-        ])
-        self._st = np.zeros(7)
-        self._counts = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
+            net is not None, net is not None and net.freeze_when_saturated,
+        )
+        state = np.zeros(len(SchemeSlot))
+        counts = np.zeros(len(COUNTER_NAMES), dtype=np.int64)
         if net is None:
-            self._I = self._J = 0
-            self.theta = np.zeros(0)
-            self._law = np.zeros(1)
+            layout, theta, law = Layout(1, 1), np.zeros(0), _NO_LAW
+            network = Net(0, 0, theta, layout.buffers())
         else:
-            self._I, self._J = net.layout.I, net.layout.J
-            self.theta = net.theta0.copy()
-            self._law = net.law.packed()
-            self._st[_ALPHA] = net.law.alpha
-        self._work = (np.zeros(max(self._I * self._J, 1)), np.zeros(max(self._I, 1)),
-                      np.zeros(max(2 * self._J, 1)), np.zeros(max(self.theta.size, 1)))
-        self._sig = np.zeros((1, len(self.signal_names)))
+            theta = net.theta0.copy()
+            network = net.layout.net(theta)
+            law = net.law.kernel()
+            state[_ST.ALPHA] = net.law.alpha
+        return SchemeSpec(gains, state, counts, network, law)
+
+    @property
+    def theta(self) -> Array:
+        """The network's parameters θ now (updated in place while it learns)."""
+        return self._spec.net.theta
 
     @property
     def alpha(self) -> float:
         """Current learning gain (changes only with an adaptive law)."""
-        return float(self._st[_ALPHA])
+        return float(self._spec.state[_ST.ALPHA])
 
     @property
     def counts(self) -> NDArray[np.int64]:
         """Guard and projection counts so far (see :data:`abslab.learning.COUNTER_NAMES`)."""
-        return self._counts
-
-    def step(self, m: Measurement) -> float:  # noqa: D102
-        m.check()
-        lo, hi = self.command_range
-        return float(scheme_step(
-            self._cp, self._st, self._counts, self.theta, self._law, self._I, self._J,
-            m.slip, m.slip_ref, self.Ts, lo, hi, self._sig, 0, *self._work,
-        ))
-
-    def compiled_spec(self) -> ControllerSpec:  # noqa: D102
-        return ControllerSpec(KIND_SCHEME, self._cp, self._st, self._counts, self.theta,
-                              self._law, self._I, self._J, *self._work)
-
-    def signals(self) -> tuple[float, ...]:  # noqa: D102
-        return tuple(self._sig[0].tolist())
+        return self._spec.counts
 
     def describe(self) -> dict[str, object]:  # noqa: D102
         d: dict[str, object] = {
@@ -260,26 +326,61 @@ class SlipControlScheme(Controller):
         }
         if self.network is not None:
             net = self.network
-            law = net.law
             d["network"] = {
                 "I": net.layout.I, "J": net.layout.J, "e_scale": net.e_scale,
                 "de_scale": net.de_scale, "theta0": net.theta0.tolist(),
                 "freeze_when_saturated": net.freeze_when_saturated,
-                "law": {k: getattr(law, k) for k in law.__dataclass_fields__},
+                "law": net.law.model_dump(),
             }
         return d
 
 
-def PID(*, kp: float, kd: float, k_out: float, k_int: float,
-        derivative_tf: float = 0.002) -> SlipControlScheme:
+def PID(*, kp: float = PAPER_KP, kd: float = PAPER_KD, k_out: float = PAPER_K_OUT,
+        k_int: float = PAPER_K_INT,
+        derivative_tf: float = PAPER_DERIVATIVE_TF) -> SlipControlScheme:
     """The paper's "PID alone": PD law (6) followed by the common integrating block."""
     return SlipControlScheme(kp=kp, kd=kd, k_out=k_out, k_int=k_int, derivative_tf=derivative_tf)
 
 
-def NeuroFuzzy(*, kp: float, kd: float, k_out: float, k_int: float,
-               derivative_tf: float = 0.002,
+def NeuroFuzzy(*, kp: float = PAPER_KP, kd: float = PAPER_KD, k_out: float = PAPER_K_OUT,
+               k_int: float = PAPER_K_INT, derivative_tf: float = PAPER_DERIVATIVE_TF,
                network: NetworkSpec | None = None) -> SlipControlScheme:
     """The paper's scheme: PD + neuro-fuzzy feedback controller + common integrating block."""
     return SlipControlScheme(kp=kp, kd=kd, k_out=k_out, k_int=k_int,
                              derivative_tf=derivative_tf,
                              network=network if network is not None else NetworkSpec())
+
+
+def _gains(c: PIDConfig) -> dict[str, Any]:
+    return {"kp": c.kp, "kd": c.kd, "k_out": c.k_out, "k_int": c.k_int,
+            "derivative_tf": c.derivative_tf}
+
+
+def _build_pid(cfg: PIDConfig, plant: Any) -> SlipControlScheme:
+    return SlipControlScheme(**_gains(cfg))
+
+
+def _build_nf(cfg: NeuroFuzzyConfig, plant: Any) -> SlipControlScheme:
+    return SlipControlScheme(**_gains(cfg), network=NetworkSpec.from_config(cfg.network))
+
+
+# The rig's presets are the paper scenario's; the quarter car's come from a small grid on the
+# dry-asphalt 100 km/h and compact-snow 20 m/s stops (docs/standard-tests.md).
+_QC_GAINS = {"kp": 1.0, "kd": 0.02, "k_out": 3000.0, "k_int": 100000.0}
+register(ControllerEntry("pid", PIDConfig, _build_pid, presets={
+    "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS}},
+    "inteco": {"pid": {"kind": "pid"}},
+}))
+register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, presets={
+    "quarter_car": {
+        "neurofuzzy": {"kind": "neurofuzzy", **_QC_GAINS,
+                       "network": {"learning": {"alpha": 10.0}}},
+        "nf_gradient": {"kind": "neurofuzzy", **_QC_GAINS,
+                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
+    },
+    "inteco": {
+        "neurofuzzy": {"kind": "neurofuzzy"},
+        "nf_gradient": {"kind": "neurofuzzy",
+                        "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
+    },
+}))

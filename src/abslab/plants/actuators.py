@@ -1,56 +1,85 @@
 """Brake actuators, usable with either plant: ideal torque, the rig's DC motor, a hydraulic brake.
 
-The actuator owns the brake-torque state ``T = x[2]``.  Its input is the controller's held
-command ``u``: a torque [N m] for the ideal and hydraulic actuators, a PWM duty in [0, 1] for
-the rig's DC motor.
+The actuator owns the brake-torque state ``T = x[StateSlot.TORQUE]``.  Its input is the
+controller's held command ``u``: a torque [N m] for the ideal and hydraulic actuators, a PWM
+duty in [0, 1] for the rig's DC motor.
 
 - ``IdealTorque``: T = clip(u, 0, limit), applied at once (the paper's eq. (1)).
 - ``RigDCMotor``: T' = c31 (b(u) − T), b(u) = b1 u + b2 for u ≥ u0, else 0 (rig manual).
 - ``Hydraulic``: a first-order lag with rate and torque limits,
   T' = clip((clip(u, 0, limit) − T)/τ, −rate, rate).  τ = 10 ms is the lag of MathWorks'
   ABS example; the rate limit stands for the valve and pump.
+
+Each actuator is a parameter model (defaults and ranges defined once, in its fields) and gives
+the compiled core an :class:`ActuatorKernel`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
+from pydantic import Field
 
 from abslab._jit import jit_inline
-from abslab.errors import check_range
+from abslab.kinds import ActuatorKind
+from abslab.params import ParamModel
 
-ACT_IDEAL, ACT_DC_MOTOR, ACT_HYDRAULIC = 0, 1, 2
+
+class ActuatorKernel(NamedTuple):
+    """An actuator as the compiled core takes it; only the fields of ``kind`` are used.
+
+    Attributes
+    ----------
+    kind
+        An :class:`~abslab.kinds.ActuatorKind` (as int).
+    limit
+        Torque limit [N m] of the ideal and hydraulic actuators (inf: none).
+    time_constant
+        Hydraulic lag τ [s].
+    rate_limit
+        Hydraulic torque-rate limit [N m/s].
+    c31, b1, b2, u0
+        The rig DC motor's bandwidth [1/s], gain [N m], offset [N m] and dead zone [-].
+    """
+
+    kind: int
+    limit: float
+    time_constant: float
+    rate_limit: float
+    c31: float
+    b1: float
+    b2: float
+    u0: float
+
+
+def _kernel(kind: ActuatorKind, **fields: float) -> ActuatorKernel:
+    base = {"limit": math.inf, "time_constant": 1.0, "rate_limit": math.inf, "c31": 0.0,
+            "b1": 0.0, "b2": 0.0, "u0": 0.0}
+    return ActuatorKernel(int(kind), **(base | fields))
 
 
 @jit_inline
-def actuator_deriv(ak: int, ap: NDArray[np.float64], u: float, torque: float) -> float:
+def actuator_deriv(act: ActuatorKernel, u: float, torque: float) -> float:
     """dT/dt of the brake torque under the held command ``u``."""
-    if ak == ACT_DC_MOTOR:
-        c31, b1, b2, u0 = ap[0], ap[1], ap[2], ap[3]
-        b = b1 * u + b2 if u >= u0 else 0.0
-        return float(c31 * (b - torque))
-    if ak == ACT_HYDRAULIC:
-        tau, rate, limit = ap[0], ap[1], ap[2]
-        target = min(max(u, 0.0), limit)
-        return float(min(max((target - torque) / tau, -rate), rate))
+    if act.kind == ActuatorKind.DC_MOTOR:
+        b = act.b1 * u + act.b2 if u >= act.u0 else 0.0
+        return float(act.c31 * (b - torque))
+    if act.kind == ActuatorKind.HYDRAULIC:
+        target = min(max(u, 0.0), act.limit)
+        rate = act.rate_limit
+        return float(min(max((target - torque) / act.time_constant, -rate), rate))
     return 0.0
 
 
-@dataclass(frozen=True)
-class Actuator:
-    """Base of the actuator descriptions (kind and flat parameter vector for the core)."""
+class Actuator(ParamModel):
+    """Base of the actuator models."""
 
-    @property
-    def kind(self) -> int:
-        """Integer kind for the compiled core."""
-        raise NotImplementedError
+    kind: ClassVar[ActuatorKind]
+    error_prefix: ClassVar[str] = "actuator"
 
-    @property
-    def params(self) -> NDArray[np.float64]:
-        """Flat parameter vector for :func:`actuator_deriv`."""
+    def kernel(self) -> ActuatorKernel:
+        """The actuator for the compiled core."""
         raise NotImplementedError
 
     @property
@@ -61,56 +90,46 @@ class Actuator:
     @property
     def ideal(self) -> bool:
         """Whether the command is applied as the torque at once (no actuator state)."""
-        return self.kind == ACT_IDEAL
+        return self.kind == ActuatorKind.IDEAL
 
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
-        return {"kind": type(self).__name__, **self.__dict__}
+        return {"kind": type(self).__name__, **self.model_dump()}
 
 
-@dataclass(frozen=True)
 class IdealTorque(Actuator):
     """The command is the brake torque [N m], clipped to [0, limit] (``None``: no limit)."""
 
-    limit: float | None = None
+    kind: ClassVar[ActuatorKind] = ActuatorKind.IDEAL
+    error_prefix: ClassVar[str] = "plant"
+    limit: float | None = Field(None, gt=0,
+                                description="torque limit [N m]; None: none")
 
-    def __post_init__(self) -> None:
-        if self.limit is not None:
-            check_range("plant.torque_limit", self.limit, gt=0.0)
+    def __init__(self, limit: float | None = None, **kw: Any) -> None:
+        super().__init__(**({"limit": limit} | kw))
 
-    @property
-    def kind(self) -> int:  # noqa: D102
-        return ACT_IDEAL
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
 
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([math.inf if self.limit is None else self.limit])
+    def kernel(self) -> ActuatorKernel:  # noqa: D102
+        return _kernel(ActuatorKind.IDEAL,
+                       limit=math.inf if self.limit is None else float(self.limit))
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
-        return 0.0, math.inf if self.limit is None else self.limit
+        return 0.0, math.inf if self.limit is None else float(self.limit)
 
 
-@dataclass(frozen=True)
 class RigDCMotor(Actuator):
     """The Inteco rig's PWM-driven DC-motor brake (defaults from the rig manual)."""
 
-    c31: float = 20.37
-    b1: float = 15.24
-    b2: float = -6.21
-    u0: float = 0.415
+    kind: ClassVar[ActuatorKind] = ActuatorKind.DC_MOTOR
+    c31: float = Field(20.37, gt=0, description="brake-actuator bandwidth [1/s]")
+    b1: float = Field(15.24, description="brake-actuator gain [N m]")
+    b2: float = Field(-6.21, description="brake-actuator offset [N m]")
+    u0: float = Field(0.415, ge=0, lt=1, description="brake-actuator dead zone [-]")
 
-    def __post_init__(self) -> None:
-        check_range("actuator.c31", self.c31, gt=0.0)
-        check_range("actuator.u0", self.u0, ge=0.0, lt=1.0)
-
-    @property
-    def kind(self) -> int:  # noqa: D102
-        return ACT_DC_MOTOR
-
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([self.c31, self.b1, self.b2, self.u0])
+    def kernel(self) -> ActuatorKernel:  # noqa: D102
+        return _kernel(ActuatorKind.DC_MOTOR, c31=self.c31, b1=self.b1, b2=self.b2, u0=self.u0)
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
@@ -122,26 +141,17 @@ class RigDCMotor(Actuator):
         return self.b1 + self.b2
 
 
-@dataclass(frozen=True)
 class Hydraulic(Actuator):
-    """Hydraulic brake: first-order lag τ [s], rate limit [N m/s], torque limit [N m]."""
+    """Hydraulic brake: first-order lag, rate limit and torque limit."""
 
-    time_constant: float = 0.01
-    rate_limit: float = 30_000.0
-    limit: float = 3000.0
+    kind: ClassVar[ActuatorKind] = ActuatorKind.HYDRAULIC
+    time_constant: float = Field(0.01, gt=0, description="lag τ [s]")
+    rate_limit: float = Field(30_000.0, gt=0, description="torque-rate limit [N m/s]")
+    limit: float = Field(3000.0, gt=0, description="torque limit [N m]")
 
-    def __post_init__(self) -> None:
-        check_range("actuator.time_constant", self.time_constant, gt=0.0)
-        check_range("actuator.rate_limit", self.rate_limit, gt=0.0)
-        check_range("actuator.limit", self.limit, gt=0.0)
-
-    @property
-    def kind(self) -> int:  # noqa: D102
-        return ACT_HYDRAULIC
-
-    @property
-    def params(self) -> NDArray[np.float64]:  # noqa: D102
-        return np.array([self.time_constant, self.rate_limit, self.limit])
+    def kernel(self) -> ActuatorKernel:  # noqa: D102
+        return _kernel(ActuatorKind.HYDRAULIC, limit=self.limit,
+                       time_constant=self.time_constant, rate_limit=self.rate_limit)
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102

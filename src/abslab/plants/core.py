@@ -1,113 +1,194 @@
 """The plants behind one interface, and the compiled functions the closed loop calls.
 
-Every plant has the same state layout ``x = [ω, y, T, s, θ_w, θ_y]``: wheel speed [rad/s];
-``y`` = the road wheel's speed [rad/s] on the rig, the vehicle speed [m/s] on the quarter car;
-brake torque [N m] (the actuator's state); distance [m]; the angles of the wheel and of y
-[rad] (for encoder models).  The closed loop dispatches on the plant kind and the actuator
-kind, so any controller, actuator and sensor runs on either plant unchanged.
+Every plant has the same state layout, named by :data:`StateSlot`:
+``x = [ω, y, T, s, θ_w, θ_y]``: wheel speed [rad/s]; ``y`` = the road wheel's speed [rad/s]
+on the rig, the vehicle speed [m/s] on the quarter car; brake torque [N m] (the actuator's
+state); distance [m]; the angles of the wheel and of y [rad] (for encoder models).  The
+closed loop dispatches on :class:`~abslab.kinds.PlantKind` and
+:class:`~abslab.kinds.ActuatorKind`, so any controller, actuator and sensor runs on either
+plant unchanged.
+
+To add a plant: write its parameter model, kernel struct, forces and derivative functions in
+a module of its own (like :mod:`abslab.plants.quarter_car`), add a member to ``PlantKind``,
+a field to :class:`PlantKernel` and one branch to :func:`plant_forces`, :func:`plant_deriv`
+and :func:`car_speed`; then a :class:`Plant` subclass below (see docs/architecture.md).
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel
 
-from abslab._jit import jit, jit_inline
+from abslab._jit import jit_inline
 from abslab.errors import ConfigError
+from abslab.friction import CurveKernel, FrictionCurve
+from abslab.kinds import PlantKind, slots
 from abslab.plants.actuators import (
     Actuator,
+    ActuatorKernel,
     Hydraulic,
     IdealTorque,
     RigDCMotor,
     actuator_deriv,
 )
-from abslab.plants.inteco import IntecoParams, rig_deriv, rig_forces
-from abslab.plants.quarter_car import QuarterCarParams, qc_deriv, qc_forces
+from abslab.plants.inteco import PARAMETER_SETS, IntecoParams, RigKernel, rig_deriv, rig_forces
+from abslab.plants.quarter_car import (
+    QUARTER_CAR_SETS,
+    CarKernel,
+    QuarterCarParams,
+    qc_deriv,
+    qc_forces,
+)
 
-PLANT_RIG, PLANT_QUARTER_CAR = 0, 1
-IDX_W, IDX_Y, IDX_T, IDX_S, IDX_TW, IDX_TY = range(6)
-N_STATES = 6
+#: Index constants of the plant state vector (same layout for every plant).
+StateSlot = slots("StateSlot", ("wheel", "y", "torque", "distance", "wheel_angle", "y_angle"))
+_X = StateSlot
+N_STATES = len(StateSlot)
 
 Array = NDArray[np.float64]
 
 
+class PlantKernel(NamedTuple):
+    """A plant as the compiled core takes it.
+
+    Attributes
+    ----------
+    kind
+        A :class:`~abslab.kinds.PlantKind` (as int).
+    rig
+        The rig's parameters (used when ``kind`` is ``RIG``; defaults otherwise).
+    car
+        The quarter car's parameters (used when ``kind`` is ``QUARTER_CAR``).
+    actuator
+        The brake actuator.
+    u_min, u_max
+        The admissible command range; the applied command is clipped to it.
+    """
+
+    kind: int
+    rig: RigKernel
+    car: CarKernel
+    actuator: ActuatorKernel
+    u_min: float
+    u_max: float
+
+
 @jit_inline
-def plant_forces(pk: int, p: Array, kind: int, cp: Array, w: float, y: float,
+def plant_forces(plant: PlantKernel, curve: CurveKernel, w: float, y: float,
                  torque: float) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, normal force, friction force and wheel-locked flag of either plant."""
-    if pk == PLANT_RIG:
-        return rig_forces(p, kind, cp, w, y, torque)
-    return qc_forces(p, kind, cp, w, y, torque)
+    if plant.kind == PlantKind.RIG:
+        return rig_forces(plant.rig, curve, w, y, torque)
+    return qc_forces(plant.car, curve, w, y, torque)
 
 
 @jit_inline
-def car_speed(pk: int, p: Array, y: float) -> float:
+def car_speed(plant: PlantKernel, y: float) -> float:
     """Vehicle speed [m/s]: the road-wheel rim speed r2 ω2 on the rig, v on the quarter car."""
-    return float(p[1] * y) if pk == PLANT_RIG else y
+    return float(plant.rig.r2 * y) if plant.kind == PlantKind.RIG else y
 
 
 @jit_inline
-def plant_deriv(pk: int, p: Array, kind: int, cp: Array, ak: int, ap: Array, u: float,
-                w: float, y: float, torque: float) -> tuple[float, float, float, float]:
-    """(ω', y', T', s') of either plant with its actuator under the held command ``u``."""
-    if pk == PLANT_RIG:
-        dw, dy, ds = rig_deriv(p, kind, cp, w, y, torque)
+def wheel_radius(plant: PlantKernel) -> float:
+    """Radius of the braked wheel [m]."""
+    return plant.rig.r1 if plant.kind == PlantKind.RIG else plant.car.r
+
+
+@jit_inline
+def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: float,
+                torque: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """(ω', y', T', s') of either plant with its actuator under the held command ``u``.
+
+    Followed by the slip, signed μ, normal force and friction force at this state.
+    """
+    if plant.kind == PlantKind.RIG:
+        lam, mu, fn, ft, stuck = rig_forces(plant.rig, curve, w, y, torque)
+        dw, dy, ds = rig_deriv(plant.rig, w, y, torque, ft, stuck)
     else:
-        dw, dy, ds = qc_deriv(p, kind, cp, w, y, torque)
-    return dw, dy, actuator_deriv(ak, ap, u, torque), ds
+        lam, mu, fn, ft, stuck = qc_forces(plant.car, curve, w, y, torque)
+        dw, dy, ds = qc_deriv(plant.car, w, y, torque, ft, stuck)
+    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
 
 
-@jit
-def plant_advance(pk: int, p: Array, kind: int, cp: Array, ak: int, ap: Array, x: Array,
-                  u: float, ts: float, substeps: int) -> tuple[float, float, float, float]:
+@jit_inline
+def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts: float,
+                  substeps: int) -> tuple[float, float, float, float]:
     """Advance ``x`` in place over one sample ``ts`` with ``u`` held (zero-order hold).
 
     ``substeps`` classical RK4 steps; wheel speed, y and torque are clipped at zero after
-    each.  Returns slip, μ, normal and friction force at the initial state.
+    each.  Returns slip, μ, normal and friction force at the initial state.  The four stages
+    run through one call site of :func:`plant_deriv` (which numba inlines), which keeps the
+    compiled code, and its compile time, a quarter of four separate calls'.
     """
     h = ts / substeps
-    w, y, tq, s, tw, ty = x[IDX_W], x[IDX_Y], x[IDX_T], x[IDX_S], x[IDX_TW], x[IDX_TY]
-    lam0, mu0, fn0, ft0, _ = plant_forces(pk, p, kind, cp, w, y, tq)
-    for _ in range(substeps):
-        a1, a2, a3, a4 = plant_deriv(pk, p, kind, cp, ak, ap, u, w, y, tq)
-        b1, b2, b3, b4 = plant_deriv(pk, p, kind, cp, ak, ap, u, w + 0.5 * h * a1,
-                                     y + 0.5 * h * a2, tq + 0.5 * h * a3)
-        c1, c2, c3, c4 = plant_deriv(pk, p, kind, cp, ak, ap, u, w + 0.5 * h * b1,
-                                     y + 0.5 * h * b2, tq + 0.5 * h * b3)
-        e1, e2, e3, e4 = plant_deriv(pk, p, kind, cp, ak, ap, u, w + h * c1, y + h * c2,
-                                     tq + h * c3)
+    w, y, tq, s = x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE]
+    tw, ty = x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE]
+    lam0 = mu0 = fn0 = ft0 = 0.0
+    for sub in range(substeps):
+        # stage inputs (ws, ys, ts_) and the weighted sums of the stage slopes and inputs
+        ws, ys, qs = w, y, tq
+        kw = ky = kq = ks = 0.0
+        sw = sy = sq = ss = 0.0
+        iw = iy = 0.0
+        for stage in range(4):
+            if stage == 1 or stage == 2:
+                ws, ys, qs = w + 0.5 * h * kw, y + 0.5 * h * ky, tq + 0.5 * h * kq
+            elif stage == 3:
+                ws, ys, qs = w + h * kw, y + h * ky, tq + h * kq
+            kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
+            if stage == 0:
+                sw, sy, sq, ss, iw, iy = kw, ky, kq, ks, ws, ys
+                if sub == 0:
+                    lam0, mu0, fn0, ft0 = lam, mu, fn, ft
+            elif stage == 3:
+                sw, sy, sq, ss = sw + kw, sy + ky, sq + kq, ss + ks
+                iw, iy = iw + ws, iy + ys
+            else:
+                sw, sy = sw + 2.0 * kw, sy + 2.0 * ky
+                sq, ss = sq + 2.0 * kq, ss + 2.0 * ks
+                iw, iy = iw + 2.0 * ws, iy + 2.0 * ys
         # the angles integrate the speeds with the same RK4 weights
-        tw += (h / 6.0) * (w + 2.0 * (w + 0.5 * h * a1) + 2.0 * (w + 0.5 * h * b1)
-                           + (w + h * c1))
-        ty += (h / 6.0) * (y + 2.0 * (y + 0.5 * h * a2) + 2.0 * (y + 0.5 * h * b2)
-                           + (y + h * c2))
-        w = max(w + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + e1), 0.0)
-        y = max(y + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + e2), 0.0)
-        tq = max(tq + (h / 6.0) * (a3 + 2.0 * b3 + 2.0 * c3 + e3), 0.0)
-        s = s + (h / 6.0) * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
-    x[IDX_W], x[IDX_Y], x[IDX_T], x[IDX_S], x[IDX_TW], x[IDX_TY] = w, y, tq, s, tw, ty
+        tw += (h / 6.0) * iw
+        ty += (h / 6.0) * iy
+        w = max(w + (h / 6.0) * sw, 0.0)
+        y = max(y + (h / 6.0) * sy, 0.0)
+        tq = max(tq + (h / 6.0) * sq, 0.0)
+        s = s + (h / 6.0) * ss
+    x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE] = w, y, tq, s
+    x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE] = tw, ty
     return lam0, mu0, fn0, ft0
 
 
 ActuatorName = Literal["torque", "pwm", "hydraulic"]
+_RIG_DEFAULT = PARAMETER_SETS["manual"].kernel()
+_CAR_DEFAULT = QUARTER_CAR_SETS["passenger-car"].kernel()
 
 
 class Plant:
     """Base of the plant objects: parameters, actuator and the compiled functions above."""
 
-    kind: int
-    name: str
-    y_name: str
-    p: Array
+    kind: ClassVar[PlantKind]
+    name: ClassVar[str]
+    y_name: ClassVar[str]
+    params: BaseModel
     actuator: Actuator
+
+    @property
+    def kernel(self) -> PlantKernel:
+        """The plant for the compiled core."""
+        rig = self.params.kernel() if isinstance(self.params, IntecoParams) else _RIG_DEFAULT
+        car = (self.params.kernel() if isinstance(self.params, QuarterCarParams)
+               else _CAR_DEFAULT)
+        lo, hi = self.command_range
+        return PlantKernel(int(self.kind), rig, car, self.actuator.kernel(), lo, hi)
 
     @property
     def r_wheel(self) -> float:
         """Radius of the braked wheel [m]."""
-        return float(self.p[0])
+        raise NotImplementedError
 
     @property
     def command_range(self) -> tuple[float, float]:
@@ -118,35 +199,39 @@ class Plant:
         """The state y for vehicle speed ``speed`` [m/s]."""
         raise NotImplementedError
 
+    def nominal_model(self) -> dict[str, float]:
+        """The nominal quarter-car model (J, r, m, Fz) a model-based controller is told."""
+        raise NotImplementedError
+
     def initial_state(self, speed: float, slip: float = 0.0) -> Array:
         """State with vehicle speed ``speed`` [m/s] and braking slip ``slip``."""
-        return np.array([speed * (1.0 - slip) / self.r_wheel, self.y_of_speed(speed), 0.0, 0.0,
-                         0.0, 0.0])
+        x = np.zeros(N_STATES)
+        x[_X.WHEEL] = speed * (1.0 - slip) / self.r_wheel
+        x[_X.Y] = self.y_of_speed(speed)
+        return x
 
     def speeds(self, x: Array) -> tuple[float, float]:
         """Vehicle speed and wheel rim speed [m/s]."""
-        return float(car_speed(self.kind, self.p, float(x[IDX_Y]))), self.r_wheel * float(x[0])
+        return (float(car_speed(self.kernel, float(x[_X.Y]))),
+                self.r_wheel * float(x[_X.WHEEL]))
 
-    def forces(self, x: Array, kind: int, cp: Array) -> tuple[float, float, float, float]:
+    def forces(self, x: Array, curve: FrictionCurve) -> tuple[float, float, float, float]:
         """Slip, signed μ, normal force [N] and friction force [N] at state ``x``."""
-        lam, mu, fn, ft, _ = plant_forces(self.kind, self.p, kind, cp, float(x[0]),
-                                          float(x[1]), float(x[2]))
+        lam, mu, fn, ft, _ = plant_forces(self.kernel, curve.kernel(), float(x[_X.WHEEL]),
+                                          float(x[_X.Y]), float(x[_X.TORQUE]))
         return float(lam), float(mu), float(fn), float(ft)
 
-    def rhs(self, x: Array, u: float, kind: int, cp: Array, dx: Array) -> None:
-        """Write (ω', y', T', s', θ_w', θ_y') at ``x`` into ``dx``."""
-        d = plant_deriv(self.kind, self.p, kind, cp, self.actuator.kind, self.actuator.params,
-                        float(u), float(x[0]), float(x[1]), float(x[2]))
-        dx[:4] = d
-        dx[4], dx[5] = x[0], x[1]
+    def rhs(self, x: Array, u: float, curve: FrictionCurve) -> Array:
+        """(ω', y', T', s', θ_w', θ_y') at ``x`` under the command ``u``."""
+        d = plant_deriv(self.kernel, curve.kernel(), float(u), float(x[_X.WHEEL]),
+                        float(x[_X.Y]), float(x[_X.TORQUE]))
+        return np.array([*d[:4], x[_X.WHEEL], x[_X.Y]])
 
-    def advance(self, x: Array, u: float, kind: int, cp: Array, ts: float,
+    def advance(self, x: Array, u: float, curve: FrictionCurve, ts: float,
                 substeps: int) -> tuple[float, float, float, float]:
         """Advance over one sample with ``u`` held (see :func:`plant_advance`)."""
-        return plant_advance(self.kind, self.p, kind, cp, self.actuator.kind,
-                             self.actuator.params, x, float(u), float(ts), int(substeps))
-
-    params: BaseModel
+        return plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts),
+                             int(substeps))
 
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
@@ -154,8 +239,9 @@ class Plant:
                 "params": self.params.model_dump()}
 
 
-def _make_actuator(actuator: ActuatorName | Actuator, torque_limit: float | None,
-                   dc: RigDCMotor | None, hyd_default: Hydraulic) -> Actuator:
+def make_actuator(actuator: ActuatorName | Actuator, torque_limit: float | None,
+                  dc: RigDCMotor | None, hyd_default: Hydraulic) -> Actuator:
+    """The actuator named ``actuator`` with an optional torque limit (checked here once)."""
     if torque_limit is not None and not torque_limit > 0:
         raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
     if isinstance(actuator, Actuator):
@@ -167,8 +253,8 @@ def _make_actuator(actuator: ActuatorName | Actuator, torque_limit: float | None
             raise ConfigError("plant.actuator = 'pwm': only the rig has the PWM DC-motor brake")
         return dc
     if actuator == "hydraulic":
-        return hyd_default if torque_limit is None else Hydraulic(
-            hyd_default.time_constant, hyd_default.rate_limit, torque_limit)
+        return hyd_default if torque_limit is None else hyd_default.model_copy(
+            update={"limit": torque_limit})
     raise ConfigError(
         f"plant.actuator = {actuator!r}: must be 'torque', 'pwm' (rig only) or 'hydraulic'"
     )
@@ -189,7 +275,7 @@ class IntecoRig(Plant):
         hydraulic default.
     """
 
-    kind = PLANT_RIG
+    kind = PlantKind.RIG
     name = "inteco"
     y_name = "omega_road"
     params: IntecoParams
@@ -199,12 +285,25 @@ class IntecoRig(Plant):
                  torque_limit: float | None = None) -> None:
         self.params = IntecoParams.named(params) if isinstance(params, str) else params
         prm = self.params
-        dc = RigDCMotor(prm.c31, prm.b1, prm.b2, prm.u0)
-        self.actuator = _make_actuator(actuator, torque_limit, dc, Hydraulic(0.01, 2000.0, 300.0))
-        self.p = prm.as_array()
+        dc = RigDCMotor(c31=prm.c31, b1=prm.b1, b2=prm.b2, u0=prm.u0)
+        self.actuator = make_actuator(actuator, torque_limit, dc,
+                                      Hydraulic(time_constant=0.01, rate_limit=2000.0,
+                                                limit=300.0))
+
+    @property
+    def r_wheel(self) -> float:  # noqa: D102
+        return self.params.r1
 
     def y_of_speed(self, speed: float) -> float:  # noqa: D102
         return speed / self.params.r2
+
+    def nominal_model(self) -> dict[str, float]:
+        """The rig as a quarter car: the "vehicle" is the road wheel.
+
+        Mass J2/r2², load Mg/(L sin φ) (the lever's load without friction or brake torque).
+        """
+        q = self.params
+        return {"J": q.J1, "r": q.r1, "m": q.J2 / q.r2**2, "Fz": q.lever_load}
 
 
 class QuarterCar(Plant):
@@ -220,7 +319,7 @@ class QuarterCar(Plant):
         Torque limit [N m] of the actuator (default: the hydraulic brake's 3,000 N m).
     """
 
-    kind = PLANT_QUARTER_CAR
+    kind = PlantKind.QUARTER_CAR
     name = "quarter_car"
     y_name = "v"
     params: QuarterCarParams
@@ -229,9 +328,15 @@ class QuarterCar(Plant):
                  actuator: ActuatorName | Actuator = "hydraulic",
                  torque_limit: float | None = None) -> None:
         self.params = QuarterCarParams.named(params) if isinstance(params, str) else params
-        self.actuator = _make_actuator(actuator, torque_limit, None, Hydraulic())
-        self.p = self.params.as_array()
+        self.actuator = make_actuator(actuator, torque_limit, None, Hydraulic())
+
+    @property
+    def r_wheel(self) -> float:  # noqa: D102
+        return self.params.r
 
     def y_of_speed(self, speed: float) -> float:  # noqa: D102
         return speed
 
+    def nominal_model(self) -> dict[str, float]:  # noqa: D102
+        c = self.params
+        return {"J": c.J, "r": c.r, "m": c.m, "Fz": c.m * c.kernel().g}

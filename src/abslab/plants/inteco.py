@@ -1,6 +1,6 @@
 """The Inteco two-wheel ABS laboratory rig: the plant of the paper's equations (1)-(5).
 
-States (see :mod:`abslab.plants.core`) ``x = [ω1, ω2, M1, s, θ1, θ2]``: upper ("car") wheel
+States (:class:`abslab.plants.core.StateSlot`) ``x = [ω1, ω2, M1, s, θ1, θ2]``: upper ("car") wheel
 speed [rad/s], lower ("road") wheel speed [rad/s], brake torque [N m] (the actuator's state),
 distance travelled by the road-wheel rim ``s = r2 ∫ω2 dt`` [m], and both wheel angles [rad]
 (for encoder models).
@@ -29,26 +29,41 @@ clipped at zero after each integration step (a locked wheel stays locked while t
 from __future__ import annotations
 
 import math
+from typing import ClassVar, NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from abslab._jit import jit_inline
-from abslab.friction import mu_scalar
+from abslab.friction import CurveKernel, mu_scalar
+from abslab.params import ParamModel, named_set
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
 
 
+class RigKernel(NamedTuple):
+    """The rig's parameters as the compiled core takes them (SI units, see IntecoParams)."""
 
-class IntecoParams(BaseModel):
+    r1: float
+    r2: float
+    J1: float
+    J2: float
+    d1: float
+    d2: float
+    M10: float
+    M20: float
+    Mg: float
+    L: float
+    sin_phi: float
+    cos_phi: float
+
+
+class IntecoParams(ParamModel):
     """Physical parameters of the Inteco ABS rig (SI units).
 
     Defaults are the user manual's tables 2-4 and section 5.2.5.
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
+    error_prefix: ClassVar[str] = "plant.params"
     r1: float = Field(0.0995, gt=0, description="radius of the upper (car) wheel [m]")
     r2: float = Field(0.099, gt=0, description="radius of the lower (road) wheel [m]")
     J1: float = Field(7.53e-3, gt=0, description="inertia of the upper wheel [kg m^2]")
@@ -75,24 +90,22 @@ class IntecoParams(BaseModel):
         """The PWM actuator's largest torque b(1) [N m]."""
         return self.b1 + self.b2
 
-    def as_array(self) -> NDArray[np.float64]:
-        """Flat vector used by the compiled core (order of ``PARAM_ORDER``)."""
-        p = [getattr(self, k) for k in PARAM_ORDER[:-2]]
+    @property
+    def lever_load(self) -> float:
+        """The road wheel's load Mg / (L sin φ) [N] without friction or brake torque."""
+        return self.Mg / (self.L * math.sin(math.radians(self.phi_deg)))
+
+    def kernel(self) -> RigKernel:
+        """The parameters for the compiled core."""
         phi = math.radians(self.phi_deg)
-        return np.array([*p, math.sin(phi), math.cos(phi)], dtype=float)
+        return RigKernel(self.r1, self.r2, self.J1, self.J2, self.d1, self.d2, self.M10,
+                         self.M20, self.Mg, self.L, math.sin(phi), math.cos(phi))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> IntecoParams:
         """A named parameter set (see :data:`PARAMETER_SETS`) with optional field overrides."""
-        from abslab.config import named_set
-
         return named_set(PARAMETER_SETS, name, overrides, "rig")
 
-
-PARAM_ORDER = (
-    "r1", "r2", "J1", "J2", "d1", "d2", "M10", "M20", "Mg", "L",
-    "c31", "b1", "b2", "u0", "sin_phi", "cos_phi",
-)
 
 #: Named parameter sets: the manual's tables, and the maker's Simulink identification (the
 #: second, equally real set used for "model uncertainty" runs).
@@ -124,9 +137,8 @@ def slip_and_sign(v_car: float, v_wheel: float) -> tuple[float, float]:
 
 
 @jit_inline
-def rig_forces(
-    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
-) -> tuple[float, float, float, float, bool]:
+def rig_forces(rig: RigKernel, curve: CurveKernel, w1: float, w2: float,
+               m1: float) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, Fn [N], Ft = μ Fn [N] and whether the brake holds the wheel locked.
 
     At ω1 ≤ 0 the brake acts as Coulomb friction at rest (Karnopp's model): the wheel stays
@@ -135,32 +147,33 @@ def rig_forces(
     forwards with the sliding formula.  This keeps a locked wheel locked instead of letting
     sgn(ω1) flip inside the integration stages.
     """
-    r1, r2, d1 = p[0], p[1], p[4]
-    m10, mg, ell, sphi, cphi = p[6], p[8], p[9], p[14], p[15]
-    lam, sig = slip_and_sign(r2 * w2, r1 * max(w1, 0.0))
-    mu = sig * mu_scalar(kind, cp, lam)
-    den = max(ell * (sphi - mu * cphi), 0.05 * ell * sphi)
+    lam, sig = slip_and_sign(rig.r2 * w2, rig.r1 * max(w1, 0.0))
+    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    floor = 0.05 * rig.L * rig.sin_phi
+    den = max(rig.L * (rig.sin_phi - mu * rig.cos_phi), floor)
     if w1 <= 0.0:
-        fn_stuck = mg / max(den - mu * r1, 0.05 * ell * sphi)
-        if mu * fn_stuck * r1 <= m1 + m10:
+        fn_stuck = rig.Mg / max(den - mu * rig.r1, floor)
+        if mu * fn_stuck * rig.r1 <= m1 + rig.M10:
             return lam, mu, fn_stuck, mu * fn_stuck, True
-    fn = max((mg + m1 + m10 + d1 * max(w1, 0.0)) / den, 0.0)
+    fn = max((rig.Mg + m1 + rig.M10 + rig.d1 * max(w1, 0.0)) / den, 0.0)
     return lam, mu, fn, mu * fn, False
 
 
 @jit_inline
-def rig_deriv(
-    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w1: float, w2: float, m1: float
-) -> tuple[float, float, float]:
-    """(ω1', ω2', s') of the rig at wheel speeds ω1, ω2 with brake torque M1."""
-    r1, r2, j1, j2, d1, d2, m10, m20 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    _, _, _, ft, stuck = rig_forces(p, kind, cp, w1, w2, m1)
-    dw1 = 0.0 if stuck else (ft * r1 - d1 * max(w1, 0.0) - (m10 + m1)) / j1
-    drive2 = -ft * r2 - d2 * max(w2, 0.0)
+def rig_deriv(rig: RigKernel, w1: float, w2: float, m1: float, ft: float,
+              stuck: bool) -> tuple[float, float, float]:
+    """(ω1', ω2', s') of the rig at wheel speeds ω1, ω2 with brake torque M1.
+
+    ``ft`` and ``stuck`` are the friction force and locked flag of :func:`rig_forces` at this
+    state.
+    """
+    dw1 = 0.0 if stuck else (ft * rig.r1 - rig.d1 * max(w1, 0.0) - (rig.M10 + m1)) / rig.J1
+    drive2 = -ft * rig.r2 - rig.d2 * max(w2, 0.0)
+    m20 = rig.M20
     if w2 > 0.0:
-        dw2 = (drive2 - m20) / j2
+        dw2 = (drive2 - m20) / rig.J2
     elif abs(drive2) > m20:  # the road wheel at rest: static friction M20 holds it up to M20
-        dw2 = (drive2 - math.copysign(m20, drive2)) / j2
+        dw2 = (drive2 - math.copysign(m20, drive2)) / rig.J2
     else:
         dw2 = 0.0
-    return dw1, dw2, r2 * max(w2, 0.0)
+    return dw1, dw2, rig.r2 * max(w2, 0.0)

@@ -1,6 +1,6 @@
 """A quarter-car braking model: one wheel carrying a quarter of the vehicle.
 
-States (see :mod:`abslab.plants.core`) ``x = [ω, v, T, s, θ, ·]``: wheel speed [rad/s],
+States (:class:`abslab.plants.core.StateSlot`) ``x = [ω, v, T, s, θ, ·]``: wheel speed [rad/s],
 vehicle speed [m/s], brake torque [N m] (the actuator's state), distance [m], wheel angle::
 
     m v' = −σμ(λ) Fz − ½ ρ CdA v² − C_rr m g          (while v > 0)
@@ -20,22 +20,38 @@ Systems*; Gillespie, *Fundamentals of Vehicle Dynamics*).
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from typing import ClassVar, NamedTuple
+
+from pydantic import Field
 
 from abslab._jit import jit_inline
-from abslab.friction import mu_scalar
+from abslab.friction import CurveKernel, mu_scalar
+from abslab.params import ParamModel, named_set
 from abslab.plants.inteco import slip_and_sign
 
 G = 9.81
 
 
-class QuarterCarParams(BaseModel):
+class CarKernel(NamedTuple):
+    """The quarter car's parameters as the compiled core takes them (SI units).
+
+    ``k_aero`` = ½ ρ Cd A [kg/m]; the others as in :class:`QuarterCarParams`; ``g`` [m/s²].
+    """
+
+    r: float
+    J: float
+    m: float
+    d: float
+    k_aero: float
+    C_rr: float
+    chi: float
+    g: float
+
+
+class QuarterCarParams(ParamModel):
     """Quarter-car parameters (SI units); defaults for a typical passenger car."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
+    error_prefix: ClassVar[str] = "plant.params"
     r: float = Field(0.31, gt=0, description="rolling radius [m]")
     J: float = Field(1.2, gt=0, description="wheel, hub and disc inertia [kg m^2]")
     m: float = Field(450.0, gt=0, description="quarter mass [kg]")
@@ -45,16 +61,14 @@ class QuarterCarParams(BaseModel):
     C_rr: float = Field(0.010, ge=0, description="rolling-resistance coefficient [-]")
     chi: float = Field(0.0, ge=0, lt=1, description="dynamic load transfer Fz = m g + χ m a [-]")
 
-    def as_array(self) -> NDArray[np.float64]:
-        """Flat vector for the compiled core: [r, J, m, d, ½ρCdA, C_rr, χ, g]."""
-        return np.array([self.r, self.J, self.m, self.d, 0.5 * self.rho * self.CdA,
-                         self.C_rr, self.chi, G])
+    def kernel(self) -> CarKernel:
+        """The parameters for the compiled core."""
+        return CarKernel(self.r, self.J, self.m, self.d, 0.5 * self.rho * self.CdA, self.C_rr,
+                         self.chi, G)
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> QuarterCarParams:
         """A named parameter set (only ``"passenger-car"``) with optional overrides."""
-        from abslab.config import named_set
-
         return named_set(QUARTER_CAR_SETS, name, overrides, "quarter-car")
 
 
@@ -62,29 +76,24 @@ QUARTER_CAR_SETS: dict[str, QuarterCarParams] = {"passenger-car": QuarterCarPara
 
 
 @jit_inline
-def qc_forces(
-    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w: float, v: float, torque: float
-) -> tuple[float, float, float, float, bool]:
+def qc_forces(car: CarKernel, curve: CurveKernel, w: float, v: float,
+              torque: float) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, Fz [N], Fx = μ Fz [N] and whether the brake holds the wheel locked."""
-    r, m, kaero, crr, chi, g = p[0], p[2], p[4], p[5], p[6], p[7]
-    lam, sig = slip_and_sign(v, r * max(w, 0.0))
-    mu = sig * mu_scalar(kind, cp, lam)
+    lam, sig = slip_and_sign(v, car.r * max(w, 0.0))
+    mu = sig * mu_scalar(curve.kind, curve.params, lam)
     vp = max(v, 0.0)
-    resist = kaero * vp * vp + (crr * m * g if vp > 0.0 else 0.0)
-    fz = (m * g + chi * resist) / max(1.0 - chi * mu, 0.1)
+    resist = car.k_aero * vp * vp + (car.C_rr * car.m * car.g if vp > 0.0 else 0.0)
+    fz = (car.m * car.g + car.chi * resist) / max(1.0 - car.chi * mu, 0.1)
     fx = mu * fz
-    stuck = w <= 0.0 and r * fx <= torque
+    stuck = w <= 0.0 and car.r * fx <= torque
     return lam, mu, fz, fx, stuck
 
 
 @jit_inline
-def qc_deriv(
-    p: NDArray[np.float64], kind: int, cp: NDArray[np.float64], w: float, v: float, torque: float
-) -> tuple[float, float, float]:
-    """(ω', v', s') of the quarter car."""
-    r, jw, m, d, kaero, crr, g = p[0], p[1], p[2], p[3], p[4], p[5], p[7]
-    _, _, _, fx, stuck = qc_forces(p, kind, cp, w, v, torque)
+def qc_deriv(car: CarKernel, w: float, v: float, torque: float, fx: float,
+             stuck: bool) -> tuple[float, float, float]:
+    """(ω', v', s') of the quarter car; ``fx``, ``stuck`` from :func:`qc_forces` here."""
     vp = max(v, 0.0)
-    dv = -(fx + kaero * vp * vp + crr * m * g) / m if v > 0.0 else 0.0
-    dw = 0.0 if stuck else (r * fx - torque - d * max(w, 0.0)) / jw
+    dv = -(fx + car.k_aero * vp * vp + car.C_rr * car.m * car.g) / car.m if v > 0.0 else 0.0
+    dw = 0.0 if stuck else (car.r * fx - torque - car.d * max(w, 0.0)) / car.J
     return dw, dv, vp

@@ -1,0 +1,148 @@
+"""The one place where parameter models are defined and validated.
+
+Every parameter set of abslab (plant, actuator, sensor, learning law, controller) is a
+:class:`ParamModel`: a frozen pydantic model whose fields carry the default, the range and the
+unit.  Scenario files are validated against these models, and the runtime constructors
+(``Relay(...)``, ``LearningLaw(...)``, ``Hydraulic(...)``) validate through the same models,
+so a range or a default is written exactly once.  Errors are :class:`ConfigError` naming the
+field, its value and the allowed range.
+
+This module sits at the bottom of the package: it imports nothing of abslab but the errors.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar, get_args
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from abslab.errors import ConfigError
+
+
+class ParamModel(BaseModel):
+    """Base of all parameter models: frozen, no unknown keys, no implicit type conversion.
+
+    No float field accepts NaN or ±inf (a missing limit is ``None``, never inf).
+
+    Constructing one from Python (``LearningLaw(alpha=-1)``) raises :class:`ConfigError`
+    naming ``error_prefix.field``, its value and the range; validating a scenario reports the
+    field's full path in the scenario instead.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+    error_prefix: ClassVar[str] = ""
+
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**{k: _plain(v) for k, v in data.items()})
+        except ValidationError as exc:
+            raise ConfigError(
+                format_validation_error(exc, prefix=self.error_prefix, model=type(self))
+            ) from None
+
+    # Tell pydantic that this __init__ only wraps its own: validating a scenario then builds
+    # the nested models directly, so their errors keep the field's full path.
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
+
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def _plain(v: Any) -> Any:
+    """NumPy scalars as Python scalars (strict validation rejects np.int64 for an int)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def validated(model: type[M], data: dict[str, Any], prefix: str) -> M:
+    """``model`` validated from ``data``; a :class:`ConfigError` naming ``prefix.field`` else."""
+    try:
+        return model.model_validate({k: _plain(v) for k, v in data.items()})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, prefix=prefix, model=model)) from None
+
+
+def _submodels(annotation: Any) -> list[type[BaseModel]]:
+    """The pydantic models an annotation can hold (through Optional, unions, Annotated)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    out: list[type[BaseModel]] = []
+    for a in get_args(annotation):
+        out += _submodels(a)
+    return out
+
+
+def _tag_of(model: type[BaseModel]) -> tuple[Any, ...]:
+    f = model.model_fields.get("kind")
+    return get_args(f.annotation) if f is not None and f.annotation is not None else ()
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
+    """Field names of the sub-model at ``loc`` (the parent of an unknown key), if resolvable."""
+    cur: type[BaseModel] = model
+    pending: list[type[BaseModel]] = []
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if pending:  # the tag of a discriminated union, e.g. controller.pid
+            match = [m for m in pending if part in _tag_of(m)]
+            pending = []
+            if match:
+                cur = match[0]
+                continue
+        if part not in cur.model_fields:
+            return None
+        cands = _submodels(cur.model_fields[part].annotation)
+        if not cands:
+            return None
+        if len(cands) > 1:
+            pending = cands
+        cur = cands[0]
+    return sorted(cur.model_fields)
+
+
+def format_validation_error(
+    exc: ValidationError, *, prefix: str = "", model: type[BaseModel] | None = None
+) -> str:
+    """One line per problem: ``field = value: what is allowed``."""
+    lines = []
+    for err in exc.errors():
+        loc = tuple(err["loc"])
+        path = ".".join(str(p) for p in ((prefix,) if prefix else ()) + loc)
+        if err["type"] == "extra_forbidden":
+            allowed = _allowed_keys(model, loc[:-1]) if model is not None else None
+            hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
+            lines.append(f"{path}: unknown key{hint}")
+        elif err["type"] == "missing":
+            lines.append(f"{path}: required field is missing")
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            head = msg.split(":")[0]
+            if " = " in head:
+                # a model validator's message names its field relative to the model
+                field = head.split(" = ")[0]
+                nested = path and field.isidentifier() and not msg.startswith(path)
+                lines.append(f"{path}.{msg}" if nested else msg)
+            elif msg.startswith(path.split(".")[-1]):
+                lines.append(msg)
+            else:
+                lines.append(f"{path} = {err.get('input')!r}: {msg}")
+    return "invalid scenario:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+
+
+def named_set(sets: dict[str, M], name: str, overrides: dict[str, Any], what: str) -> M:
+    """Parameter set ``name`` of ``sets`` with field ``overrides``, validated.
+
+    Raises :class:`ConfigError` naming an unknown set (with the known ones) or the overridden
+    field, its value and the allowed range.
+    """
+    if name not in sets:
+        raise ConfigError(
+            f"plant.params = {name!r}: unknown {what} parameter set; known: {', '.join(sets)}"
+        )
+    base = sets[name]
+    return validated(type(base), base.model_dump() | overrides, "plant.overrides")
+
+
