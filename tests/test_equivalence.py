@@ -52,6 +52,14 @@ def test_compiled_and_python_loops_agree_bit_for_bit(name):
     for k in a.signals:
         assert np.array_equal(a[k], b[k]), k
     assert np.array_equal(a.final_state, b.final_state)
+    assert a.accumulated == b.accumulated
+    # the metrics-only mode, through both loops
+    c = simulate(build_plant(sc), build_road(sc), build_controller(sc), trace=False, **kw)
+    d = simulate(build_plant(sc), build_road(sc), Wrapped(build_controller(sc)), trace=False,
+                 **kw)
+    assert c.accumulated == d.accumulated == a.accumulated
+    assert np.array_equal(c.final_state, a.final_state)
+    assert np.array_equal(d.final_state, a.final_state)
 
 
 def mixed_batch():
@@ -117,7 +125,10 @@ def test_uncompiled_source_gives_the_same_run(tmp_path):
     code = (
         "import sys, numpy as np; from abslab.scenarios import get_scenario, run_scenario;"
         "r = run_scenario(get_scenario('paper'));"
-        "np.savez(sys.argv[1], **{k.replace('.', '_'): v for k, v in r.signals.items()})"
+        "m = run_scenario(get_scenario('paper'), trace=False);"
+        "acc = np.array([[s[f] for f in sorted(s)] for s in m.accumulated['segments']]);"
+        "np.savez(sys.argv[1], acc=acc, final=m.final_state,"
+        " **{k.replace('.', '_'): v for k, v in r.signals.items()})"
     )
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     subprocess.run([sys.executable, "-c", code, str(out)], env=env, check=True, timeout=600)
@@ -126,3 +137,7 @@ def test_uncompiled_source_gives_the_same_run(tmp_path):
     assert len(py["t"]) == len(r.t)
     for k, v in r.signals.items():
         assert np.array_equal(py[k.replace(".", "_")], v), k
+    m = run_scenario(get_scenario("paper"), trace=False)
+    acc = np.array([[s[f] for f in sorted(s)] for s in m.accumulated["segments"]])
+    assert np.array_equal(py["acc"], acc)
+    assert np.array_equal(py["final"], m.final_state)

@@ -4,8 +4,7 @@ The public API: plants, friction curves and roads, controllers, the closed-loop 
 result, scenarios and metrics.
 """
 
-__version__ = "0.1.0"
-
+from abslab._version import __version__
 from abslab.batch import BatchResult, simulate_batch
 from abslab.config import Scenario, load_toml, scenario_from_dict
 from abslab.controllers import (

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from abslab import __version__
+from abslab._version import __version__
 from abslab.config import CONTROLLER_KINDS, scenario_from_dict, set_dotted
 from abslab.errors import AbslabError
 

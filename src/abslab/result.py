@@ -117,7 +117,7 @@ class Result:
 
     def manifest(self) -> dict[str, object]:
         """Everything needed to reproduce the run: config, versions, commit, seed, outcome."""
-        from abslab import __version__
+        from abslab._version import __version__
 
         return {
             "abslab_version": __version__,

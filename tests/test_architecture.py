@@ -1,0 +1,144 @@
+"""The package's shape: imports only downwards, one definition per parameter, names not codes."""
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+import abslab
+
+SRC = Path(abslab.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(SRC.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _resolve(name: str, modules: set[str]) -> str | None:
+    """The abslab module an import names.
+
+    A name imported from a package counts as the package unless it is a submodule.
+    """
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the abslab modules it imports, anywhere in its source (deferred ones too)."""
+    files = {_module_name(p): p for p in SRC.rglob("*.py")}
+    modules = set(files)
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for mod, path in files.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets = [f"{node.module}.{a.name}" for a in node.names]
+            for t in targets:
+                if t.startswith("abslab"):
+                    dep = _resolve(t, modules)
+                    if dep and dep != mod:
+                        graph[mod].add(dep)
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycles():
+    graph = import_graph()
+    assert graph.get("abslab.config")  # the walk sees the imports
+    assert cycles(graph) == []
+
+
+# The physics and the control laws sit below the scenario schema and the builders.
+COMPONENTS = ("abslab.friction", "abslab.fuzzy", "abslab.learning", "abslab.roads",
+              "abslab.sensors", "abslab.plants", "abslab.controllers", "abslab.simulate",
+              "abslab.params", "abslab.kinds", "abslab.metrics", "abslab.result")
+ABOVE = ("abslab.config", "abslab.scenarios", "abslab.standard", "abslab.batch",
+         "abslab.compare", "abslab.reproduce", "abslab.cli", "abslab.plotting",
+         "abslab.theorem")
+
+
+def test_components_do_not_import_config_or_builders():
+    graph = import_graph()
+    for mod, deps in graph.items():
+        if mod == "abslab" or not mod.startswith(COMPONENTS):
+            continue
+        bad = sorted(d for d in deps if d == "abslab" or d.startswith(ABOVE))
+        assert not bad, f"{mod} imports {bad}"
+
+
+def test_one_definition_per_parameter():
+    from abslab.config import Scenario
+    from abslab.controllers.scheme import NetworkConfig
+    from abslab.learning import LearningLaw
+
+    # the scenario's learning law is the runtime law: one default, one range
+    assert NetworkConfig.model_fields["learning"].default_factory is LearningLaw
+    assert LearningLaw().alpha == NetworkConfig().learning.alpha == 10.0
+    assert Scenario.model_fields["sensors"].annotation.__name__ == "SensorModel"
+    # runtime constructors validate through the same models, with the same messages
+    from abslab import Hydraulic, LearningLaw, Relay
+    from abslab.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^controller.switch_slip = 1.5: .*less than 1"):
+        Relay(1.5)
+    with pytest.raises(ConfigError, match=r"^learning.alpha = 0.0: .*greater than 0"):
+        LearningLaw(alpha=0.0)
+    with pytest.raises(ConfigError, match=r"^actuator.time_constant = inf"):
+        Hydraulic(time_constant=float("inf"))
+
+
+def test_no_bare_kind_codes_in_compiled_code():
+    # kinds are compared through the IntEnums of abslab.kinds, never as bare integers
+    pat = re.compile(r"\b(kind|variant|status)\s*[=!]=\s*\d")
+    offenders = [f"{p.name}:{i + 1}" for p in SRC.rglob("*.py")
+                 for i, line in enumerate(p.read_text().splitlines()) if pat.search(line)]
+    assert offenders == []

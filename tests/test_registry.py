@@ -1,0 +1,60 @@
+"""Adding a compiled controller: one module plus one registry line, on both plants."""
+
+import numpy as np
+import pytest
+
+from abslab.controllers import CONTROLLERS, register
+from abslab.controllers.registry import build_controller
+from abslab.errors import ConfigError
+from abslab.plants import IntecoRig, QuarterCar
+from abslab.roads import RoadProfile
+from abslab.simulate import simulate
+
+toy = pytest.importorskip("toy_controller")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    register(toy.ENTRY)
+    yield
+    CONTROLLERS.pop("toy_p")
+
+
+@pytest.mark.parametrize(("plant", "gain", "bias", "speed"), [
+    (IntecoRig("simulink", actuator="torque", torque_limit=20.0), 40.0, 2.0, 20.0),
+    (QuarterCar(), 8000.0, 800.0, 27.8),
+])
+def test_toy_compiled_controller_runs_on_both_plants(plant, gain, bias, speed):
+    road = RoadProfile(("dry-asphalt", "compact-snow"), (0.0, 0.5))
+    ctrl = build_controller(toy.ToyConfig(kind="toy_p", gain=gain, bias=bias), plant)
+    assert ctrl.compiled_spec is not None
+    a = simulate(plant, road, ctrl, speed=speed, t_max=1.0)
+    # the same controller stepped from Python (its Python step runs the same compiled law)
+    b = simulate(plant, road, build_controller(toy.ToyConfig(kind="toy_p", gain=gain,
+                                                             bias=bias), plant),
+                 speed=speed, t_max=1.0, compiled=False)
+    assert a.status == b.status and a.n_samples == b.n_samples > 100
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k]), k
+    # the law did act: the command follows bias + gain * error, clipped
+    e = a["slip_ref"] - a["slip_meas"]
+    lo, hi = plant.command_range
+    assert np.array_equal(a["command"], np.clip(bias + gain * e, lo, hi))
+    assert np.array_equal(a["ctrl.steps"], np.arange(1, a.n_samples + 1, dtype=float))
+    assert a.accumulated["segments"][1]["samples"] > 0  # it reached the second surface
+
+
+def test_registry_refuses_a_kind_twice_and_names_unknown_kinds():
+    with pytest.raises(ValueError, match="registered already"):
+        register(toy.ENTRY)
+    with pytest.raises(ConfigError, match=r"controller\.kind = None"):
+        build_controller(object(), QuarterCar())
+
+
+def test_builtin_registry_is_complete():
+    from abslab.standard import PRESETS
+
+    assert list(CONTROLLERS)[:6] == ["constant", "relay", "bang_bang", "smc", "pid",
+                                     "neurofuzzy"]
+    assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
+                                            "neurofuzzy", "nf_gradient"]
