@@ -58,3 +58,30 @@ def test_builtin_registry_is_complete():
                                      "neurofuzzy"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
                                             "neurofuzzy", "nf_gradient"]
+
+
+def test_a_user_controller_does_not_poison_the_compile_cache(tmp_path):
+    # A loop compiled for a spec type from outside abslab must not enter abslab's cache
+    # index: a later process without that module would fail to load the index.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    here = str(Path(__file__).parent)
+    use_toy = (
+        f"import sys; sys.path.insert(0, {here!r}); import toy_controller as t;"
+        "from abslab.controllers import register; register(t.ENTRY);"
+        "from abslab.plants import QuarterCar; from abslab.roads import RoadProfile;"
+        "from abslab.simulate import simulate;"
+        "simulate(QuarterCar(), RoadProfile.constant('dry-asphalt'), t.Toy(8000.0),"
+        " speed=20.0, t_max=0.01)"
+    )
+    plain = ("from abslab.scenarios import get_scenario, run_scenario;"
+             "print(run_scenario(get_scenario('paper')).status)")
+    for code in (plain, use_toy, plain):
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=600, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "terminated"

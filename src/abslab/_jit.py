@@ -37,9 +37,9 @@ def jit(f: F) -> F:
     return cast(F, _njit(**_OPTIONS)(f))
 
 
-def kernel(f: F) -> F:
+def kernel(f: F, *, cache: bool = True) -> F:
     """Like :func:`jit`, without reference counting: ``f`` must not allocate arrays."""
-    return cast(F, _njit(**_OPTIONS, _nrt=False)(f))
+    return cast(F, _njit(**(_OPTIONS | {"cache": cache}), _nrt=False)(f))
 
 
 def jit_inline(f: F) -> F:

@@ -26,7 +26,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abslab._jit import jit_inline, kernel
-from abslab.controllers.base import Controller, Measurement, StepContext, controller_step
+from abslab.controllers.base import (
+    Controller,
+    Measurement,
+    StepContext,
+    controller_step,
+    is_builtin_spec,
+)
 from abslab.errors import ConfigError, check_range
 from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
@@ -173,8 +179,7 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     return _RUNNING
 
 
-@kernel
-def run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
+def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
              buf: SensorBuffers, spec: Any, x: Array, trace: Trace) -> tuple[int, int]:
     """The whole run, compiled.  Returns (samples done, :class:`RunStatus`).
 
@@ -196,6 +201,12 @@ def run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: Sens
             break
         k += 1
     return k, status
+
+
+#: The compiled loop, cached on disk, for the built-in controllers' specs.
+run_loop = kernel(_run_loop)
+#: The same loop, compiled afresh in each process, for controllers defined outside abslab.
+run_loop_uncached = kernel(_run_loop, cache=False)
 
 
 def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
@@ -296,11 +307,12 @@ def simulate(
                 np.full(1, math.nan))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
-    kernel, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
+    plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
     if spec is not None:
-        k, code = run_loop(kernel, road_k, timing, sens_k, buf, spec, x, out)
+        loop = run_loop if is_builtin_spec(spec) else run_loop_uncached
+        k, code = loop(plant_k, road_k, timing, sens_k, buf, spec, x, out)
     else:
-        k, code = _python_loop(kernel, road_k, timing, sens_k, buf, controller, x, out)
+        k, code = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x, out)
     k, status = int(k), RunStatus(int(code))
     reason = (f"{status.message} at t = {k * Ts:.6g} s"
               + (f": {x.tolist()}" if status is RunStatus.BAD_STATE else "")

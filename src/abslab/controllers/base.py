@@ -114,10 +114,17 @@ def controller_step(spec: Any, m: Measurement, ctx: StepContext, sig: NDArray[np
     return float(_STEPS[type(spec)](spec, m, ctx, sig, row))
 
 
-_OVERLOAD_OPTIONS: Any = {"cache": True}
+def is_builtin_spec(spec: Any) -> bool:
+    """Whether ``spec`` is of a spec type defined inside abslab.
+
+    The loop specialised for it may be cached in abslab's own cache files; a loop for a spec
+    type defined elsewhere is not, since the cache index would then name a type that a later
+    process (without that module) could not load.
+    """
+    return type(spec).__module__.startswith("abslab.")
 
 
-@overload(controller_step, jit_options=_OVERLOAD_OPTIONS, inline="always")
+@overload(controller_step, inline="always")
 def _controller_step_typed(spec: Any, m: Any, ctx: Any, sig: Any, row: Any) -> Any:
     impl = _STEPS.get(getattr(spec, "instance_class", None))  # type: ignore[arg-type]
     if impl is None:
