@@ -8,8 +8,12 @@ Prints a table and writes benchmarks/results/bench_<date>.json.  The machines th
 shared and noisy: every timing is the median of repeats, and comparisons are ratios measured
 in the same run.  Sections (each can be picked with --only NAME):
 
+- c:         abslab's closed loop against a plain C implementation of the same step
+             (benchmarks/c_reference/paper_loop.c, compiled here with ``cc -O2``):
+             neuro-fuzzy with learning, 1 RK4 step per sample, metrics-only, with full
+             traces, and one ``run_scenario`` end to end, each as a ratio to C;
 - loop:      closed-loop control steps per second on one core, neuro-fuzzy with learning and
-             PID, at 1 RK4 step per sample and at the default 4;
+             PID, at 1 RK4 step per sample and at the default 4, traced and metrics-only;
 - batch:     batch throughput on all cores and its speed-up over one core;
 - nojit:     the same run uncompiled (NUMBA_DISABLE_JIT=1), as the ratio compilation buys;
 - simpful:   per-sample cost of the 3x3 TS network in simpful beside ours;
@@ -55,39 +59,121 @@ def median_time(fn: Any, repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_loop(repeats: int) -> dict[str, Any]:
-    """Steps/s of whole simulate() calls, and of the compiled loop alone inside them."""
+def _timed_loop() -> tuple[Any, list[float]]:
+    """Put a clock around the compiled loop (the same compiled function) inside simulate()."""
     sim_mod = importlib.import_module("abslab.simulate")
     compiled_loop = sim_mod.run_loop
     loop_times: list[float] = []
 
-    def timed_loop(*a: Any) -> Any:  # the same compiled function, with a clock around it
+    def timed_loop(*a: Any) -> Any:
         t0 = time.perf_counter()
         r = compiled_loop(*a)
         loop_times.append(time.perf_counter() - t0)
         return r
 
-    out: dict[str, Any] = {}
     sim_mod.run_loop = timed_loop
+    return compiled_loop, loop_times
+
+
+def bench_loop(repeats: int) -> dict[str, Any]:
+    """Steps/s of whole simulate() calls, and of the compiled loop alone inside them."""
+    sim_mod = importlib.import_module("abslab.simulate")
+    compiled_loop, loop_times = _timed_loop()
+    out: dict[str, Any] = {}
     try:
         for name, label in (("paper", "neurofuzzy"), ("paper-pid", "pid")):
             sc = get_scenario(name)
             plant, ctrl = build_plant(sc), build_controller(sc)
             for sub in (1, sc.sim.substeps):
-                simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=0.05, substeps=sub)  # warm
-                n = len(simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=20.0,
-                                 substeps=sub).t)
-                loop_times.clear()
-                dt = median_time(lambda p=plant, c=ctrl, k=sub: simulate(
-                    p, LONG_ROAD, c, speed=30.0, t_max=20.0, substeps=k), repeats)
-                lt = statistics.median(loop_times)
-                out[f"{label}_substeps{sub}"] = {
-                    "samples": n, "seconds": dt, "steps_per_s": n / dt,
-                    "loop_seconds": lt, "loop_steps_per_s": n / lt,
-                    "loop_steps_per_s_best": n / min(loop_times),
-                }
+                for trace in (True, False):
+                    def run(p: Any = plant, c: Any = ctrl, k: int = sub,
+                            tr: bool = trace) -> Any:
+                        return simulate(p, LONG_ROAD, c, speed=30.0, t_max=20.0, substeps=k,
+                                        trace=tr)
+                    simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=0.05, substeps=sub,
+                             trace=trace)  # warm
+                    n = run().n_samples
+                    loop_times.clear()
+                    dt = median_time(run, repeats)
+                    lt = statistics.median(loop_times)
+                    key = f"{label}_substeps{sub}{'' if trace else '_metrics'}"
+                    out[key] = {
+                        "samples": n, "seconds": dt, "steps_per_s": n / dt,
+                        "loop_seconds": lt, "loop_steps_per_s": n / lt,
+                        "loop_steps_per_s_best": n / min(loop_times),
+                    }
     finally:
         sim_mod.run_loop = compiled_loop
+    return out
+
+
+def _long_paper_scenario() -> Scenario:
+    """The paper's scenario on one surface from 30 m/s, 1 RK4 step (the C benchmark's run)."""
+    d = builtin_dict("paper")
+    set_dotted(d, "road.segments", [{"surface": "rough-ice", "start": 0.0}])
+    set_dotted(d, "initial.speed", 30.0)
+    set_dotted(d, "sim.t_max", 20.0)
+    set_dotted(d, "sim.substeps", 1)
+    return Scenario.model_validate(d)
+
+
+def bench_c(repeats: int) -> dict[str, Any]:
+    """abslab against the plain C loop of the same step, as ratios measured in one run."""
+    from abslab.metrics import braking_metrics
+    from abslab.scenarios import run_scenario
+
+    cc = os.environ.get("CC", "cc")
+    src = HERE / "c_reference" / "paper_loop.c"
+    curve = LONG_ROAD.surfaces[0].curve
+    lam_star = curve.peak[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(tmp) / "paper_loop"
+        subprocess.run([cc, "-std=c99", "-O2", "-o", str(exe), str(src), "-lm"], check=True)
+        args = [str(exe), "30", "20", repr(lam_star), str(repeats),
+                *(repr(float(getattr(curve, f))) for f in ("B", "C", "D", "E"))]
+        fields = subprocess.run(args, check=True, capture_output=True,
+                                text=True).stdout.split()
+    n_c, t_c, dist_c = int(fields[0]), float(fields[1]), float(fields[2])
+    best_c, median_c = float(fields[4]), float(fields[5])
+    c_rate = n_c / median_c
+
+    sc = _long_paper_scenario()
+    plant, ctrl = build_plant(sc), build_controller(sc)
+    compiled_loop, loop_times = _timed_loop()
+    sim_mod = importlib.import_module("abslab.simulate")
+    out: dict[str, Any] = {"c": {"samples": n_c, "t_end": t_c, "distance": dist_c,
+                                 "best_seconds": best_c, "median_seconds": median_c,
+                                 "steps_per_s": c_rate, "compiler": f"{cc} -O2"}}
+    try:
+        for trace in (False, True):
+            def run(tr: bool = trace) -> Any:
+                return simulate(plant, LONG_ROAD, ctrl, speed=30.0, t_max=20.0, substeps=1,
+                                trace=tr)
+            res = run()
+            loop_times.clear()
+            median_time(run, repeats)
+            lt = statistics.median(loop_times)
+            key = "metrics_only" if not trace else "full_traces"
+            out[key] = {"samples": res.n_samples, "loop_steps_per_s": res.n_samples / lt,
+                        "ratio_to_c": (res.n_samples / lt) / c_rate,
+                        "t_end": res.t_end, "distance": res.stop_distance}
+        # one whole run_scenario call: build, loop, result assembly and metrics
+        def end_to_end() -> Any:
+            r = run_scenario(sc)
+            braking_metrics(r)
+            return r
+        res = end_to_end()
+        dt = median_time(end_to_end, repeats)
+        out["run_scenario"] = {"samples": res.n_samples, "steps_per_s": res.n_samples / dt,
+                               "ratio_to_c": (res.n_samples / dt) / c_rate}
+    finally:
+        sim_mod.run_loop = compiled_loop
+    out["same_run_as_c"] = {
+        "samples_equal": out["metrics_only"]["samples"] == n_c,
+        "distance_rel_difference": abs(out["metrics_only"]["distance"] - dist_c) / dist_c,
+        "note": "same step, independent code: the sign law makes the runs drift apart by "
+                "rounding, so equal sample counts and a distance within 1e-5 are expected",
+    }
     return out
 
 
@@ -223,12 +309,13 @@ def bench_memory(n: int) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", nargs="+", choices=["loop", "batch", "nojit", "simpful", "step",
-                                                  "reproduce", "memory"])
+    ap.add_argument("--only", nargs="+", choices=["c", "loop", "batch", "nojit", "simpful",
+                                                  "step", "reproduce", "memory"])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke test")
     args = ap.parse_args()
     q = args.quick
     sections = {
+        "c": lambda: bench_c(3 if q else 9),
         "loop": lambda: bench_loop(3 if q else 7),
         "batch": lambda: bench_batch(40 if q else 400),
         "nojit": bench_nojit,
