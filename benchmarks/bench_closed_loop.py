@@ -118,7 +118,7 @@ def _long_paper_scenario() -> Scenario:
 
 
 def bench_c(repeats: int) -> dict[str, Any]:
-    """abslab against the plain C loop of the same step, as ratios measured in one run."""
+    """Compare abslab with the plain C loop of the same step, as ratios from one run."""
     from abslab.metrics import braking_metrics
     from abslab.scenarios import run_scenario
 

@@ -26,6 +26,7 @@ from abslab.plants.inteco import IntecoParams
 from abslab.plants.quarter_car import QuarterCarParams
 from abslab.roads import RoadProfile
 from abslab.sensors import SensorModel
+from abslab.simulate import InitialConfig, SimConfig
 
 #: The built-in controller kinds (the registry's, in registration order).
 CONTROLLER_KINDS = tuple(CONTROLLERS)
@@ -101,22 +102,6 @@ class RoadConfig(ParamModel):
         """The road profile (validates surfaces, starts and that each has a peak to track)."""
         return RoadProfile(tuple(s.surface for s in self.segments),
                            tuple(s.start for s in self.segments), self.by, self.slip_ref)
-
-
-class InitialConfig(ParamModel):
-    """Initial car (road-wheel rim) speed [m/s] and slip."""
-
-    speed: float = Field(gt=0)
-    slip: float = Field(0.0, ge=0, lt=1)
-
-
-class SimConfig(ParamModel):
-    """Sampling period, RK4 sub-steps, horizon and stop speed."""
-
-    Ts: float = Field(5e-4, gt=0, le=0.1)
-    substeps: int = Field(4, ge=1, le=1000)
-    t_max: float = Field(5.0, gt=0)
-    v_stop: float = Field(0.5, gt=0)
 
 
 class Scenario(ParamModel):

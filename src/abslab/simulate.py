@@ -20,10 +20,11 @@ Every run accumulates its metrics while it runs (:data:`AccSlot`, per road segme
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from abslab._jit import jit_inline, kernel
 from abslab.controllers.base import (
@@ -33,10 +34,11 @@ from abslab.controllers.base import (
     controller_step,
     is_builtin_spec,
 )
-from abslab.errors import ConfigError, check_range
+from abslab.errors import ConfigError
 from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP
+from abslab.params import ParamModel
 from abslab.plants.core import (
     Plant,
     PlantKernel,
@@ -71,6 +73,24 @@ _TRUNCATED, _TERMINATED = int(RunStatus.TRUNCATED), int(RunStatus.TERMINATED)
 _BAD_STATE, _BAD_COMMAND = int(RunStatus.BAD_STATE), int(RunStatus.BAD_COMMAND)
 _BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
 _X, _P, _A = StateSlot, PlantSignal, AccSlot
+
+
+class InitialConfig(ParamModel):
+    """Initial car (road-wheel rim) speed [m/s] and slip."""
+
+    error_prefix: ClassVar[str] = "initial"
+    speed: float = Field(gt=0)
+    slip: float = Field(0.0, ge=0, lt=1)
+
+
+class SimConfig(ParamModel):
+    """Sampling period, RK4 sub-steps, horizon and stop speed."""
+
+    error_prefix: ClassVar[str] = "sim"
+    Ts: float = Field(5e-4, gt=0, le=0.1)
+    substeps: int = Field(4, ge=1, le=10_000, description="RK4 steps per sample")
+    t_max: float = Field(5.0, gt=0)
+    v_stop: float = Field(0.5, gt=0)
 
 
 class Timing(NamedTuple):
@@ -284,15 +304,13 @@ def simulate(
         Every plant signal of :data:`PLANT_SIGNALS` and the controller's internal signals
         (prefixed ``ctrl.``) at each sampling instant, and the run's accumulated metrics.
     """
-    check_range("sim.Ts", Ts, gt=0.0)
-    check_range("sim.t_max", t_max, gt=0.0)
-    check_range("initial.speed", speed, gt=0.0)
-    check_range("initial.slip", slip0, ge=0.0, lt=1.0)
-    check_range("sim.v_stop", v_stop, gt=0.0)
+    # the same models, and so the same ranges, as the scenario file's [sim] and [initial]
+    sim = SimConfig(Ts=Ts, substeps=substeps, t_max=t_max, v_stop=v_stop)
+    init = InitialConfig(speed=speed, slip=slip0)
+    Ts, substeps, t_max, v_stop = sim.Ts, sim.substeps, sim.t_max, sim.v_stop
+    speed, slip0 = init.speed, init.slip
     if v_stop >= speed:
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ConfigError(f"sim.substeps = {substeps!r}: must be an integer >= 1")
     rng = np.random.default_rng(seed)
     n_max = math.floor(t_max / Ts + 1e-9)
     timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop))
