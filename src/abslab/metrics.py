@@ -103,7 +103,7 @@ def braking_metrics(res: Result) -> dict[str, Any]:
             m = seg == k
             phases[_phase_name(res, int(k))] = {
                 **tracking_errors(res, m),
-                "lockup_time": float(np.count_nonzero(res["slip"][m] > LOCKUP_SLIP) * dt),
+                "lockup_time": lockup_time(res, mask=m),
                 "command_tv": command_total_variation(res, m),
             }
     else:
@@ -187,8 +187,7 @@ def learning_metrics(res: Result, *, window: float = 0.05, settle: float = 0.1) 
     settled = after & (t >= t_h + settle) if math.isfinite(t_h) else after
     for k in np.unique(seg):
         m = settled & (seg == k)
-        name = res.surface_names[k] if k < len(res.surface_names) else str(k)
-        by_phase[f"{k}:{name}"] = {
+        by_phase[_phase_name(res, int(k))] = {
             "settled_duration": float(m.sum() * dt),
             "band_rel": float(np.max(np.abs(tc[m])) / tc0) if m.any() and tc0 else math.nan,
         }
@@ -242,9 +241,11 @@ def mfdd(res: Result) -> float:
     return (vb * vb - ve * ve) / (2.0 * (se - sb))
 
 
-def lockup_time(res: Result, threshold: float = LOCKUP_SLIP) -> float:
-    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up)."""
-    return float(np.count_nonzero(res["slip"] > threshold) * _dt(res))
+def lockup_time(res: Result, threshold: float = LOCKUP_SLIP,
+                mask: NDArray[np.bool_] | None = None) -> float:
+    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up), over ``mask``."""
+    slip = res["slip"] if mask is None else res["slip"][mask]
+    return float(np.count_nonzero(slip > threshold) * _dt(res))
 
 
 def slip_spread(res: Result) -> float:
