@@ -7,11 +7,40 @@ import sys
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from abslab._version import __version__
-from abslab.config import CONTROLLER_KINDS, scenario_from_dict, set_dotted
+from abslab.config import CONTROLLER_KINDS, read_toml, scenario_from_dict, set_dotted
 from abslab.errors import AbslabError
+from abslab.result import atomic_write, prepare_output_dir, safe_filename
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``abslab: error: MESSAGE`` (no usage block) and exit with status 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v}: must be an integer >= 0")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: must be an integer >= 1")
+    return v
 
 
 def _parse_value(text: str) -> Any:
@@ -26,12 +55,7 @@ def _scenario_dict(name_or_path: str) -> dict[str, Any]:
 
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        if not p.exists():
-            raise AbslabError(f"scenario file {p} does not exist")
-        try:
-            return tomllib.loads(p.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise AbslabError(f"{p}: not valid TOML: {exc}") from None
+        return read_toml(p)
     return builtin_dict(name_or_path)
 
 
@@ -58,26 +82,38 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         k, v = item.split("=", 1)
         set_dotted(data, k.strip(), _parse_value(v.strip()))
     sc = scenario_from_dict(data)
+    out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
+    prepare_output_dir(out)  # an unusable --out fails before the run, not after it
     res = run_scenario(sc, seed=args.seed)
-    out = Path(args.out) if args.out else Path("runs") / sc.name
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
     print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
           f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator)")
-    print(f"outcome    {res.status} at t = {res.t_end:.4f} s" + (f" ({res.reason})" if res.reason
-                                                                  else ""))
-    print(f"stop time  {m['stop_time']:.4f} s" if res.terminated else
-          f"stop time  not stopped (speed {res['v_car'][-1]:.3f} m/s at t_max)")
-    print(f"distance   {res.stop_distance:.4f} m")
-    print(f"slip error IAE {m['iae']:.5f} s   RMSE {m['rmse']:.5f}")
+    if res.status == "failed":
+        print(f"outcome    FAILED at t = {res.t_end:.4f} s: {res.reason}")
+        print(f"kept       {res.n_samples} samples before the failure")
+    else:
+        print(f"outcome    {res.status} at t = {res.t_end:.4f} s")
+        print(f"stop time  {m['stop_time']:.4f} s" if res.terminated else
+              f"stop time  not stopped (speed {res['v_car'][-1]:.3f} m/s at t_max)")
+        print(f"distance   {res.stop_distance:.4f} m")
+        print(f"slip error IAE {m['iae']:.5f} s   RMSE {m['rmse']:.5f}")
     for p in paths:
         print(f"wrote      {p}")
-    if args.plot:
+    if args.plot and res.n_samples > 0:
         from abslab.plotting import plot_run
 
         fig = plot_run(res)
-        fig.savefig(out / "run.png", dpi=110)
-        print(f"wrote      {out / 'run.png'}")
+        png = out / "run.png"
+        atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        print(f"wrote      {png}")
+        if png in paths.removed:
+            paths.removed.remove(png)
+    for p in paths.removed:
+        print(f"removed    {p} (written there by an earlier run)")
+    if res.status == "failed":
+        print(f"abslab: error: the run failed: {res.reason}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -117,10 +153,15 @@ def cmd_friction(args: argparse.Namespace) -> int:
         return 0
     for n in names:
         get_surface(n)
-    fig = plot_friction(names)
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    if out.is_dir() or not out.suffix:  # a folder: the file goes inside it
+        out = prepare_output_dir(out) / "friction.png"
+    elif out.suffix.lower() != ".png":
+        raise AbslabError(f"--out {args.out}: must be a folder or a .png file")
+    else:
+        prepare_output_dir(out.parent)
+    fig = plot_friction(names)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     print(f"wrote {out}")
     return 0
 
@@ -146,13 +187,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``abslab`` command."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="abslab",
         description="Wheel-slip (ABS) control: the Inteco rig, the paper's neuro-fuzzy "
                     "controller with sliding-mode learning, and classical baselines.",
     )
     p.add_argument("--version", action="version", version=f"abslab {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p.add_argument("--debug", action="store_true",
+                   help="on an error, show the Python traceback instead of one line")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           parser_class=_Parser)
 
     s = sub.add_parser("simulate", help="run one scenario and write its signals",
                        description="Run a built-in scenario or a scenario TOML file; write the "
@@ -165,8 +209,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set sim.t_max=2 "
                         "--set controller.kp=2 (repeatable; TOML values)")
-    s.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    s.add_argument("--out", help="output directory (default runs/SCENARIO_NAME)")
+    s.add_argument("--seed", type=_nonnegative_int, default=None,
+                   help="override the scenario's seed (an integer >= 0)")
+    s.add_argument("--out", help="output directory (default runs/SCENARIO_NAME); files an "
+                                 "earlier run wrote there are replaced or removed")
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
                    default=["parquet", "csv"], help="signal file formats (default both)")
     s.add_argument("--plot", action="store_true", help="also write run.png")
@@ -181,7 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("friction", help="plot friction curves and their peaks",
                        description="Plot μ(λ) of named surfaces with their peaks to a PNG.")
     s.add_argument("surfaces", nargs="*", help="surface names (default: a representative set)")
-    s.add_argument("--out", default="friction.png", help="PNG file (default friction.png)")
+    s.add_argument("--out", default="friction.png",
+                   help="PNG file, or a folder to write friction.png into (default "
+                        "friction.png)")
     s.add_argument("--list", action="store_true", help="list all surfaces, peaks and sources")
     s.set_defaults(func=cmd_friction)
 
@@ -198,8 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--controllers", nargs="+", metavar="NAME",
                    help="controllers (default: none relay bang_bang smc pid neurofuzzy "
                         "nf_gradient)")
-    s.add_argument("--workers", type=int, default=None, help="worker processes (default: "
-                                                              "all cores)")
+    s.add_argument("--workers", type=_positive_int, default=None,
+                   help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_compare)
@@ -216,16 +264,38 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``abslab`` console script."""
+    """Entry point of the ``abslab`` console script.
+
+    Exit codes: 0 success, 1 a run that failed (or an internal error), 2 bad input (invalid
+    scenario, option or output path), 130 interrupted.  Every error is one line on stderr;
+    ``--debug`` shows the traceback instead.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (AbslabError, ValueError) as exc:
-        print(f"abslab: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt as exc:
         print(f"abslab: {exc or 'interrupted'}", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        print(f"abslab: error: {_one_line(exc)}", file=sys.stderr)
+        return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error as one line.
+
+    An OS error names its path; a multi-problem config error is joined with '; '; an
+    unexpected one names its type and points to --debug.
+    """
+    if isinstance(exc, OSError) and exc.filename is not None:
+        msg = f"{exc.filename}: {exc.strerror or exc}"
+    elif isinstance(exc, AbslabError | ValueError):
+        msg = str(exc)
+    else:
+        msg = f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"
+    return "; ".join(line.strip() for line in msg.splitlines() if line.strip())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -147,19 +147,37 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     return sc
 
 
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The plain data of a TOML file; a :class:`ConfigError` naming the file if unreadable."""
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"scenario file {p}: is a directory, not a TOML file")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"scenario file {p}: does not exist") from None
+    except OSError as exc:
+        raise ConfigError(f"scenario file {p}: cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"scenario file {p}: not a text (UTF-8) file: byte "
+                          f"{exc.object[exc.start]:#04x} at offset {exc.start}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario file {p}: not valid TOML: {exc}") from None
+
+
 def load_toml(path: str | Path) -> Scenario:
     """Load and validate a scenario TOML file."""
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
-    return scenario_from_dict(data)
+    return scenario_from_dict(read_toml(path))
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating tables as needed."""
     parts = key.split(".")
+    if not all(p.strip() for p in parts):
+        raise ConfigError(f"--set {key!r}: the key must be a dotted field name, e.g. "
+                          "sim.t_max=2.0")
     cur = data
     for p in parts[:-1]:
         nxt = cur.setdefault(p, {})

@@ -208,7 +208,7 @@ class FrictionCurve(BaseModel):
         if k >= len(grid) - 2 or vals[k] - vals[-1] <= 1e-6 * abs(vals[k]):
             raise NoInteriorPeakError(
                 f"{type(self).__name__} has no interior peak on λ ∈ {PEAK_SEARCH_INTERVAL}: "
-                f"μ does not fall again before λ = {hi}; give the reference slip explicitly"
+                f"μ does not fall again before λ = {hi}"
             )
         a, b = grid[max(k - 1, 0)], grid[k + 1]
         res = minimize_scalar(

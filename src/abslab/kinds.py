@@ -61,6 +61,11 @@ class RunStatus(IntEnum):
     BAD_STATE = 2
     BAD_COMMAND = 3
     BAD_MEASUREMENT = 4
+    CONTROLLER_ERROR = 5
+    BAD_COMMAND_TYPE = 6
+    ENERGY_GAIN = 7
+    CAR_REVERSED = 8
+    WHEEL_REVERSED = 9
 
     @property
     def outcome(self) -> str:
@@ -78,4 +83,13 @@ class RunStatus(IntEnum):
             RunStatus.BAD_STATE: "non-finite plant state",
             RunStatus.BAD_COMMAND: "controller returned a non-finite command",
             RunStatus.BAD_MEASUREMENT: "non-finite measurement",
+            RunStatus.CONTROLLER_ERROR: "the controller raised an exception",
+            RunStatus.BAD_COMMAND_TYPE: "the controller returned a value that is not a real "
+                                        "number",
+            RunStatus.ENERGY_GAIN: "implausible: the kinetic energy rose while braking "
+                                   "(the integration step is too large for the brake torque)",
+            RunStatus.CAR_REVERSED: "implausible: the car's speed changed sign within one RK4 "
+                                    "step (the step is too large for the forces)",
+            RunStatus.WHEEL_REVERSED: "implausible: the wheel's speed changed sign within one "
+                                      "RK4 step although the brake cannot hold it locked",
         }.get(self, "")

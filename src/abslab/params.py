@@ -79,28 +79,36 @@ def _tag_of(model: type[BaseModel]) -> tuple[Any, ...]:
     return get_args(f.annotation) if f is not None and f.annotation is not None else ()
 
 
-def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
-    """Field names of the sub-model at ``loc`` (the parent of an unknown key), if resolvable."""
-    cur: type[BaseModel] = model
-    pending: list[type[BaseModel]] = []
+def _models_at(model: type[BaseModel], loc: tuple[Any, ...]) -> list[type[BaseModel]]:
+    """The sub-models a value at ``loc`` can be (several for a union), if resolvable."""
+    cands: list[type[BaseModel]] = [model]
     for part in loc:
         if isinstance(part, int):
             continue
-        if pending:  # the tag of a discriminated union, e.g. controller.pid
-            match = [m for m in pending if part in _tag_of(m)]
-            pending = []
+        if len(cands) > 1:  # the tag of a discriminated union, e.g. controller.pid
+            match = [m for m in cands if part in _tag_of(m)]
             if match:
-                cur = match[0]
+                cands = match[:1]
                 continue
+        cur = cands[0]
         if part not in cur.model_fields:
-            return None
+            return []
         cands = _submodels(cur.model_fields[part].annotation)
         if not cands:
-            return None
-        if len(cands) > 1:
-            pending = cands
-        cur = cands[0]
-    return sorted(cur.model_fields)
+            return []
+    return cands
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
+    """Field names of the sub-model at ``loc`` (the parent of an unknown key), if resolvable."""
+    cands = _models_at(model, loc)
+    return sorted(cands[0].model_fields) if cands else None
+
+
+def _union_tags(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
+    """The ``kind`` tags a discriminated union at ``loc`` accepts, quoted and joined."""
+    cands = _models_at(model, loc) if model is not None else []
+    return ", ".join(repr(t) for m in cands for t in _tag_of(m))
 
 
 def format_validation_error(
@@ -117,6 +125,13 @@ def format_validation_error(
             lines.append(f"{path}: unknown key{hint}")
         elif err["type"] == "missing":
             lines.append(f"{path}: required field is missing")
+        elif err["type"] == "union_tag_not_found":
+            lines.append(f"{path}.kind: required field is missing; one of "
+                         f"{_union_tags(model, loc)}")
+        elif err["type"] == "union_tag_invalid":
+            ctx = err.get("ctx", {})
+            lines.append(f"{path}.kind = {ctx.get('tag')!r}: unknown; one of "
+                         f"{ctx.get('expected_tags', '')}")
         else:
             msg = err["msg"].removeprefix("Value error, ")
             head = msg.split(":")[0]
@@ -125,7 +140,7 @@ def format_validation_error(
                 field = head.split(" = ")[0]
                 nested = path and field.isidentifier() and not msg.startswith(path)
                 lines.append(f"{path}.{msg}" if nested else msg)
-            elif msg.startswith(path.split(".")[-1]):
+            elif msg.startswith(f"{path.split('.')[-1]} = "):
                 lines.append(msg)
             else:
                 lines.append(f"{path} = {err.get('input')!r}: {msg}")

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import errno
+import functools
 import json
 import math
+import os
 import platform
+import re
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -136,37 +141,118 @@ class Result:
         }
 
     def save(self, directory: str | Path, *, stem: str = "signals",
-             formats: tuple[str, ...] = ("parquet", "csv")) -> list[Path]:
-        """Write the signals (Parquet and/or CSV) and ``{stem}_manifest.json`` to ``directory``."""
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
-        df = self.to_dataframe()
-        paths: list[Path] = []
+             formats: tuple[str, ...] = ("parquet", "csv")) -> SavedFiles:
+        """Write the signals (Parquet and/or CSV) and ``{stem}_manifest.json`` to ``directory``.
+
+        Each file is written to a temporary name and renamed into place, so a file of the
+        folder is either the old one or the complete new one, never a torn mixture.  The
+        folder then holds this run only: files that an earlier abslab run wrote there under
+        the same stem (its :func:`output_names`) and that this save does not rewrite are
+        removed, and listed in the returned object's ``removed``.
+        """
         for fmt in formats:
+            if fmt not in ("parquet", "csv"):
+                raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
+        d = prepare_output_dir(directory)
+        df = self.to_dataframe()
+        paths = SavedFiles()
+        for fmt in formats:
+            p = d / f"{stem}.{fmt}"
             if fmt == "parquet":
-                p = d / f"{stem}.parquet"
-                df.to_parquet(p, index=False)
-            elif fmt == "csv":
+                atomic_write(p, lambda tmp: df.to_parquet(tmp, index=False))
+            else:
                 # pyarrow's writer: the same numbers as pandas' to_csv (they read back
                 # equal), about 8 times faster on a paper run's 2,000 × 50 signals
                 import pyarrow as pa
                 import pyarrow.csv as pa_csv
 
-                p = d / f"{stem}.csv"
-                pa_csv.write_csv(pa.Table.from_pandas(df, preserve_index=False), p,
-                                 pa_csv.WriteOptions(quoting_style="none"))
-            else:
-                raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
+                atomic_write(p, functools.partial(
+                    _write_csv, pa.Table.from_pandas(df, preserve_index=False), pa_csv))
             paths.append(p)
         p = d / f"{stem}_manifest.json"
-        p.write_text(json.dumps(self.manifest(), indent=2, default=_jsonable))
+        text = strict_json(self.manifest(), indent=2)
+        stale = [d / n for n in output_names(stem) if (d / n).exists() and d / n not in paths
+                 and d / n != p] if p.exists() else []
+        atomic_write(p, lambda tmp: tmp.write_text(text))
         paths.append(p)
+        for q in stale:
+            q.unlink()
+            paths.removed.append(q)
         return paths
 
 
-def _jsonable(o: object) -> object:
+def _write_csv(table: Any, pa_csv: Any, path: Path) -> None:
+    pa_csv.write_csv(table, path, pa_csv.WriteOptions(quoting_style="none"))
+
+
+class SavedFiles(list[Path]):
+    """The files a save wrote, and in ``removed`` the stale ones of an earlier run it removed."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.removed: list[Path] = []
+
+
+def output_names(stem: str = "signals") -> tuple[str, ...]:
+    """The names of the files one run writes into its folder (the plot only when asked)."""
+    return (f"{stem}.parquet", f"{stem}.csv", f"{stem}_manifest.json", "run.png")
+
+
+def prepare_output_dir(directory: str | Path) -> Path:
+    """``directory``, created if needed; an :class:`OSError` naming it if it cannot be used."""
+    d = Path(directory)
+    if d.exists() and not d.is_dir():
+        raise FileExistsError(errno.EEXIST, "exists and is not a directory", str(d))
+    d.mkdir(parents=True, exist_ok=True)
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise PermissionError(errno.EACCES, "not writable", str(d))
+    return d
+
+
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """Write ``path`` through ``write(tmp)`` to a temporary file in its folder, then rename.
+
+    A crash or a full disk leaves the old file (or none), never a partial one.
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def safe_filename(name: str, default: str = "custom") -> str:
+    """``name`` as one path component.
+
+    Characters other than letters, digits and ``._-`` become ``_``; leading dots are dropped
+    (so no ``..`` and no hidden files); at most 100 characters.
+    """
+    out = _UNSAFE.sub("_", name).lstrip(".")[:100]
+    return out or default
+
+
+def _finite_or_none(o: Any) -> Any:
+    """``o`` with every non-finite float (NaN, ±inf) replaced by ``None``, recursively."""
     if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
+        o = o.tolist()
+    elif isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {str(k): _finite_or_none(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite_or_none(v) for v in o]
+    if o is None or isinstance(o, str | int | bool):
+        return o
     return str(o)
+
+
+def strict_json(obj: Any, *, indent: int | None = None) -> str:
+    """``obj`` as strict JSON (RFC 8259): NaN and ±inf become ``null``, never bare tokens."""
+    return json.dumps(_finite_or_none(obj), indent=indent, allow_nan=False)

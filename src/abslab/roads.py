@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abslab._jit import jit_inline
-from abslab.errors import ConfigError
+from abslab.errors import ConfigError, NoInteriorPeakError
 from abslab.friction import N_CURVE_PARAMS, Burckhardt, FrictionCurve, MagicFormula, RigCurve
 
 _SIMSCAPE = "MathWorks Simscape, Tire-Road Interaction (Magic Formula) block, typical values"
@@ -158,10 +158,15 @@ class RoadProfile:
             raise ConfigError(f"road.by = {self.by!r}: must be 'time' or 'distance'")
         if self.slip_ref is not None and not 0.0 < self.slip_ref < 1.0:
             raise ConfigError(f"road.slip_ref = {self.slip_ref}: must lie in (0, 1)")
-        for n in self.names:
+        for k, n in enumerate(self.names):
             s = get_surface(n)
             if self.slip_ref is None:
-                s.curve.peak  # noqa: B018 - raises NoInteriorPeakError early, naming the curve
+                try:
+                    s.curve.peak  # noqa: B018 - computed here to fail early
+                except NoInteriorPeakError as exc:
+                    raise NoInteriorPeakError(
+                        f"road.segments[{k}].surface = {n!r}: no peak slip to track ({exc}); "
+                        "give road.slip_ref explicitly") from None
 
     @classmethod
     def constant(cls, name: str, slip_ref: float | None = None) -> RoadProfile:

@@ -100,12 +100,16 @@ def run_scenario(sc: Scenario, *, seed: int | None = None, trace: bool = True) -
 
     ``trace=False`` keeps only the metrics accumulated during the run (no per-sample memory).
     """
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ConfigError(f"seed = {seed!r}: must be an integer >= 0")
     s = sc.sim
     plant = build_plant(sc)
+    run_seed = sc.seed if seed is None else seed
+    config = sc.model_dump(mode="json") | {"seed": run_seed}  # the manifest: the seed used
     return simulate(
         plant, build_road(sc), build_controller(sc, plant), sensors=build_sensors(sc),
         speed=sc.initial.speed,
         slip0=sc.initial.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max, v_stop=s.v_stop,
-        seed=sc.seed if seed is None else seed, config=sc.model_dump(mode="json"),
+        seed=run_seed, config=config,
         trace=trace,
     )

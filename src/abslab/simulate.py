@@ -20,6 +20,7 @@ Every run accumulates its metrics while it runs (:data:`AccSlot`, per road segme
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -231,22 +232,53 @@ run_loop_uncached = kernel(_run_loop, cache=False)
 
 def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
                  buf: SensorBuffers, controller: Controller, x: Array,
-                 trace: Trace) -> tuple[int, int]:
-    """:func:`run_loop` with the controller stepped from Python."""
+                 trace: Trace) -> tuple[int, int, str]:
+    """:func:`run_loop` with the controller stepped from Python.
+
+    Returns (samples done, :class:`RunStatus`, detail).  A controller that raises, or returns
+    anything but a real number, ends the run as failed, with the samples before kept and the
+    detail naming the exception or the value.
+    """
     k = 0
     ncols = len(controller.signal_names)
     while True:
         status, seg = sample_start(plant, road, timing, x, k)
         if status != _RUNNING:
-            return k, status
+            return k, status, ""
         m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
-        u = float(controller.step(m))
-        if ncols:
-            trace.ctrl[k if trace.record else 0, :ncols] = controller.signals()
+        if not measurement_ok(m):
+            return k, _BAD_MEASUREMENT, ""
+        try:
+            raw = controller.step(m)
+            if ncols:
+                trace.ctrl[k if trace.record else 0, :ncols] = controller.signals()
+        except Exception as exc:  # the run fails with its samples kept, the cause named
+            return k, int(RunStatus.CONTROLLER_ERROR), f"{type(exc).__name__}: {exc}"
+        u = command_value(raw)
+        if u is None:
+            return k, int(RunStatus.BAD_COMMAND_TYPE), (
+                f"{type(controller).__name__}.step returned {_short_repr(raw)} "
+                f"({type(raw).__name__})")
         status = sample_finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
-            return k, status
+            return k, status, ""
         k += 1
+
+
+def command_value(raw: object) -> float | None:
+    """``raw`` as a command if it is a real number (Python or NumPy), else ``None``.
+
+    Booleans, strings (even "5"), complex numbers, arrays and ``None`` are not commands: the
+    simulator refuses them rather than guess.
+    """
+    if isinstance(raw, bool | np.bool_) or not isinstance(raw, numbers.Real):
+        return None
+    return float(raw)
+
+
+def _short_repr(o: object) -> str:
+    r = repr(o)
+    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def simulate(
@@ -329,11 +361,14 @@ def simulate(
     if spec is not None:
         loop = run_loop if is_builtin_spec(spec) else run_loop_uncached
         k, code = loop(plant_k, road_k, timing, sens_k, buf, spec, x, out)
+        detail = ""
     else:
-        k, code = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x, out)
+        k, code, detail = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x,
+                                       out)
     k, status = int(k), RunStatus(int(code))
-    reason = (f"{status.message} at t = {k * Ts:.6g} s"
-              + (f": {x.tolist()}" if status is RunStatus.BAD_STATE else "")
+    if status is RunStatus.BAD_STATE:
+        detail = str(x.tolist())
+    reason = (f"{status.message} at t = {k * Ts:.6g} s" + (f": {detail}" if detail else "")
               if status.message else "")
     signals: dict[str, Array] = {}
     if trace:
