@@ -9,7 +9,7 @@ only runs the cells still missing.  Writes ``table.csv`` (every metric of every 
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,7 +22,7 @@ import pandas as pd
 from abslab.batch import simulate_batch
 from abslab.config import Scenario
 from abslab.metrics import standard_test_metrics
-from abslab.result import Result
+from abslab.result import Result, atomic_write, prepare_output_dir
 from abslab.roads import get_surface
 from abslab.standard import PRESETS, standard_tests, with_controller
 
@@ -85,7 +85,7 @@ def _plot(df: pd.DataFrame, out: Path) -> list[Path]:
         ax.grid(axis="x", alpha=0.3)
         ax.legend(fontsize=8, ncol=min(len(cols), 4))
         p = out / fname
-        fig.savefig(p, dpi=110)
+        atomic_write(p, functools.partial(fig.savefig, dpi=110, format="png"))
         plt.close(fig)
         paths.append(p)
     return paths
@@ -109,34 +109,20 @@ def compare(
         if t not in all_tests:
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
     controllers = list(controllers or DEFAULT_CONTROLLERS)
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    d = prepare_output_dir(out)
     cells_file = d / "cells.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if cells_file.exists():
-        for line in cells_file.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                if row.get("plant") == plant and row.get("status") != "error":
-                    done[row["name"]] = row
-    todo: list[Scenario] = []
-    for t in tests:
-        for c in controllers:
-            sc = with_controller(all_tests[t], c, plant)
-            if sc.name not in done:
-                todo.append(sc)
-    if todo:
-        # each finished cell goes to cells.jsonl at once, so a killed run keeps it too
-        br = simulate_batch(todo, workers=workers, progress=progress, metrics_fn=cell_metrics,
-                            jsonl=cells_file)
-        for row in br.rows:
-            row.setdefault("plant", plant)
-            done[row["name"]] = row
-        if br.interrupted:
-            raise KeyboardInterrupt(f"interrupted; {len(br.rows)} new cells kept in {cells_file}")
+    cells = [with_controller(all_tests[t], c, plant) for t in tests for c in controllers]
+    # finished cells are in cells.jsonl, keyed by their scenario's content hash: the batch
+    # runs only the missing ones, and appends each new one at once (a killed run keeps it)
+    br = simulate_batch(cells, workers=workers, progress=progress, metrics_fn=cell_metrics,
+                        jsonl=cells_file)
+    if br.interrupted:
+        raise KeyboardInterrupt(f"interrupted; {len(br.rows) - br.resumed} new cells kept in "
+                                f"{cells_file}")
+    done = {row["name"]: row | {"plant": row.get("plant", plant)} for row in br.rows}
     wanted = {f"{t}/{c}" for t in tests for c in controllers}
     df = pd.DataFrame([r for n, r in done.items() if n in wanted])
-    df.to_csv(d / "table.csv", index=False)
+    atomic_write(d / "table.csv", lambda tmp: df.to_csv(tmp, index=False))
     md = [f"# abslab compare: {plant}", "",
           f"{len(tests)} tests × {len(controllers)} controllers; every metric in table.csv.", "",
           matrix_markdown(df, "stop_distance", "Stopping distance [m]", 1), "",
@@ -153,6 +139,6 @@ def compare(
         md += ["### Cells that did not complete", "",
                *[f"- {r['name']}: {r['status']}: {r.get('reason', '')}"
                  for _, r in failed.iterrows()], ""]
-    (d / "table.md").write_text("\n".join(md))
+    atomic_write(d / "table.md", lambda tmp: tmp.write_text("\n".join(md)))
     _plot(df, d)
     return df
