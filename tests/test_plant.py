@@ -124,7 +124,10 @@ def test_rk4_error_falls_at_fourth_order():
         return r.final_state[:2]
 
     ref = final(1024)
-    errs = [np.max(np.abs(final(n) - ref)) for n in (1, 2, 4, 8, 16)]
+    # from 2 sub-steps: at Ts = 20 ms one step is stiff enough that the simulator takes two
+    # (stable_substeps), so that 1 and 2 give the same run
+    assert np.array_equal(final(1), final(2))
+    errs = [np.max(np.abs(final(n) - ref)) for n in (2, 4, 8, 16, 32)]
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(4)]
     assert all(o == pytest.approx(4.0, abs=0.15) for o in orders), (errs, orders)
 

@@ -8,7 +8,8 @@ import pytest
 from abslab import cli
 from abslab.controllers import PID, Constant, Measurement, Relay
 from abslab.errors import SensorError
-from abslab.plants import IntecoRig
+from abslab.plants import IdealTorque, IntecoRig
+from abslab.plants.core import RIG_TORQUE_LIMIT
 from abslab.roads import RoadProfile
 from abslab.scenarios import build_controller, get_scenario, run_scenario
 from abslab.simulate import simulate
@@ -82,7 +83,8 @@ def test_measurement_nan_is_a_clear_error():
 
 
 def test_relay_needs_a_finite_on_command():
-    plant = IntecoRig("manual")  # torque input without limit
+    plant = IntecoRig("manual", actuator=IdealTorque())  # torque input without limit
+    assert IntecoRig("manual").command_range == (0.0, RIG_TORQUE_LIMIT)  # the default has one
     with pytest.raises(ValueError, match=r"controller\.on"):
         simulate(plant, RoadProfile.constant("rig", 0.1), Relay(0.1), speed=10.0, t_max=0.01)
 

@@ -159,7 +159,7 @@ def curve_dmu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
 class FrictionCurve(BaseModel):
     """Base class of a friction curve μ(λ); use one of the concrete subclasses."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     kind: ClassVar[CurveKind]
     fields: ClassVar[tuple[str, ...]]
@@ -185,6 +185,16 @@ class FrictionCurve(BaseModel):
     def kernel(self) -> CurveKernel:
         """The curve for the compiled core."""
         return CurveKernel(int(self.kind), _as_params(self.params))
+
+    @cached_property
+    def max_slope(self) -> float:
+        """The largest |dμ/dλ| on λ ∈ [0, 1] (on a grid of 20,001 points).
+
+        It bounds the stiffness of the wheel dynamics, from which the simulator chooses its
+        RK4 sub-steps near standstill (:func:`abslab.plants.core.stable_substeps`).
+        """
+        grid = np.linspace(0.0, 1.0, 20_001)
+        return float(np.max(np.abs(np.asarray(self.dmu(grid)))))
 
     @cached_property
     def peak(self) -> tuple[float, float]:

@@ -63,6 +63,7 @@ class RunStatus(IntEnum):
     BAD_MEASUREMENT = 4
     CONTROLLER_ERROR = 5
     BAD_COMMAND_TYPE = 6
+    # the plausibility checks come last: a run that fails one keeps the sample that failed it
     ENERGY_GAIN = 7
     CAR_REVERSED = 8
     WHEEL_REVERSED = 9

@@ -97,6 +97,8 @@ class RoadKernel(NamedTuple):
         Each segment's curve parameters (segments × :data:`~abslab.friction.N_CURVE_PARAMS`).
     slip_ref
         Each segment's reference slip.
+    mu_slope
+        Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`).
     """
 
     starts: NDArray[np.float64]
@@ -104,6 +106,7 @@ class RoadKernel(NamedTuple):
     curve_kind: NDArray[np.int64]
     curve_params: NDArray[np.float64]
     slip_ref: NDArray[np.float64]
+    mu_slope: NDArray[np.float64]
 
 
 @jit_inline
@@ -197,4 +200,5 @@ class RoadProfile:
             np.array([int(s.curve.kind) for s in surf], dtype=np.int64),
             np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
             np.asarray(self.references, dtype=float),
+            np.array([s.curve.max_slope for s in surf], dtype=float),
         )

@@ -66,10 +66,23 @@ class SensorModel(ParamModel):
                             int(self.delay), self.vehicle_speed == "estimated", self.max_decel)
 
     def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
-        """Fresh state, delay ring and this run's noise draws for ``n_samples`` samples."""
-        noise = (rng.standard_normal((n_samples + 1, 2)) if self.noisy
-                 else np.zeros((1, 2)))
-        return SensorBuffers(np.zeros(len(SensorSlot)), np.zeros((self.delay + 1, 2)), noise)
+        """Fresh state, delay ring and this run's first ``n_samples`` noise draws.
+
+        The simulator draws the noise in blocks (:meth:`draw_noise`), so that a long run needs
+        one block of memory, not one row per sample of its horizon.
+        """
+        buf = SensorBuffers(np.zeros(len(SensorSlot)), np.zeros((self.delay + 1, 2)),
+                            np.zeros((n_samples if self.noisy else 1, 2)))
+        self.draw_noise(buf, rng)
+        return buf
+
+    def draw_noise(self, buf: SensorBuffers, rng: np.random.Generator) -> None:
+        """Fill the noise block with the next draws of ``rng``.
+
+        Consecutive blocks continue one stream: they equal one draw of all their rows.
+        """
+        if self.noisy:
+            buf.noise[:] = rng.standard_normal(buf.noise.shape)
 
 
 class SensorKernel(NamedTuple):
@@ -93,7 +106,8 @@ class SensorBuffers(NamedTuple):
     ring
         (delay + 1) × 2 ring buffer of (wheel, vehicle) speeds for the delay.
     noise
-        Standard normal draws, one row per sample ((1, 2) zeros without noise).
+        Standard normal draws, row ``k mod rows`` for sample ``k`` (one block of samples;
+        (1, 2) zeros without noise).
     """
 
     state: Array
@@ -119,7 +133,7 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
         st[_S.PREV_WHEEL_COUNT], st[_S.PREV_Y_COUNT] = cw, cy
     else:
         w_m, y_m = w, y
-    row = k if buf.noise.shape[0] > 1 else 0
+    row = k % buf.noise.shape[0]
     w_m += sensors.wheel_noise * buf.noise[row, 0]
     if plant.kind == PlantKind.RIG:
         v_m = car_speed(plant, y_m) + sensors.vehicle_noise * buf.noise[row, 1]

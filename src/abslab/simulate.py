@@ -25,7 +25,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from abslab._jit import jit_inline, kernel
 from abslab.controllers.base import (
@@ -45,7 +45,10 @@ from abslab.plants.core import (
     PlantKernel,
     StateSlot,
     car_speed,
+    kinetic_energy,
     plant_advance,
+    plant_forces,
+    stable_substeps,
     wheel_radius,
 )
 from abslab.plants.inteco import slip_and_sign
@@ -68,12 +71,32 @@ N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 #: Index constants of the per-segment accumulators (fields :data:`abslab.metrics.ACC_FIELDS`).
 AccSlot = slots("AccSlot", ACC_FIELDS)
 # RunStatus values as plain ints, for the compiled functions' returns (numba types an IntEnum
-# member apart from an int, and a loop's status must be one type); -1 means "still running".
+# member apart from an int, and a loop's status must be one type); -1 means "still running",
+# -2 "paused at the end of a block".
 _RUNNING = -1
+_PAUSED = -2
 _TRUNCATED, _TERMINATED = int(RunStatus.TRUNCATED), int(RunStatus.TERMINATED)
 _BAD_STATE, _BAD_COMMAND = int(RunStatus.BAD_STATE), int(RunStatus.BAD_COMMAND)
 _BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
+_ENERGY_GAIN, _CAR_REVERSED = int(RunStatus.ENERGY_GAIN), int(RunStatus.CAR_REVERSED)
+_WHEEL_REVERSED = int(RunStatus.WHEEL_REVERSED)
+#: The kinetic energy may rise over one sample by this fraction (RK4's own error) before the
+#: run is failed as implausible: no part of either plant adds energy while it brakes.
+ENERGY_RTOL = 1e-6
 _X, _P, _A = StateSlot, PlantSignal, AccSlot
+
+
+#: The lowest stop speed [m/s].  The slip dynamics stiffen as 1/v near standstill; the
+#: simulator adds RK4 sub-steps there (:func:`~abslab.plants.core.stable_substeps`), about
+#: 300 per 0.5 ms sample at 0.01 m/s on dry asphalt, and the slip itself, (v − rω)/v, loses
+#: its meaning as v → 0.
+V_STOP_MIN = 0.01
+#: The most samples one run may take (t_max / Ts): 100 million, 14 hours at 0.5 ms.  A
+#: larger budget is refused before anything is allocated, with the memory it would need.
+MAX_SAMPLES = 100_000_000
+#: Samples per block: traces are allocated, and sensor noise drawn, one block at a time, so
+#: a run's memory follows the samples it takes, not its horizon.
+BLOCK = 65_536
 
 
 class InitialConfig(ParamModel):
@@ -91,16 +114,41 @@ class SimConfig(ParamModel):
     Ts: float = Field(5e-4, gt=0, le=0.1)
     substeps: int = Field(4, ge=1, le=10_000, description="RK4 steps per sample")
     t_max: float = Field(5.0, gt=0)
-    v_stop: float = Field(0.5, gt=0)
+    v_stop: float = Field(0.5, ge=V_STOP_MIN, description="stop speed [m/s]")
+
+    @model_validator(mode="after")
+    def _budget(self) -> SimConfig:
+        n = math.floor(self.t_max / self.Ts + 1e-9)
+        if n > MAX_SAMPLES:
+            need = n * (N_PLANT_SIGNALS + 32) * 8
+            raise ValueError(
+                f"t_max = {self.t_max}: {n:.3g} samples at Ts = {self.Ts}, above the limit "
+                f"of {MAX_SAMPLES:,} samples per run (recording them all would need about "
+                f"{_bytes(need)}); shorten sim.t_max or lengthen sim.Ts")
+        return self
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
 
 
 class Timing(NamedTuple):
-    """The run's timing: sampling period [s], RK4 steps per sample, sample budget, stop speed."""
+    """The run's timing.
+
+    Sampling period [s], RK4 steps per sample, sample budget, stop speed [m/s], and the block
+    length ``block`` [samples]: the loop returns to Python every ``block`` samples (0: never)
+    to store the traces' block and draw the next block of sensor noise.
+    """
 
     Ts: float
     substeps: int
     n_max: int
     v_stop: float
+    block: int
 
 
 class Trace(NamedTuple):
@@ -111,7 +159,8 @@ class Trace(NamedTuple):
     record
         Whether the per-sample rows are written (else row 0 is reused as scratch).
     plant
-        Rows × :data:`PLANT_SIGNALS` (one row when not recording).
+        Rows × :data:`PLANT_SIGNALS`: sample ``k`` in row ``k mod rows`` (one block of
+        samples, see :data:`BLOCK`; one row when not recording).
     ctrl
         Rows × the controller's signals (at least one column).
     acc
@@ -125,6 +174,12 @@ class Trace(NamedTuple):
     ctrl: Array
     acc: Array
     prev: Array
+
+
+@jit_inline
+def trace_row(trace: Trace, k: int) -> int:
+    """The trace row of sample ``k``: its place in the current block, or 0 (scratch)."""
+    return k % trace.plant.shape[0] if trace.record else 0
 
 
 @jit_inline
@@ -148,7 +203,7 @@ def observe(plant: PlantKernel, road: RoadKernel, sensors: SensorKernel, buf: Se
     """The controller's view at sample ``k`` (also recorded in the trace)."""
     w_m, v_m = sense(plant, sensors, buf, k, x, timing.Ts)
     lam_m, _ = slip_and_sign(v_m, wheel_radius(plant) * w_m)
-    row = k if trace.record else 0
+    row = trace_row(trace, k)
     rows = trace.plant
     rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS], rows[row, _P.SLIP_MEAS] = w_m, v_m, lam_m
     return Measurement(k * timing.Ts, w_m, v_m, lam_m, road.slip_ref[seg])
@@ -166,7 +221,12 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
                   seg: int, u: float, trace: Trace) -> int:
     """Apply command ``u`` at sample ``k``: record, accumulate, advance ``x`` over one sample.
 
-    Returns ``_RUNNING``, or ``RunStatus.BAD_COMMAND`` for a non-finite command.
+    The sample is integrated by :func:`~abslab.plants.core.stable_substeps` RK4 steps (more
+    than ``timing.substeps`` only where the wheel dynamics are stiff, near standstill).
+    Returns ``_RUNNING``; ``RunStatus.BAD_COMMAND`` for a non-finite command; or a failed
+    plausibility check (the sample is recorded first): ``ENERGY_GAIN`` if the kinetic energy
+    rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or ``WHEEL_REVERSED``
+    for a sign change within one RK4 step (see :class:`~abslab.plants.core.Advance`).
     """
     if not math.isfinite(u):
         return _BAD_COMMAND
@@ -174,7 +234,7 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     if plant.actuator.kind == ActuatorKind.IDEAL:  # the command is the torque at once
         x[_X.TORQUE] = ua
     rows = trace.plant
-    row = k if trace.record else 0
+    row = trace_row(trace, k)
     t = k * timing.Ts
     ref = road.slip_ref[seg]
     rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, x[_X.WHEEL], x[_X.Y]
@@ -182,7 +242,12 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     rows[row, _P.V_CAR] = car_speed(plant, x[_X.Y])
     rows[row, _P.V_WHEEL] = wheel_radius(plant) * x[_X.WHEEL]
     curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
-    lam, mu, fn, ft = plant_advance(plant, curve, x, ua, timing.Ts, timing.substeps)
+    w0, y0 = x[_X.WHEEL], x[_X.Y]
+    fn_start = plant_forces(plant, curve, w0, y0, x[_X.TORQUE])[2]
+    n_sub = stable_substeps(plant, road.mu_slope[seg], y0, fn_start, timing.Ts,
+                            timing.substeps)
+    energy0 = kinetic_energy(plant, w0, y0)
+    lam, mu, fn, ft, y_rev, w_rev = plant_advance(plant, curve, x, ua, timing.Ts, n_sub)
     rows[row, _P.SLIP], rows[row, _P.SLIP_REF], rows[row, _P.MU] = lam, ref, mu
     rows[row, _P.FN], rows[row, _P.FT] = fn, ft
     rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
@@ -197,18 +262,30 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     if k > 0:
         acc[seg, _A.COMMAND_TV] += abs(ua - trace.prev[0])
     trace.prev[0] = ua
+    # plausibility: no energy source while braking, no reversal within an RK4 step
+    if kinetic_energy(plant, x[_X.WHEEL], x[_X.Y]) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
+        return _ENERGY_GAIN
+    if y_rev:
+        return _CAR_REVERSED
+    if w_rev:
+        return _WHEEL_REVERSED
     return _RUNNING
 
 
 def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
-             buf: SensorBuffers, spec: Any, x: Array, trace: Trace) -> tuple[int, int]:
-    """The whole run, compiled.  Returns (samples done, :class:`RunStatus`).
+             buf: SensorBuffers, spec: Any, x: Array, trace: Trace,
+             k0: int) -> tuple[int, int]:
+    """The run from sample ``k0``, compiled.  Returns (samples done, :class:`RunStatus`).
 
-    ``x`` is advanced in place; ``trace`` gets the signals and the metrics.
+    ``x`` is advanced in place; ``trace`` gets the signals and the metrics.  Returns
+    ``_PAUSED`` at the end of a block (see :class:`Timing`); called again with ``k0`` = the
+    samples done, it goes on.
     """
     ctx = StepContext(timing.Ts, plant.u_min, plant.u_max)
-    k = 0
+    k = k0
     while True:
+        if timing.block > 0 and k != k0 and k % timing.block == 0:
+            return k, _PAUSED
         status, seg = sample_start(plant, road, timing, x, k)
         if status != _RUNNING:
             break
@@ -216,9 +293,11 @@ def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: Sen
         if not measurement_ok(m):
             status = _BAD_MEASUREMENT
             break
-        u = controller_step(spec, m, ctx, trace.ctrl, k if trace.record else 0)
+        u = controller_step(spec, m, ctx, trace.ctrl, trace_row(trace, k))
         status = sample_finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
+            if status >= _ENERGY_GAIN:  # implausible: the sample that got there is kept
+                k += 1
             break
         k += 1
     return k, status
@@ -232,16 +311,18 @@ run_loop_uncached = kernel(_run_loop, cache=False)
 
 def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
                  buf: SensorBuffers, controller: Controller, x: Array,
-                 trace: Trace) -> tuple[int, int, str]:
+                 trace: Trace, k0: int) -> tuple[int, int, str]:
     """:func:`run_loop` with the controller stepped from Python.
 
     Returns (samples done, :class:`RunStatus`, detail).  A controller that raises, or returns
     anything but a real number, ends the run as failed, with the samples before kept and the
     detail naming the exception or the value.
     """
-    k = 0
+    k = k0
     ncols = len(controller.signal_names)
     while True:
+        if timing.block > 0 and k != k0 and k % timing.block == 0:
+            return k, _PAUSED, ""
         status, seg = sample_start(plant, road, timing, x, k)
         if status != _RUNNING:
             return k, status, ""
@@ -251,7 +332,7 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
         try:
             raw = controller.step(m)
             if ncols:
-                trace.ctrl[k if trace.record else 0, :ncols] = controller.signals()
+                trace.ctrl[trace_row(trace, k), :ncols] = controller.signals()
         except Exception as exc:  # the run fails with its samples kept, the cause named
             return k, int(RunStatus.CONTROLLER_ERROR), f"{type(exc).__name__}: {exc}"
         u = command_value(raw)
@@ -261,7 +342,7 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
                 f"({type(raw).__name__})")
         status = sample_finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
-            return k, status, ""
+            return (k + 1 if status >= _ENERGY_GAIN else k), status, ""
         k += 1
 
 
@@ -345,26 +426,36 @@ def simulate(
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
     rng = np.random.default_rng(seed)
     n_max = math.floor(t_max / Ts + 1e-9)
-    timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop))
     sensor_model = sensors or SensorModel()
-    buf = sensor_model.buffers(n_max, rng)
+    block = min(n_max, BLOCK)
+    paused = (trace or sensor_model.noisy) and n_max > block
+    timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop),
+                    block if paused else 0)
+    buf = sensor_model.buffers(block, rng)
     controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     x = plant.initial_state(speed, slip0)
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
-    rows = n_max if trace else 1
+    rows = block if trace else 1
     out = Trace(bool(trace), np.zeros((rows, N_PLANT_SIGNALS)),
                 np.zeros((rows, max(len(names), 1))), np.zeros((len(road.names), len(AccSlot))),
                 np.full(1, math.nan))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
     plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
-    if spec is not None:
-        loop = run_loop if is_builtin_spec(spec) else run_loop_uncached
-        k, code = loop(plant_k, road_k, timing, sens_k, buf, spec, x, out)
-        detail = ""
-    else:
-        k, code, detail = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x,
-                                       out)
+    loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
+    blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
+    k, detail = 0, ""
+    while True:
+        if spec is not None:
+            k, code = loop(plant_k, road_k, timing, sens_k, buf, spec, x, out, k)
+        else:
+            k, code, detail = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x,
+                                           out, k)
+        if code != _PAUSED:
+            break
+        if trace:
+            blocks.append((out.plant.copy(), out.ctrl.copy()))
+        sensor_model.draw_noise(buf, rng)
     k, status = int(k), RunStatus(int(code))
     if status is RunStatus.BAD_STATE:
         detail = str(x.tolist())
@@ -372,9 +463,12 @@ def simulate(
               if status.message else "")
     signals: dict[str, Array] = {}
     if trace:
-        signals = {(plant.y_name if n == "y" else n): out.plant[:k, i].copy()
+        rest = k - len(blocks) * rows
+        plant_rows = np.concatenate([b[0] for b in blocks] + [out.plant[:rest]])
+        ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:rest]])
+        signals = {(plant.y_name if n == "y" else n): plant_rows[:, i].copy()
                    for i, n in enumerate(PLANT_SIGNALS)}
-        signals.update({n: out.ctrl[:k, i].copy() for i, n in enumerate(names)})
+        signals.update({n: ctrl_rows[:, i].copy() for i, n in enumerate(names)})
     return Result(
         signals=signals, status=status.outcome, t_end=k * Ts,  # type: ignore[arg-type]
         final_state=x.copy(), config=config or {}, seed=seed, reason=reason,

@@ -16,6 +16,7 @@ and :func:`car_speed`; then a :class:`Plant` subclass below (see docs/architectu
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
@@ -113,20 +114,95 @@ def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: f
     return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
 
 
+#: The stiffness step product h·k at which :func:`stable_substeps` adds RK4 sub-steps.  RK4
+#: is stable on the real axis for h·k < 2.785, but its damping vanishes there (the amplification
+#: R(−2.785) = 1, a slip that does not decay: a false equilibrium); at 2 it is R = 1/3 per step.
+STIFF_STEP = 2.0
+#: The most RK4 steps :func:`stable_substeps` takes per sample.
+MAX_SUBSTEPS = 10_000
+
+
+@jit_inline
+def stable_substeps(plant: PlantKernel, mu_slope: float, y: float, fn: float, ts: float,
+                    substeps: int) -> int:
+    """RK4 steps for one sample: ``substeps``, or more where the wheel dynamics are stiff.
+
+    Near standstill the slip dynamics stiffen as 1/v: linearised about the current state the
+    fastest rate is k = Fn S (r_w²/J_w + r_y²/J_y) / v on the rig (both wheels) and
+    k = Fz S (r²/J + 1/m) / v on the quarter car, with S the road's largest slope |dμ/dλ|.
+    The step h = ts/n is then chosen so that h·k ≤ :data:`STIFF_STEP` (at most
+    :data:`MAX_SUBSTEPS`).  Above a few m/s this is just ``substeps``, so runs there are
+    unchanged.
+    """
+    v = car_speed(plant, y)
+    if v <= 0.0:
+        return substeps
+    if plant.kind == PlantKind.RIG:
+        rig = plant.rig
+        inv_mass = rig.r1 * rig.r1 / rig.J1 + rig.r2 * rig.r2 / rig.J2
+    else:
+        car = plant.car
+        inv_mass = car.r * car.r / car.J + 1.0 / car.m
+    k = abs(fn) * mu_slope * inv_mass / v
+    need = math.ceil(ts * k / STIFF_STEP)
+    return min(max(substeps, need), MAX_SUBSTEPS)
+
+
+@jit_inline
+def kinetic_energy(plant: PlantKernel, w: float, y: float) -> float:
+    """Kinetic energy [J] of the moving parts: both wheels of the rig; wheel and car mass."""
+    if plant.kind == PlantKind.RIG:
+        return 0.5 * (plant.rig.J1 * w * w + plant.rig.J2 * y * y)
+    return 0.5 * (plant.car.J * w * w + plant.car.m * y * y)
+
+
+class Advance(NamedTuple):
+    """What one sample's integration reports: forces at its start, and sign reversals.
+
+    Attributes
+    ----------
+    slip, mu, fn, ft
+        Slip, signed μ, normal and friction force at the state the sample started from.
+    y_reversed
+        An RK4 step ended with y (the car's, or the road wheel's, speed) below zero although
+        the deceleration at the step's start would not have stopped it within the step: the
+        later RK4 stages, evaluated past the true state, drove it through standstill (a car
+        cannot reverse while braking); the step is too large for the forces.
+    w_reversed
+        An RK4 step ended with the braked wheel's speed below zero although the brake
+        could not hold it locked there (the road's torque on the wheel at rest exceeded
+        the brake's, by more than 5 %): the step overshot, no physical lock.
+    """
+
+    slip: float
+    mu: float
+    fn: float
+    ft: float
+    y_reversed: bool
+    w_reversed: bool
+
+
+#: A wheel reaching standstill within a step counts as a physical lock while the road's
+#: torque on the wheel at rest is at most this factor times the brake's holding torque.
+LOCK_MARGIN = 1.05
+
+
 @jit_inline
 def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts: float,
-                  substeps: int) -> tuple[float, float, float, float]:
+                  substeps: int) -> Advance:
     """Advance ``x`` in place over one sample ``ts`` with ``u`` held (zero-order hold).
 
     ``substeps`` classical RK4 steps; wheel speed, y and torque are clipped at zero after
-    each.  Returns slip, μ, normal and friction force at the initial state.  The four stages
-    run through one call site of :func:`plant_deriv` (which numba inlines), which keeps the
-    compiled code, and its compile time, a quarter of four separate calls'.
+    each (a wheel that reaches standstill within a step is locked there; see
+    :class:`Advance` for the checks of that).  The four stages run through one call site of
+    :func:`plant_deriv` (which numba inlines), which keeps the compiled code, and its compile
+    time, a quarter of four separate calls'.
     """
     h = ts / substeps
     w, y, tq, s = x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE]
     tw, ty = x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE]
-    lam0 = mu0 = fn0 = ft0 = 0.0
+    lam0 = mu0 = fn0 = ft0 = ky0 = 0.0
+    y_rev = w_rev = False
     for sub in range(substeps):
         # stage inputs (ws, ys, ts_) and the weighted sums of the stage slopes and inputs
         ws, ys, qs = w, y, tq
@@ -141,6 +217,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
             kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
             if stage == 0:
                 sw, sy, sq, ss, iw, iy = kw, ky, kq, ks, ws, ys
+                ky0 = ky
                 if sub == 0:
                     lam0, mu0, fn0, ft0 = lam, mu, fn, ft
             elif stage == 3:
@@ -153,16 +230,32 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
         # the angles integrate the speeds with the same RK4 weights
         tw += (h / 6.0) * iw
         ty += (h / 6.0) * iy
-        w = max(w + (h / 6.0) * sw, 0.0)
-        y = max(y + (h / 6.0) * sy, 0.0)
+        w_new = w + (h / 6.0) * sw
+        y_new = y + (h / 6.0) * sy
         tq = max(tq + (h / 6.0) * sq, 0.0)
         s = s + (h / 6.0) * ss
+        if y_new < 0.0 < y + h * ky0:
+            y_rev = True
+        y = max(y_new, 0.0)
+        if w_new < 0.0 < w and not w_rev:
+            _, _, _, ft_rest, _ = plant_forces(plant, curve, 0.0, y, tq)
+            w_rev = abs(ft_rest) * wheel_radius(plant) > LOCK_MARGIN * (
+                tq + (plant.rig.M10 if plant.kind == PlantKind.RIG else 0.0)) + 1e-9
+        w = max(w_new, 0.0)
     x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE] = w, y, tq, s
     x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE] = tw, ty
-    return lam0, mu0, fn0, ft0
+    return Advance(lam0, mu0, fn0, ft0, y_rev, w_rev)
 
 
 ActuatorName = Literal["torque", "pwm", "hydraulic"]
+#: Default limit [N m] of the rig's direct-torque input (``actuator = "torque"``).  The paper's
+#: controllers command at most 45 N m in its study; the rig's own DC-motor brake gives at most
+#: b(1) ≈ 9 N m.  Without a limit a command of 1e12 N m is applied as given, and the rig's
+#: self-energising lever (Fn grows with the brake torque) turns it into meganewtons.  Lift it
+#: with any larger ``torque_limit``.
+RIG_TORQUE_LIMIT = 100.0
+#: Default limit [N m] of the quarter car's direct-torque input: the hydraulic brake's.
+CAR_TORQUE_LIMIT = 3000.0
 _RIG_DEFAULT = PARAMETER_SETS["manual"].kernel()
 _CAR_DEFAULT = QUARTER_CAR_SETS["passenger-car"].kernel()
 
@@ -229,9 +322,12 @@ class Plant:
 
     def advance(self, x: Array, u: float, curve: FrictionCurve, ts: float,
                 substeps: int) -> tuple[float, float, float, float]:
-        """Advance over one sample with ``u`` held (see :func:`plant_advance`)."""
-        return plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts),
-                             int(substeps))
+        """Advance over one sample with ``u`` held (see :func:`plant_advance`).
+
+        Returns slip, μ, normal and friction force at the initial state.
+        """
+        a = plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts), int(substeps))
+        return float(a[0]), float(a[1]), float(a[2]), float(a[3])
 
     def describe(self) -> dict[str, object]:
         """Plain-data description for manifests."""
@@ -240,14 +336,18 @@ class Plant:
 
 
 def make_actuator(actuator: ActuatorName | Actuator, torque_limit: float | None,
-                  dc: RigDCMotor | None, hyd_default: Hydraulic) -> Actuator:
-    """The actuator named ``actuator`` with an optional torque limit (checked here once)."""
+                  dc: RigDCMotor | None, hyd_default: Hydraulic,
+                  ideal_limit: float) -> Actuator:
+    """The actuator named ``actuator`` with an optional torque limit (checked here once).
+
+    ``ideal_limit`` is the direct-torque input's limit when ``torque_limit`` is None.
+    """
     if torque_limit is not None and not torque_limit > 0:
         raise ConfigError(f"plant.torque_limit = {torque_limit}: must be > 0 or omitted")
     if isinstance(actuator, Actuator):
         return actuator
     if actuator == "torque":
-        return IdealTorque(torque_limit)
+        return IdealTorque(ideal_limit if torque_limit is None else torque_limit)
     if actuator == "pwm":
         if dc is None:
             raise ConfigError("plant.actuator = 'pwm': only the rig has the PWM DC-motor brake")
@@ -271,8 +371,9 @@ class IntecoRig(Plant):
         ``"torque"`` (ideal torque input, eq. (1)), ``"pwm"`` (the rig's DC motor, input a
         duty in [0, 1]), ``"hydraulic"`` or an :class:`~abslab.plants.actuators.Actuator`.
     torque_limit
-        Torque limit of the ideal or hydraulic actuator [N m]; ``None``: none (ideal) or the
-        hydraulic default.
+        Torque limit of the ideal or hydraulic actuator [N m]; ``None``: the default,
+        :data:`RIG_TORQUE_LIMIT` (100 N m) for the ideal input, 300 N m for the hydraulic
+        brake.
     """
 
     kind = PlantKind.RIG
@@ -288,7 +389,7 @@ class IntecoRig(Plant):
         dc = RigDCMotor(c31=prm.c31, b1=prm.b1, b2=prm.b2, u0=prm.u0)
         self.actuator = make_actuator(actuator, torque_limit, dc,
                                       Hydraulic(time_constant=0.01, rate_limit=2000.0,
-                                                limit=300.0))
+                                                limit=300.0), RIG_TORQUE_LIMIT)
 
     @property
     def r_wheel(self) -> float:  # noqa: D102
@@ -316,7 +417,8 @@ class QuarterCar(Plant):
     actuator
         ``"hydraulic"`` (default), ``"torque"`` or an actuator object.
     torque_limit
-        Torque limit [N m] of the actuator (default: the hydraulic brake's 3,000 N m).
+        Torque limit [N m] of the actuator (default: 3,000 N m, the hydraulic brake's, also
+        for the ideal input).
     """
 
     kind = PlantKind.QUARTER_CAR
@@ -328,7 +430,8 @@ class QuarterCar(Plant):
                  actuator: ActuatorName | Actuator = "hydraulic",
                  torque_limit: float | None = None) -> None:
         self.params = QuarterCarParams.named(params) if isinstance(params, str) else params
-        self.actuator = make_actuator(actuator, torque_limit, None, Hydraulic())
+        self.actuator = make_actuator(actuator, torque_limit, None, Hydraulic(),
+                                      CAR_TORQUE_LIMIT)
 
     @property
     def r_wheel(self) -> float:  # noqa: D102
