@@ -229,11 +229,12 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 def safe_filename(name: str, default: str = "custom") -> str:
     """``name`` as one path component.
 
-    Characters other than letters, digits and ``._-`` become ``_``; leading dots are dropped
-    (so no ``..`` and no hidden files); at most 100 characters.
+    Characters other than letters, digits and ``._-``, and runs of dots, become ``_`` (so no
+    separator and no ``..``); runs of ``_`` are merged and leading or trailing dots and
+    underscores dropped (no hidden files); at most 100 characters.  ``"../../x"`` → ``"x"``.
     """
-    out = _UNSAFE.sub("_", name).lstrip(".")[:100]
-    return out or default
+    out = re.sub(r"_+", "_", re.sub(r"\.\.+", "_", _UNSAFE.sub("_", name))).strip("._")
+    return out[:100] or default
 
 
 def _finite_or_none(o: Any) -> Any:
