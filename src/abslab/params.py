@@ -111,6 +111,18 @@ def _union_tags(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
     return ", ".join(repr(t) for m in cands for t in _tag_of(m))
 
 
+def _dotted(loc: tuple[Any, ...]) -> str:
+    """A field's path: ``a.b[2].c``; a key that is no identifier is quoted (``a.'x y'``)."""
+    out = ""
+    for p in loc:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            name = p if isinstance(p, str) and p.isascii() and p.isidentifier() else repr(p)
+            out += f".{name}" if out else name
+    return out
+
+
 def format_validation_error(
     exc: ValidationError, *, prefix: str = "", model: type[BaseModel] | None = None
 ) -> str:
@@ -118,7 +130,7 @@ def format_validation_error(
     lines = []
     for err in exc.errors():
         loc = tuple(err["loc"])
-        path = ".".join(str(p) for p in ((prefix,) if prefix else ()) + loc)
+        path = _dotted(((prefix,) if prefix else ()) + loc)
         if err["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, loc[:-1]) if model is not None else None
             hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
