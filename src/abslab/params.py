@@ -111,9 +111,9 @@ def _union_tags(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
     return ", ".join(repr(t) for m in cands for t in _tag_of(m))
 
 
-def _dotted(loc: tuple[Any, ...]) -> str:
+def _dotted(loc: tuple[Any, ...], prefix: str = "") -> str:
     """A field's path: ``a.b[2].c``; a key that is no identifier is quoted (``a.'x y'``)."""
-    out = ""
+    out = prefix
     for p in loc:
         if isinstance(p, int):
             out += f"[{p}]"
@@ -130,7 +130,7 @@ def format_validation_error(
     lines = []
     for err in exc.errors():
         loc = tuple(err["loc"])
-        path = _dotted(((prefix,) if prefix else ()) + loc)
+        path = _dotted(loc, prefix)
         if err["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, loc[:-1]) if model is not None else None
             hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -16,7 +16,7 @@ from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.fuzzy import Layout
 from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
 from abslab.plotting import plot_control, plot_phase, plot_slip
-from abslab.result import Result
+from abslab.result import Result, atomic_write, prepare_output_dir, strict_json
 from abslab.scenarios import get_scenario, run_scenario
 from abslab.theorem import theorem_check
 
@@ -210,8 +210,7 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     run (Parquet and CSV) with manifests, ``metrics.json`` and ``report.md`` into ``out``.
     Returns the metrics.
     """
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    d = prepare_output_dir(out)
     say = progress or (lambda _s: None)
     nf_sc = get_scenario("paper")
     plan = {"PID alone": get_scenario("paper-pid"), "neuro-fuzzy": nf_sc}
@@ -242,13 +241,15 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
         ("fig5_phase.png", plot_phase(main, chi)),
         ("fig6_quarter_car_slip.png", plot_slip(qc)),
     ):
-        fig.savefig(d / name, dpi=120)
+        atomic_write(d / name, functools.partial(fig.savefig, dpi=120, format="png"))
         plt.close(fig)
     metrics = evaluate(results, nf_sc)
     rows = claims(metrics)
     payload = {"runs": metrics, "claims": rows}
-    (d / "metrics.json").write_text(json.dumps(payload, indent=2, default=str))
-    (d / "report.md").write_text(report_md(metrics, rows, nf_sc))
+    text = strict_json(payload, indent=2)
+    atomic_write(d / "metrics.json", lambda tmp: tmp.write_text(text))
+    report = report_md(metrics, rows, nf_sc)
+    atomic_write(d / "report.md", lambda tmp: tmp.write_text(report))
     say("")
     say(metrics_table(metrics))
     say("")

@@ -124,7 +124,7 @@ class RigDCMotor(Actuator):
 
     kind: ClassVar[ActuatorKind] = ActuatorKind.DC_MOTOR
     c31: float = Field(20.37, gt=0, description="brake-actuator bandwidth [1/s]")
-    b1: float = Field(15.24, description="brake-actuator gain [N m]")
+    b1: float = Field(15.24, gt=0, description="brake-actuator gain [N m]")
     b2: float = Field(-6.21, description="brake-actuator offset [N m]")
     u0: float = Field(0.415, ge=0, lt=1, description="brake-actuator dead zone [-]")
 
