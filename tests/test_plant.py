@@ -99,7 +99,7 @@ def test_free_run_down_matches_analytic_solution():
     x = np.array([150.0, 120.0, 0.0, 0.0, 0.0, 0.0])
     h, n = 1e-3, 5000
     for _ in range(n // 10):  # 10 RK4 sub-steps per call, as the simulator does per sample
-        plant_advance(plant.kernel, zero.kernel(), x, 0.0, 10 * h, 10)
+        plant_advance(plant.kernel, zero.kernel(), x, 0.0, 10 * h, 10, 0.0)
     t = h * n
     prm = plant.params
     for w0, d, m0, j, got in ((150.0, prm.d1, prm.M10, prm.J1, x[0]),

@@ -47,8 +47,6 @@ from abslab.plants.core import (
     car_speed,
     kinetic_energy,
     plant_advance,
-    plant_forces,
-    stable_substeps,
     wheel_radius,
 )
 from abslab.plants.inteco import slip_and_sign
@@ -242,12 +240,9 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     rows[row, _P.V_CAR] = car_speed(plant, x[_X.Y])
     rows[row, _P.V_WHEEL] = wheel_radius(plant) * x[_X.WHEEL]
     curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
-    w0, y0 = x[_X.WHEEL], x[_X.Y]
-    fn_start = plant_forces(plant, curve, w0, y0, x[_X.TORQUE])[2]
-    n_sub = stable_substeps(plant, road.mu_slope[seg], y0, fn_start, timing.Ts,
-                            timing.substeps)
-    energy0 = kinetic_energy(plant, w0, y0)
-    lam, mu, fn, ft, y_rev, w_rev = plant_advance(plant, curve, x, ua, timing.Ts, n_sub)
+    energy0 = kinetic_energy(plant, x[_X.WHEEL], x[_X.Y])
+    lam, mu, fn, ft, y_rev, w_rev = plant_advance(plant, curve, x, ua, timing.Ts,
+                                                  timing.substeps, road.mu_slope[seg])
     rows[row, _P.SLIP], rows[row, _P.SLIP_REF], rows[row, _P.MU] = lam, ref, mu
     rows[row, _P.FN], rows[row, _P.FT] = fn, ft
     rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua

@@ -189,21 +189,25 @@ LOCK_MARGIN = 1.05
 
 @jit_inline
 def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts: float,
-                  substeps: int) -> Advance:
+                  substeps: int, mu_slope: float) -> Advance:
     """Advance ``x`` in place over one sample ``ts`` with ``u`` held (zero-order hold).
 
-    ``substeps`` classical RK4 steps; wheel speed, y and torque are clipped at zero after
-    each (a wheel that reaches standstill within a step is locked there; see
-    :class:`Advance` for the checks of that).  The four stages run through one call site of
-    :func:`plant_deriv` (which numba inlines), which keeps the compiled code, and its compile
-    time, a quarter of four separate calls'.
+    Classical RK4 steps, ``substeps`` of them or more where the slip dynamics are stiff: the
+    first stage's forces give :func:`stable_substeps` its normal force, with ``mu_slope``
+    the road's largest |dμ/dλ| (0: exactly ``substeps``).  Wheel speed, y and torque are
+    clipped at zero after each step (a wheel that reaches standstill within a step is locked
+    there; see :class:`Advance` for the checks of that).  The four stages run through one
+    call site of :func:`plant_deriv` (which numba inlines), which keeps the compiled code,
+    and its compile time, a quarter of four separate calls'.
     """
-    h = ts / substeps
+    n = substeps
+    h = ts / n
     w, y, tq, s = x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE]
     tw, ty = x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE]
     lam0 = mu0 = fn0 = ft0 = ky0 = 0.0
     y_rev = w_rev = False
-    for sub in range(substeps):
+    sub = 0
+    while sub < n:
         # stage inputs (ws, ys, ts_) and the weighted sums of the stage slopes and inputs
         ws, ys, qs = w, y, tq
         kw = ky = kq = ks = 0.0
@@ -216,10 +220,12 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
                 ws, ys, qs = w + h * kw, y + h * ky, tq + h * kq
             kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
             if stage == 0:
+                if sub == 0:  # the sample's start: its forces, and from them the step
+                    lam0, mu0, fn0, ft0 = lam, mu, fn, ft
+                    n = stable_substeps(plant, mu_slope, y, fn, ts, substeps)
+                    h = ts / n
                 sw, sy, sq, ss, iw, iy = kw, ky, kq, ks, ws, ys
                 ky0 = ky
-                if sub == 0:
-                    lam0, mu0, fn0, ft0 = lam, mu, fn, ft
             elif stage == 3:
                 sw, sy, sq, ss = sw + kw, sy + ky, sq + kq, ss + ks
                 iw, iy = iw + ws, iy + ys
@@ -242,6 +248,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
             w_rev = abs(ft_rest) * wheel_radius(plant) > LOCK_MARGIN * (
                 tq + (plant.rig.M10 if plant.kind == PlantKind.RIG else 0.0)) + 1e-9
         w = max(w_new, 0.0)
+        sub += 1
     x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE] = w, y, tq, s
     x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE] = tw, ty
     return Advance(lam0, mu0, fn0, ft0, y_rev, w_rev)
@@ -321,12 +328,16 @@ class Plant:
         return np.array([*d[:4], x[_X.WHEEL], x[_X.Y]])
 
     def advance(self, x: Array, u: float, curve: FrictionCurve, ts: float,
-                substeps: int) -> tuple[float, float, float, float]:
+                substeps: int, *, adaptive: bool = False) -> tuple[float, float, float, float]:
         """Advance over one sample with ``u`` held (see :func:`plant_advance`).
 
-        Returns slip, μ, normal and friction force at the initial state.
+        ``adaptive``: add sub-steps where the slip dynamics are stiff, as the simulator does;
+        else exactly ``substeps``.  Returns slip, μ, normal and friction force at the
+        initial state.
         """
-        a = plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts), int(substeps))
+        slope = curve.max_slope if adaptive else 0.0
+        a = plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts), int(substeps),
+                          slope)
         return float(a[0]), float(a[1]), float(a[2]), float(a[3])
 
     def describe(self) -> dict[str, object]:
