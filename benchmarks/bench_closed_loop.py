@@ -182,7 +182,8 @@ def _variants(n: int) -> list[Scenario]:
     scs = []
     for i in range(n):
         d = json.loads(json.dumps(base))
-        set_dotted(d, "initial.speed", 15.0 + 10.0 * (i % 97) / 97)
+        # every run distinct: the batch runs equal scenarios (same content key) only once
+        set_dotted(d, "initial.speed", 15.0 + 10.0 * i / n)
         set_dotted(d, "controller.network.learning.alpha", 5.0 + (i % 7))
         if i % 2:
             d["controller"] = {"kind": "pid"}

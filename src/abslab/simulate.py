@@ -3,8 +3,12 @@
 At each sampling instant t_k = k Ts the simulator (1) looks up the road segment in force at
 t_k (by time or by travelled distance), (2) stops if the car's rim speed is below ``v_stop``
 or t_k has reached ``t_max``, (3) hands the controller a :class:`Measurement`, (4) holds its
-command over [t_k, t_k + Ts) and integrates the plant there by ``substeps`` fixed RK4 steps
-with the surface of step (1).  Wheel speeds are clipped at 0 after each RK4 step.
+command over [t_k, t_k + Ts) and integrates the plant there by RK4 with the surface of step
+(1): ``substeps`` steps, more where the slip dynamics are stiff (near standstill, see
+:func:`~abslab.plants.core.stable_substeps`).  Wheel speeds are clipped at 0 after each RK4
+step.  (5) checks that the sample is plausible (the kinetic energy did not rise, no speed
+changed sign within a step beyond a physical lock), else the run fails with its reason and
+the samples up to that one kept (docs/robustness.md).
 
 Compiled controllers run inside one compiled loop (:func:`run_loop`, specialised by numba for
 the controller's spec type); any other controller is stepped from Python by
@@ -15,6 +19,8 @@ signal.
 
 Every run accumulates its metrics while it runs (:data:`AccSlot`, per road segment); with
 ``trace=False`` nothing else is written per sample, which is the batch runner's default.
+Traces and sensor noise are held in blocks of :data:`BLOCK` samples, so memory follows the
+samples a run takes, not its horizon.
 """
 
 from __future__ import annotations

@@ -100,10 +100,12 @@ def wheel_radius(plant: PlantKernel) -> float:
 
 @jit_inline
 def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: float,
-                torque: float) -> tuple[float, float, float, float, float, float, float, float]:
+                torque: float) -> tuple[float, float, float, float, float, float, float, float,
+                                        bool]:
     """(ω', y', T', s') of either plant with its actuator under the held command ``u``.
 
-    Followed by the slip, signed μ, normal force and friction force at this state.
+    Followed by the slip, signed μ, normal force and friction force at this state, and
+    whether the brake holds the wheel locked here (only possible at ω ≤ 0).
     """
     if plant.kind == PlantKind.RIG:
         lam, mu, fn, ft, stuck = rig_forces(plant.rig, curve, w, y, torque)
@@ -111,7 +113,7 @@ def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: f
     else:
         lam, mu, fn, ft, stuck = qc_forces(plant.car, curve, w, y, torque)
         dw, dy, ds = qc_deriv(plant.car, w, y, torque, ft, stuck)
-    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
+    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft, stuck
 
 
 #: The stiffness step product h·k at which :func:`stable_substeps` adds RK4 sub-steps.  RK4
@@ -170,8 +172,9 @@ class Advance(NamedTuple):
         cannot reverse while braking); the step is too large for the forces.
     w_reversed
         An RK4 step ended with the braked wheel's speed below zero although the brake
-        could not hold it locked there (the road's torque on the wheel at rest exceeded
-        the brake's, by more than 5 %): the step overshot, no physical lock.
+        could not hold it locked there (a stage at the wheel's standstill found the road's
+        torque above the brake's), or no stage reached standstill at all: the step
+        overshot, no physical lock.
     """
 
     slip: float
@@ -180,11 +183,6 @@ class Advance(NamedTuple):
     ft: float
     y_reversed: bool
     w_reversed: bool
-
-
-#: A wheel reaching standstill within a step counts as a physical lock while the road's
-#: torque on the wheel at rest is at most this factor times the brake's holding torque.
-LOCK_MARGIN = 1.05
 
 
 @jit_inline
@@ -210,6 +208,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
     while sub < n:
         # stage inputs (ws, ys, ts_) and the weighted sums of the stage slopes and inputs
         ws, ys, qs = w, y, tq
+        at_rest, held = False, True
         kw = ky = kq = ks = 0.0
         sw = sy = sq = ss = 0.0
         iw = iy = 0.0
@@ -218,7 +217,10 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
                 ws, ys, qs = w + 0.5 * h * kw, y + 0.5 * h * ky, tq + 0.5 * h * kq
             elif stage == 3:
                 ws, ys, qs = w + h * kw, y + h * ky, tq + h * kq
-            kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
+            kw, ky, kq, ks, lam, mu, fn, ft, stuck = plant_deriv(plant, curve, u, ws, ys, qs)
+            if ws <= 0.0:  # a stage at the wheel's standstill: can the brake hold it there?
+                at_rest = True
+                held = held and stuck
             if stage == 0:
                 if sub == 0:  # the sample's start: its forces, and from them the step
                     lam0, mu0, fn0, ft0 = lam, mu, fn, ft
@@ -243,10 +245,8 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
         if y_new < 0.0 < y + h * ky0:
             y_rev = True
         y = max(y_new, 0.0)
-        if w_new < 0.0 < w and not w_rev:
-            _, _, _, ft_rest, _ = plant_forces(plant, curve, 0.0, y, tq)
-            w_rev = abs(ft_rest) * wheel_radius(plant) > LOCK_MARGIN * (
-                tq + (plant.rig.M10 if plant.kind == PlantKind.RIG else 0.0)) + 1e-9
+        if w_new < 0.0 < w and not (at_rest and held):
+            w_rev = True
         w = max(w_new, 0.0)
         sub += 1
     x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE] = w, y, tq, s
