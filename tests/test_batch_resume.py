@@ -17,6 +17,7 @@ import pytest
 
 from abslab.batch import read_rows, scenario_key, simulate_batch
 from abslab.config import scenario_from_dict, set_dotted
+from abslab.errors import ConfigError
 from abslab.scenarios import builtin_dict
 
 
@@ -40,6 +41,11 @@ def test_every_item_of_any_type_gives_a_row():
     assert "no-such-scenario" in br.rows[3]["reason"]
     assert "sim.Ts = -1.0" in br.rows[5]["reason"]
     assert br.rows[1]["name"] == "<int>" and br.rows[0]["name"] == "paper"
+    for bad in ({"workers": 0}, {"chunksize": -1}, {"decimate": 1.5}, {"mode": "all"}):
+        with pytest.raises(ConfigError, match=f"{next(iter(bad))} = "):
+            simulate_batch(items, **bad)
+    with pytest.raises(ConfigError, match="a list of scenarios"):
+        simulate_batch("paper")
 
 
 def test_the_key_is_the_content_of_the_validated_scenario():

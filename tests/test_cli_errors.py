@@ -141,3 +141,23 @@ def test_friction_out_a_folder_writes_inside_it(capsys, tmp_path):
     assert code == 0 and (tmp_path / "figs" / "friction.png").is_file()
     assert f"wrote {tmp_path / 'figs' / 'friction.png'}" in out
     assert not (tmp_path / "figs.png").exists()
+
+
+def test_filesystem_errors_while_writing_are_one_line(capsys, tmp_path, monkeypatch):
+    # what a read-only filesystem or a full disk does, also where the tests run as root
+    import errno
+
+    from abslab import result
+
+    monkeypatch.setattr(result.os, "access", lambda *_a: False)
+    code, _, err = run(capsys, "simulate", "paper", "--out", str(tmp_path / "ro"))
+    assert code == 2 and "ro: not writable" in one_line_error(err)
+    monkeypatch.undo()
+
+    def full_disk(self, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "d" / "x.csv"))
+
+    monkeypatch.setattr(result.Result, "save", full_disk)
+    code, _, err = run(capsys, "simulate", "paper", "--set", "sim.t_max=0.05", "--out",
+                       str(tmp_path / "d"))
+    assert code == 2 and "x.csv: No space left on device" in one_line_error(err)
