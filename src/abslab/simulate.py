@@ -124,7 +124,7 @@ class SimConfig(ParamModel):
     def _budget(self) -> SimConfig:
         n = math.floor(self.t_max / self.Ts + 1e-9)
         if n > MAX_SAMPLES:
-            need = n * (N_PLANT_SIGNALS + 32) * 8
+            need = n * (N_PLANT_SIGNALS + 32) * 8  # plant and ~32 controller signals
             raise ValueError(
                 f"t_max = {self.t_max}: {n:.3g} samples at Ts = {self.Ts}, above the limit "
                 f"of {MAX_SAMPLES:,} samples per run (recording them all would need about "
