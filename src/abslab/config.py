@@ -97,11 +97,13 @@ class RoadConfig(ParamModel):
     by: Literal["time", "distance"] = "time"
     segments: list[SegmentConfig] = Field(min_length=1)
     slip_ref: float | None = Field(None, gt=0, lt=1)
+    mu_scale: float = Field(1.0, gt=0, le=3, description="every surface's μ times this")
 
     def profile(self) -> RoadProfile:
         """The road profile (validates surfaces, starts and that each has a peak to track)."""
         return RoadProfile(tuple(s.surface for s in self.segments),
-                           tuple(s.start for s in self.segments), self.by, self.slip_ref)
+                           tuple(s.start for s in self.segments), self.by, self.slip_ref,
+                           self.mu_scale)
 
 
 class Scenario(ParamModel):

@@ -163,6 +163,8 @@ class FrictionCurve(BaseModel):
 
     kind: ClassVar[CurveKind]
     fields: ClassVar[tuple[str, ...]]
+    #: The parameters μ is proportional to (:meth:`scaled` multiplies them).
+    amplitude_fields: ClassVar[tuple[str, ...]]
 
     @property
     def params(self) -> NDArray[np.float64]:
@@ -185,6 +187,19 @@ class FrictionCurve(BaseModel):
     def kernel(self) -> CurveKernel:
         """The curve for the compiled core."""
         return CurveKernel(int(self.kind), _as_params(self.params))
+
+    def scaled(self, factor: float) -> FrictionCurve:
+        """The curve with μ multiplied by ``factor`` (> 0).
+
+        The same shape and peak slip λ*, and μ* times ``factor``: a road's grip perturbed,
+        e.g. in a study.
+        """
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"mu_scale = {factor!r}: must be a finite number > 0")
+        if factor == 1.0:
+            return self
+        return self.model_copy(update={f: getattr(self, f) * factor
+                                       for f in self.amplitude_fields})
 
     @cached_property
     def max_slope(self) -> float:
@@ -237,6 +252,7 @@ class RigCurve(FrictionCurve):
 
     kind: ClassVar[CurveKind] = CurveKind.RIG
     fields: ClassVar[tuple[str, ...]] = RIG_FIELDS
+    amplitude_fields: ClassVar[tuple[str, ...]] = ("w1", "w2", "w3", "w4")
     w1: float = Field(-0.04240011450454, description="linear coefficient [-]")
     w2: float = Field(0.00000000029375, description="quadratic coefficient [-]")
     w3: float = Field(0.03508217905067, description="cubic coefficient [-]")
@@ -255,6 +271,7 @@ class Burckhardt(FrictionCurve):
 
     kind: ClassVar[CurveKind] = CurveKind.BURCKHARDT
     fields: ClassVar[tuple[str, ...]] = BURCKHARDT_FIELDS
+    amplitude_fields: ClassVar[tuple[str, ...]] = ("c1", "c3")
     c1: float = Field(gt=0, description="saturation level [-]")
     c2: float = Field(gt=0, description="initial-slope shape factor [-]")
     c3: float = Field(ge=0, description="post-peak linear decrease [-]")
@@ -270,6 +287,7 @@ class MagicFormula(FrictionCurve):
 
     kind: ClassVar[CurveKind] = CurveKind.MAGIC
     fields: ClassVar[tuple[str, ...]] = MAGIC_FIELDS
+    amplitude_fields: ClassVar[tuple[str, ...]] = ("D",)
     B: float = Field(gt=0, description="stiffness factor [-]")
     C: float = Field(gt=0, lt=4, description="shape factor [-]")
     D: float = Field(gt=0, description="peak value [-]")

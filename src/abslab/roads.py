@@ -9,6 +9,7 @@ choice is a one-line edit of :data:`PAPER_SURFACES`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -136,12 +137,15 @@ class RoadProfile:
     slip_ref
         A fixed reference slip in (0, 1); ``None`` makes the reference follow the current
         surface's peak slip λ*.
+    mu_scale
+        Every surface's μ multiplied by this (> 0); the peak slips are unchanged.
     """
 
     names: tuple[str, ...]
     starts: tuple[float, ...]
     by: Literal["time", "distance"] = "time"
     slip_ref: float | None = None
+    mu_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if len(self.names) == 0 or len(self.names) != len(self.starts):
@@ -161,6 +165,8 @@ class RoadProfile:
             raise ConfigError(f"road.by = {self.by!r}: must be 'time' or 'distance'")
         if self.slip_ref is not None and not 0.0 < self.slip_ref < 1.0:
             raise ConfigError(f"road.slip_ref = {self.slip_ref}: must lie in (0, 1)")
+        if not (math.isfinite(self.mu_scale) and self.mu_scale > 0):
+            raise ConfigError(f"road.mu_scale = {self.mu_scale}: must be a finite number > 0")
         for k, n in enumerate(self.names):
             s = get_surface(n)
             if self.slip_ref is None:
@@ -178,8 +184,12 @@ class RoadProfile:
 
     @property
     def surfaces(self) -> tuple[Surface, ...]:
-        """The surfaces of the segments."""
-        return tuple(get_surface(n) for n in self.names)
+        """The surfaces of the segments (their curves scaled by ``mu_scale``)."""
+        out = tuple(get_surface(n) for n in self.names)
+        if self.mu_scale == 1.0:
+            return out
+        return tuple(Surface(s.name, s.curve.scaled(self.mu_scale), s.source,
+                             f"{s.description} (μ × {self.mu_scale:g})") for s in out)
 
     @property
     def references(self) -> tuple[float, ...]:

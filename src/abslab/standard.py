@@ -64,6 +64,23 @@ def standard_tests() -> dict[str, dict[str, Any]]:
     return tests
 
 
+def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
+    """A copy of a scenario dict, on ``plant_kind`` if given and different.
+
+    The rig takes the road with torque input (limit 300 N m) on the Simulink parameter set;
+    the quarter car with its hydraulic brake.
+    """
+    d = copy.deepcopy(test)
+    d.setdefault("plant", {})
+    current = d["plant"].get("kind", "inteco")
+    d["plant"].setdefault("kind", current)
+    if plant_kind is not None and plant_kind != current:
+        d["plant"] = ({"kind": "inteco", "params": "simulink", "actuator": "torque",
+                       "torque_limit": 300.0} if plant_kind == "inteco"
+                      else {"kind": "quarter_car", "actuator": "hydraulic"})
+    return d
+
+
 def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None
                     ) -> Scenario:
     """A test (scenario dict) with a preset controller, as a validated scenario.
@@ -71,11 +88,7 @@ def with_controller(test: dict[str, Any], controller: str, plant_kind: str | Non
     ``plant_kind`` replaces the plant (``"inteco"`` runs the same road on the rig with torque
     input and the rig's own presets).
     """
-    d = copy.deepcopy(test)
-    if plant_kind is not None and plant_kind != d["plant"]["kind"]:
-        d["plant"] = ({"kind": "inteco", "params": "simulink", "actuator": "torque",
-                       "torque_limit": 300.0} if plant_kind == "inteco"
-                      else {"kind": "quarter_car", "actuator": "hydraulic"})
+    d = on_plant(test, plant_kind)
     presets = PRESETS[d["plant"]["kind"]]
     if controller not in presets:
         raise ValueError(
