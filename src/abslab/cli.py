@@ -185,6 +185,51 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _needs_study_extra() -> None:
+    import importlib.util
+
+    missing = [m for m in ("distributed", "optuna") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise AbslabError(f"this command needs {' and '.join(missing)}: pip install "
+                          "'abslab[study]'")
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """Run a study file on the distributed engine and write its dataset and summaries."""
+    _needs_study_extra()
+    from abslab.result import safe_filename
+    from abslab.study import load_study, run_study
+
+    st = load_study(args.study)
+    out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
+    df = run_study(st, out, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
+                   progress=not args.no_progress)
+    bad = int((~df["status"].isin(["terminated", "truncated"])).sum())
+    print((out / "summary.md").read_text().split("### lockup_time")[0])
+    print(f"{len(df)} runs ({bad} did not complete); wrote rows/, runs.parquet, summary.md, "
+          f"summary.csv, sensitivity.csv and box plots to {out}/")
+    return 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Tune every controller with the same budget, then compare them on held-out tests."""
+    _needs_study_extra()
+    from abslab.tune import TuneConfig, tune
+
+    fields: dict[str, Any] = {"seed": args.seed, "trials": args.trials,
+                              "sampler": args.sampler, "holdout_draws": args.holdout_draws}
+    if args.controllers:
+        fields["controllers"] = args.controllers
+    if args.train:
+        fields["train"] = args.train
+    if args.holdout:
+        fields["holdout"] = args.holdout
+    tune(TuneConfig(**fields), args.out, scheduler=args.scheduler, workers=args.workers,
+         progress=not args.no_progress)
+    print(f"wrote tuned.toml, trials.csv, tuning.md and holdout/ to {args.out}/")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``abslab`` command."""
     p = _Parser(
@@ -251,6 +296,45 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="abslab-compare", help="output directory")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("study", help="a Monte-Carlo or grid study on the distributed engine",
+                       description="Run a study file (bases x controllers x factors, see "
+                                   "docs/study.md) on Dask: a LocalCluster on this machine, "
+                                   "or --scheduler. Finished runs are kept in a Parquet "
+                                   "dataset; running it again resumes.")
+    s.add_argument("study", help="study TOML file")
+    s.add_argument("--out", help="output directory (default studies/NAME)")
+    s.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use this Dask scheduler (tcp://host:8786) instead of a local cluster")
+    s.add_argument("--workers", type=_positive_int, default=None,
+                   help="local cluster worker processes, >= 1 (default: all cores)")
+    s.add_argument("--chunk", type=_positive_int, default=None,
+                   help="runs per task (default: automatic)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("tune", help="equal-budget tuning of every controller, then held out",
+                       description="Tune each controller's gains with Optuna, the same number "
+                                   "of evaluations each, on training tests (quarter car, "
+                                   "hydraulic brake, noisy sensors); write tuned.toml; compare "
+                                   "tuned and preset controllers on held-out tests with "
+                                   "perturbed cars (docs/study.md).")
+    s.add_argument("--out", default="abslab-tune", help="output directory")
+    s.add_argument("--controllers", nargs="+", metavar="NAME",
+                   help="controllers to tune (default: pid neurofuzzy smc bang_bang)")
+    s.add_argument("--trials", type=_positive_int, default=40,
+                   help="evaluations per controller (default 40)")
+    s.add_argument("--sampler", choices=["tpe", "cmaes"], default="tpe")
+    s.add_argument("--seed", type=_nonnegative_int, default=0)
+    s.add_argument("--train", nargs="+", metavar="TEST", help="training tests")
+    s.add_argument("--holdout", nargs="+", metavar="TEST", help="held-out tests")
+    s.add_argument("--holdout-draws", type=_positive_int, default=20,
+                   help="perturbed cars per held-out test (default 20)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")
+    s.add_argument("--workers", type=_positive_int, default=None,
+                   help="local cluster worker processes (default: all cores)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_tune)
 
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "

@@ -5,6 +5,7 @@ A study file (TOML) names
 - ``bases``: built-in scenarios, standard tests or scenario TOML files;
 - ``controllers``: preset names (``abslab scenarios`` lists them; ``presets = "tuned.toml"``
   adds tuned ones, see :mod:`abslab.tune`); empty keeps each base's own controller;
+- ``fixed``: fields set to one value in every run (``"sensors.delay" = 1``);
 - ``factors``: any scenario field by dotted path (``plant.overrides.m``,
   ``road.segments[1].start``, ``road.mu_scale``, ``sensors.wheel_noise``,
   ``plant.hydraulic.time_constant``, ``initial.speed``...), each a grid of ``values`` or a
@@ -130,6 +131,8 @@ class StudyConfig(ParamModel):
     plant: Literal["quarter_car", "inteco"] | None = Field(
         None, description="run the bases on this plant (presets of that plant)")
     presets: str | None = Field(None, description="TOML file of extra (tuned) presets")
+    fixed: dict[str, Scalar | dict[str, Any] | list[Any]] = Field(
+        default_factory=dict, description="dotted field -> value, set in every run")
     factors: list[Factor] = Field(default_factory=list)
     max_runs: int = Field(1_000_000, ge=1, description="refuse studies larger than this")
 
@@ -265,6 +268,11 @@ def expand(st: StudyConfig) -> list[Run]:
             else:
                 d0 = on_plant(base, st.plant)
             d0["name"] = str(base.get("name", Path(base_name).stem))
+            for field, value in st.fixed.items():
+                try:
+                    _set_path(d0, field, copy.deepcopy(value))
+                except ConfigError as exc:
+                    raise ConfigError(f"study.fixed.{field}: {exc}") from None
             for gi, gvals in enumerate(grids):
                 for j in range(st.draws):
                     d = copy.deepcopy(d0)
