@@ -17,10 +17,10 @@ from scipy import stats
 pytest.importorskip("distributed")
 pytest.importorskip("optuna")
 
-from abslab.batch import simulate_batch  # noqa: E402
-from abslab.engine import read_dataset  # noqa: E402
-from abslab.errors import ConfigError  # noqa: E402
-from abslab.study import (  # noqa: E402
+from abslab.batch import simulate_batch
+from abslab.engine import read_dataset
+from abslab.errors import ConfigError
+from abslab.study import (
     Factor,
     StudyConfig,
     expand,
@@ -167,7 +167,7 @@ class Cluster:
         dask = str(Path(sys.executable).parent / "dask")
         self.port = _free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
-        log = open(tmp / "cluster.log", "w")  # noqa: SIM115 - closed in stop()
+        log = open(tmp / "cluster.log", "w")
         self.log = log
         self.scheduler = subprocess.Popen(
             [dask, "scheduler", "--host", "127.0.0.1", "--port", str(self.port),
