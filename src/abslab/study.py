@@ -46,6 +46,7 @@ import functools
 import itertools
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
@@ -426,12 +427,15 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     in the dataset are not run again.  Returns this study's rows.
     """
     st = load_study(study) if isinstance(study, str | Path) else study
-    runs = expand(st)
     d = prepare_output_dir(out if out is not None else Path("studies") / safe_filename(st.name))
     cfg = strict_json(st.model_dump(mode="json"), indent=2)
     atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
-    with Engine(scheduler, workers) as eng:
-        eng.run(runs, d / "rows", chunk=chunk, progress=progress)
+    # validate every run while the cluster starts (a bad study still fails before any run)
+    with ThreadPoolExecutor(1) as pool:
+        planned = pool.submit(expand, st)
+        with Engine(scheduler, workers) as eng:
+            runs = planned.result()
+            eng.run(runs, d / "rows", chunk=chunk, progress=progress)
     df = read_dataset(d / "rows")
     keys = [r.key for r in runs]
     df = df.set_index("key").loc[list(dict.fromkeys(keys))].reset_index()
