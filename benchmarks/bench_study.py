@@ -13,7 +13,7 @@ is distinct) go through
 - the scheduler's cost per task: M tiny runs (two samples each) as M one-run tasks, against
   the same runs in this process.
 
-Prints the figures and writes them to benchmarks/results/study_<date>.json.
+Prints the figures and writes them to benchmarks/results/study_<date>_runs<N>.json.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def main() -> None:
         "rows_equal_batch": same,
     }
     print(json.dumps(report, indent=2))
-    dest = HERE / "results" / f"study_{datetime.now(UTC).date()}.json"
+    dest = HERE / "results" / f"study_{datetime.now(UTC).date()}_runs{n}.json"
     dest.parent.mkdir(exist_ok=True)
     dest.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {dest}")

@@ -75,6 +75,20 @@ def test_a_wheel_that_overshoots_standstill_fails_the_run():
     assert r.n_samples > 0 and all(np.isfinite(v).all() for v in r.signals.values())
 
 
+@pytest.mark.parametrize(("m", "mu_scale", "seed"), [(532.0338751425788, 0.9232076542143529, 29),
+                                                     (519.2515873406672, 1.0156541353698447, 69)])
+def test_a_wheel_hovering_at_the_lock_threshold_is_no_overshoot(m, mu_scale, seed):
+    # found by a study: a noisy PID on ice holds the brake within a few per cent of the
+    # road's torque at standstill, and the wheel touches zero without the brake quite
+    # holding it; a check without LOCK_MARGIN failed these runs at 17-20 s
+    d = builtin_dict("mujump-high-low")
+    for k, v in {"plant.overrides.m": m, "road.mu_scale": mu_scale, "seed": seed,
+                 "sensors.wheel_noise": 0.3}.items():
+        set_dotted(d, k, v)
+    r = run_scenario(scenario_from_dict(d), trace=False)
+    assert r.status == "terminated", r.reason
+
+
 @pytest.mark.parametrize("name", ["paper", "paper-pid", "paper-quarter-car", "relay-demo"])
 def test_the_kinetic_energy_never_rises_in_a_normal_run(name):
     sc = scenario(name)

@@ -264,9 +264,13 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
     atomic_write(hdir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
     summarise(df, holdout, hdir)
     table = _holdout_table(df)
-    md = _report(cfg, best, tuned, table)
+    pairs = [(a, b) for a, b in (("neurofuzzy_tuned", "pid_tuned"), ("neurofuzzy", "pid"))
+             if {a, b} <= set(df["controller"])]
+    paired = pd.DataFrame([paired_difference(df, a, b) for a, b in pairs])
+    md = _report(cfg, best, tuned, table, paired)
     atomic_write(d / "tuning.md", lambda tmp: tmp.write_text(md))
-    summary = {"best": best, "tuned": tuned, "holdout": table.to_dict(orient="records")}
+    summary = {"best": best, "tuned": tuned, "holdout": table.to_dict(orient="records"),
+               "paired": paired.to_dict(orient="records")}
     text = strict_json(summary, indent=2)
     atomic_write(d / "tuning.json", lambda tmp: tmp.write_text(text))
     say(md)
@@ -322,6 +326,24 @@ def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
     )
 
 
+def paired_difference(df: pd.DataFrame, a: str, b: str) -> dict[str, Any]:
+    """Controller ``a`` against ``b`` on the same held-out cars (the draws are common).
+
+    The relative stopping-distance difference (d_a − d_b)/d_b per test and car: its mean
+    with a 95 % interval (normal approximation), and the share of cars on which ``a`` stops
+    shorter.
+    """
+    key = ["base", "draw"]
+    da = df[df["controller"] == a].set_index(key)["stop_distance"]
+    db = df[df["controller"] == b].set_index(key)["stop_distance"]
+    rel = ((da - db) / db).dropna()
+    n = len(rel)
+    half = 1.96 * float(rel.std(ddof=1)) / math.sqrt(n) if n > 1 else math.nan
+    return {"a": a, "b": b, "cars": n, "mean_rel_diff": float(rel.mean()),
+            "ci95_low": float(rel.mean()) - half, "ci95_high": float(rel.mean()) + half,
+            "a_shorter_share": float((rel < 0).mean()) if n else math.nan}
+
+
 def _holdout_table(df: pd.DataFrame) -> pd.DataFrame:
     g = df.groupby("controller", sort=False)
     table = pd.DataFrame({
@@ -337,7 +359,8 @@ def _holdout_table(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
-            tuned: dict[str, dict[str, Any]], table: pd.DataFrame) -> str:
+            tuned: dict[str, dict[str, Any]], table: pd.DataFrame,
+            paired: pd.DataFrame) -> str:
     lines = ["# Equal-budget tuning", "",
              f"{cfg.trials} evaluations per controller ({cfg.sampler}, seed {cfg.seed}), each "
              f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on the quarter car "
@@ -353,6 +376,13 @@ def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
                      f"{r['d_over_ideal_mean']:.4f} | {r['d_over_ideal_p95']:.4f} | "
                      f"{r['lockup_time_mean']:.4f} | {r['chatter_mean']:.2f} | "
                      f"{r['not_stopped']} |")
+    if len(paired):
+        lines += ["", "Paired on the same held-out cars, stopping distance of a relative to b:",
+                  "", "| a | b | cars | mean (d_a − d_b)/d_b | 95 % interval | a shorter on |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {r['a']} | {r['b']} | {r['cars']} | {100 * r['mean_rel_diff']:+.2f} % | "
+                  f"[{100 * r['ci95_low']:+.2f}, {100 * r['ci95_high']:+.2f}] % | "
+                  f"{100 * r['a_shorter_share']:.0f} % of cars |" for _, r in paired.iterrows()]
     lines += ["", "Tuned gains (tuned.toml):", ""]
     lines += [f"- {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in _flat(t).items()
                                      if isinstance(v, float)) for n, t in tuned.items()]

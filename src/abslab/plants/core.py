@@ -100,12 +100,10 @@ def wheel_radius(plant: PlantKernel) -> float:
 
 @jit_inline
 def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: float,
-                torque: float) -> tuple[float, float, float, float, float, float, float, float,
-                                        bool]:
+                torque: float) -> tuple[float, float, float, float, float, float, float, float]:
     """(ω', y', T', s') of either plant with its actuator under the held command ``u``.
 
-    Followed by the slip, signed μ, normal force and friction force at this state, and
-    whether the brake holds the wheel locked here (only possible at ω ≤ 0).
+    Followed by the slip, signed μ, normal force and friction force at this state.
     """
     if plant.kind == PlantKind.RIG:
         lam, mu, fn, ft, stuck = rig_forces(plant.rig, curve, w, y, torque)
@@ -113,7 +111,7 @@ def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: f
     else:
         lam, mu, fn, ft, stuck = qc_forces(plant.car, curve, w, y, torque)
         dw, dy, ds = qc_deriv(plant.car, w, y, torque, ft, stuck)
-    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft, stuck
+    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
 
 
 #: The stiffness step product h·k at which :func:`stable_substeps` adds RK4 sub-steps.  RK4
@@ -158,6 +156,13 @@ def kinetic_energy(plant: PlantKernel, w: float, y: float) -> float:
     return 0.5 * (plant.car.J * w * w + plant.car.m * y * y)
 
 
+#: A wheel reaching standstill within an RK4 step is a physical lock unless the road's torque
+#: on it at rest exceeds the brake's by more than this factor (:class:`Advance`).  The margin
+#: lets a wheel that hovers at the lock threshold (brake torque within a few per cent of the
+#: road's, as a controller on ice holds it) touch zero without failing the run.
+LOCK_MARGIN = 1.05
+
+
 class Advance(NamedTuple):
     """What one sample's integration reports: forces at its start, and sign reversals.
 
@@ -172,9 +177,9 @@ class Advance(NamedTuple):
         cannot reverse while braking); the step is too large for the forces.
     w_reversed
         An RK4 step ended with the braked wheel's speed below zero although the brake
-        could not hold it locked there (a stage at the wheel's standstill found the road's
-        torque above the brake's), or no stage reached standstill at all: the step
-        overshot, no physical lock.
+        could not have stopped it: the road's torque on the wheel at standstill (at the
+        last stage that reached it, else at the step's start) exceeded :data:`LOCK_MARGIN`
+        times the most brake torque of any stage.  The step overshot; no physical lock.
     """
 
     slip: float
@@ -200,6 +205,8 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
     """
     n = substeps
     h = ts / n
+    radius = wheel_radius(plant)
+    m10 = plant.rig.M10 if plant.kind == PlantKind.RIG else 0.0
     w, y, tq, s = x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE]
     tw, ty = x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE]
     lam0 = mu0 = fn0 = ft0 = ky0 = 0.0
@@ -208,7 +215,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
     while sub < n:
         # stage inputs (ws, ys, ts_) and the weighted sums of the stage slopes and inputs
         ws, ys, qs = w, y, tq
-        at_rest, held = False, True
+        road_rest = hold_max = 0.0
         kw = ky = kq = ks = 0.0
         sw = sy = sq = ss = 0.0
         iw = iy = 0.0
@@ -217,10 +224,12 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
                 ws, ys, qs = w + 0.5 * h * kw, y + 0.5 * h * ky, tq + 0.5 * h * kq
             elif stage == 3:
                 ws, ys, qs = w + h * kw, y + h * ky, tq + h * kq
-            kw, ky, kq, ks, lam, mu, fn, ft, stuck = plant_deriv(plant, curve, u, ws, ys, qs)
-            if ws <= 0.0:  # a stage at the wheel's standstill: can the brake hold it there?
-                at_rest = True
-                held = held and stuck
+            kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
+            # for the lock check: the road's torque on the wheel at (or, before any stage
+            # reaches it, nearest) standstill, and the most the brake held during the step
+            if stage == 0 or ws <= 0.0:
+                road_rest = abs(ft) * radius
+            hold_max = max(hold_max, qs + m10)
             if stage == 0:
                 if sub == 0:  # the sample's start: its forces, and from them the step
                     lam0, mu0, fn0, ft0 = lam, mu, fn, ft
@@ -245,7 +254,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
         if y_new < 0.0 < y + h * ky0:
             y_rev = True
         y = max(y_new, 0.0)
-        if w_new < 0.0 < w and not (at_rest and held):
+        if w_new < 0.0 < w and road_rest > LOCK_MARGIN * hold_max + 1e-9:
             w_rev = True
         w = max(w_new, 0.0)
         sub += 1
