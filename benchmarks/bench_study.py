@@ -1,12 +1,13 @@
-"""Throughput of ``run_study`` on a 2-worker LocalCluster against ``simulate_batch`` on 2
-processes, in the same run (not part of the test run).
+"""Throughput of ``run_study`` against ``simulate_batch`` (not part of the test run).
+
+``run_study`` on a 2-worker LocalCluster, ``simulate_batch`` on 2 processes, in one run.
 
     pip install -e ".[study,bench]" && python benchmarks/bench_study.py [--runs 2000]
 
 The same N paper-scenario runs (initial speed drawn uniformly from 15-25 m/s, so every run
 is distinct) go through
 
-- ``simulate_batch(scenarios, workers=2)``: a process pool, started and warmed inside the call;
+- ``simulate_batch(scenarios, workers=2)``: a process pool, started and warmed in the call;
 - ``run_study``: a LocalCluster of 2 single-threaded workers started, the core loaded by the
   worker plugin, the runs as chunked tasks, every chunk written as a Parquet part file;
   timed end to end, and with the engine already up (the runs alone);
