@@ -342,7 +342,19 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
             rows.append({"base": base, "controller": ctrl, "metric": m, "n": int(v.notna().sum()),
                          "mean": v.mean(), "p5": v.quantile(0.05), "p50": v.quantile(0.5),
                          "p95": v.quantile(0.95)})
+    # and per level of each grid factor
+    grid_cols = [f"f:{f.field}" for f in st.factors if f.values is not None]
+    for c in grid_cols:
+        for (base, ctrl, level), g in ok.groupby(["base", "controller", c], sort=False):
+            for m in SUMMARY_METRICS:
+                v = g[m].astype(float)
+                rows.append({"base": base, "controller": ctrl, "metric": m,
+                             "factor": c[2:], "level": level, "n": int(v.notna().sum()),
+                             "mean": v.mean(), "p5": v.quantile(0.05),
+                             "p50": v.quantile(0.5), "p95": v.quantile(0.95)})
     summary = pd.DataFrame(rows)
+    if "factor" not in summary:
+        summary["factor"], summary["level"] = None, None
     p = out / "summary.csv"
     atomic_write(p, lambda tmp: summary.to_csv(tmp, index=False))
     paths["summary_csv"] = p
@@ -374,9 +386,19 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     for m in SUMMARY_METRICS:
         md += [f"### {m}: mean [p5, p50, p95]", "",
                "| base | controller | n | mean | p5 | p50 | p95 |", "|---|---|---|---|---|---|---|"]
-        for _, r in summary[summary["metric"] == m].iterrows():
+        overall = summary[(summary["metric"] == m) & summary["factor"].isna()]
+        for _, r in overall.iterrows():
             md.append(f"| {r['base']} | {r['controller']} | {r['n']} | {r['mean']:.4g} | "
                       f"{r['p5']:.4g} | {r['p50']:.4g} | {r['p95']:.4g} |")
+        md.append("")
+    levels = summary[(summary["metric"] == "stop_distance") & summary["factor"].notna()]
+    if len(levels):
+        md += ["### stop_distance per level of each grid factor: mean [p5, p95]", "",
+               "| base | controller | factor | level | n | mean | p5 | p95 |",
+               "|---|---|---|---|---|---|---|---|"]
+        md += [f"| {r['base']} | {r['controller']} | {r['factor']} | {r['level']} | "
+               f"{r['n']} | {r['mean']:.4g} | {r['p5']:.4g} | {r['p95']:.4g} |"
+               for _, r in levels.iterrows()]
         md.append("")
     if len(sens):
         md += ["### Sensitivity of stopping distance (Spearman ρ)", "",
