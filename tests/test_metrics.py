@@ -78,3 +78,64 @@ def test_epsilon_and_fmvss_across_a_mu_jump():
     assert math.isnan(adhesion_utilisation(r, [0.9, 0.3]))
     m = standard_test_metrics(r, [1.0, 0.3])
     assert m["fmvss135_pass"] is None  # not a stop on a high-friction surface
+
+
+# --- chattering on hand-made signals (issue 11) ---------------------------------------------
+
+def _command_result(u, ts=5e-4, command_range=(0.0, 10.0)):
+    from abslab.result import Result
+
+    n = len(u)
+    return Result(signals={"t": np.arange(n) * ts, "command_applied": np.asarray(u, float),
+                           "surface": np.zeros(n)},
+                  status="terminated", t_end=n * ts, final_state=np.zeros(6), Ts=ts,
+                  command_range=command_range)
+
+
+def test_chattering_of_a_sine():
+    from abslab.metrics import chattering
+
+    t = np.arange(2000) * 5e-4  # 1 s
+    r = _command_result(5.0 + 2.0 * np.sin(2 * np.pi * 10.0 * t + 0.3))
+    c = chattering(r)
+    assert c["reversals_per_s"] == pytest.approx(20.0, abs=1.0)  # two per period
+    assert c["dominant_hz"] == pytest.approx(10.0, abs=0.5)
+    assert c["command_tv_per_s"] == pytest.approx(4 * 2.0 * 10.0, rel=0.01)  # 4 A f
+
+
+def test_chattering_of_a_square_wave_and_a_constant():
+    from abslab.metrics import chattering, command_cycles_per_s
+
+    t = np.arange(2000) * 5e-4
+    sq = np.where(np.sin(2 * np.pi * 5.0 * t + 0.1) >= 0, 1.0, 0.0)
+    c = chattering(_command_result(sq))
+    edges = int(np.count_nonzero(np.diff(sq)))
+    assert edges == 10
+    assert c["reversals_per_s"] == pytest.approx(edges - 1)  # every edge after the first
+    assert c["command_tv_per_s"] == pytest.approx(edges * 1.0)
+    assert c["dominant_hz"] == pytest.approx(5.0, abs=0.5)
+    assert command_cycles_per_s(_command_result(sq)) == pytest.approx((edges - 1) / 2)
+    flat = chattering(_command_result(np.full(2000, 3.0)))
+    assert flat == {"command_tv_per_s": 0.0, "reversals_per_s": 0.0, "dominant_hz": 0.0}
+    # moves below REVERSAL_TOL of the command range (here 1e-3 x 10) are no movement
+    tiny = 3.0 + 1e-3 * np.sin(2 * np.pi * 50.0 * t)
+    assert chattering(_command_result(tiny))["reversals_per_s"] == 0.0
+
+
+def test_the_smooth_preset_removes_the_chattering_at_the_same_accuracy():
+    import copy
+
+    from abslab.config import scenario_from_dict
+    from abslab.metrics import braking_metrics
+    from abslab.scenarios import builtin_dict, run_scenario
+    from abslab.standard import PRESETS
+
+    sign = braking_metrics(run_scenario(scenario_from_dict(builtin_dict("paper"))))
+    d = builtin_dict("paper")
+    d["controller"] = copy.deepcopy(PRESETS["inteco"]["nf_smooth"])
+    smooth = braking_metrics(run_scenario(scenario_from_dict(d)))
+    assert sign["reversals_per_s"] > 200  # the paper's sign law chatters (about 277/s)
+    assert smooth["reversals_per_s"] < 20
+    assert smooth["iae"] == pytest.approx(sign["iae"], rel=0.10)
+    ice = next(p for p in sign["phases"] if p.endswith("rough-ice"))
+    assert sign["phases"][ice]["dominant_hz"] > 100  # a chatter of ~158 Hz on ice

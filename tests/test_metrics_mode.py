@@ -47,11 +47,16 @@ def test_accumulated_metrics_equal_the_traces(name):
             return isinstance(y, float) and math.isnan(y)
         return x == pytest.approx(y, rel=1e-12, abs=1e-15)
 
+    assert math.isnan(b["dominant_hz"])  # a spectrum needs the traces
     for k, v in a.items():
+        if k == "dominant_hz":
+            continue
         if k == "phases":
             for ph, d in v.items():
                 for kk, vv in d.items():
-                    assert same(vv, b["phases"][ph][kk]), (ph, kk, vv, b["phases"][ph][kk])
+                    if kk != "dominant_hz":
+                        assert same(vv, b["phases"][ph][kk]), (ph, kk, vv,
+                                                               b["phases"][ph][kk])
         else:
             assert v == b[k] if isinstance(v, str) else same(v, b[k]), (k, v, b[k])
     # and the numbers are those of the traces, computed independently here

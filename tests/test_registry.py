@@ -57,7 +57,7 @@ def test_builtin_registry_is_complete():
     assert list(CONTROLLERS)[:6] == ["constant", "relay", "bang_bang", "smc", "pid",
                                      "neurofuzzy"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
-                                            "neurofuzzy", "nf_gradient"]
+                                            "neurofuzzy", "nf_smooth", "nf_gradient"]
 
 
 def test_a_user_controller_does_not_poison_the_compile_cache(tmp_path):

@@ -290,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tests to run (default all; see 'abslab scenarios')")
     s.add_argument("--controllers", nargs="+", metavar="NAME",
                    help="controllers (default: none relay bang_bang smc pid neurofuzzy "
-                        "nf_gradient)")
+                        "nf_smooth nf_gradient)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")

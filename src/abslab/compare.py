@@ -26,7 +26,8 @@ from abslab.result import Result, atomic_write, prepare_output_dir
 from abslab.roads import get_surface
 from abslab.standard import PRESETS, standard_tests, with_controller
 
-DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_gradient")
+DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
+                       "nf_gradient")
 
 
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:

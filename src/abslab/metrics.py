@@ -19,7 +19,12 @@ LOCKUP_SLIP = 0.9
 #: What the compiled loop accumulates per road segment while it runs: samples, Σ|e|, Σe²,
 #: samples with slip above :data:`LOCKUP_SLIP`, and Σ|Δu| of the applied command (each Δ
 #: counted in its later sample's segment).  :func:`braking_metrics` turns them into metrics.
-ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv")
+ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv", "reversals")
+#: A change of the applied command counts as a move (for direction reversals) when it is
+#: larger than this share of the plant's command range: rounding and a held command are no
+#: movement.  The one definition of a reversal, used by the compiled loop's accumulators
+#: and by :func:`chattering`.
+REVERSAL_TOL = 1e-3
 
 Array = NDArray[np.float64]
 
@@ -62,6 +67,67 @@ def command_total_variation(res: Result, mask: NDArray[np.bool_] | None = None) 
     return float(du[mask].sum() if mask is not None else du.sum())
 
 
+def _reversal_tol(res: Result, u: NDArray[np.float64]) -> float:
+    lo, hi = res.command_range
+    span = hi - lo
+    return REVERSAL_TOL * span if math.isfinite(span) else 0.0
+
+
+def command_reversals(res: Result, mask: NDArray[np.bool_] | None = None) -> int:
+    """Direction reversals of the applied command.
+
+    Moves are changes larger than :data:`REVERSAL_TOL` of the command range; a reversal
+    counts in the sample that completes it.
+    """
+    u = res["command_applied"]
+    if u.size < 3:
+        return 0
+    du = np.diff(u)
+    idx = np.nonzero(np.abs(du) > _reversal_tol(res, u))[0]
+    if idx.size < 2:
+        return 0
+    sign = np.sign(du[idx])
+    at = idx[1:][sign[1:] != sign[:-1]] + 1  # the sample whose move reversed the direction
+    return int(at.size if mask is None else np.count_nonzero(mask[at]))
+
+
+def dominant_frequency(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
+    """The frequency [Hz] of the largest peak of the applied command's spectrum.
+
+    The command's linear trend is removed and a Hann window applied; the three lowest
+    frequency bins (below 3 / duration) are left out, as they hold what remains of the
+    trend, not a chatter.  0 for a constant command.  With ``mask`` its samples are taken
+    as one contiguous signal.
+    """
+    u = res["command_applied"] if mask is None else res["command_applied"][mask]
+    if u.size < 8 or float(np.ptp(u)) == 0.0:
+        return 0.0
+    x = np.arange(u.size, dtype=float)
+    resid = u - np.polyval(np.polyfit(x, u, 1), x)
+    if float(np.ptp(resid)) <= 1e-12 * max(1.0, float(np.abs(u).max())):
+        return 0.0  # a ramp
+    spec = np.abs(np.fft.rfft(resid * np.hanning(u.size)))
+    lowest = 3
+    if spec.size <= lowest:
+        return 0.0
+    freqs = np.fft.rfftfreq(u.size, _dt(res))
+    return float(freqs[lowest + int(np.argmax(spec[lowest:]))])
+
+
+def chattering(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[str, float]:
+    """How much the brake command moves, over the run or the samples of ``mask``.
+
+    Total variation per second, direction reversals per second and the dominant frequency.
+    """
+    n = int(res["command_applied"].size if mask is None else np.count_nonzero(mask))
+    duration = n * _dt(res)
+    if duration <= 0:
+        return {"command_tv_per_s": 0.0, "reversals_per_s": 0.0, "dominant_hz": 0.0}
+    return {"command_tv_per_s": command_total_variation(res, mask) / duration,
+            "reversals_per_s": command_reversals(res, mask) / duration,
+            "dominant_hz": dominant_frequency(res, mask)}
+
+
 def _phase_name(res: Result, k: int) -> str:
     name = res.surface_names[k] if k < len(res.surface_names) else str(k)
     return f"{k}:{name}"
@@ -70,18 +136,22 @@ def _phase_name(res: Result, k: int) -> str:
 def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
     """Metrics from one set of :data:`ACC_FIELDS` sums."""
     n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
-    lock, tv = acc["lockup_samples"], acc["command_tv"]
+    lock, tv, rev = acc["lockup_samples"], acc["command_tv"], acc["reversals"]
     if n == 0:
         return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0,
-                "lockup_time": 0.0, "command_tv": 0.0}
+                "lockup_time": 0.0, "command_tv": 0.0, "command_tv_per_s": 0.0,
+                "reversals_per_s": 0.0, "dominant_hz": math.nan}
     return {"iae": abs_e * dt, "ise": sq_e * dt, "rmse": math.sqrt(sq_e / n),
-            "duration": n * dt, "lockup_time": lock * dt, "command_tv": tv}
+            "duration": n * dt, "lockup_time": lock * dt, "command_tv": tv,
+            "command_tv_per_s": tv / (n * dt), "reversals_per_s": rev / (n * dt),
+            "dominant_hz": math.nan}  # a spectrum needs the traces
 
 
 def braking_metrics(res: Result) -> dict[str, Any]:
-    """Outcome, stop time and distance, slip errors, lock-up and command total variation.
+    """Outcome, stop time and distance, slip errors, lock-up and the command's chattering.
 
-    Overall and per road segment.
+    Overall and per road segment.  Chattering: ``command_tv`` (Σ|Δu|), ``command_tv_per_s``,
+    ``reversals_per_s`` (:func:`command_reversals`) and, with traces, ``dominant_hz``.
     Computed from the traces when the run has them, else from the sums the compiled loop
     accumulated while it ran (equal up to the order of summation; a test compares them).
     """
@@ -98,6 +168,7 @@ def braking_metrics(res: Result) -> dict[str, Any]:
         out.update(tracking_errors(res))
         out["lockup_time"] = lockup_time(res)
         out["command_tv"] = command_total_variation(res)
+        out.update(chattering(res))
         seg = res["surface"].astype(int)
         for k in np.unique(seg):
             m = seg == k
@@ -105,6 +176,7 @@ def braking_metrics(res: Result) -> dict[str, Any]:
                 **tracking_errors(res, m),
                 "lockup_time": lockup_time(res, mask=m),
                 "command_tv": command_total_variation(res, m),
+                **chattering(res, m),
             }
     else:
         segs = res.accumulated.get("segments", [])
@@ -254,21 +326,12 @@ def slip_spread(res: Result) -> float:
     return float(np.std(e)) if e.size else math.nan
 
 
-def command_cycles_per_s(res: Result, rel_tol: float = 1e-3) -> float:
-    """Brake-command cycles per second: direction reversals of the applied command / 2 / time.
+def command_cycles_per_s(res: Result) -> float:
+    """Brake-command cycles per second: half the direction reversals per second.
 
-    Changes smaller than ``rel_tol`` times the command's range are ignored, so that rounding
-    and a held command count as no movement.
+    Reversals as :func:`command_reversals` counts them (the one definition).
     """
-    u = res["command_applied"]
-    if u.size < 3:
-        return 0.0
-    du = np.diff(u)
-    span = float(u.max() - u.min())
-    du = du[np.abs(du) > rel_tol * span] if span > 0 else du[:0]
-    reversals = int(np.count_nonzero(np.sign(du[1:]) != np.sign(du[:-1])))
-    duration = float(len(u) * _dt(res))
-    return reversals / 2.0 / duration if duration > 0 else 0.0
+    return chattering(res)["reversals_per_s"] / 2.0
 
 
 def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float:

@@ -138,7 +138,8 @@ def _fmt(v: Any) -> str:
 
 def metrics_table(metrics: dict[str, Any]) -> str:
     """Markdown table of the headline metrics of each run."""
-    cols = ["status", "stop_time", "stop_distance", "iae", "ise", "rmse"]
+    cols = ["status", "stop_time", "stop_distance", "iae", "ise", "rmse", "reversals_per_s",
+            "command_tv_per_s"]
     lines = ["| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for label, m in metrics.items():
         lines.append(f"| {label} | " + " | ".join(_fmt(m[c]) for c in cols) + " |")
@@ -153,6 +154,19 @@ def phase_table(metrics: dict[str, Any]) -> str:
     for label, m in metrics.items():
         lines.append(f"| {label} | " + " | ".join(
             _fmt(m["phases"].get(p, {}).get("iae", math.nan)) for p in phases) + " |")
+    return "\n".join(lines)
+
+
+def chattering_table(metrics: dict[str, Any]) -> str:
+    """Markdown table of the brake command's chattering per run and road phase."""
+    lines = ["| run | phase | reversals/s | command TV/s | dominant frequency [Hz] |",
+             "|---|---|---|---|---|"]
+    for label, m in metrics.items():
+        lines.append(f"| {label} | whole run | {_fmt(m['reversals_per_s'])} | "
+                     f"{_fmt(m['command_tv_per_s'])} | {_fmt(m['dominant_hz'])} |")
+        for ph, d in m["phases"].items():
+            lines.append(f"| | {ph} | {_fmt(d['reversals_per_s'])} | "
+                         f"{_fmt(d['command_tv_per_s'])} | {_fmt(d['dominant_hz'])} |")
     return "\n".join(lines)
 
 
@@ -184,6 +198,11 @@ def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenar
         f"Scenario `{nf_sc.name}`: {nf_sc.description}.",
         "",
         "## Runs", "", metrics_table(metrics), "", phase_table(metrics), "",
+        "## Chattering of the brake command", "",
+        "Direction reversals of the applied command per second (moves above 0.1 % of the "
+        "command range), its total variation per second (command units per second) and the "
+        "dominant frequency of its spectrum.  The paper reports none of these.", "",
+        chattering_table(metrics), "",
         "## The paper's claims, as numbers", "",
         "| claim | measure | value | holds |", "|---|---|---|---|",
         *[f"| {r['claim']} | {r['measure']} | {_fmt(r['value'])} | "

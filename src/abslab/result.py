@@ -67,6 +67,8 @@ class Result:
         Number of samples taken.
     Ts
         Sampling period [s].
+    command_range
+        The plant's admissible command range (for the chattering metrics).
     """
 
     signals: dict[str, NDArray[np.float64]]
@@ -80,6 +82,7 @@ class Result:
     accumulated: dict[str, Any] = field(default_factory=dict)
     n_samples: int = -1
     Ts: float = math.nan
+    command_range: tuple[float, float] = (math.nan, math.nan)
 
     def __post_init__(self) -> None:
         if self.n_samples < 0:
@@ -136,6 +139,7 @@ class Result:
             "t_end": self.t_end,
             "stop_distance": self.stop_distance,
             "n_samples": self.n_samples,
+            "command_range": list(self.command_range),
             "surfaces": list(self.surface_names),
             "config": self.config,
         }

@@ -44,7 +44,7 @@ from abslab.controllers.base import (
 from abslab.errors import ConfigError
 from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
-from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP
+from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.params import ParamModel
 from abslab.plants.core import (
     Plant,
@@ -170,7 +170,8 @@ class Trace(NamedTuple):
     acc
         Segments × :data:`AccSlot`, the accumulated metrics.
     prev
-        One value: the applied command of the previous sample (NaN before the first).
+        The applied command of the previous sample (NaN before the first), and the
+        direction of the command's last move (+1, −1; 0 before the first).
     """
 
     record: bool
@@ -261,7 +262,14 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     if lam > LOCKUP_SLIP:
         acc[seg, _A.LOCKUP_SAMPLES] += 1.0
     if k > 0:
-        acc[seg, _A.COMMAND_TV] += abs(ua - trace.prev[0])
+        du = ua - trace.prev[0]
+        acc[seg, _A.COMMAND_TV] += abs(du)
+        span = plant.u_max - plant.u_min
+        if abs(du) > (REVERSAL_TOL * span if math.isfinite(span) else 0.0):
+            move = 1.0 if du > 0.0 else -1.0
+            if trace.prev[1] != 0.0 and move != trace.prev[1]:
+                acc[seg, _A.REVERSALS] += 1.0
+            trace.prev[1] = move
     trace.prev[0] = ua
     # plausibility: no energy source while braking, no reversal within an RK4 step
     if kinetic_energy(plant, x[_X.WHEEL], x[_X.Y]) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
@@ -439,7 +447,7 @@ def simulate(
     rows = block if trace else 1
     out = Trace(bool(trace), np.zeros((rows, N_PLANT_SIGNALS)),
                 np.zeros((rows, max(len(names), 1))), np.zeros((len(road.names), len(AccSlot))),
-                np.full(1, math.nan))
+                np.array([math.nan, 0.0]))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
     plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
@@ -475,6 +483,7 @@ def simulate(
         final_state=x.copy(), config=config or {}, seed=seed, reason=reason,
         surface_names=road.names, accumulated=_accumulated(out.acc),
         n_samples=k, Ts=float(Ts),
+        command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
     )
 
 

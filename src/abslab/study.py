@@ -62,7 +62,7 @@ from abslab.result import atomic_write, prepare_output_dir, safe_filename, stric
 
 Scalar = float | int | str | bool
 #: The metrics every summary reports (metrics-only rows; docs/study.md says what each is).
-SUMMARY_METRICS = ("stop_distance", "iae", "lockup_time", "chatter")
+SUMMARY_METRICS = ("stop_distance", "iae", "lockup_time", "chatter", "reversals_per_s")
 
 
 class Factor(ParamModel):

@@ -371,15 +371,23 @@ register(ControllerEntry("pid", PIDConfig, _build_pid, presets={
     "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS}},
     "inteco": {"pid": {"kind": "pid"}},
 }))
+# nf_smooth: the boundary layer sat(τc/φ) in place of sgn(τc) in the learning law (Slotine &
+# Li, Applied Nonlinear Control, 1991, sec. 7.3), with φ chosen per plant by the sweep of
+# scripts/smooth_tradeoff.py: on the paper run φ = 0.005 N m cuts the command's reversals
+# from 277/s to 10/s at the same slip IAE (0.02132 vs 0.02130); on the quarter car φ = 1 N m
+# cuts them from 134/s to 1.8/s and the IAE from 0.047 to 0.033 (docs/chattering.md).
 register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, presets={
     "quarter_car": {
         "neurofuzzy": {"kind": "neurofuzzy", **_QC_GAINS,
                        "network": {"learning": {"alpha": 10.0}}},
+        "nf_smooth": {"kind": "neurofuzzy", **_QC_GAINS,
+                      "network": {"learning": {"alpha": 10.0, "boundary_layer": 1.0}}},
         "nf_gradient": {"kind": "neurofuzzy", **_QC_GAINS,
                         "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
     },
     "inteco": {
         "neurofuzzy": {"kind": "neurofuzzy"},
+        "nf_smooth": {"kind": "neurofuzzy", "network": {"learning": {"boundary_layer": 0.005}}},
         "nf_gradient": {"kind": "neurofuzzy",
                         "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
     },
