@@ -66,3 +66,49 @@ def test_sensor_validation():
         SensorModel(delay=-1)
     with pytest.raises(ConfigError, match=r"sensors\.wheel_noise"):
         SensorModel(wheel_noise=-0.1)
+
+
+# --- tone wheel (issue 11) ------------------------------------------------------------------
+
+def test_a_tone_wheel_reads_the_speed_from_edge_timing():
+    from abslab.controllers import Constant
+    from abslab.plants import QuarterCar
+    from abslab.roads import RoadProfile
+    from abslab.sensors import SensorModel
+    from abslab.simulate import simulate
+
+    plant = QuarterCar()
+    road = RoadProfile.constant("dry-asphalt")
+    r = simulate(plant, road, Constant(0.0), sensors=SensorModel(teeth=48), speed=20.0,
+                 t_max=0.2, v_stop=1.0)
+    w, wm = r["omega_wheel"], r["omega_meas"]
+    # rolling freely: within 0.1 % (the speed changes by less between two edges)
+    assert np.max(np.abs(wm - w) / w) < 1e-3
+    # a staircase at the edge rate: 48 edges per revolution, about one every 2 ms at 20 m/s,
+    # so most 0.5 ms samples see no new edge (two equal gaps give the same value again)
+    edges = 48 * r.final_state[4] / (2 * np.pi)
+    changes = int(np.count_nonzero(np.diff(wm)))
+    assert 0.5 * edges <= changes <= edges + 2 and changes < 0.3 * len(wm)
+    # far finer than counting teeth per 0.5 ms sample (262 rad/s per count)
+    coarse = simulate(plant, road, Constant(0.0), sensors=SensorModel(counts=48), speed=20.0,
+                      t_max=0.2, v_stop=1.0)
+    assert np.max(np.abs(coarse["omega_meas"] - w)) > 100
+
+
+def test_a_tone_wheel_on_a_locking_wheel_bounds_the_speed_by_the_time_since_an_edge():
+    from abslab.controllers import Constant
+    from abslab.plants import QuarterCar
+    from abslab.roads import RoadProfile
+    from abslab.sensors import SensorModel
+    from abslab.simulate import simulate
+
+    r = simulate(QuarterCar(), RoadProfile.constant("dry-asphalt"), Constant(3000.0),
+                 sensors=SensorModel(teeth=48), speed=20.0, t_max=1.0, v_stop=1.0)
+    w, wm, t = r["omega_wheel"], r["omega_meas"], r.t
+    k = int(np.argmax(w <= 0))
+    assert k > 0 and np.all(w[k:] == 0)  # the wheel locks
+    pitch = 2 * np.pi / 48
+    # after the last edge the reading can only fall, as pitch / (time since the last edge)
+    after = wm[k + 10:]
+    assert np.all(np.diff(after) <= 0) and after[-1] < 0.5
+    assert np.all(after <= pitch / (t[k + 10:] - t[k] + 1e-12) * (1 + 1e-9) + 60)

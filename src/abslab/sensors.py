@@ -3,6 +3,13 @@
 - Encoder quantization: the wheel angle (and on the rig the road wheel's) is read as an
   integer count, ``counts`` per revolution (the rig has 4,096), and the speed is the simplest
   Euler difference of counts over one sample, as on the rig.
+- Tone wheel (``teeth > 0``, the braked wheel; replaces ``counts`` for it): a wheel of
+  ``teeth`` teeth whose speed the ECU derives from edge timing, as production ABS does: each
+  tooth edge is time-stamped to ``timer`` seconds, the speed is the tooth pitch 2π/teeth over
+  the time between the last two edges, held between edges (a staircase updated at the edge
+  rate), and bounded by pitch / (time since the last edge) when edges stop coming (a
+  slowing or locked wheel).  Edge times are interpolated linearly in the wheel angle within
+  the sample.
 - White noise: Gaussian, standard deviations ``wheel_noise`` [rad/s] and ``vehicle_noise``
   [m/s], drawn from the run's seeded generator.
 - Delay: the controller sees the measurement ``delay`` samples late.
@@ -31,7 +38,8 @@ Array = NDArray[np.float64]
 #: The sensor state vector: the previous encoder counts of the wheel and of y, the vehicle
 #: speed estimate, and whether a first sample has been taken.
 SensorSlot = slots("SensorSlot", ("prev_wheel_count", "prev_y_count", "speed_estimate",
-                                  "started"))
+                                  "started", "prev_wheel_angle", "last_edge_t",
+                                  "prev_edge_t", "edges", "tone_speed"))
 _S = SensorSlot
 _X = StateSlot
 
@@ -42,6 +50,10 @@ class SensorModel(ParamModel):
     error_prefix: ClassVar[str] = "sensors"
     counts: int = Field(0, ge=0, le=1_000_000,
                         description="encoder counts per revolution; 0: exact speeds")
+    teeth: int = Field(0, ge=0, le=1000,
+                       description="tone-wheel teeth of the braked wheel; 0: no tone wheel")
+    timer: float = Field(1e-6, gt=0, le=1e-3,
+                         description="resolution of the tone wheel's edge time stamps [s]")
     wheel_noise: float = Field(0.0, ge=0, description="wheel-speed noise std [rad/s]")
     vehicle_noise: float = Field(0.0, ge=0, description="vehicle-speed noise std [m/s]")
     delay: int = Field(0, ge=0, le=1000, description="measurement delay [samples]")
@@ -63,7 +75,8 @@ class SensorModel(ParamModel):
     def kernel(self) -> SensorKernel:
         """The sensor model for the compiled core."""
         return SensorKernel(float(self.counts), self.wheel_noise, self.vehicle_noise,
-                            int(self.delay), self.vehicle_speed == "estimated", self.max_decel)
+                            int(self.delay), self.vehicle_speed == "estimated", self.max_decel,
+                            float(self.teeth), self.timer)
 
     def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
         """Fresh state, delay ring and this run's first ``n_samples`` noise draws.
@@ -94,6 +107,8 @@ class SensorKernel(NamedTuple):
     delay: int
     estimate_speed: bool
     max_decel: float
+    teeth: float
+    timer: float
 
 
 class SensorBuffers(NamedTuple):
@@ -116,6 +131,38 @@ class SensorBuffers(NamedTuple):
 
 
 @jit_inline
+def tone_wheel_speed(sensors: SensorKernel, st: Array, angle: float, w: float, t: float,
+                     ts: float) -> float:
+    """The braked wheel's speed [rad/s] from tone-wheel edge timing at time ``t``."""
+    pitch = 2.0 * math.pi / sensors.teeth
+    if st[_S.STARTED] < 0.5:  # before the first sample: as if turning at w for ever
+        st[_S.PREV_WHEEL_ANGLE] = angle
+        st[_S.EDGES] = math.floor(angle / pitch)
+        st[_S.TONE_SPEED] = w
+        st[_S.LAST_EDGE_T] = t - (angle - st[_S.EDGES] * pitch) / w if w > 0 else t
+        st[_S.PREV_EDGE_T] = st[_S.LAST_EDGE_T] - pitch / w if w > 0 else t
+        return w
+    a0 = st[_S.PREV_WHEEL_ANGLE]
+    n_new = math.floor(angle / pitch) - st[_S.EDGES]
+    if n_new > 0 and angle > a0:
+        for j in range(1, int(n_new) + 1):
+            edge_angle = (st[_S.EDGES] + j) * pitch
+            te = t - ts + (edge_angle - a0) / (angle - a0) * ts
+            te = math.floor(te / sensors.timer) * sensors.timer  # the timer's resolution
+            st[_S.PREV_EDGE_T], st[_S.LAST_EDGE_T] = st[_S.LAST_EDGE_T], te
+        st[_S.EDGES] += n_new
+        gap = st[_S.LAST_EDGE_T] - st[_S.PREV_EDGE_T]
+        if gap > 0.0:
+            st[_S.TONE_SPEED] = pitch / gap
+    st[_S.PREV_WHEEL_ANGLE] = angle
+    since = t - st[_S.LAST_EDGE_T]
+    held = float(st[_S.TONE_SPEED])
+    if since > 0.0:  # no edge for a while: the wheel is at most this fast
+        return float(min(held, pitch / since))
+    return held
+
+
+@jit_inline
 def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int, x: Array,
           ts: float) -> tuple[float, float]:
     """Measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``."""
@@ -133,6 +180,8 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
         st[_S.PREV_WHEEL_COUNT], st[_S.PREV_Y_COUNT] = cw, cy
     else:
         w_m, y_m = w, y
+    if sensors.teeth > 0.0:
+        w_m = tone_wheel_speed(sensors, st, x[_X.WHEEL_ANGLE], w, k * ts, ts)
     row = k % buf.noise.shape[0]
     w_m += sensors.wheel_noise * buf.noise[row, 0]
     if plant.kind == PlantKind.RIG:
