@@ -98,14 +98,17 @@ def test_no_nan_or_inf_in_any_signal(kp, kd, k_out, k_int, alpha, slip0, speed, 
 
 def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     payload = reproduce(tmp_path, progress=None)
-    for f in ("fig3_slip.png", "fig4_control.png", "fig5_phase.png", "metrics.json",
-              "report.md", "signals_paper.parquet", "signals_paper_pid.csv",
+    for f in ("fig3_slip.png", "fig4_control.png", "fig5_phase.png", "fig7_network.png",
+              "metrics.json", "report.md", "signals_paper.parquet", "signals_paper_pid.csv",
               "signals_paper_manifest.json"):
         assert (tmp_path / f).stat().st_size > 500, f
     m = json.loads((tmp_path / "metrics.json").read_text())
     nf = m["runs"]["neuro-fuzzy"]
-    for key in ("iae", "ise", "rmse", "stop_time", "stop_distance", "phases"):
+    for key in ("iae", "ise", "rmse", "stop_time", "stop_distance", "phases",
+                "reversals_per_s", "command_tv_per_s", "dominant_hz"):
         assert key in nf and key in m["runs"]["PID alone"]
+    report = (tmp_path / "report.md").read_text()
+    assert "## Chattering of the brake command" in report and "fig7_network.png" in report
     for key in ("pd_share", "t_h", "reaching_fraction"):
         assert key in nf["learning"]
     th = nf["theorem"]
@@ -114,3 +117,19 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "Theorem 1" in report and "| claim |" in report
     assert len(payload["claims"]) >= 8
+
+
+def test_the_network_plot_reads_the_parameters_from_the_result():
+    from abslab.fuzzy import Layout
+    from abslab.plotting import network_parameters, plot_network
+
+    r = run_scenario(get_scenario("paper"))
+    i_n, j_n, theta = network_parameters(r)
+    assert (i_n, j_n) == (3, 3) and theta.shape == (r.n_samples, Layout(3, 3).size)
+    # the first sample's consequents are still near the initial f0 = 0; the last ones learned
+    f = theta[:, 2 * (i_n + j_n):]
+    assert np.max(np.abs(f[0])) < 0.05 and np.max(np.abs(f[-1])) > 0.05
+    fig = plot_network(r)
+    assert len(fig.axes) >= 6
+    with pytest.raises(ValueError, match="no neuro-fuzzy network signals"):
+        network_parameters(run_scenario(get_scenario("paper-pid")))

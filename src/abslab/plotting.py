@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from abslab.metrics import segment_starts
 from abslab.result import Result
@@ -141,4 +142,89 @@ def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
         _mark_changes(a, res)
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
+    return fig
+
+
+def network_parameters(res: Result) -> tuple[int, int, NDArray[np.float64]]:
+    """(I, J, theta over time) of a neuro-fuzzy run, from its recorded ``ctrl.`` signals.
+
+    ``theta[k]`` is the flat parameter vector of :mod:`abslab.fuzzy` after sample ``k``.
+    """
+    i_n = sum(1 for k in res.signals if k.startswith("ctrl.cA"))
+    j_n = sum(1 for k in res.signals if k.startswith("ctrl.cB"))
+    if not (i_n and j_n):
+        raise ValueError("the run has no neuro-fuzzy network signals (ctrl.cA0, ...)")
+    cols = ([f"ctrl.cA{i}" for i in range(i_n)] + [f"ctrl.sA{i}" for i in range(i_n)]
+            + [f"ctrl.cB{j}" for j in range(j_n)] + [f"ctrl.sB{j}" for j in range(j_n)]
+            + [f"ctrl.f{i}{j}" for i in range(i_n) for j in range(j_n)])
+    return i_n, j_n, np.column_stack([res[c] for c in cols])
+
+
+def plot_network(res: Result) -> Figure:
+    """What the network learned, from a neuro-fuzzy run's recorded signals.
+
+    Membership functions and the rule surface τn(x1, x2) before (dashed, first sample) and
+    after (solid, last sample) the run, with the run's (x1, x2) trajectory, and the
+    parameters' trajectories.  x1, x2 are the network's scaled inputs (e and ė).
+    """
+    from abslab.fuzzy import Layout, output_grid
+
+    i_n, j_n, theta = network_parameters(res)
+    lay = Layout(i_n, j_n)
+    first, last = theta[0], theta[-1]
+    x1, x2 = res["ctrl.x1"], res["ctrl.x2"]
+    fig = plt.figure(figsize=(13, 8), layout="constrained")
+    grid = fig.add_gridspec(2, 4)
+    for col, (name, xs, group) in enumerate((("x1 (e)", x1, 0), ("x2 (ė)", x2, 2))):
+        ax = fig.add_subplot(grid[0, col])
+        lo, hi = float(np.percentile(xs, 1)), float(np.percentile(xs, 99))
+        span = max(hi - lo, 1e-6)
+        xx = np.linspace(lo - 0.5 * span, hi + 0.5 * span, 400)
+        for th, ls in ((first, "--"), (last, "-")):
+            c, s = lay.split(th)[group], lay.split(th)[group + 1]
+            for k in range(c.size):
+                ax.plot(xx, np.exp(-(((xx - c[k]) / s[k]) ** 2)), ls, color=f"C{k}", lw=1.2)
+        ax.set_title(f"memberships of {name}: before - -, after —", fontsize=9)
+        ax.set_xlabel(name)
+        ax.grid(alpha=0.3)
+    lo1, hi1 = float(x1.min()), float(x1.max())
+    lo2, hi2 = float(x2.min()), float(x2.max())
+    g1 = np.linspace(lo1 - 0.2 * abs(hi1 - lo1), hi1 + 0.2 * abs(hi1 - lo1), 60)
+    g2 = np.linspace(lo2 - 0.2 * abs(hi2 - lo2), hi2 + 0.2 * abs(hi2 - lo2), 60)
+    gx, gy = np.meshgrid(g1, g2)
+    for col, (th, label) in enumerate(((first, "before"), (last, "after")), start=2):
+        ax = fig.add_subplot(grid[0, col])
+        z = output_grid(lay, th, gx, gy)
+        pc = ax.pcolormesh(gx, gy, z, shading="auto", cmap="coolwarm")
+        fig.colorbar(pc, ax=ax, shrink=0.8, label="τn")
+        ax.plot(x1, x2, color="k", lw=0.4, alpha=0.5)
+        ax.set_title(f"rule surface τn(x1, x2), {label}", fontsize=9)
+        ax.set_xlabel("x1 (e)")
+        ax.set_ylabel("x2 (ė)")
+    t = res.t
+    ax = fig.add_subplot(grid[1, :2])
+    ca, sa, cb, sb, _ = (np.array(v) for v in zip(*[lay.split(row) for row in theta[:: max(
+        1, len(t) // 2000)]], strict=True))
+    tt = t[:: max(1, len(t) // 2000)]
+    for k in range(i_n):
+        ax.plot(tt, ca[:, k], color=f"C{k}", label=f"c_A{k}")
+        ax.plot(tt, sa[:, k], color=f"C{k}", ls="--", label=f"σ_A{k}")
+    for k in range(j_n):
+        ax.plot(tt, cb[:, k], color=f"C{k + i_n}", label=f"c_B{k}")
+        ax.plot(tt, sb[:, k], color=f"C{k + i_n}", ls="--", label=f"σ_B{k}")
+    ax.set_title("centres (—) and widths (- -)", fontsize=9)
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=7, ncol=4)
+    _mark_changes(ax, res)
+    ax.grid(alpha=0.3)
+    ax = fig.add_subplot(grid[1, 2:])
+    f = theta[:, 2 * (i_n + j_n):]
+    for k in range(f.shape[1]):
+        ax.plot(t, f[:, k], lw=0.9, label=f"f{k // j_n}{k % j_n}")
+    ax.set_title("consequents f_ij", fontsize=9)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("τ units")
+    ax.legend(fontsize=7, ncol=3)
+    _mark_changes(ax, res)
+    ax.grid(alpha=0.3)
     return fig

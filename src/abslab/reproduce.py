@@ -15,7 +15,7 @@ from abslab.config import Scenario
 from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.fuzzy import Layout
 from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
-from abslab.plotting import plot_control, plot_phase, plot_slip
+from abslab.plotting import plot_control, plot_network, plot_phase, plot_slip
 from abslab.result import Result, atomic_write, prepare_output_dir, strict_json
 from abslab.scenarios import get_scenario, run_scenario
 from abslab.theorem import theorem_check
@@ -198,6 +198,10 @@ def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenar
         f"Scenario `{nf_sc.name}`: {nf_sc.description}.",
         "",
         "## Runs", "", metrics_table(metrics), "", phase_table(metrics), "",
+        "## What the network learned", "",
+        "![network](fig7_network.png)", "",
+        "Membership functions and rule surface τn(x1, x2) of the neuro-fuzzy run before "
+        "(first sample) and after (last sample), and the parameters' trajectories.", "",
         "## Chattering of the brake command", "",
         "Direction reversals of the applied command per second (moves above 0.1 % of the "
         "command range), its total variation per second (command units per second) and the "
@@ -259,6 +263,7 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
         ("fig4_control.png", plot_control(main)),
         ("fig5_phase.png", plot_phase(main, chi)),
         ("fig6_quarter_car_slip.png", plot_slip(qc)),
+        ("fig7_network.png", plot_network(results["neuro-fuzzy"])),
     ):
         atomic_write(d / name, functools.partial(fig.savefig, dpi=120, format="png"))
         plt.close(fig)
