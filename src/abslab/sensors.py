@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from abslab._jit import jit_inline
+from abslab.estimator import EstimatorKernel, PeakEstimator, new_state
 from abslab.kinds import PlantKind, slots
 from abslab.params import ParamModel
 from abslab.plants.core import PlantKernel, StateSlot, car_speed, wheel_radius
@@ -61,6 +62,10 @@ class SensorModel(ParamModel):
         "measured", description="vehicle speed from a sensor, or estimated from the wheel")
     max_decel: float = Field(12.0, gt=0,
                              description="deceleration bound of the speed estimate [m/s^2]")
+    reference: Literal["oracle", "estimated"] = Field(
+        "oracle", description="the controller's reference slip: the road's peak (oracle) or "
+                              "the online estimator's (abslab.estimator)")
+    estimator: PeakEstimator = Field(default_factory=PeakEstimator)
 
     @property
     def ideal(self) -> bool:
@@ -72,11 +77,17 @@ class SensorModel(ParamModel):
         """Whether random numbers are needed."""
         return self.wheel_noise > 0 or self.vehicle_noise > 0
 
-    def kernel(self) -> SensorKernel:
-        """The sensor model for the compiled core."""
+    def kernel(self, nominal: dict[str, float] | None = None) -> SensorKernel:
+        """The sensor model for the compiled core.
+
+        ``nominal``: the plant's nominal J, r, d and Fz, which the estimator is told.
+        """
+        nm = nominal or {"J": 1.0, "r": 1.0, "d": 0.0, "Fz": 1.0}
+        est = self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"],
+                                    self.reference == "estimated")
         return SensorKernel(float(self.counts), self.wheel_noise, self.vehicle_noise,
                             int(self.delay), self.vehicle_speed == "estimated", self.max_decel,
-                            float(self.teeth), self.timer)
+                            float(self.teeth), self.timer, est)
 
     def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
         """Fresh state, delay ring and this run's first ``n_samples`` noise draws.
@@ -85,7 +96,7 @@ class SensorModel(ParamModel):
         one block of memory, not one row per sample of its horizon.
         """
         buf = SensorBuffers(np.zeros(len(SensorSlot)), np.zeros((self.delay + 1, 2)),
-                            np.zeros((n_samples if self.noisy else 1, 2)))
+                            np.zeros((n_samples if self.noisy else 1, 2)), new_state())
         self.draw_noise(buf, rng)
         return buf
 
@@ -109,6 +120,7 @@ class SensorKernel(NamedTuple):
     max_decel: float
     teeth: float
     timer: float
+    est: EstimatorKernel
 
 
 class SensorBuffers(NamedTuple):
@@ -120,6 +132,8 @@ class SensorBuffers(NamedTuple):
         Layout :data:`SensorSlot`.
     ring
         (delay + 1) × 2 ring buffer of (wheel, vehicle) speeds for the delay.
+    est
+        The peak-slip estimator's state (:data:`abslab.estimator.EstimatorSlot`).
     noise
         Standard normal draws, row ``k mod rows`` for sample ``k`` (one block of samples;
         (1, 2) zeros without noise).
@@ -128,6 +142,7 @@ class SensorBuffers(NamedTuple):
     state: Array
     ring: Array
     noise: Array
+    est: Array
 
 
 @jit_inline

@@ -42,6 +42,7 @@ from abslab.controllers.base import (
     is_builtin_spec,
 )
 from abslab.errors import ConfigError
+from abslab.estimator import EstimatorSlot, estimate_reference
 from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
@@ -67,7 +68,7 @@ Array = NDArray[np.float64]
 PLANT_SIGNALS = (
     "t", "omega_wheel", "y", "torque", "distance", "v_car", "v_wheel", "slip", "slip_ref",
     "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
-    "slip_meas",
+    "slip_meas", "mu_hat", "peak_slip_hat",
 )
 PlantSignal = slots("PlantSignal", PLANT_SIGNALS)
 N_PLANT_SIGNALS = len(PLANT_SIGNALS)
@@ -87,7 +88,7 @@ _WHEEL_REVERSED = int(RunStatus.WHEEL_REVERSED)
 #: The kinetic energy may rise over one sample by this fraction (RK4's own error) before the
 #: run is failed as implausible: no part of either plant adds energy while it brakes.
 ENERGY_RTOL = 1e-6
-_X, _P, _A = StateSlot, PlantSignal, AccSlot
+_X, _P, _A, _ES = StateSlot, PlantSignal, AccSlot, EstimatorSlot
 
 
 #: The lowest stop speed [m/s].  The slip dynamics stiffen as 1/v near standstill; the
@@ -211,7 +212,16 @@ def observe(plant: PlantKernel, road: RoadKernel, sensors: SensorKernel, buf: Se
     row = trace_row(trace, k)
     rows = trace.plant
     rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS], rows[row, _P.SLIP_MEAS] = w_m, v_m, lam_m
-    return Measurement(k * timing.Ts, w_m, v_m, lam_m, road.slip_ref[seg])
+    t = k * timing.Ts
+    if sensors.est.on:  # the controller is never told the road: the estimator's reference
+        ref = estimate_reference(sensors.est, buf.est, t, timing.Ts, w_m, v_m, lam_m,
+                                 x[_X.TORQUE])
+        rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = buf.est[_ES.MU], buf.est[_ES.PEAK]
+    else:
+        ref = road.slip_ref[seg]
+        rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = 0.0, ref
+    rows[row, _P.SLIP_REF] = ref
+    return Measurement(t, w_m, v_m, lam_m, ref)
 
 
 @jit_inline
@@ -241,7 +251,7 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     rows = trace.plant
     row = trace_row(trace, k)
     t = k * timing.Ts
-    ref = road.slip_ref[seg]
+    ref = rows[row, _P.SLIP_REF]  # the reference the controller was given (observe)
     rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, x[_X.WHEEL], x[_X.Y]
     rows[row, _P.TORQUE], rows[row, _P.DISTANCE] = x[_X.TORQUE], x[_X.DISTANCE]
     rows[row, _P.V_CAR] = car_speed(plant, x[_X.Y])
@@ -250,7 +260,7 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     energy0 = kinetic_energy(plant, x[_X.WHEEL], x[_X.Y])
     lam, mu, fn, ft, y_rev, w_rev = plant_advance(plant, curve, x, ua, timing.Ts,
                                                   timing.substeps, road.mu_slope[seg])
-    rows[row, _P.SLIP], rows[row, _P.SLIP_REF], rows[row, _P.MU] = lam, ref, mu
+    rows[row, _P.SLIP], rows[row, _P.MU] = lam, mu
     rows[row, _P.FN], rows[row, _P.FT] = fn, ft
     rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
     rows[row, _P.SURFACE] = float(seg)
@@ -450,7 +460,8 @@ def simulate(
                 np.array([math.nan, 0.0]))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
-    plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel()
+    nominal = plant.nominal_model() | {"d": _bearing_friction(plant)}
+    plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel(nominal)
     loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""
@@ -485,6 +496,12 @@ def simulate(
         n_samples=k, Ts=float(Ts),
         command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
     )
+
+
+def _bearing_friction(plant: Plant) -> float:
+    """The braked wheel's viscous friction, part of the nominal model the estimator uses."""
+    prm: Any = plant.params
+    return float(getattr(prm, "d1", getattr(prm, "d", 0.0)))
 
 
 def _accumulated(acc: Array) -> dict[str, Any]:

@@ -1,0 +1,172 @@
+"""An online estimator of the road's peak slip λ* (and μ), from what an ABS ECU really has.
+
+No production ABS is told the road's peak slip.  With ``sensors.reference = "estimated"`` the
+controller's reference comes from this estimator instead of the road (the oracle), and the
+estimator is never told the surface.  Its inputs are the *measured* wheel speed and slip
+(through the sensor model: tone wheel, noise, delay, speed estimate) and the brake torque
+known only through a gain with an error (``torque_gain_error``, default +15 %: pad friction
+is known to some tens of per cent).
+
+Method (recursive least squares with forgetting on a local friction model, after Kiencke and
+Nielsen, *Automotive Control Systems*, and the peak seeking of extremum-seeking ABS, Zhang
+and Ordóñez 2007):
+
+1. Friction from the wheel's dynamics: μ̂ = (J ω̇ + T̂ + d ω) / (r F̂z), with ω̇ from the
+   measured wheel speed and T̂ = (1 + gain error) T, both through the same first-order
+   low-pass (``tau_filter``), and F̂z the plant's nominal load.
+2. RLS with exponential forgetting (``forgetting`` per sample) of μ̂ ≈ θ0 + θ1 λ + θ2 λ² on
+   the measured slip, updated while the car is faster than ``v_min`` and the slip is inside
+   (0.005, 0.95).
+3. The peak of the fitted parabola, λ = −θ1 / (2 θ2), when it is concave (θ2 < 0) and the
+   peak lies inside [``slip_min``, ``slip_max``]; while the data show no peak (μ still
+   rising with slip) the target moves up by ``explore`` per second, so the controller goes
+   looking for it.  λ̂* follows the target with time constant ``tau_ref``.
+4. The reference handed to the controller is λ̂* plus a small dither (``dither`` at
+   ``dither_hz``), which keeps the slip, and so the fit, excited around the estimate.
+
+Recorded per sample: ``mu_hat`` (μ̂ of step 1) and ``peak_slip_hat`` (λ̂*).
+
+What it achieves, measured by ``scripts/estimator_eval.py`` (docs/estimator_eval.md): the
+stopping distance of most controllers within 3 % of the oracle's, but λ̂* itself is far
+from λ* much of the time: a local parabola is a poor model of these curves, and the
+closed loop's slip excites it little.  The defaults of ``tau_filter``, ``explore`` and
+``tau_ref`` come from a small sweep on the standard tests with PID (so those numbers are
+not independent of the choice); a test runs the estimator on a surface that sweep never saw.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from abslab._jit import jit_inline
+from abslab.kinds import slots
+from abslab.params import ParamModel
+
+Array = NDArray[np.float64]
+
+#: The estimator's state vector: previous measured wheel speed, filtered ω̇ and T̂, the RLS
+#: parameters θ0..θ2 and covariance P (3 × 3, row-major), λ̂*, μ̂, started flag.
+EstimatorSlot = slots("EstimatorSlot", (
+    "prev_w", "dw", "tq", "th0", "th1", "th2", "p00", "p01", "p02", "p10", "p11", "p12",
+    "p20", "p21", "p22", "peak", "mu", "started"))
+_E = EstimatorSlot
+
+
+class PeakEstimator(ParamModel):
+    """Parameters of the peak-slip estimator (see the module docstring)."""
+
+    error_prefix: ClassVar[str] = "sensors.estimator"
+    torque_gain_error: float = Field(0.15, ge=-0.5, le=0.5,
+                                     description="relative error of the ECU's torque gain")
+    forgetting: float = Field(0.998, gt=0.9, le=1.0, description="RLS forgetting per sample")
+    tau_filter: float = Field(0.03, gt=0, le=0.1,
+                              description="low-pass of the wheel deceleration and torque [s]")
+    initial_peak: float = Field(0.1, gt=0, lt=1, description="λ̂* before any data")
+    slip_min: float = Field(0.04, gt=0, lt=1, description="smallest λ̂*")
+    slip_max: float = Field(0.45, gt=0, lt=1, description="largest λ̂*")
+    explore: float = Field(1.0, ge=0, description="rise of λ̂* per second while no peak shows")
+    tau_ref: float = Field(0.06, gt=0, description="time constant of λ̂* [s]")
+    dither: float = Field(0.01, ge=0, lt=0.2, description="dither amplitude on λ [-]")
+    dither_hz: float = Field(12.0, gt=0, description="dither frequency [Hz]")
+    v_min: float = Field(2.0, ge=0, description="no update below this car speed [m/s]")
+
+    def kernel(self, J: float, r: float, d: float, fz: float, on: bool) -> EstimatorKernel:
+        """The estimator for the compiled core, with the plant's nominal J, r, d and load."""
+        return EstimatorKernel(on, 1.0 + self.torque_gain_error, self.forgetting,
+                               self.tau_filter, self.initial_peak, self.slip_min,
+                               self.slip_max, self.explore, self.tau_ref, self.dither,
+                               self.dither_hz, self.v_min, J, r, d, fz)
+
+
+class EstimatorKernel(NamedTuple):
+    """The estimator as the compiled core takes it (fields as in :class:`PeakEstimator`)."""
+
+    on: bool
+    gain: float
+    forgetting: float
+    tau_filter: float
+    initial_peak: float
+    slip_min: float
+    slip_max: float
+    explore: float
+    tau_ref: float
+    dither: float
+    dither_hz: float
+    v_min: float
+    J: float
+    r: float
+    d: float
+    fz: float
+
+
+def new_state() -> Array:
+    """A fresh estimator state."""
+    return np.zeros(len(EstimatorSlot))
+
+
+@jit_inline
+def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m: float,
+                       v_m: float, lam_m: float, torque: float) -> float:
+    """One estimator step at time ``t``; returns the reference slip for the controller."""
+    if st[_E.STARTED] < 0.5:
+        st[_E.PREV_W] = w_m
+        st[_E.DW] = 0.0
+        st[_E.TQ] = est.gain * torque
+        for i in range(9):
+            st[_E.P00 + i] = 0.0
+        st[_E.P00] = st[_E.P11] = st[_E.P22] = 1000.0
+        st[_E.TH0] = st[_E.TH1] = st[_E.TH2] = 0.0
+        st[_E.PEAK] = est.initial_peak
+        st[_E.MU] = 0.0
+        st[_E.STARTED] = 1.0
+    a = ts / (est.tau_filter + ts)
+    dw = (w_m - st[_E.PREV_W]) / ts
+    st[_E.PREV_W] = w_m
+    st[_E.DW] += a * (dw - st[_E.DW])
+    st[_E.TQ] += a * (est.gain * torque - st[_E.TQ])
+    mu = (est.J * st[_E.DW] + st[_E.TQ] + est.d * max(w_m, 0.0)) / (est.r * est.fz)
+    st[_E.MU] = mu
+    target = st[_E.PEAK]
+    if v_m > est.v_min and 0.005 < lam_m < 0.95:
+        # RLS with forgetting on phi = (1, λ, λ²)
+        f0, f1, f2 = 1.0, lam_m, lam_m * lam_m
+        p00, p01, p02 = st[_E.P00], st[_E.P01], st[_E.P02]
+        p10, p11, p12 = st[_E.P10], st[_E.P11], st[_E.P12]
+        p20, p21, p22 = st[_E.P20], st[_E.P21], st[_E.P22]
+        q0 = p00 * f0 + p01 * f1 + p02 * f2
+        q1 = p10 * f0 + p11 * f1 + p12 * f2
+        q2 = p20 * f0 + p21 * f1 + p22 * f2
+        lf = est.forgetting
+        den = lf + f0 * q0 + f1 * q1 + f2 * q2
+        k0, k1, k2 = q0 / den, q1 / den, q2 / den
+        err = mu - (st[_E.TH0] * f0 + st[_E.TH1] * f1 + st[_E.TH2] * f2)
+        st[_E.TH0] += k0 * err
+        st[_E.TH1] += k1 * err
+        st[_E.TH2] += k2 * err
+        # P = (P - k q^T) / lf  (q = P phi, P symmetric)
+        st[_E.P00] = (p00 - k0 * q0) / lf
+        st[_E.P01] = (p01 - k0 * q1) / lf
+        st[_E.P02] = (p02 - k0 * q2) / lf
+        st[_E.P10] = (p10 - k1 * q0) / lf
+        st[_E.P11] = (p11 - k1 * q1) / lf
+        st[_E.P12] = (p12 - k1 * q2) / lf
+        st[_E.P20] = (p20 - k2 * q0) / lf
+        st[_E.P21] = (p21 - k2 * q1) / lf
+        st[_E.P22] = (p22 - k2 * q2) / lf
+        th1, th2 = st[_E.TH1], st[_E.TH2]
+        if th2 < 0.0:
+            vertex = -th1 / (2.0 * th2)
+            target = vertex if est.slip_min <= vertex <= est.slip_max else st[_E.PEAK]
+            if vertex > est.slip_max:
+                target = est.slip_max
+        else:  # no peak in the data yet: look for it at larger slip
+            target = st[_E.PEAK] + est.explore * ts * (1.0 + est.tau_ref / ts)
+        target = min(max(target, est.slip_min), est.slip_max)
+    st[_E.PEAK] += ts / (est.tau_ref + ts) * (target - st[_E.PEAK])
+    peak = st[_E.PEAK]
+    return float(peak + est.dither * math.sin(2.0 * math.pi * est.dither_hz * t))

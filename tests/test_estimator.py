@@ -1,0 +1,72 @@
+"""The estimated reference (issue 11): never told the road, and what it achieves."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from abslab.config import scenario_from_dict
+from abslab.errors import ConfigError
+from abslab.scenarios import run_scenario
+from abslab.standard import PRESETS, standard_tests
+
+SENSORS = {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1}
+
+
+def scenario(test, controller="pid", reference="estimated", **road):
+    d = copy.deepcopy(standard_tests()[test])
+    d["controller"] = copy.deepcopy(PRESETS["quarter_car"][controller])
+    d["sensors"] = SENSORS | {"reference": reference}
+    d["road"].update(road)
+    return scenario_from_dict(d)
+
+
+def test_an_estimating_controller_is_never_told_the_road():
+    # the oracle's reference is the road's peak, or a fixed road.slip_ref; the estimated run
+    # must not change when that reference does, since it never sees it
+    a = run_scenario(scenario("stop-20-dry-asphalt"))
+    b = run_scenario(scenario("stop-20-dry-asphalt", slip_ref=0.55))
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k]), k
+    oracle = run_scenario(scenario("stop-20-dry-asphalt", reference="oracle", slip_ref=0.55))
+    assert np.all(oracle["slip_ref"] == 0.55)
+    assert not np.allclose(a["slip_ref"], a["slip_ref"][0])  # its own, moving reference
+    assert np.all(a["slip_ref"] == b["slip_ref"])
+
+
+def test_on_a_road_it_never_saw_it_stops_close_to_the_oracle():
+    # Burckhardt's wet asphalt is in no test the estimator's defaults were chosen on
+    d = copy.deepcopy(standard_tests()["stop-100-dry-asphalt"])
+    d["road"]["segments"] = [{"surface": "burckhardt-wet-asphalt", "start": 0.0}]
+    d["controller"] = copy.deepcopy(PRESETS["quarter_car"]["pid"])
+    runs = {}
+    for ref in ("oracle", "estimated"):
+        d["sensors"] = SENSORS | {"reference": ref}
+        runs[ref] = run_scenario(scenario_from_dict(d), trace=False)
+    rel = runs["estimated"].stop_distance / runs["oracle"].stop_distance - 1
+    assert runs["estimated"].terminated and abs(rel) < 0.05, rel
+
+
+@pytest.mark.parametrize(("test", "rises"), [("mujump-high-low", True),
+                                             ("mujump-low-high", False)])
+def test_it_follows_a_mu_jump_in_both_directions(test, rises):
+    # dry asphalt λ* = 0.18, rough ice λ* = 0.39: the estimate moves the right way
+    r = run_scenario(scenario(test))
+    seg, fast = r["surface"].astype(int), r["v_car"] > 5.0
+    first = r["peak_slip_hat"][(seg == 0) & fast]
+    second = r["peak_slip_hat"][(seg == 1) & fast]
+    late_first = float(np.median(first[len(first) // 2:]))
+    late_second = float(np.median(second[len(second) // 2:]))
+    assert (late_second > late_first) if rises else (late_second < late_first)
+    assert np.all((r["peak_slip_hat"] >= 0.04) & (r["peak_slip_hat"] <= 0.45))
+    assert np.all(np.isfinite(r["mu_hat"]))
+
+
+def test_its_settings_are_validated():
+    d = copy.deepcopy(standard_tests()["stop-20-dry-asphalt"])
+    d["sensors"] = {"reference": "estimated", "estimator": {"torque_gain_error": 0.9}}
+    with pytest.raises(ConfigError, match=r"sensors.estimator.torque_gain_error = 0.9"):
+        scenario_from_dict(d)
+    d["sensors"] = {"reference": "guess"}
+    with pytest.raises(ConfigError, match=r"sensors.reference = 'guess'"):
+        scenario_from_dict(d)
