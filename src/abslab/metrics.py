@@ -94,24 +94,28 @@ def command_reversals(res: Result, mask: NDArray[np.bool_] | None = None) -> int
 def dominant_frequency(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
     """The frequency [Hz] of the largest peak of the applied command's spectrum.
 
-    The command's linear trend is removed and a Hann window applied; the three lowest
-    frequency bins (below 3 / duration) are left out, as they hold what remains of the
-    trend, not a chatter.  0 for a constant command.  With ``mask`` its samples are taken
+    The command's linear trend is removed and a Hann window applied (zero-padded to a fast
+    FFT length); frequencies below 3 / duration are left out, as they hold what remains of
+    the trend, not a chatter.  0 for a constant command.  With ``mask`` its samples are taken
     as one contiguous signal.
     """
     u = res["command_applied"] if mask is None else res["command_applied"][mask]
     if u.size < 8 or float(np.ptp(u)) == 0.0:
         return 0.0
-    x = np.arange(u.size, dtype=float)
-    resid = u - np.polyval(np.polyfit(x, u, 1), x)
+    x = np.arange(u.size, dtype=float) - 0.5 * (u.size - 1)
+    slope = float(np.dot(x, u - u.mean())) / float(np.dot(x, x))
+    resid = u - u.mean() - slope * x
     if float(np.ptp(resid)) <= 1e-12 * max(1.0, float(np.abs(u).max())):
         return 0.0  # a ramp
-    spec = np.abs(np.fft.rfft(resid * np.hanning(u.size)))
-    lowest = 3
-    if spec.size <= lowest:
+    from scipy.fft import next_fast_len, rfft, rfftfreq
+
+    n = next_fast_len(u.size, real=True)  # zero-padded to a fast length
+    spec = np.abs(rfft(resid * np.hanning(u.size), n))
+    freqs = rfftfreq(n, _dt(res))
+    valid = freqs >= 3.0 / (u.size * _dt(res))
+    if not valid.any():
         return 0.0
-    freqs = np.fft.rfftfreq(u.size, _dt(res))
-    return float(freqs[lowest + int(np.argmax(spec[lowest:]))])
+    return float(freqs[valid][int(np.argmax(spec[valid]))])
 
 
 def chattering(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[str, float]:
