@@ -70,3 +70,25 @@ def test_its_settings_are_validated():
     d["sensors"] = {"reference": "guess"}
     with pytest.raises(ConfigError, match=r"sensors.reference = 'guess'"):
         scenario_from_dict(d)
+
+
+@pytest.mark.parametrize("surface", ["dry-asphalt", "burckhardt-dry-asphalt",
+                                     "burckhardt-wet-asphalt", "burckhardt-snow", "rig"])
+def test_the_slope_method_finds_the_peak_when_the_slip_follows_its_reference(surface):
+    # an idealised loop: the slip follows the estimator's reference through a 10 ms lag, the
+    # wheel's torque balances the road's, no noise; the torque gain is 15 % off
+    from abslab.estimator import EstimatorSlot, PeakEstimator, estimate_reference, new_state
+    from abslab.roads import get_surface
+
+    curve = get_surface(surface).curve
+    J, r, fz, ts, v = 1.2, 0.31, 4414.5, 5e-4, 20.0
+    est = PeakEstimator(method="slope", tau_filter=0.005).kernel(J, r, 0.0, fz, True)
+    st, lam = new_state(), 0.1
+    w_prev = v * (1 - lam) / r
+    for k in range(int(2.0 / ts)):
+        w = v * (1 - lam) / r
+        torque = r * float(curve.mu(lam)) * fz - J * (w - w_prev) / ts
+        w_prev = w
+        ref = estimate_reference(est, st, k * ts, ts, w, v, lam, torque)
+        lam += ts / 0.01 * (ref - lam)
+    assert abs(st[EstimatorSlot.PEAK] - curve.peak[0]) < 0.03

@@ -24,6 +24,15 @@ and Ordóñez 2007):
 4. The reference handed to the controller is λ̂* plus a small dither (``dither`` at
    ``dither_hz``), which keeps the slip, and so the fit, excited around the estimate.
 
+``method = "slope"`` replaces steps 2-3 by climbing the measured slope dμ/dλ (the slip-slope
+idea of Gustafsson 1997 as the gradient of an extremum-seeking loop): μ̂ is regressed, over a
+running window ``tau_slope``, on the high-passed slip and on the wheel acceleration (which
+takes up the torque-gain error's J ω̇ term), and λ̂* climbs the relative slope at ``climb``
+per second.  With the slip following its reference through a 10 ms lag and no noise it
+finds λ* on every curve with a peak (tested); in the closed loop with the tone wheel, noise
+and delay its stopping distances are worse than the default's (PID: +1.6 to +24 % against
+the oracle, ice worst), so it is not the default.
+
 Recorded per sample: ``mu_hat`` (μ̂ of step 1) and ``peak_slip_hat`` (λ̂*).
 
 What it achieves, measured by ``scripts/estimator_eval.py`` (docs/estimator_eval.md): the
@@ -37,7 +46,7 @@ not independent of the choice); a test runs the estimator on a surface that swee
 from __future__ import annotations
 
 import math
-from typing import ClassVar, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,7 +62,9 @@ Array = NDArray[np.float64]
 #: parameters θ0..θ2 and covariance P (3 × 3, row-major), λ̂*, μ̂, started flag.
 EstimatorSlot = slots("EstimatorSlot", (
     "prev_w", "dw", "tq", "th0", "th1", "th2", "p00", "p01", "p02", "p10", "p11", "p12",
-    "p20", "p21", "p22", "peak", "mu", "started"))
+    "p20", "p21", "p22", "peak", "mu", "started",
+    # the slope method: low-passed slip, means of the high-passed signals, covariances
+    "lam_f", "m_mu", "m_lam", "m_dw", "c11", "c12", "c22", "c1y", "c2y", "slope"))
 _E = EstimatorSlot
 
 
@@ -61,6 +72,8 @@ class PeakEstimator(ParamModel):
     """Parameters of the peak-slip estimator (see the module docstring)."""
 
     error_prefix: ClassVar[str] = "sensors.estimator"
+    method: Literal["rls", "slope"] = Field(
+        "rls", description="rls: vertex of a local parabola; slope: climb the measured slope")
     torque_gain_error: float = Field(0.15, ge=-0.5, le=0.5,
                                      description="relative error of the ECU's torque gain")
     forgetting: float = Field(0.998, gt=0.9, le=1.0, description="RLS forgetting per sample")
@@ -74,13 +87,18 @@ class PeakEstimator(ParamModel):
     dither: float = Field(0.01, ge=0, lt=0.2, description="dither amplitude on λ [-]")
     dither_hz: float = Field(12.0, gt=0, description="dither frequency [Hz]")
     v_min: float = Field(2.0, ge=0, description="no update below this car speed [m/s]")
+    tau_slope: float = Field(0.05, gt=0, le=1.0,
+                             description="slope method: window of its high-pass and means [s]")
+    climb: float = Field(1.0, gt=0,
+                         description="slope method: rise of λ̂* per unit relative slope [1/s]")
 
     def kernel(self, J: float, r: float, d: float, fz: float, on: bool) -> EstimatorKernel:
         """The estimator for the compiled core, with the plant's nominal J, r, d and load."""
         return EstimatorKernel(on, 1.0 + self.torque_gain_error, self.forgetting,
                                self.tau_filter, self.initial_peak, self.slip_min,
                                self.slip_max, self.explore, self.tau_ref, self.dither,
-                               self.dither_hz, self.v_min, J, r, d, fz)
+                               self.dither_hz, self.v_min, J, r, d, fz,
+                               self.method == "slope", self.tau_slope, self.climb)
 
 
 class EstimatorKernel(NamedTuple):
@@ -102,6 +120,9 @@ class EstimatorKernel(NamedTuple):
     r: float
     d: float
     fz: float
+    slope_method: bool
+    tau_slope: float
+    climb: float
 
 
 def new_state() -> Array:
@@ -123,6 +144,12 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
         st[_E.TH0] = st[_E.TH1] = st[_E.TH2] = 0.0
         st[_E.PEAK] = est.initial_peak
         st[_E.MU] = 0.0
+        st[_E.LAM_F] = lam_m
+        st[_E.M_MU] = st[_E.TQ] / (est.r * est.fz)
+        st[_E.M_LAM] = lam_m
+        st[_E.M_DW] = 0.0
+        for i in range(6):
+            st[_E.C11 + i] = 0.0
         st[_E.STARTED] = 1.0
     a = ts / (est.tau_filter + ts)
     dw = (w_m - st[_E.PREV_W]) / ts
@@ -131,6 +158,8 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
     st[_E.TQ] += a * (est.gain * torque - st[_E.TQ])
     mu = (est.J * st[_E.DW] + st[_E.TQ] + est.d * max(w_m, 0.0)) / (est.r * est.fz)
     st[_E.MU] = mu
+    if est.slope_method:
+        return _slope_step(est, st, t, ts, lam_m, v_m, mu, a)
     target = st[_E.PEAK]
     if v_m > est.v_min and 0.005 < lam_m < 0.95:
         # RLS with forgetting on phi = (1, λ, λ²)
@@ -168,5 +197,41 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
             target = st[_E.PEAK] + est.explore * ts * (1.0 + est.tau_ref / ts)
         target = min(max(target, est.slip_min), est.slip_max)
     st[_E.PEAK] += ts / (est.tau_ref + ts) * (target - st[_E.PEAK])
+    peak = st[_E.PEAK]
+    return float(peak + est.dither * math.sin(2.0 * math.pi * est.dither_hz * t))
+
+
+@jit_inline
+def _slope_step(est: EstimatorKernel, st: Array, t: float, ts: float, lam_m: float,
+                v_m: float, mu: float, a: float) -> float:
+    """The slope method: climb dμ/dλ measured by a two-regressor running covariance.
+
+    μ̂ is regressed on the (equally low-passed) slip and on the filtered wheel acceleration,
+    both high-passed: the second regressor takes up the torque-gain error's J ω̇ / (r F̂z)
+    term, which is in quadrature with the slip before the filter and partly in phase after
+    it, and would otherwise bias the slope by tens of per cent of μ.
+    """
+    st[_E.LAM_F] += a * (lam_m - st[_E.LAM_F])
+    b = ts / (est.tau_slope + ts)
+    y = mu - st[_E.M_MU]
+    x1 = st[_E.LAM_F] - st[_E.M_LAM]
+    x2 = (st[_E.DW] - st[_E.M_DW]) * est.J / (est.r * est.fz)
+    st[_E.M_MU] += b * y
+    st[_E.M_LAM] += b * x1
+    st[_E.M_DW] += b * (st[_E.DW] - st[_E.M_DW])
+    st[_E.C11] += b * (x1 * x1 - st[_E.C11])
+    st[_E.C12] += b * (x1 * x2 - st[_E.C12])
+    st[_E.C22] += b * (x2 * x2 - st[_E.C22])
+    st[_E.C1Y] += b * (x1 * y - st[_E.C1Y])
+    st[_E.C2Y] += b * (x2 * y - st[_E.C2Y])
+    det = st[_E.C11] * st[_E.C22] - st[_E.C12] * st[_E.C12]
+    enough = st[_E.C11] > 0.125 * (0.25 * est.dither) ** 2
+    if v_m > est.v_min and 0.005 < lam_m < 0.95 and enough and det > 1e-18:
+        slope = (st[_E.C22] * st[_E.C1Y] - st[_E.C12] * st[_E.C2Y]) / det
+        st[_E.SLOPE] = slope
+        rel = slope / max(abs(st[_E.M_MU]), 0.02)
+        rel = min(max(rel, -2.0), 2.0)
+        st[_E.PEAK] = min(max(st[_E.PEAK] + ts * est.climb * rel, est.slip_min),
+                          est.slip_max)
     peak = st[_E.PEAK]
     return float(peak + est.dither * math.sin(2.0 * math.pi * est.dither_hz * t))
