@@ -45,9 +45,10 @@ from abslab.study import Factor, StudyConfig, add_derived, expand, summarise
 G = 9.81
 #: The score of a run that did not stop (failed, or truncated at t_max).
 FAILED_SCORE = 10.0
-#: Sensors of the tuning and held-out runs: wheel-speed noise 0.3 rad/s (about 0.09 m/s at
-#: the rim), vehicle-speed noise 0.05 m/s, one sample (0.5 ms) of delay.
-REALISTIC_SENSORS = SensorModel(wheel_noise=0.3, vehicle_noise=0.05, delay=1)
+#: Sensors of the tuning and held-out runs: a 48-tooth tone wheel read by edge timing (as
+#: production ABS, docs/study.md), wheel-speed noise 0.3 rad/s (about 0.09 m/s at the rim),
+#: vehicle-speed noise 0.05 m/s, one sample (0.5 ms) of delay.
+REALISTIC_SENSORS = SensorModel(teeth=48, wheel_noise=0.3, vehicle_noise=0.05, delay=1)
 #: Training tests: a high-μ and a low-μ stop, a wet one, and the high-to-low μ-jump.
 DEFAULT_TRAIN = ("stop-100-dry-asphalt", "stop-20-compact-snow", "stop-100-mf-wet-tarmac",
                  "mujump-high-low")
