@@ -30,7 +30,7 @@ from abslab.scenarios import run_scenario
 from abslab.standard import PRESETS, standard_tests
 
 SENSORS = {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1}
-CONTROLLERS = ("pid", "neurofuzzy", "nf_smooth", "smc", "bang_bang")
+CONTROLLERS = ("pid", "neurofuzzy", "nf_smooth", "nf_gradient", "smc", "bang_bang")  # relay: no λd
 TOL, SETTLE_TARGET, LOCK_TARGET = 0.03, 0.3, 0.1
 
 
