@@ -164,8 +164,10 @@ class Engine:
         dist: Any = importlib.import_module("distributed")
         _warm_up()  # write the compile cache once, here, before any worker loads it
         if self.scheduler is None:
+            # ":0": the scheduler's HTTP endpoints on a free port, so that a second cluster
+            # (or a scheduler already on 8787) does not collide
             self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None,
+                                         processes=True, dashboard_address=":0",
                                          silence_logs=40)
             self.client = dist.Client(self._cluster)
             watch: int | None = os.getpid()
