@@ -1,6 +1,8 @@
+import re
+
 import pytest
 
-from abslab.config import load_toml, scenario_from_dict
+from abslab.config import load_toml, scenario_from_dict, set_dotted
 from abslab.errors import ConfigError
 from abslab.scenarios import builtin_dict, builtin_names, get_scenario
 
@@ -80,3 +82,16 @@ def test_toml_file_round_trip(tmp_path):
 def test_unknown_builtin_lists_the_known_ones():
     with pytest.raises(ConfigError, match="relay-demo"):
         get_scenario("no-such-scenario")
+
+
+def test_set_dotted_addresses_list_items_and_names_the_key():
+    d = {"road": {"segments": [{"surface": "rig", "start": 0.0}]}}
+    set_dotted(d, "road.segments[0].start", 5.0)
+    set_dotted(d, "sim.t_max", 2.0)
+    assert d["road"]["segments"][0]["start"] == 5.0 and d["sim"]["t_max"] == 2.0
+    for key, msg in (("road.segments[3].start", "index 3 is beyond the 1 items"),
+                     ("road.segments.start", "'segments' is a list; give an index"),
+                     ("sim.t_max.x", "'t_max' is not a table"),
+                     ("a..b", "must be a dotted field name")):
+        with pytest.raises(ConfigError, match=re.escape(msg)):
+            set_dotted(d, key, 1)

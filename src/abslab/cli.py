@@ -11,7 +11,7 @@ from typing import Any, NoReturn
 
 from abslab._version import __version__
 from abslab.config import CONTROLLER_KINDS, read_toml, scenario_from_dict, set_dotted
-from abslab.errors import AbslabError
+from abslab.errors import AbslabError, ConfigError
 from abslab.result import atomic_write, prepare_output_dir, safe_filename
 
 
@@ -80,7 +80,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if "=" not in item:
             raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")
         k, v = item.split("=", 1)
-        set_dotted(data, k.strip(), _parse_value(v.strip()))
+        try:
+            set_dotted(data, k.strip(), _parse_value(v.strip()))
+        except ConfigError as exc:
+            raise ConfigError(f"--set {exc}") from None
     sc = scenario_from_dict(data)
     out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
     prepare_output_dir(out)  # an unusable --out fails before the run, not after it

@@ -12,6 +12,7 @@ to the code that uses it.  This module imports the components; none of them impo
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
@@ -174,16 +175,36 @@ def load_toml(path: str | Path) -> Scenario:
     return scenario_from_dict(read_toml(path))
 
 
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating tables as needed."""
-    parts = key.split(".")
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating tables as needed.
+
+    List items are addressed by index: ``road.segments[1].start`` (the item must exist).
+    Errors name ``key``: a :class:`ConfigError`.
+    """
+    parts = _INDEX.sub(r".\1", key).split(".")
     if not all(p.strip() for p in parts):
-        raise ConfigError(f"--set {key!r}: the key must be a dotted field name, e.g. "
-                          "sim.t_max=2.0")
-    cur = data
-    for p in parts[:-1]:
-        nxt = cur.setdefault(p, {})
-        if not isinstance(nxt, dict):
-            raise ConfigError(f"--set {key}: '{p}' is not a table")
-        cur = nxt
-    cur[parts[-1]] = value
+        raise ConfigError(f"{key!r}: the key must be a dotted field name, e.g. sim.t_max")
+    cur: Any = data
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(cur, list):
+            if not p.isdigit():
+                raise ConfigError(f"{key}: '{parts[i - 1]}' is a list; give an index, e.g. "
+                                  f"{'.'.join(parts[:i])}[0]")
+            idx = int(p)
+            if idx >= len(cur):
+                raise ConfigError(f"{key}: index {idx} is beyond the {len(cur)} items")
+            if last:
+                cur[idx] = value
+            else:
+                cur = cur[idx]
+        elif isinstance(cur, dict) and not p.isdigit():
+            if last:
+                cur[p] = value
+            else:
+                cur = cur.setdefault(p, [] if parts[i + 1].isdigit() else {})
+        else:
+            raise ConfigError(f"{key}: '{parts[i - 1] if i else p}' is not a table")

@@ -45,7 +45,6 @@ import copy
 import functools
 import itertools
 import math
-import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, ClassVar, Literal
@@ -206,38 +205,6 @@ def samples(st: StudyConfig) -> np.ndarray:
     return np.asarray(np.clip(u, 1e-12, 1 - 1e-12), dtype=float)
 
 
-_INDEX = re.compile(r"\[(\d+)\]")
-
-
-def _set_path(d: dict[str, Any], field: str, value: Any) -> None:
-    """``set_dotted`` with list items: ``road.segments[1].start``."""
-    parts = _INDEX.sub(r".\1", field).split(".")
-    cur: Any = d
-    for i, p in enumerate(parts[:-1]):
-        nxt_is_index = parts[i + 1].isdigit()
-        if isinstance(cur, list):
-            idx = int(p)
-            if idx >= len(cur):
-                raise ConfigError(f"{field}: index {idx} is beyond the {len(cur)} items")
-            cur = cur[idx]
-            continue
-        if p.isdigit() or not isinstance(cur, dict):
-            raise ConfigError(f"{field}: '{p}' is not a table")
-        if p not in cur:
-            cur[p] = [] if nxt_is_index else {}
-        cur = cur[p]
-    last = parts[-1]
-    if isinstance(cur, list):
-        idx = int(last)
-        if idx >= len(cur):
-            raise ConfigError(f"{field}: index {idx} is beyond the {len(cur)} items")
-        cur[idx] = value
-    elif isinstance(cur, dict):
-        set_dotted(cur, last, value)
-    else:
-        raise ConfigError(f"{field}: not a table")
-
-
 def expand(st: StudyConfig) -> list[Run]:
     """Every run of the study, validated, with its factor values as ``f:<field>`` columns.
 
@@ -271,9 +238,9 @@ def expand(st: StudyConfig) -> list[Run]:
             d0["name"] = str(base.get("name", Path(base_name).stem))
             for field, value in st.fixed.items():
                 try:
-                    _set_path(d0, field, copy.deepcopy(value))
+                    set_dotted(d0, field, copy.deepcopy(value))
                 except ConfigError as exc:
-                    raise ConfigError(f"study.fixed.{field}: {exc}") from None
+                    raise ConfigError(f"study.fixed.{exc}") from None
             for gi, gvals in enumerate(grids):
                 for j in range(st.draws):
                     d = copy.deepcopy(d0)
@@ -285,9 +252,9 @@ def expand(st: StudyConfig) -> list[Run]:
                         (f, float(dist_vals[i][j])) for i, f in enumerate(dist_f)]
                     for f, v in setting:
                         try:
-                            _set_path(d, f.field, v)
+                            set_dotted(d, f.field, v)
                         except ConfigError as exc:
-                            raise ConfigError(f"factor {f.field}: {exc}") from None
+                            raise ConfigError(f"factor {exc}") from None
                         cols[f"f:{f.field}"] = v
                     d["seed"] = int(d.get("seed", 0)) + j
                     d["name"] = f"{cols['base']}/{cols['controller']}/g{gi}d{j}"

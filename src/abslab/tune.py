@@ -35,7 +35,7 @@ from typing import Any, ClassVar, Literal
 import pandas as pd
 from pydantic import Field
 
-from abslab.config import Scenario, scenario_from_dict
+from abslab.config import Scenario, scenario_from_dict, set_dotted
 from abslab.engine import Engine, Run, run_key
 from abslab.params import ParamModel
 from abslab.result import atomic_write, prepare_output_dir, strict_json
@@ -138,20 +138,12 @@ def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
     return d
 
 
-def _set(d: dict[str, Any], field: str, value: Any) -> None:
-    cur = d
-    parts = field.split(".")
-    for p in parts[:-1]:
-        cur = cur.setdefault(p, {})
-    cur[parts[-1]] = value
-
-
 def _controller_table(kind_or_preset: str, params: dict[str, float]) -> dict[str, Any]:
     from abslab.standard import PRESETS
 
     table = copy.deepcopy(PRESETS["quarter_car"][kind_or_preset])
     for f, v in params.items():
-        _set(table, f, v)
+        set_dotted(table, f, v)
     return table
 
 
