@@ -42,7 +42,7 @@ from abslab.config import Scenario, scenario_from_dict
 from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.errors import ConfigError
 from abslab.metrics import braking_metrics, learning_metrics
-from abslab.result import Result, strict_json
+from abslab.result import Result, short_repr, strict_json
 
 Mode = Literal["metrics", "full"]
 ScenarioLike = Scenario | dict[str, Any] | str
@@ -142,7 +142,7 @@ def _prepare(raw: object, salt: str) -> _Item:
         elif isinstance(raw, dict):
             sc = scenario_from_dict(raw)
         else:
-            raise ConfigError(f"{_short(raw)} ({type(raw).__name__}) is not a scenario: give a "
+            raise ConfigError(f"{short_repr(raw)} ({type(raw).__name__}) is not a scenario: give a "
                               "Scenario, a dict or a built-in scenario name")
     except Exception as exc:  # a batch row records any problem of its scenario
         try:
@@ -161,11 +161,6 @@ def scenario_key(sc: Scenario, salt: str = "") -> str:
     dict with defaults left out, a :class:`Scenario`).
     """
     return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt)
-
-
-def _short(o: object) -> str:
-    r = repr(o)
-    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def run_one(index: int, item: _Item, mode: Mode = "metrics", decimate: int = 1,
@@ -194,33 +189,46 @@ def _run_chunk(chunk: list[tuple[int, _Item]], mode: Mode, decimate: int,
     return [run_one(i, s, mode, decimate, metrics_fn) for i, s in chunk]
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Make this worker process exit as soon as ``parent`` is gone (even after SIGKILL).
+def exit_when_gone(pid: int, *, parent: bool = False) -> None:
+    """Make this process exit as soon as process ``pid`` is gone (even after a SIGKILL).
 
-    On Linux the kernel sends SIGKILL at the parent's death (``PR_SET_PDEATHSIG``); on every
-    platform a daemon thread also checks twice a second whether the parent is still there.
+    A daemon thread checks twice a second.  With ``parent=True`` (``pid`` is this process's
+    parent) the check is that the parent is unchanged, and on Linux the kernel also sends
+    SIGKILL at the parent's death (``PR_SET_PDEATHSIG``).
     """
-    if sys.platform.startswith("linux"):
+    if parent and sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):
             import ctypes
             import signal
 
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
-    if os.getppid() != parent:  # the parent died before the line above ran
+
+    def alive() -> bool:
+        if parent:
+            return os.getppid() == pid
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - alive, another user's
+            pass
+        return True
+
+    if not alive():  # gone before the watch started
         os._exit(1)
 
     def watch() -> None:
         while True:
             time.sleep(0.5)
-            if os.getppid() != parent:
+            if not alive():
                 os._exit(1)
 
-    threading.Thread(target=watch, name="abslab-parent-watch", daemon=True).start()
+    threading.Thread(target=watch, name="abslab-watch", daemon=True).start()
 
 
 def _worker_init(parent: int) -> None:
-    _exit_with_parent(parent)
+    exit_when_gone(parent, parent=True)
     _warm_up()
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -23,24 +23,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v}: must be an integer >= 0")
-    return v
+def _int_at_least(lo: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``lo``, else a one-line error naming the value."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= {lo}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{v}: must be an integer >= {lo}")
+        return v
+
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v}: must be an integer >= 1")
-    return v
+_nonnegative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
 def _parse_value(text: str) -> Any:

@@ -25,8 +25,6 @@ import hashlib
 import importlib
 import os
 import sys
-import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
@@ -37,7 +35,7 @@ import pandas as pd
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from abslab._version import __version__
-from abslab.batch import _Item, _warm_up, run_one, scenario_key
+from abslab.batch import _Item, _warm_up, exit_when_gone, run_one, scenario_key
 from abslab.config import Scenario
 from abslab.errors import ConfigError
 from abslab.result import atomic_write, prepare_output_dir
@@ -122,21 +120,8 @@ class _WarmUp(WorkerPlugin):
 
     def setup(self, worker: Any) -> None:
         _warm_up()
-        pid = self.watch_pid
-        if pid is None:
-            return
-
-        def watch() -> None:
-            while True:
-                time.sleep(0.5)
-                try:
-                    os.kill(pid, 0)
-                except ProcessLookupError:
-                    os._exit(1)
-                except PermissionError:  # pragma: no cover - alive, another user's
-                    pass
-
-        threading.Thread(target=watch, name="abslab-client-watch", daemon=True).start()
+        if self.watch_pid is not None:
+            exit_when_gone(self.watch_pid)
 
 
 class Engine:

@@ -67,7 +67,7 @@ def command_total_variation(res: Result, mask: NDArray[np.bool_] | None = None) 
     return float(du[mask].sum() if mask is not None else du.sum())
 
 
-def _reversal_tol(res: Result, u: NDArray[np.float64]) -> float:
+def _reversal_tol(res: Result) -> float:
     lo, hi = res.command_range
     span = hi - lo
     return REVERSAL_TOL * span if math.isfinite(span) else 0.0
@@ -83,7 +83,7 @@ def command_reversals(res: Result, mask: NDArray[np.bool_] | None = None) -> int
     if u.size < 3:
         return 0
     du = np.diff(u)
-    idx = np.nonzero(np.abs(du) > _reversal_tol(res, u))[0]
+    idx = np.nonzero(np.abs(du) > _reversal_tol(res))[0]
     if idx.size < 2:
         return 0
     sign = np.sign(du[idx])

@@ -227,6 +227,12 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
             tmp.unlink()
 
 
+def short_repr(o: object, width: int = 60) -> str:
+    """``repr(o)``, cut to ``width`` characters (for error messages)."""
+    r = repr(o)
+    return r if len(r) <= width else r[:width - 3] + "..."
+
+
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 

@@ -57,7 +57,7 @@ from abslab.plants.core import (
     wheel_radius,
 )
 from abslab.plants.inteco import slip_and_sign
-from abslab.result import Result
+from abslab.result import Result, short_repr
 from abslab.roads import RoadKernel, RoadProfile, segment_index
 from abslab.sensors import SensorBuffers, SensorKernel, SensorModel, sense
 
@@ -357,7 +357,7 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
         u = command_value(raw)
         if u is None:
             return k, int(RunStatus.BAD_COMMAND_TYPE), (
-                f"{type(controller).__name__}.step returned {_short_repr(raw)} "
+                f"{type(controller).__name__}.step returned {short_repr(raw)} "
                 f"({type(raw).__name__})")
         status = sample_finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
@@ -374,11 +374,6 @@ def command_value(raw: object) -> float | None:
     if isinstance(raw, bool | np.bool_) or not isinstance(raw, numbers.Real):
         return None
     return float(raw)
-
-
-def _short_repr(o: object) -> str:
-    r = repr(o)
-    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def simulate(
