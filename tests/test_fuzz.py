@@ -30,7 +30,8 @@ BASES = {n: builtin_dict(n) for n in ("paper", "paper-pid", "paper-quarter-car",
 # a line of an error message starts with the field it is about: "plant.overrides.J1 = inf: ..",
 # "controller.kind: required ..", "road.segments[0].surface = 'x': ..", "scenario file F: .."
 FIELD_LINE = re.compile(r"^(invalid scenario:|scenario file |--set |"
-                        r"([A-Za-z_]|'[^']*'|\"[^\"]*\")[\w.\[\]'\"-]*( = |: |\.))")
+                        r"([A-Za-z_]|'(?:[^'\\]|\\.)*'|\"(?:[^\"\\]|\\.)*\")"
+                        r"[\w.\[\]'\"-]*( = |: |\.))")
 
 scalars = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
