@@ -53,7 +53,7 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, ValidationError, model_validator
 
-from abslab.config import read_toml, scenario_from_dict, set_dotted
+from abslab.config import Scenario, read_toml, scenario_from_dict, set_dotted
 from abslab.engine import Engine, Run, read_dataset, run_key
 from abslab.errors import AbslabError, ConfigError
 from abslab.params import ParamModel, format_validation_error
@@ -274,19 +274,42 @@ def _one_line(msg: str) -> str:
     return "; ".join(x.strip() for x in msg.splitlines() if x.strip())
 
 
-def add_derived(df: pd.DataFrame) -> pd.DataFrame:
+def chatter(command_tv_per_s: Any, scale: Any) -> Any:
+    """The command's full-scale swings per second.
+
+    Its total variation per second over the brake's full scale (the plant's largest
+    command); numbers or columns.
+    """
+    return command_tv_per_s / scale
+
+
+def add_derived(df: pd.DataFrame, runs: list[Run]) -> pd.DataFrame:
     """The columns the summaries derive.
 
-    ``chatter``: the command's total variation per second of braking, as a share of the
-    brake's full scale (full-scale swings per second).
+    ``torque_scale`` (each run's brake full scale, :func:`torque_scale`) and ``chatter``
+    (:func:`chatter`).
     """
     if df.empty:
         return df
+    scales = {r.key: torque_scale(r.scenario) for r in runs}
     out = df.copy()
-    dur = out["stop_time"].where(out["stop_time"].notna(), out.get("duration"))
-    scale = out["torque_scale"] if "torque_scale" in out else 1.0
-    out["chatter"] = out["command_tv"] / dur / scale
+    out["torque_scale"] = out["key"].map(scales)
+    out["chatter"] = chatter(out["command_tv_per_s"], out["torque_scale"])
     return out
+
+
+_SCALES: dict[str, float] = {}  # plant config (JSON) -> its brake's full scale
+
+
+def torque_scale(sc: Scenario) -> float:
+    """The brake's full scale of a scenario's plant (its largest command; 1 if unbounded)."""
+    from abslab.scenarios import build_plant
+
+    key = sc.plant.model_dump_json()
+    if key not in _SCALES:
+        hi = build_plant(sc).command_range[1]
+        _SCALES[key] = float(hi) if math.isfinite(hi) else 1.0
+    return _SCALES[key]
 
 
 def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
@@ -428,24 +451,7 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     df = read_dataset(d / "rows")
     keys = [r.key for r in runs]
     df = df.set_index("key").loc[list(dict.fromkeys(keys))].reset_index()
-    df = add_derived(_with_scale(df, runs))
+    df = add_derived(df, runs)
     atomic_write(d / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
     summarise(df, st, d)
     return df
-
-
-def _with_scale(df: pd.DataFrame, runs: list[Run]) -> pd.DataFrame:
-    """Each row's brake full scale (the plant's largest command), for the chatter measure."""
-    from abslab.scenarios import build_plant
-
-    scale: dict[str, float] = {}
-    cache: dict[str, float] = {}
-    for r in runs:
-        pk = r.scenario.plant.model_dump_json()
-        if pk not in cache:
-            hi = build_plant(r.scenario).command_range[1]
-            cache[pk] = float(hi) if math.isfinite(hi) else 1.0
-        scale[r.key] = cache[pk]
-    out = df.copy()
-    out["torque_scale"] = out["key"].map(scale)
-    return out

@@ -40,7 +40,15 @@ from abslab.engine import Engine, Run, run_key
 from abslab.params import ParamModel
 from abslab.result import atomic_write, prepare_output_dir, strict_json
 from abslab.sensors import SensorModel
-from abslab.study import Factor, StudyConfig, add_derived, expand, summarise
+from abslab.study import (
+    Factor,
+    StudyConfig,
+    add_derived,
+    chatter,
+    expand,
+    summarise,
+    torque_scale,
+)
 
 G = 9.81
 #: The score of a run that did not stop (failed, or truncated at t_max).
@@ -112,15 +120,17 @@ def ideal_stop_distance(sc: Scenario) -> float:
     return dist  # pragma: no cover - the last segment is unbounded
 
 
-def score(row: dict[str, Any], ideal: float, cfg: TuneConfig, torque_scale: float) -> float:
-    """The objective J of one run (see the module docstring)."""
+def score(row: dict[str, Any], ideal: float, cfg: TuneConfig, scale: float) -> float:
+    """The objective J of one run (see the module docstring).
+
+    ``scale`` is the brake's full scale (:func:`abslab.study.torque_scale`).
+    """
     if row.get("status") != "terminated":
         return FAILED_SCORE
-    dur = row.get("stop_time") or row.get("duration") or math.nan
-    chatter = float(row["command_tv"]) / float(dur) / torque_scale
     iae = float(row["iae"])
     j = (cfg.w_distance * float(row["stop_distance"]) / ideal + cfg.w_iae * iae
-         + cfg.w_lockup * float(row["lockup_time"]) + cfg.w_chatter * chatter)
+         + cfg.w_lockup * float(row["lockup_time"])
+         + cfg.w_chatter * chatter(float(row["command_tv_per_s"]), scale))
     return j if math.isfinite(j) else FAILED_SCORE
 
 
@@ -185,7 +195,9 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
                               f"{', '.join(SPACES)}")
     d = prepare_output_dir(out)
     train = [_test_dict(t, cfg) for t in cfg.train]
-    ideal = [ideal_stop_distance(scenario_from_dict(t)) for t in train]
+    train_sc = [scenario_from_dict(t) for t in train]
+    ideal = [ideal_stop_distance(sc) for sc in train_sc]
+    scale = [torque_scale(sc) for sc in train_sc]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     trials_log: list[dict[str, Any]] = []
     tuned: dict[str, dict[str, Any]] = {}
@@ -220,7 +232,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
                 by_key = {r["key"]: r for r in rows}
                 for tr, keys in zip(trials, per_trial, strict=True):
                     # a repeated key (the same gains twice) ran once: its row serves both
-                    js = [score(by_key[k], ideal[i], cfg, 3000.0) if k in by_key
+                    js = [score(by_key[k], ideal[i], cfg, scale[i]) if k in by_key
                           else FAILED_SCORE for i, k in enumerate(keys)]
                     value = sum(js) / len(js)
                     study.tell(tr, value)
@@ -248,11 +260,10 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
 
     df = read_dataset(hdir / "rows")
     df = df.set_index("key").loc[list(dict.fromkeys(r.key for r in hruns))].reset_index()
-    df["torque_scale"] = 3000.0
-    df = add_derived(df)
+    df = add_derived(df, hruns)
     ideal_h = {r.key: ideal_stop_distance(r.scenario) for r in hruns}
     df["J"] = [score({str(k): v for k, v in row.items()}, ideal_h[str(row["key"])], cfg,
-                     3000.0) for row in df.to_dict(orient="records")]
+                     float(row["torque_scale"])) for row in df.to_dict(orient="records")]
     df["d_over_ideal"] = df["stop_distance"] / df["key"].map(ideal_h)
     atomic_write(hdir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
     summarise(df, holdout, hdir)
