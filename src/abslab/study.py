@@ -428,6 +428,11 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     return paths
 
 
+def default_out(st: StudyConfig) -> Path:
+    """Where a study writes by default: ``studies/NAME`` (the name made safe as a path)."""
+    return Path("studies") / safe_filename(st.name)
+
+
 def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
               scheduler: str | None = None, workers: int | None = None,
               chunk: int | None = None, progress: bool = True) -> pd.DataFrame:
@@ -439,7 +444,7 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     in the dataset are not run again.  Returns this study's rows.
     """
     st = load_study(study) if isinstance(study, str | Path) else study
-    d = prepare_output_dir(out if out is not None else Path("studies") / safe_filename(st.name))
+    d = prepare_output_dir(out if out is not None else default_out(st))
     cfg = strict_json(st.model_dump(mode="json"), indent=2)
     atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
     # validate every run while the cluster starts (a bad study still fails before any run)

@@ -134,16 +134,21 @@ def score(row: dict[str, Any], ideal: float, cfg: TuneConfig, scale: float) -> f
     return j if math.isfinite(j) else FAILED_SCORE
 
 
-def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
+def _standard_test(name: str, field: str) -> dict[str, Any]:
+    """The standard test ``name`` (a copy); a :class:`ConfigError` naming ``field`` else."""
     from abslab.standard import standard_tests
 
     tests = standard_tests()
     if name not in tests:
         from abslab.errors import ConfigError
 
-        raise ConfigError(f"tune: test {name!r} is not a standard test; known: "
+        raise ConfigError(f"tune.{field}: {name!r} is not a standard test; known: "
                           f"{', '.join(tests)}")
-    d = copy.deepcopy(tests[name])
+    return copy.deepcopy(tests[name])
+
+
+def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
+    d = _standard_test(name, "train")
     d["sensors"] = cfg.sensors.model_dump()
     return d
 
@@ -159,12 +164,11 @@ def _controller_table(kind_or_preset: str, params: dict[str, float]) -> dict[str
 
 def _preset_params(name: str, space: dict[str, tuple[float, float, bool]]) -> dict[str, float]:
     """The preset's values of the tuned gains (clipped into the space), Optuna's first trial."""
-    from abslab.config import Scenario as _Sc
-    from abslab.standard import PRESETS, standard_tests
+    from abslab.controllers.registry import CONTROLLERS
+    from abslab.standard import PRESETS
 
-    d = copy.deepcopy(standard_tests()["stop-20-dry-asphalt"])
-    d["controller"] = copy.deepcopy(PRESETS["quarter_car"][name])
-    ctrl = _Sc.model_validate(d).controller.model_dump()
+    table = PRESETS["quarter_car"][name]
+    ctrl = CONTROLLERS[table["kind"]].config.model_validate(table).model_dump()
     out = {}
     for f, (lo, hi, _) in space.items():
         v: Any = ctrl
@@ -307,16 +311,7 @@ def _toml_value(v: Any) -> str:
 
 
 def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
-    from abslab.standard import standard_tests
-
-    bases = []
-    tests = standard_tests()
-    for t in cfg.holdout:
-        if t not in tests:
-            from abslab.errors import ConfigError
-
-            raise ConfigError(f"tune.holdout: {t!r} is not a standard test")
-        bases.append(t)
+    bases = [t for t in cfg.holdout if _standard_test(t, "holdout")]
     controllers = [c for ctrl in cfg.controllers for c in (ctrl, f"{ctrl}_tuned")]
     return StudyConfig(
         name="holdout", seed=cfg.seed + 1, draws=cfg.holdout_draws, sampling="lhs",
