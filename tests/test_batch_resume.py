@@ -5,13 +5,11 @@ workers die with their parent.
 """
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
 
@@ -19,6 +17,8 @@ from abslab.batch import read_rows, scenario_key, simulate_batch
 from abslab.config import scenario_from_dict, set_dotted
 from abslab.errors import ConfigError
 from abslab.scenarios import builtin_dict
+from proc_tools import alive as proc_alive
+from proc_tools import children_of
 
 
 def short(name="paper", t_max=0.05, **sets):
@@ -142,8 +142,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     deadline = time.time() + 60
     while time.time() < deadline and len(children) < 2:
         time.sleep(0.2)
-        children = {int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
-                    and _ppid(p) == parent.pid}
+        children = children_of(parent.pid)
     assert len(children) >= 2, "the batch did not start its workers"
     time.sleep(1.0)
     try:
@@ -154,20 +153,5 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     alive = children
     while alive and time.time() - t0 < 10:
         time.sleep(0.2)
-        alive = {c for c in children if _alive(c)}
+        alive = {c for c in children if proc_alive(c)}
     assert not alive, f"workers {alive} still running {time.time() - t0:.1f} s after the kill"
-
-
-def _ppid(p: Path) -> int:
-    try:
-        return int(p.joinpath("stat").read_text().rsplit(")", 1)[1].split()[1])
-    except (OSError, IndexError, ValueError):
-        return -1
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z" and (os.kill(pid, 0) is None)

@@ -14,6 +14,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from proc_tools import alive, descendants_of
+
 pytest.importorskip("distributed")
 pytest.importorskip("optuna")
 
@@ -245,32 +247,6 @@ def _study_script(tmp: Path, out: Path, extra: str = "") -> Path:
     return s
 
 
-def _descendants(pid: int) -> set[int]:
-    kids: dict[int, set[int]] = {}
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                ppid = int((p / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            kids.setdefault(ppid, set()).add(int(p.name))
-    out, todo = set(), [pid]
-    while todo:
-        for c in kids.get(todo.pop(), ()):
-            if c not in out:
-                out.add(c)
-                todo.append(c)
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 def _agg(df: pd.DataFrame) -> pd.DataFrame:
     return df.groupby("controller")[["stop_distance", "iae", "lockup_time"]].agg(
         ["mean", "median"]).round(12)
@@ -285,14 +261,14 @@ def test_a_killed_client_resumes_with_every_key_once(tmp_path):
         assert client.poll() is None, "the study ended before it could be killed"
         assert time.time() - t0 < 120
         time.sleep(0.1)
-    family = _descendants(client.pid)
+    family = descendants_of(client.pid)
     assert family, "the local cluster's processes were not found"
     client.send_signal(signal.SIGKILL)
     client.wait()
     t1 = time.time()
-    while any(_alive(p) for p in family) and time.time() - t1 < 15:
+    while any(alive(p) for p in family) and time.time() - t1 < 15:
         time.sleep(0.2)
-    assert not [p for p in family if _alive(p)], "the cluster outlived its killed client"
+    assert not [p for p in family if alive(p)], "the cluster outlived its killed client"
     partial = len(read_dataset(out / "rows"))
     assert 0 < partial < 80
     resumed = run_study(study_from_dict(KILL_STUDY), out, workers=2, progress=False)
