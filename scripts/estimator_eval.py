@@ -25,7 +25,9 @@ import numpy as np
 
 from abslab.batch import simulate_batch
 from abslab.config import scenario_from_dict
+from abslab.estimator import PeakEstimator, idealised_loop
 from abslab.result import Result
+from abslab.roads import PAPER_SURFACES, SURFACES
 from abslab.scenarios import run_scenario
 from abslab.standard import PRESETS, standard_tests
 
@@ -78,6 +80,33 @@ def _which(dd: float, limit: float, st: float, lk: float) -> str:
     return "met" if not miss else "missed: " + ", ".join(miss)
 
 
+def idealised_section() -> list[str]:
+    """What each method finds when the loop lets it: :func:`abslab.estimator.idealised_loop`."""
+    lines = ["", "## The estimator alone, in an idealised loop", "",
+             "From a constant slip of 0.1 the slip follows the estimator's reference through a "
+             "10 ms lag, the car speed is held at 20 m/s, the brake torque balances the road's "
+             "(seen through the +15 % gain error), no noise; 3 s per surface "
+             "(`abslab.estimator.idealised_loop`).  settle: time after which λ̂* stays within "
+             f"{TOL} of λ* (target {SETTLE_TARGET} s); last 1 s: mean and largest error.", "",
+             "| surface | λ* | slope: settle [s] | slope: last 1 s | rls: settle [s] | "
+             "rls: last 1 s |", "|---|---|---|---|---|---|"]
+    met = {"slope": 0, "rls": 0}
+    names = [n for n in SURFACES if n != "burckhardt-ice" and n not in PAPER_SURFACES]
+    for n in names:
+        curve = SURFACES[n].curve
+        cells = []
+        for method in ("slope", "rls"):
+            run = idealised_loop(curve, PeakEstimator(method=method, tau_filter=0.005), 3.0)
+            err = run.peak_slip_hat[-2000:] - run.true_peak
+            met[method] += run.settle <= SETTLE_TARGET
+            cells += [f"{run.settle:.2f}", f"{err.mean():+.3f} / {np.abs(err).max():.3f}"]
+        lines.append(f"| {n} | {curve.peak[0]:.3f} | " + " | ".join(cells) + " |")
+    lines += ["", f"Settled within {SETTLE_TARGET} s: slope {met['slope']} of {len(names)}, "
+              f"rls {met['rls']} of {len(names)}.  (The paper's three roads are aliases of "
+              "the mf- curves.)"]
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="docs/estimator_eval.md")
@@ -126,6 +155,7 @@ def main() -> None:
           for t in ("distance", "λ̂*", "lock")}
     lines += ["", f"{n - len(misses)} of {n} cells meet all three targets; missed: "
               f"distance {by['distance']}, λ̂* settling {by['λ̂*']}, lock-up {by['lock']}."]
+    lines += idealised_section()
     text = "\n".join(lines) + "\n"
     with open(args.out, "w") as f:
         f.write(text)

@@ -29,7 +29,8 @@ idea of Gustafsson 1997 as the gradient of an extremum-seeking loop): μ̂ is re
 running window ``tau_slope``, on the high-passed slip and on the wheel acceleration (which
 takes up the torque-gain error's J ω̇ term), and λ̂* climbs the relative slope at ``climb``
 per second.  With the slip following its reference through a 10 ms lag and no noise it
-finds λ* on every curve with a peak (tested); in the closed loop with the tone wheel, noise
+finds λ* on every named curve with a peak (:func:`idealised_loop`, tested; 0.02-1.6 s to
+settle, a ±0.04 limit cycle on wet tarmac); in the closed loop with the tone wheel, noise
 and delay its stopping distances are worse than the default's (PID: +1.6 to +24 % against
 the oracle, ice worst), so it is not the default.
 
@@ -53,6 +54,8 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from abslab._jit import jit_inline
+from abslab.errors import ConfigError
+from abslab.friction import FrictionCurve
 from abslab.kinds import slots
 from abslab.params import ParamModel
 
@@ -235,3 +238,42 @@ def _slope_step(est: EstimatorKernel, st: Array, t: float, ts: float, lam_m: flo
                           est.slip_max)
     peak = st[_E.PEAK]
     return float(peak + est.dither * math.sin(2.0 * math.pi * est.dither_hz * t))
+
+
+class IdealisedRun(NamedTuple):
+    """What :func:`idealised_loop` returns: λ̂* per sample and when it settled."""
+
+    peak_slip_hat: Array
+    true_peak: float
+    settle: float  # first time after which λ̂* stays within ``tol`` of λ* (inf: never)
+
+
+def idealised_loop(curve: FrictionCurve, estimator: PeakEstimator, seconds: float = 2.0,
+                   slip0: float = 0.1, lag: float = 0.01, tol: float = 0.03, v: float = 20.0,
+                   J: float = 1.2, r: float = 0.31, fz: float = 4414.5,
+                   ts: float = 5e-4) -> IdealisedRun:
+    """The estimator alone on one friction curve, from a constant slip ``slip0``.
+
+    The slip follows the estimator's reference through a first-order lag ``lag``, the car
+    speed is held at ``v``, and the brake torque balances the road's exactly (what the
+    estimator sees of it is still off by its ``torque_gain_error``); no noise.  This
+    separates what the estimator can find from what a closed loop lets it see.
+    """
+    est = estimator.kernel(J, r, 0.0, fz, True)
+    st, lam = new_state(), slip0
+    if not seconds >= ts:
+        raise ConfigError(f"seconds = {seconds!r}: must be at least one sample ({ts} s)")
+    n = round(seconds / ts)
+    out = np.empty(n)
+    w_prev = v * (1.0 - lam) / r
+    for k in range(n):
+        w = v * (1.0 - lam) / r
+        torque = r * float(curve.mu(lam)) * fz - J * (w - w_prev) / ts
+        w_prev = w
+        ref = estimate_reference(est, st, k * ts, ts, w, v, lam, torque)
+        lam += ts / lag * (ref - lam)
+        out[k] = st[_E.PEAK]
+    true = curve.peak[0]
+    bad = np.nonzero(np.abs(out - true) >= tol)[0]
+    settle = 0.0 if bad.size == 0 else (math.inf if bad[-1] == n - 1 else (bad[-1] + 1) * ts)
+    return IdealisedRun(out, true, settle)
