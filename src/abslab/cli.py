@@ -186,6 +186,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """Export a scenario's controller, or a saved run's trained network, to a file format."""
+    from abslab.export import export
+
+    out = args.out or str(Path("exports") / safe_filename(Path(args.source).stem))
+    for path in export(args.source, args.format, out):
+        print(f"wrote {path}")
+    return 0
+
+
 def _needs_study_extra() -> None:
     import importlib.util
 
@@ -336,6 +346,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local cluster worker processes (default: all cores)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_tune)
+
+    s = sub.add_parser("export", help="the controller as FLL, FIS, C or FMUs",
+                       description="Export the controller of a scenario (as configured) or of "
+                                   "a saved run's folder (the network as trained at its end): "
+                                   "fll (fuzzylite), fis (MATLAB), c (C99, learning and "
+                                   "frozen, with main.c), fmu (FMI 2.0 plant and controller; "
+                                   "needs abslab[fmi]). See docs/export-*.md.")
+    s.add_argument("source", help="built-in scenario, scenario .toml, or a folder written by "
+                                  "'abslab simulate'")
+    s.add_argument("--format", required=True, choices=["fll", "fis", "c", "fmu"])
+    s.add_argument("--out", help="output directory (default exports/SOURCE)")
+    s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "

@@ -78,7 +78,8 @@ AccSlot = slots("AccSlot", ACC_FIELDS)
 # RunStatus values as plain ints, for the compiled functions' returns (numba types an IntEnum
 # member apart from an int, and a loop's status must be one type); -1 means "still running",
 # -2 "paused at the end of a block".
-_RUNNING = -1
+RUNNING = -1
+_RUNNING = RUNNING
 _PAUSED = -2
 _TRUNCATED, _TERMINATED = int(RunStatus.TRUNCATED), int(RunStatus.TERMINATED)
 _BAD_STATE, _BAD_COMMAND = int(RunStatus.BAD_STATE), int(RunStatus.BAD_COMMAND)

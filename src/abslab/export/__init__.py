@@ -1,0 +1,77 @@
+"""Take the controller out of Python: FLL and FIS files, C code and FMUs.
+
+``export(source, fmt, out)`` (and ``abslab export --format FMT SOURCE --out DIR``) writes
+
+- ``fll``: the TS network as a fuzzylite engine (:mod:`abslab.export.fuzzy_files`);
+- ``fis``: the same as a MATLAB Fuzzy Logic Toolbox FIS file;
+- ``c``: the whole slip-control scheme as C99, learning and frozen (:mod:`abslab.export.c_code`);
+- ``fmu``: FMI 2.0 co-simulation units of the plant and of the controller
+  (:mod:`abslab.export.fmu`, needs ``abslab[fmi]``).
+
+``source`` is a scenario (built-in name, TOML path or dict: the controller as configured) or
+a saved run's folder (the network as trained at the run's end); see
+:mod:`abslab.export.source`.  :func:`import_network` reads an FLL or FIS file back into a
+network, so a FIS designed elsewhere can be the initial network of a scenario.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from abslab.errors import ConfigError
+from abslab.export.c_code import c_identifier, generate, write_c
+from abslab.export.fuzzy_files import FuzzyNetwork, from_fis, from_fll, to_fis, to_fll
+from abslab.export.source import ControllerSource, load_source
+
+#: The formats of :func:`export`.
+FORMATS = ("fll", "fis", "c", "fmu")
+
+
+def fuzzy_network(src: ControllerSource, fmt: str) -> FuzzyNetwork:
+    """The source's network with its scaling, for the FLL/FIS writers."""
+    net = src.require_network(f"export to {fmt}")
+    law = net.law
+    return FuzzyNetwork(net.layout, net.theta0, net.e_scale, net.de_scale,
+                        name=c_identifier(src.name), output_bound=law.B_f)
+
+
+def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
+           out: str | Path) -> list[Path]:
+    """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files."""
+    if fmt not in FORMATS:
+        raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(FORMATS)}")
+    src = source if isinstance(source, ControllerSource) else load_source(source)
+    from abslab.result import atomic_write, prepare_output_dir
+
+    if fmt in ("fll", "fis"):
+        net = fuzzy_network(src, fmt)
+        d = prepare_output_dir(out)
+        path = d / f"{c_identifier(src.name)}.{fmt}"
+        text = to_fll(net) if fmt == "fll" else to_fis(net)
+        atomic_write(path, lambda tmp: tmp.write_text(text))
+        return [path]
+    if fmt == "c":
+        return write_c(src, Path(out))
+    from abslab.export.fmu import write_fmus
+
+    return write_fmus(src, Path(out))
+
+
+def import_network(path: str | Path, *, e_scale: float | None = None,
+                   de_scale: float | None = None) -> FuzzyNetwork:
+    """Read an ``.fll`` or ``.fis`` file into a network (scales from its abslab comment)."""
+    p = Path(path)
+    if p.suffix.lower() not in (".fll", ".fis"):
+        raise ConfigError(f"network file = '{p}': must end in .fll or .fis")
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"network file = '{p}': cannot be read ({exc.strerror})") from exc
+    read = from_fll if p.suffix.lower() == ".fll" else from_fis
+    return read(text, e_scale=e_scale, de_scale=de_scale, where=str(p))
+
+
+__all__ = ["FORMATS", "ControllerSource", "FuzzyNetwork", "export", "from_fis", "from_fll",
+           "fuzzy_network", "generate", "import_network", "load_source", "to_fis", "to_fll",
+           "write_c"]

@@ -1,0 +1,218 @@
+"""The closed loop opened at the controller: plant, road and sensors, one sample at a time.
+
+A scenario's plant, road and sensors are stepped with the command given from outside.
+:class:`Stepper` runs exactly the samples :func:`abslab.simulate.simulate` runs (the same
+compiled functions, the same noise stream for the same seed, the same checks), but hands each
+measurement out and takes each command in.  It is what the Gymnasium environments
+(:mod:`abslab.gym`) and the plant FMU (:mod:`abslab.export.fmu`) step: a run driven through it
+by a command sequence equals ``simulate`` driven by the same commands, bit for bit (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abslab._jit import kernel
+from abslab.config import Scenario
+from abslab.kinds import RunStatus
+from abslab.plants.core import Plant, PlantKernel
+from abslab.roads import RoadKernel
+from abslab.scenarios import build_plant, build_road, build_sensors
+from abslab.sensors import SensorBuffers, SensorKernel
+from abslab.simulate import (
+    BLOCK,
+    N_PLANT_SIGNALS,
+    PLANT_SIGNALS,
+    RUNNING,
+    AccSlot,
+    PlantSignal,
+    Timing,
+    Trace,
+    _bearing_friction,
+    measurement_ok,
+    observe,
+    sample_finish,
+    sample_start,
+)
+
+Array = NDArray[np.float64]
+
+#: What :meth:`Stepper.observation` holds: the measured wheel speed [rad/s] and vehicle speed
+#: [m/s], the slip from them, and the reference slip the controller is given.
+OBSERVATION = ("wheel_speed", "vehicle_speed", "slip", "slip_ref")
+_BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
+_BAD_COMMAND = int(RunStatus.BAD_COMMAND)
+
+
+@kernel
+def begin_sample(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
+                 buf: SensorBuffers, x: Array, k: int, trace: Trace, obs: Array) -> int:
+    """Start sample ``k``: its status (``RUNNING`` or how the run ended) and the measurement.
+
+    The measurement is written into ``obs`` (:data:`OBSERVATION`); the road segment into
+    ``obs[4]``.
+    """
+    status, seg = sample_start(plant, road, timing, x, k)
+    if status != RUNNING:
+        return status
+    m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+    if not measurement_ok(m):
+        return _BAD_MEASUREMENT
+    obs[0], obs[1], obs[2], obs[3], obs[4] = (m.wheel_speed, m.vehicle_speed, m.slip,
+                                              m.slip_ref, float(seg))
+    return RUNNING
+
+
+@kernel
+def finish_and_begin(plant: PlantKernel, road: RoadKernel, timing: Timing,
+                     sensors: SensorKernel, buf: SensorBuffers, x: Array, k: int, u: float,
+                     trace: Trace, obs: Array) -> int:
+    """Apply ``u`` to sample ``k``, then begin sample ``k + 1`` (one call instead of two)."""
+    status = sample_finish(plant, road, timing, x, k, int(obs[4]), u, trace)
+    if status != RUNNING:
+        return status
+    return begin_sample(plant, road, timing, sensors, buf, x, k + 1, trace, obs)
+
+
+def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
+    """The compiled entry point of ``dispatcher`` for these argument types.
+
+    Calling a numba dispatcher types every argument on each call, which for the kernels'
+    nested structs costs about 12 µs; the entry point of the overload skips that (about
+    2 µs for a whole sample).  ``args`` must have the types of every later call.
+    """
+    import numba
+    from numba.core.typing.typeof import Purpose
+
+    dispatcher(*args)  # compiled, or loaded from the cache, for these types
+    sig = tuple(numba.typeof(a, Purpose.argument) for a in args)
+    overload = dispatcher.overloads.get(sig)
+    return overload.entry_point if overload is not None else dispatcher
+
+
+def _scratch(trace: Trace) -> Trace:
+    return Trace(trace.record, trace.plant.copy(), trace.ctrl.copy(), trace.acc.copy(),
+                 trace.prev.copy())
+
+
+class Stepper:
+    """A scenario's plant, road and sensors, stepped one sample at a time.
+
+    ``reset(seed)`` starts a run and returns the first measurement; ``step(u)`` applies the
+    command ``u`` over one sample and returns the status: ``None`` while the run goes on,
+    else the :class:`~abslab.kinds.RunStatus` that ended it (``TERMINATED`` below
+    ``sim.v_stop``, ``TRUNCATED`` at ``sim.t_max``, or a failure).  The scenario's controller
+    is not used.
+
+    After each step, :meth:`sample` reads the recorded signals of the sample just done
+    (:data:`abslab.simulate.PLANT_SIGNALS`), :attr:`obs` holds the next measurement and
+    :attr:`x` the plant state.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.plant: Plant = build_plant(scenario)
+        road = build_road(scenario)
+        self.road_names = road.names
+        self.sensor_model = build_sensors(scenario)
+        sim = scenario.sim
+        n_max = math.floor(sim.t_max / sim.Ts + 1e-9)
+        self.block = min(n_max, BLOCK)
+        self._redraw = self.sensor_model.noisy and n_max > self.block
+        self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
+        nominal = self.plant.nominal_model() | {"d": _bearing_friction(self.plant)}
+        self._kernels = (self.plant.kernel, road.kernel(), self.timing,
+                         self.sensor_model.kernel(nominal))
+        self.command_range = (float(self.plant.command_range[0]),
+                              float(self.plant.command_range[1]))
+        self.obs = np.zeros(len(OBSERVATION) + 1)
+        self.trace = Trace(False, np.zeros((1, N_PLANT_SIGNALS)), np.zeros((1, 1)),
+                           np.zeros((len(road.names), len(AccSlot))), np.array([math.nan, 0.0]))
+        self.k = 0
+        self.status: RunStatus | None = None
+        self.x = np.zeros(0)
+        self._fast: tuple[Any, Any] | None = None
+
+    @property
+    def Ts(self) -> float:
+        """Sampling period [s]."""
+        return self.timing.Ts
+
+    @property
+    def t(self) -> float:
+        """Time of the next sample [s]."""
+        return self.k * self.timing.Ts
+
+    def reset(self, seed: int | None = None) -> Array:
+        """Start a run (the scenario's seed unless ``seed``); returns the first measurement."""
+        run_seed = self.scenario.seed if seed is None else int(seed)
+        self.rng = np.random.default_rng(run_seed)
+        self.seed = run_seed
+        self.buf = self.sensor_model.buffers(self.block, self.rng)
+        init = self.scenario.initial
+        self.x = self.plant.initial_state(init.speed, init.slip)
+        self.trace.acc[:] = 0.0
+        self.trace.prev[:] = (math.nan, 0.0)
+        self.trace.plant[:] = 0.0
+        self.k = 0
+        self.status = None
+        plant, road, timing, sensors = self._kernels
+        if self._fast is None:  # resolved once, on scratch copies (the types are what count)
+            x, obs, trace = self.x.copy(), self.obs.copy(), _scratch(self.trace)
+            buf = self.sensor_model.buffers(1, np.random.default_rng(0))
+            self._fast = (
+                _entry(begin_sample, (plant, road, timing, sensors, buf, x, 0, trace, obs)),
+                _entry(finish_and_begin,
+                       (plant, road, timing, sensors, buf, x, 0, 0.0, trace, obs)))
+        code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, 0, self.trace,
+                             self.obs)
+        if code != RUNNING:
+            self.status = RunStatus(code)
+        return self.obs[:len(OBSERVATION)]
+
+    def step(self, u: float) -> RunStatus | None:
+        """Apply ``u`` over the current sample; ``None`` while running, else how it ended."""
+        if self.status is not None:
+            raise RuntimeError(f"the run has ended ({self.status.name.lower()}): call reset()")
+        plant, road, timing, sensors = self._kernels
+        if self._fast is None:
+            raise RuntimeError("no run started: call reset() first")
+        k = self.k
+        if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
+            code = sample_finish(plant, road, timing, self.x, k, int(self.obs[4]), float(u),
+                                 self.trace)
+            if code == RUNNING:
+                self.sensor_model.draw_noise(self.buf, self.rng)
+                code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,
+                                     self.trace, self.obs)
+        else:
+            code = self._fast[1](plant, road, timing, sensors, self.buf, self.x, k, float(u),
+                                 self.trace, self.obs)
+        # the sample was done unless its command was refused (the codes that end a run in
+        # sample_finish and in begin_sample are disjoint; a failed check keeps its sample)
+        if code != _BAD_COMMAND:
+            self.k = k + 1
+        if code != RUNNING:
+            self.status = RunStatus(code)
+        return self.status
+
+    def sample(self) -> Mapping[str, float]:
+        """The signals recorded for the sample just done (``y`` named per plant)."""
+        row = self.trace.plant[0]
+        return {(self.plant.y_name if n == "y" else n): float(row[i])
+                for i, n in enumerate(PLANT_SIGNALS)}
+
+    def value(self, name: str) -> float:
+        """One recorded signal of the sample just done (see :meth:`sample`)."""
+        return float(self.trace.plant[0, getattr(PlantSignal, name.upper())])
+
+    def metrics(self) -> dict[str, Any]:
+        """The accumulated per-segment metrics so far (as ``Result.accumulated``)."""
+        from abslab.simulate import _accumulated
+
+        return _accumulated(self.trace.acc)

@@ -1,0 +1,141 @@
+"""C export: compiled with the system C compiler and driven in lock-step with Python."""
+
+import copy
+import subprocess
+
+import numpy as np
+import pytest
+
+from abslab.export import export, generate, load_source
+from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+from external import executable
+
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
+
+
+def compile_export(folder, prefix, frozen=False):
+    cc = executable("cc")
+    exe = folder / ("demo_frozen" if frozen else "demo")
+    src = f"{prefix}_frozen.c" if frozen else f"{prefix}.c"
+    cmd = [cc, *CFLAGS, *(["-DFROZEN"] if frozen else []), "-o", str(exe),
+           str(folder / "main.c"), str(folder / src), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    return exe
+
+
+def drive(exe, folder, slip_ref, slip):
+    data = folder / "measured.txt"
+    data.write_text("\n".join(f"{float(a)!r} {float(b)!r}" for a, b in zip(slip_ref, slip,
+                                                                            strict=True)))
+    out = subprocess.run([str(exe), str(data)], capture_output=True, text=True, check=True,
+                         timeout=120)
+    return np.array([float(v) for v in out.stdout.split()])
+
+
+def rel_err(c, py):
+    return float(np.max(np.abs(c - py) / np.maximum(np.abs(py), 1e-300)))
+
+
+def scenario_dict(name, **learning):
+    d = copy.deepcopy(builtin_dict(name))
+    if learning:
+        d["controller"].setdefault("network", {}).setdefault("learning", {}).update(learning)
+    return d
+
+
+@pytest.mark.parametrize(("name", "learning"), [
+    ("paper", {}),                                      # the paper's sign law
+    ("paper", {"boundary_layer": 0.005}),               # nf_smooth
+    ("paper", {"gamma": 50.0, "nu": 0.1}),              # adaptive α
+    ("paper", {"variant": "gradient", "eta": 100.0}),   # the gradient comparison
+    ("paper", {"variant": "follow"}),
+])
+def test_the_c_controller_reproduces_every_command_of_a_recorded_run(tmp_path, name, learning):
+    d = scenario_dict(name, **learning)
+    from abslab.config import scenario_from_dict
+
+    run = run_scenario(scenario_from_dict(d))
+    export(d, "c", tmp_path)
+    exe = compile_export(tmp_path, "abslab_paper")
+    c = drive(exe, tmp_path, run["slip_ref"], run["slip_meas"])
+    assert c.size == run.n_samples > 1000
+    # the same double operations in the same order: bit for bit (issue 12 asks 1e-12)
+    assert rel_err(c, run["command"]) <= 1e-12
+    assert np.array_equal(c, run["command"]), rel_err(c, run["command"])
+
+
+def test_the_lock_step_check_can_fail(tmp_path):
+    # a one-ulp change of one gain is seen
+    d = scenario_dict("paper")
+    run = run_scenario(get_scenario("paper"))
+    d["controller"]["kp"] = float(np.nextafter(d["controller"].get("kp", 1.0), 2.0))
+    export(d, "c", tmp_path)
+    c = drive(compile_export(tmp_path, "abslab_paper"), tmp_path, run["slip_ref"],
+              run["slip_meas"])
+    assert not np.array_equal(c, run["command"])
+
+
+def test_the_frozen_variant_and_the_pid(tmp_path):
+    # frozen: the network fixed at the exported θ, as the Python scheme with learning off
+    # would be; checked against the Python network with the same θ and no learning
+    from abslab.controllers.base import Measurement
+    from abslab.controllers.scheme import NetworkSpec, SlipControlScheme
+    from abslab.learning import LearningLaw
+
+    run = run_scenario(get_scenario("paper"))
+    run.save(tmp_path / "run")
+    files = export(tmp_path / "run", "c", tmp_path / "c")
+    assert {p.name for p in files} == {"abslab_paper.h", "abslab_paper.c",
+                                       "abslab_paper_frozen.h", "abslab_paper_frozen.c",
+                                       "main.c"}
+    exe = compile_export(tmp_path / "c", "abslab_paper", frozen=True)
+    c = drive(exe, tmp_path / "c", run["slip_ref"], run["slip_meas"])
+    src = load_source(tmp_path / "run")
+    net = src.network
+    assert net is not None
+    frozen = NetworkSpec(3, 3, law=LearningLaw(alpha=1e-300), theta0=src.theta,
+                         freeze_when_saturated=False)
+    cfg = src.config
+    py = SlipControlScheme(kp=cfg.kp, kd=cfg.kd, k_out=cfg.k_out, k_int=cfg.k_int,
+                           derivative_tf=cfg.derivative_tf, network=frozen)
+    py.reset(Ts=src.Ts, command_range=(src.u_min, src.u_max))
+    ref = np.array([py.step(Measurement(0.0, 1.0, 1.0, float(s), float(r)))
+                    for r, s in zip(run["slip_ref"], run["slip_meas"], strict=True)])
+    # α = 1e-300 moves θ by at most 1e-303 per step: below every parameter's last bit
+    assert rel_err(c, ref) <= 1e-12
+    # PID: one variant, also bit for bit with its recorded run
+    pid = run_scenario(get_scenario("stop-20-dry-asphalt"))
+    files = export("stop-20-dry-asphalt", "c", tmp_path / "pid")
+    assert {p.name for p in files} == {"abslab_stop_20_dry_asphalt.h",
+                                       "abslab_stop_20_dry_asphalt.c", "main.c"}
+    exe = compile_export(tmp_path / "pid", "abslab_stop_20_dry_asphalt")
+    c = drive(exe, tmp_path / "pid", pid["slip_ref"], pid["slip_meas"])
+    assert np.array_equal(c, pid["command"])
+    text = generate(load_source("stop-20-dry-asphalt"))["abslab_stop_20_dry_asphalt.c"]
+    assert "ts_output" not in text and "learn(" not in text
+    assert "INFINITY" not in text or "U_MAX" in text
+
+
+def test_the_code_uses_no_heap_and_no_recursion():
+    files = generate(load_source("paper"))
+    body = files["abslab_paper.c"]
+    for banned in ("malloc", "calloc", "realloc", "free(", "alloca", "VLA"):
+        assert banned not in body
+    # no function calls itself: each defined function's name appears once before its body
+    import re
+
+    for name in re.findall(r"^(?:static )?(?:double|void) (\w+)\(", body, flags=re.M):
+        start = body.index(f"{name}(")
+        end = body.index("\n}\n", start)
+        assert f"{name}(" not in body[body.index("{", start):end], name
+
+
+def test_a_sensor_fault_holds_the_last_command(tmp_path):
+    run = run_scenario(get_scenario("paper"))
+    export("paper", "c", tmp_path)
+    exe = compile_export(tmp_path, "abslab_paper")
+    ref, slip = run["slip_ref"][:50].copy(), run["slip_meas"][:50].copy()
+    slip[20] = np.nan
+    c = drive(exe, tmp_path, ref, slip)
+    assert np.isfinite(c).all() and c[20] == c[19]

@@ -1,0 +1,186 @@
+"""FLL and FIS export: checked by pyfuzzylite and by the fuzzylite command-line tool."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from abslab.cli import main
+from abslab.errors import ConfigError
+from abslab.export import (
+    FuzzyNetwork,
+    export,
+    from_fis,
+    from_fll,
+    fuzzy_network,
+    import_network,
+    load_source,
+    to_fis,
+    to_fll,
+)
+from abslab.fuzzy import Layout, output_grid
+from external import executable, side_venv
+
+PYFL_EVAL = """
+import json, sys
+import fuzzylite as fl
+engine = fl.FllImporter().from_string(open(sys.argv[1]).read())
+e_var, de_var, out = (engine.input_variable("e"), engine.input_variable("de"),
+                      engine.output_variable("tau_n"))
+values = []
+for e, de in json.load(open(sys.argv[2])):
+    e_var.value, de_var.value = e, de
+    engine.process()
+    values.append(float(out.value))
+print(json.dumps(values))
+"""
+
+
+def trained_like(seed=3, I=3, J=3):
+    """A network as training leaves it: centres moved, widths unequal, consequents nonzero."""
+    rng = np.random.default_rng(seed)
+    layout = Layout(I, J)
+    theta = np.concatenate([np.sort(rng.uniform(-1.2, 1.2, I)), rng.uniform(0.3, 1.5, I),
+                            np.sort(rng.uniform(-1.2, 1.2, J)), rng.uniform(0.3, 1.5, J),
+                            rng.uniform(-2, 2, I * J)])
+    return FuzzyNetwork(layout, theta, 0.2, 5.0)
+
+
+def grid(net, n=41):
+    """Physical (e, ė) points where every rule fires above 1e-5 (see the module docstring)."""
+    ca, sa, cb, sb, _ = net.layout.split(net.theta)
+    e = np.linspace(-0.25, 0.25, n)
+    de = np.linspace(-6.0, 6.0, n)
+    E, DE = np.meshgrid(e, de)
+    x1, x2 = E / net.e_scale, DE / net.de_scale
+    weakest = np.min([np.exp(-((x1 - c) / s) ** 2) for c, s in zip(ca, sa, strict=True)], 0) * \
+        np.min([np.exp(-((x2 - c) / s) ** 2) for c, s in zip(cb, sb, strict=True)], 0)
+    keep = weakest > 1e-5
+    return E[keep], DE[keep]
+
+
+def fld(e, de):
+    """The data format of fuzzylite: a header, then one 'e de' line per point, full precision."""
+    return "e de\n" + "\n".join(f"{float(a)!r} {float(b)!r}" for a, b in zip(e, de, strict=True))
+
+
+def abslab_values(net, e, de):
+    return output_grid(net.layout, net.theta, e / net.e_scale, de / net.de_scale)
+
+
+@pytest.fixture(scope="module")
+def pyfuzzylite(request):
+    cache = request.config.cache.mkdir("side-venvs")
+    return side_venv(cache, "fuzzylite", ["pyfuzzylite>=8", "numpy<2"])
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_pyfuzzylite_evaluates_the_fll_as_abslab_does(pyfuzzylite, tmp_path, seed):
+    net = trained_like(seed)
+    e, de = grid(net)
+    assert e.size > 300
+    (tmp_path / "net.fll").write_text(to_fll(net))
+    (tmp_path / "pts.json").write_text(json.dumps(np.c_[e, de].tolist()))
+    (tmp_path / "eval.py").write_text(PYFL_EVAL)
+    out = subprocess.run([str(pyfuzzylite), str(tmp_path / "eval.py"), str(tmp_path / "net.fll"),
+                          str(tmp_path / "pts.json")], capture_output=True, text=True,
+                         check=True, timeout=300)
+    theirs = np.array(json.loads(out.stdout))
+    ours = abslab_values(net, e, de)
+    assert np.max(np.abs(theirs - ours)) < 1e-12
+
+
+@pytest.mark.parametrize("fmt", ["fis", "fll"])
+def test_the_fuzzylite_tool_imports_the_file_and_agrees(tmp_path, fmt):
+    tool = executable("fuzzylite")
+    net = trained_like(5, I=4, J=3)
+    e, de = grid(net, 31)
+    path = tmp_path / f"net.{fmt}"
+    path.write_text(to_fis(net) if fmt == "fis" else to_fll(net))
+    data = tmp_path / "in.fld"
+    data.write_text(fld(e, de))
+    res = tmp_path / "out.fld"
+    subprocess.run([tool, "-i", str(path), "-if", fmt, "-o", str(res), "-of", "fld",
+                    "-d", str(data), "-decimals", "12"], check=True, capture_output=True,
+                   timeout=120)
+    table = np.loadtxt(res, skiprows=1)
+    assert table.shape == (e.size, 3)
+    # its output precision is 12 decimals; fuzzylite 6 also drops rules firing below its
+    # 1e-6 tolerance, which the grid keeps clear of (every rule fires above 1e-5 there)
+    assert np.max(np.abs(table[:, 2] - abslab_values(net, e, de))) < 2e-11
+
+
+def test_the_tool_would_see_a_wrong_width_convention(tmp_path):
+    # the check can fail: a FIS written with σ in place of σ/√2 disagrees by far more
+    tool = executable("fuzzylite")
+    net = trained_like(6)
+    wrong = FuzzyNetwork(net.layout, net.theta.copy(), net.e_scale, net.de_scale)
+    _, sa, _, sb, _ = wrong.layout.split(wrong.theta)
+    sa *= np.sqrt(2)
+    sb *= np.sqrt(2)
+    e, de = grid(net, 11)
+    (tmp_path / "w.fis").write_text(to_fis(wrong))
+    (tmp_path / "in.fld").write_text(fld(e, de))
+    subprocess.run([tool, "-i", str(tmp_path / "w.fis"), "-if", "fis", "-o",
+                    str(tmp_path / "o.fld"), "-of", "fld", "-d", str(tmp_path / "in.fld")],
+                   check=True, capture_output=True, timeout=120)
+    table = np.loadtxt(tmp_path / "o.fld", skiprows=1)
+    assert np.max(np.abs(table[:, 2] - abslab_values(net, e, de))) > 1e-3
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_round_trips_are_exact(seed):
+    net = trained_like(seed, I=2 + seed, J=3)
+    for write, read in ((to_fll, from_fll), (to_fis, from_fis)):
+        back = read(write(net))
+        assert np.array_equal(back.theta, net.theta)  # bit for bit
+        assert (back.e_scale, back.de_scale) == (net.e_scale, net.de_scale)
+        assert write(back) == write(net)
+
+
+def test_a_file_from_elsewhere_takes_the_scales_given():
+    net = trained_like(1)
+    text = "\n".join(ln for ln in to_fis(net).splitlines() if not ln.startswith("%"))
+    back = from_fis(text, e_scale=0.4, de_scale=10.0)
+    # the same memberships in physical units: centres and widths halve in scaled units
+    np.testing.assert_allclose(back.theta[:12], net.theta[:12] / 2, rtol=1e-15)
+    e, de = grid(net, 9)
+    np.testing.assert_allclose(abslab_values(back, e, de), abslab_values(net, e, de),
+                               rtol=1e-13, atol=1e-14)
+
+
+def test_export_writes_the_scenario_network_and_a_saved_run_trained(tmp_path):
+    from abslab.scenarios import get_scenario, run_scenario
+
+    files = export("paper", "fll", tmp_path / "cfg")
+    assert [p.name for p in files] == ["paper.fll"]
+    initial = import_network(files[0])
+    assert np.array_equal(initial.theta, load_source("paper").theta)
+    run = run_scenario(get_scenario("paper"))
+    run.save(tmp_path / "run")
+    files = export(tmp_path / "run", "fis", tmp_path / "trained")
+    trained = import_network(files[0])
+    cols = Layout(3, 3).names()
+    assert np.array_equal(trained.theta, np.array([run[f"ctrl.{c}"][-1] for c in cols]))
+    assert not np.array_equal(trained.theta, initial.theta)
+
+
+def test_bad_input_gets_one_line_errors(tmp_path, capsys):
+    with pytest.raises(ConfigError, match=r"controller.kind = 'pid': export to fll needs a "
+                                          r"neuro-fuzzy network"):
+        fuzzy_network(load_source("stop-20-dry-asphalt"), "fll")
+    with pytest.raises(ConfigError, match=r"format = 'xml': must be one of fll, fis, c, fmu"):
+        export("paper", "xml", tmp_path)
+    (tmp_path / "afile").write_text("x")
+    assert main(["export", "--format", "fis", "paper", "--out", str(tmp_path / "afile")]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "afile" in err, err
+    assert main(["export", "--format", "fll", "stop-20-dry-asphalt", "--out",
+                 str(tmp_path / "o")]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "controller.kind = 'pid'" in err, err
+    with pytest.raises(ConfigError, match=r"rule .*expected"):
+        from_fll(to_fll(trained_like()).replace(" and de is", " or de is"))
+    with pytest.raises(ConfigError, match=r"abslab imports gaussmf input memberships only"):
+        from_fis(to_fis(trained_like()).replace("'gaussmf'", "'trimf'", 1))

@@ -1,0 +1,130 @@
+"""The Gymnasium environments: the checker, seeding, bit-equality with simulate, vectors."""
+
+import copy
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import abslab.gym
+from abslab.config import scenario_from_dict
+from abslab.controllers.base import Controller
+from abslab.errors import ConfigError
+from abslab.scenarios import build_plant, build_road, build_sensors, builtin_dict
+from abslab.simulate import BLOCK, simulate
+
+NOISY = {"wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1, "teeth": 48}
+
+
+class Replay(Controller):
+    """Hands the loop a recorded command sequence."""
+
+    name = "replay"
+    signal_names = ()
+
+    def __init__(self, commands):
+        self.commands, self.i = commands, 0
+
+    def step(self, m):
+        u = self.commands[self.i]
+        self.i += 1
+        return u
+
+
+def episode(env, seed, policy):
+    obs, _ = env.reset(seed=seed)
+    observations, commands, rewards = [obs], [], []
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        observations.append(obs)
+        commands.append(info["command"])
+        rewards.append(r)
+        if term or trunc:
+            return np.array(observations), np.array(commands), np.array(rewards), info
+
+
+def random_policy(seed):
+    rng = np.random.default_rng(seed)
+    return lambda obs: rng.uniform(-1, 1, size=1).astype(np.float32)
+
+
+# the measured speeds carry Gaussian noise, so their bounds are infinite (the checker warns)
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")
+@pytest.mark.parametrize("env_id", sorted(abslab.gym.ENVIRONMENTS))
+def test_the_environments_pass_gymnasiums_checker(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (4,) and env.action_space.shape == (1,)
+
+
+def test_the_same_seed_gives_the_same_episode_and_another_seed_another():
+    d = copy.deepcopy(builtin_dict("stop-20-dry-asphalt"))
+    d["sensors"] = NOISY
+    env = gym.make("abslab/QuarterCarBraking-v0", scenario=d)
+    a = episode(env, 7, random_policy(1))
+    b = episode(env, 7, random_policy(1))
+    c = episode(env, 8, random_policy(1))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[2], b[2])
+    assert not np.array_equal(a[0][:50], c[0][:50])  # the noise differs
+
+
+@pytest.mark.parametrize(("name", "overrides"), [
+    ("paper", {}),
+    ("stop-20-dry-asphalt", {"sensors": NOISY}),
+    # longer than one noise block: the environment draws the next block where simulate does
+    ("stop-20-rough-ice", {"sensors": NOISY, "sim": {"Ts": 2e-4, "t_max": 40.0}}),
+])
+def test_an_episode_equals_simulate_with_the_same_commands_bit_for_bit(name, overrides):
+    d = copy.deepcopy(builtin_dict(name))
+    for key, value in overrides.items():
+        d[key] = d.get(key, {}) | value if isinstance(value, dict) else value
+    sc = scenario_from_dict(d)
+    env = abslab.gym.BrakingEnv(sc)
+    obs, commands, _, info = episode(env, 11, random_policy(2))
+    if name == "stop-20-rough-ice":
+        assert len(commands) > BLOCK
+    r = simulate(build_plant(sc), build_road(sc), Replay(list(commands)),
+                 sensors=build_sensors(sc), speed=sc.initial.speed, slip0=sc.initial.slip,
+                 Ts=sc.sim.Ts, substeps=sc.sim.substeps, t_max=sc.sim.t_max,
+                 v_stop=sc.sim.v_stop, seed=11)
+    assert r.n_samples == len(commands) and r.status == info["status"]
+    assert np.array_equal(r.final_state, env.stepper.x)
+    measured = np.c_[r["omega_meas"], r["v_meas"], r["slip_meas"], r["slip_ref"]]
+    assert np.array_equal(measured, obs[:-1])
+    assert np.array_equal(r["command"], commands)
+
+
+def test_rewards_and_termination():
+    env = abslab.gym.BrakingEnv("paper")
+    _, _, rewards, info = episode(env, 0, lambda obs: np.array([-0.95], np.float32))
+    assert info["status"] == "terminated" and np.all(rewards <= 0)
+    env = abslab.gym.BrakingEnv("paper", reward="distance")
+    _, _, rewards, _ = episode(env, 0, lambda obs: np.array([-0.95], np.float32))
+    assert -rewards.sum() == pytest.approx(env.stepper.x[3], rel=1e-12)
+    d = copy.deepcopy(builtin_dict("paper"))
+    d["sim"]["t_max"] = 0.05
+    env = abslab.gym.BrakingEnv(d, reward=lambda s: s["v_car"])
+    _, _, rewards, info = episode(env, 0, lambda obs: np.array([0.0], np.float32))
+    assert info["status"] == "truncated" and len(rewards) == 100 and rewards[0] > 19
+    with pytest.raises(ConfigError, match=r"reward = 'iae': must be one of"):
+        abslab.gym.BrakingEnv("paper", reward="iae")
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(1, np.float32))
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_vector_environments(mode):
+    envs = gym.make_vec("abslab/RigBraking-v0", num_envs=2, vectorization_mode=mode)
+    try:
+        obs, _ = envs.reset(seed=[3, 4])
+        single = abslab.gym.BrakingEnv("paper")
+        first, _ = single.reset(seed=3)
+        assert obs.shape == (2, 4) and np.array_equal(obs[0], first)
+        for _ in range(200):
+            obs, rew, term, trunc, _ = envs.step(np.full((2, 1), 0.2, np.float32))
+            o1, r1, *_ = single.step(np.array([0.2], np.float32))
+        assert np.array_equal(obs[0], o1) and rew[0] == r1
+        assert not term.any() and not trunc.any()
+    finally:
+        envs.close()
