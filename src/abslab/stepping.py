@@ -90,7 +90,8 @@ def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     from numba.core.typing.typeof import Purpose
 
     dispatcher(*args)  # compiled, or loaded from the cache, for these types
-    sig = tuple(numba.typeof(a, Purpose.argument) for a in args)
+    typeof: Any = numba.typeof
+    sig = tuple(typeof(a, Purpose.argument) for a in args)
     overload = dispatcher.overloads.get(sig)
     return overload.entry_point if overload is not None else dispatcher
 
@@ -118,6 +119,7 @@ class Stepper:
         self.scenario = scenario
         self.plant: Plant = build_plant(scenario)
         road = build_road(scenario)
+        self.road_profile = road
         self.road_names = road.names
         self.sensor_model = build_sensors(scenario)
         sim = scenario.sim

@@ -46,6 +46,8 @@ class ControllerSource:
         The plant's command range (the integrator's anti-windup acts at these bounds).
     origin
         ``"scenario"`` or ``"run"``.
+    scenario
+        The whole scenario as plain data (for the FMUs).
     """
 
     name: str
@@ -55,6 +57,7 @@ class ControllerSource:
     u_min: float
     u_max: float
     origin: str
+    scenario: dict[str, Any]
 
     @property
     def network(self) -> NetworkSpec | None:
@@ -86,7 +89,8 @@ def _from_scenario_dict(d: dict[str, Any], origin: str, theta: Array | None) -> 
     lo, hi = build_plant(sc).command_range
     if theta is None and isinstance(cfg, NeuroFuzzyConfig):
         theta = NetworkSpec.from_config(cfg.network).theta0
-    return ControllerSource(sc.name, cfg, theta, sc.sim.Ts, float(lo), float(hi), origin)
+    return ControllerSource(sc.name, cfg, theta, sc.sim.Ts, float(lo), float(hi), origin,
+                            sc.model_dump(mode="json"))
 
 
 def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:

@@ -1,0 +1,76 @@
+"""Drive abslab's FMUs with FMPy, one process per call (run by test_export_fmu.py).
+
+usage: python fmu_driver.py plant FMU COMMANDS.json TS OUT.json
+       python fmu_driver.py controller FMU MEASUREMENTS.json TS OUT.json
+       python fmu_driver.py loop PLANT.fmu CONTROLLER.fmu N TS OUT.json
+"""
+
+import json
+import sys
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+PLANT_OUT = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
+             "omega_meas", "v_meas", "slip_meas", "slip_ref")
+
+
+def open_fmu(path, name):
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def main():
+    mode = sys.argv[1]
+    out = []
+    if mode == "plant":
+        fmu, vr = open_fmu(sys.argv[2], "plant")
+        ts = float(sys.argv[4])
+        refs = [vr[n] for n in PLANT_OUT]
+        out.append(fmu.getReal(refs))
+        for k, u in enumerate(json.load(open(sys.argv[3]))):
+            fmu.setReal([vr["command"]], [u])
+            fmu.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
+            out.append(fmu.getReal(refs))
+    elif mode == "controller":
+        fmu, vr = open_fmu(sys.argv[2], "controller")
+        ts = float(sys.argv[4])
+        for k, (ref, slip) in enumerate(json.load(open(sys.argv[3]))):
+            fmu.setReal([vr["slip_ref"], vr["slip"]], [ref, slip])
+            fmu.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
+            out.append(fmu.getReal([vr["command"]])[0])
+    else:  # the closed loop: controller first, then the plant with its new command
+        plant, pv = open_fmu(sys.argv[2], "plant")
+        ctrl, cv = open_fmu(sys.argv[3], "controller")
+        n, ts = int(sys.argv[4]), float(sys.argv[5])
+        refs = [pv[x] for x in PLANT_OUT]
+        for k in range(n):
+            meas = plant.getReal([pv["slip_ref"], pv["slip_meas"], pv["omega_meas"],
+                                  pv["v_meas"]])
+            ctrl.setReal([cv["slip_ref"], cv["slip"], cv["wheel_speed"], cv["vehicle_speed"]],
+                         meas)
+            ctrl.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
+            u = ctrl.getReal([cv["command"]])[0]
+            plant.setReal([pv["command"]], [u])
+            plant.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
+            out.append([u, *plant.getReal(refs)])
+        fmu = plant
+    # the results first: PythonFMU sometimes crashes while an instance is freed (issue 12
+    # notes it), and that must not lose them; the test says whether teardown crashed
+    with open(sys.argv[-1], "w") as f:
+        json.dump(out, f)
+    if mode == "loop":
+        ctrl.terminate()
+        ctrl.freeInstance()
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+if __name__ == "__main__":
+    main()

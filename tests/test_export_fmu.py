@@ -1,0 +1,121 @@
+"""FMUs of the plant and the controller, simulated by FMPy in a separate process."""
+
+import copy
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abslab.config import scenario_from_dict
+from abslab.errors import AbslabError
+from abslab.export import export
+from abslab.fuzzy import Layout
+from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+
+pytest.importorskip("pythonfmu")
+pytest.importorskip("fmpy")
+DRIVER = Path(__file__).with_name("fmu_driver.py")
+OUTPUTS = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
+           "omega_meas", "v_meas", "slip_meas", "slip_ref")
+NOISY = {"wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1, "teeth": 48}
+
+
+def fmpy(tmp_path, *args):
+    """Run the FMPy driver in its own process; returns its results."""
+    out = tmp_path / "out.json"
+    res = subprocess.run([sys.executable, str(DRIVER), *map(str, args), str(out)],
+                         capture_output=True, text=True, timeout=600)
+    if not out.exists():
+        pytest.fail(f"FMPy driver failed (rc {res.returncode}): {res.stderr[-2000:]}")
+    # PythonFMU may crash while an instance is freed, after the results are written
+    # (issue 12 notes it); anything else is a failure
+    assert res.returncode == 0 or "free" in res.stderr or res.returncode < 0, res.stderr
+    return np.array(json.loads(out.read_text()))
+
+
+@pytest.fixture(scope="module", params=["paper", "car"])
+def case(request, tmp_path_factory):
+    if request.param == "paper":
+        d = copy.deepcopy(builtin_dict("paper"))
+    else:  # quarter car, hydraulic brake, tone wheel, noise and delay, neuro-fuzzy
+        from abslab.standard import PRESETS
+
+        d = copy.deepcopy(builtin_dict("stop-20-dry-asphalt"))
+        d["controller"] = copy.deepcopy(PRESETS["quarter_car"]["nf_smooth"])
+        d["sensors"] = NOISY
+        d["sim"]["t_max"] = 1.0
+    folder = tmp_path_factory.mktemp(f"fmu-{request.param}")
+    files = export(d, "fmu", folder)
+    assert [p.name for p in files] == ["AbslabPlant.fmu", "AbslabController.fmu"]
+    sc = scenario_from_dict(d)
+    return sc, folder, run_scenario(sc)
+
+
+def test_the_plant_fmu_driven_by_the_recorded_commands_reproduces_the_run(case, tmp_path):
+    sc, folder, run = case
+    (tmp_path / "u.json").write_text(json.dumps(run["command"].tolist()))
+    out = fmpy(tmp_path, "plant", folder / "AbslabPlant.fmu", tmp_path / "u.json", sc.sim.Ts)
+    n = run.n_samples
+    assert out.shape == (n + 1, len(OUTPUTS))
+    ideal = sc.plant.actuator_name in ("torque", "pwm") and sc.plant.kind == "inteco"
+    for i, name in enumerate(OUTPUTS):
+        ours = out[:n, i]
+        if name == "torque" and ideal:  # the ideal actuator's torque is the step's command
+            ours = out[1:n + 1, i]
+        err = np.max(np.abs(ours - run[name]))
+        assert err <= 1e-9 * max(1.0, np.max(np.abs(run[name]))), (name, err)
+
+
+def test_the_controller_fmu_driven_by_the_recorded_measurements_gives_its_commands(case,
+                                                                                   tmp_path):
+    sc, folder, run = case
+    (tmp_path / "m.json").write_text(json.dumps(np.c_[run["slip_ref"], run["slip_meas"]]
+                                                .tolist()))
+    out = fmpy(tmp_path, "controller", folder / "AbslabController.fmu", tmp_path / "m.json",
+               sc.sim.Ts)
+    assert np.max(np.abs(out - run["command"])) <= 1e-9 * np.max(np.abs(run["command"]))
+
+
+def test_the_two_fmus_close_the_loop_as_abslab_does(case, tmp_path):
+    sc, folder, run = case
+    n = run.n_samples
+    out = fmpy(tmp_path, "loop", folder / "AbslabPlant.fmu", folder / "AbslabController.fmu",
+               n, sc.sim.Ts)
+    assert np.max(np.abs(out[:, 0] - run["command"])) <= 1e-9 * np.max(np.abs(run["command"]))
+    v = out[:-1, 1 + OUTPUTS.index("v_car")]  # after step k: the state of sample k + 1
+    assert np.max(np.abs(v - run["v_car"][1:])) <= 1e-9 * run["v_car"][0]
+
+
+def test_a_saved_runs_fmu_carries_the_trained_network(tmp_path):
+    run = run_scenario(get_scenario("paper"))
+    run.save(tmp_path / "run")
+    files = export(tmp_path / "run", "fmu", tmp_path / "fmu")
+    with zipfile.ZipFile(files[1]) as z:
+        theta = json.loads(z.read("resources/theta.json"))
+    assert theta == [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
+    # and the controller starts from it: its commands are those of the trained network
+    from abslab.controllers.base import Measurement
+    from abslab.controllers.scheme import SlipControlScheme
+    from abslab.export import load_source
+
+    src = load_source(tmp_path / "run")
+    c = src.config
+    py = SlipControlScheme(kp=c.kp, kd=c.kd, k_out=c.k_out, k_int=c.k_int,
+                           derivative_tf=c.derivative_tf, network=src.network)
+    py.reset(Ts=src.Ts, command_range=(src.u_min, src.u_max))
+    meas = np.c_[run["slip_ref"], run["slip_meas"]][:200]
+    want = [py.step(Measurement(0.0, 0.0, 0.0, float(s), float(r))) for r, s in meas]
+    (tmp_path / "m.json").write_text(json.dumps(meas.tolist()))
+    got = fmpy(tmp_path, "controller", files[1], tmp_path / "m.json", src.Ts)
+    assert np.array_equal(got, want)
+    assert not np.allclose(got, run["command"][:200])  # not the untrained network's
+
+
+def test_without_pythonfmu_the_error_says_what_to_install(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "pythonfmu.builder", None)
+    with pytest.raises(AbslabError, match=r"pip install 'abslab\[fmi\]'"):
+        export("paper", "fmu", tmp_path)
