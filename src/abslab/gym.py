@@ -99,8 +99,12 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
 
     def command(self, action: NDArray[np.float32] | float) -> float:
         """The plant command of an action (clipped to [−1, 1], then scaled)."""
-        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
-        a = min(max(a, -1.0), 1.0)
+        try:
+            a = float(action[0])  # type: ignore[index]
+        except (TypeError, IndexError):
+            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        if not -1.0 <= a <= 1.0:
+            a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)  # NaN passes: a bad command
         return self._lo + (a + 1.0) * self._half
 
     def reset(self, *, seed: int | None = None,
@@ -123,23 +127,21 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
         status = st.step(u)
         row = st.trace.plant[0]
         if self.reward_kind == "slip_error":
-            reward = -abs(row[_REF] - row[_SLIP])
+            reward = -abs(float(row[_REF]) - float(row[_SLIP]))
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d
         else:
             reward = float(self.reward_kind(st.sample()))  # type: ignore[operator]
-        info: dict[str, Any] = {"t": st.t, "command": u}
-        terminated = truncated = False
-        if status is not None:
-            info["status"] = status.name.lower()
-            if status is RunStatus.TRUNCATED:
-                truncated = True
-            else:
-                terminated = True
-                if status.outcome == "failed":
-                    info["reason"] = status.message
-        return st.obs[:4].copy(), float(reward), terminated, truncated, info
+        info: dict[str, Any] = {"t": st.k * st.timing.Ts, "command": u}
+        if status is None:
+            return st.obs[:4].copy(), reward, False, False, info
+        info["status"] = status.name.lower()
+        if status is RunStatus.TRUNCATED:
+            return st.obs[:4].copy(), reward, False, True, info
+        if status.outcome == "failed":
+            info["reason"] = status.message
+        return st.obs[:4].copy(), reward, True, False, info
 
 
 for _id, _name in ENVIRONMENTS.items():

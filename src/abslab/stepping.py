@@ -179,28 +179,31 @@ class Stepper:
 
     def step(self, u: float) -> RunStatus | None:
         """Apply ``u`` over the current sample; ``None`` while running, else how it ended."""
-        if self.status is not None:
-            raise RuntimeError(f"the run has ended ({self.status.name.lower()}): call reset()")
-        plant, road, timing, sensors = self._kernels
-        if self._fast is None:
-            raise RuntimeError("no run started: call reset() first")
+        fast = self._fast
+        if fast is None or self.status is not None:
+            raise RuntimeError("no run started: call reset() first" if fast is None else
+                               f"the run has ended ({self.status.name.lower()}): "  # type: ignore[union-attr]
+                               "call reset()")
         k = self.k
+        plant, road, timing, sensors = self._kernels
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
             code = sample_finish(plant, road, timing, self.x, k, int(self.obs[4]), float(u),
                                  self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
-                code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,
-                                     self.trace, self.obs)
+                code = fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,
+                               self.trace, self.obs)
         else:
-            code = self._fast[1](plant, road, timing, sensors, self.buf, self.x, k, float(u),
-                                 self.trace, self.obs)
+            code = fast[1](plant, road, timing, sensors, self.buf, self.x, k, float(u),
+                           self.trace, self.obs)
         # the sample was done unless its command was refused (the codes that end a run in
         # sample_finish and in begin_sample are disjoint; a failed check keeps its sample)
+        if code == RUNNING:
+            self.k = k + 1
+            return None
         if code != _BAD_COMMAND:
             self.k = k + 1
-        if code != RUNNING:
-            self.status = RunStatus(code)
+        self.status = RunStatus(code)
         return self.status
 
     def sample(self) -> Mapping[str, float]:
