@@ -43,7 +43,7 @@ class NullEnv(gym.Env[Any, Any]):
         inf = np.inf
         self.observation_space = spaces.Box(np.array([-inf, -inf, 0.0, 0.0]),
                                             np.array([inf, inf, 1.0, 1.0]), dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
         self._obs = np.zeros(4)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
@@ -60,7 +60,7 @@ gym.register(id="bench/Null-v0", entry_point=NullEnv)
 
 
 def loop(env: Any, steps: int) -> float:
-    action = np.array([-0.8], dtype=np.float32)
+    action = np.array([-0.8], dtype=np.float64)
     env.reset(seed=0)
     t0 = time.perf_counter()
     for _ in range(steps):

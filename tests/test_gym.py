@@ -46,7 +46,7 @@ def episode(env, seed, policy):
 
 def random_policy(seed):
     rng = np.random.default_rng(seed)
-    return lambda obs: rng.uniform(-1, 1, size=1).astype(np.float32)
+    return lambda obs: rng.uniform(-1, 1, size=1).astype(np.float64)
 
 
 # the measured speeds carry Gaussian noise, so their bounds are infinite (the checker warns)
@@ -97,20 +97,20 @@ def test_an_episode_equals_simulate_with_the_same_commands_bit_for_bit(name, ove
 
 def test_rewards_and_termination():
     env = abslab.gym.BrakingEnv("paper")
-    _, _, rewards, info = episode(env, 0, lambda obs: np.array([-0.95], np.float32))
+    _, _, rewards, info = episode(env, 0, lambda obs: np.array([-0.95], np.float64))
     assert info["status"] == "terminated" and np.all(rewards <= 0)
     env = abslab.gym.BrakingEnv("paper", reward="distance")
-    _, _, rewards, _ = episode(env, 0, lambda obs: np.array([-0.95], np.float32))
+    _, _, rewards, _ = episode(env, 0, lambda obs: np.array([-0.95], np.float64))
     assert -rewards.sum() == pytest.approx(env.stepper.x[3], rel=1e-12)
     d = copy.deepcopy(builtin_dict("paper"))
     d["sim"]["t_max"] = 0.05
     env = abslab.gym.BrakingEnv(d, reward=lambda s: s["v_car"])
-    _, _, rewards, info = episode(env, 0, lambda obs: np.array([0.0], np.float32))
+    _, _, rewards, info = episode(env, 0, lambda obs: np.array([0.0], np.float64))
     assert info["status"] == "truncated" and len(rewards) == 100 and rewards[0] > 19
     with pytest.raises(ConfigError, match=r"reward = 'iae': must be one of"):
         abslab.gym.BrakingEnv("paper", reward="iae")
     with pytest.raises(RuntimeError, match="call reset"):
-        env.step(np.zeros(1, np.float32))
+        env.step(np.zeros(1, np.float64))
 
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
@@ -122,8 +122,8 @@ def test_vector_environments(mode):
         first, _ = single.reset(seed=3)
         assert obs.shape == (2, 4) and np.array_equal(obs[0], first)
         for _ in range(200):
-            obs, rew, term, trunc, _ = envs.step(np.full((2, 1), 0.2, np.float32))
-            o1, r1, *_ = single.step(np.array([0.2], np.float32))
+            obs, rew, term, trunc, _ = envs.step(np.full((2, 1), 0.2, np.float64))
+            o1, r1, *_ = single.step(np.array([0.2], np.float64))
         assert np.array_equal(obs[0], o1) and rew[0] == r1
         assert not term.any() and not trunc.any()
     finally:

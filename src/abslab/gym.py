@@ -17,8 +17,12 @@ controller is replaced by the agent.
   sensor model: wheel speed [rad/s], vehicle speed [m/s] (measured or estimated), the slip
   from them, and the reference slip it is given (the road's peak, or the estimator's with
   ``sensors.reference = "estimated"``).
-- **Action** (float32, 1) in [−1, 1], mapped linearly onto the plant's command range
+- **Action** (float64, 1) in [−1, 1], mapped linearly onto the plant's command range
   [u_min, u_max] (the brake torque or valve command; values outside [−1, 1] are clipped).
+  float64, not the float32 many RL examples use: a float32 action rounds the command to 7
+  digits, and a classical controller run as a policy would then not be itself (the PID run
+  through the environment stops within 1e-12 of the paper's PID run: the scaling u → a → u
+  moves a command by at most an ulp; tested); RL libraries take float64 boxes as they are.
 - **Reward**: ``"slip_error"`` (default) −|λd − λ| of the sample, with λ the true slip: the
   episode's return is −IAE/Ts, the slip-tracking error the paper's study measures;
   ``"distance"``: minus the distance travelled in the sample [m], so the return is minus the
@@ -52,7 +56,7 @@ from abslab.stepping import OBSERVATION, Stepper
 Array = NDArray[np.float64]
 RewardFn = Callable[[Mapping[str, float]], float]
 REWARDS = ("slip_error", "distance")
-_SLIP, _REF, _DIST = PlantSignal.SLIP, PlantSignal.SLIP_REF, PlantSignal.DISTANCE
+_SLIP = PlantSignal.SLIP
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
@@ -71,7 +75,7 @@ def _scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     return scenario_from_dict(builtin_dict(str(scenario)))
 
 
-class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
+class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
     """One braking manoeuvre of a scenario, one sample per step (see the module docstring)."""
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
@@ -93,11 +97,11 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
         self.observation_space = spaces.Box(
             low=np.array([-inf, -inf, 0.0, 0.0]), high=np.array([inf, inf, 1.0, 1.0]),
             dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
         self.observation_names = OBSERVATION
         self._dist = 0.0
 
-    def command(self, action: NDArray[np.float32] | float) -> float:
+    def command(self, action: NDArray[np.float64] | float) -> float:
         """The plant command of an action (clipped to [−1, 1], then scaled)."""
         try:
             a = float(action[0])  # type: ignore[index]
@@ -119,7 +123,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
         self._dist = float(self.stepper.x[StateSlot.DISTANCE])
         return obs, {"seed": run_seed, "t": 0.0}
 
-    def step(self, action: NDArray[np.float32]) -> tuple[Array, SupportsFloat, bool, bool,
+    def step(self, action: NDArray[np.float64]) -> tuple[Array, SupportsFloat, bool, bool,
                                                           dict[str, Any]]:
         """Apply the action over one sample."""
         st = self.stepper
@@ -127,7 +131,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float32]]):
         status = st.step(u)
         row = st.trace.plant[0]
         if self.reward_kind == "slip_error":
-            reward = -abs(float(row[_REF]) - float(row[_SLIP]))
+            reward = -abs(float(st.given[3]) - float(row[_SLIP]))  # the reference it was given
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d

@@ -38,6 +38,7 @@ from abslab.simulate import (
     observe,
     sample_finish,
     sample_start,
+    trace_row,
 )
 
 Array = NDArray[np.float64]
@@ -45,6 +46,14 @@ Array = NDArray[np.float64]
 #: What :meth:`Stepper.observation` holds: the measured wheel speed [rad/s] and vehicle speed
 #: [m/s], the slip from them, and the reference slip the controller is given.
 OBSERVATION = ("wheel_speed", "vehicle_speed", "slip", "slip_ref")
+#: Where the measurement vector keeps the road segment and the estimator's signals.
+_SEG, _MU_HAT, _PEAK_HAT = 4, 5, 6
+#: The signals of a sample that the next sample's observation overwrites in the trace row,
+#: and where the measurement vector holds them.
+_MEASURED = ((PlantSignal.OMEGA_MEAS, 0), (PlantSignal.V_MEAS, 1), (PlantSignal.SLIP_MEAS, 2),
+             (PlantSignal.SLIP_REF, 3), (PlantSignal.MU_HAT, _MU_HAT),
+             (PlantSignal.PEAK_SLIP_HAT, _PEAK_HAT))
+_P = PlantSignal
 _BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
 _BAD_COMMAND = int(RunStatus.BAD_COMMAND)
 
@@ -54,8 +63,8 @@ def begin_sample(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
                  buf: SensorBuffers, x: Array, k: int, trace: Trace, obs: Array) -> int:
     """Start sample ``k``: its status (``RUNNING`` or how the run ended) and the measurement.
 
-    The measurement is written into ``obs`` (:data:`OBSERVATION`); the road segment into
-    ``obs[4]``.
+    The measurement is written into ``obs`` (:data:`OBSERVATION`), then the road segment,
+    the estimator's μ̂ and λ̂* (:data:`_SEG`, :data:`_MU_HAT`, :data:`_PEAK_HAT`).
     """
     status, seg = sample_start(plant, road, timing, x, k)
     if status != RUNNING:
@@ -65,15 +74,20 @@ def begin_sample(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
         return _BAD_MEASUREMENT
     obs[0], obs[1], obs[2], obs[3], obs[4] = (m.wheel_speed, m.vehicle_speed, m.slip,
                                               m.slip_ref, float(seg))
+    row = trace_row(trace, k)
+    obs[5], obs[6] = trace.plant[row, _P.MU_HAT], trace.plant[row, _P.PEAK_SLIP_HAT]
     return RUNNING
 
 
 @kernel
 def finish_and_begin(plant: PlantKernel, road: RoadKernel, timing: Timing,
-                     sensors: SensorKernel, buf: SensorBuffers, x: Array, k: int, u: float,
-                     trace: Trace, obs: Array) -> int:
-    """Apply ``u`` to sample ``k``, then begin sample ``k + 1`` (one call instead of two)."""
-    status = sample_finish(plant, road, timing, x, k, int(obs[4]), u, trace)
+                     sensors: SensorKernel, buf: SensorBuffers, x: Array, k: int, seg: int,
+                     u: float, trace: Trace, obs: Array) -> int:
+    """Apply ``u`` to sample ``k`` (on segment ``seg``), then begin sample ``k + 1``.
+
+    One call instead of two; the next measurement goes into ``obs``.
+    """
+    status = sample_finish(plant, road, timing, x, k, seg, u, trace)
     if status != RUNNING:
         return status
     return begin_sample(plant, road, timing, sensors, buf, x, k + 1, trace, obs)
@@ -132,7 +146,11 @@ class Stepper:
                          self.sensor_model.kernel(nominal))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
-        self.obs = np.zeros(len(OBSERVATION) + 1)
+        # two measurement vectors, swapped each step: ``obs`` is the next sample's, ``given``
+        # the one the sample just done was given (its row's measured fields are overwritten
+        # by the next observation)
+        self.obs = np.zeros(len(OBSERVATION) + 3)
+        self.given = np.zeros(len(OBSERVATION) + 3)
         self.trace = Trace(False, np.zeros((1, N_PLANT_SIGNALS)), np.zeros((1, 1)),
                            np.zeros((len(road.names), len(AccSlot))), np.array([math.nan, 0.0]))
         self.k = 0
@@ -170,11 +188,12 @@ class Stepper:
             self._fast = (
                 _entry(begin_sample, (plant, road, timing, sensors, buf, x, 0, trace, obs)),
                 _entry(finish_and_begin,
-                       (plant, road, timing, sensors, buf, x, 0, 0.0, trace, obs)))
+                       (plant, road, timing, sensors, buf, x, 0, 0, 0.0, trace, obs)))
         code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, 0, self.trace,
                              self.obs)
         if code != RUNNING:
             self.status = RunStatus(code)
+        self.given[:] = self.obs
         return self.obs[:len(OBSERVATION)]
 
     def step(self, u: float) -> RunStatus | None:
@@ -186,16 +205,20 @@ class Stepper:
                                "call reset()")
         k = self.k
         plant, road, timing, sensors = self._kernels
+        given, nxt = self.obs, self.given
+        self.obs, self.given = nxt, given
+        seg = int(given[_SEG])
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
-            code = sample_finish(plant, road, timing, self.x, k, int(self.obs[4]), float(u),
-                                 self.trace)
+            code = sample_finish(plant, road, timing, self.x, k, seg, float(u), self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
                 code = fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,
-                               self.trace, self.obs)
+                               self.trace, nxt)
         else:
-            code = fast[1](plant, road, timing, sensors, self.buf, self.x, k, float(u),
-                           self.trace, self.obs)
+            code = fast[1](plant, road, timing, sensors, self.buf, self.x, k, seg, float(u),
+                           self.trace, nxt)
+        if code != RUNNING:  # no next sample: its measurement is the last one
+            nxt[:] = given
         # the sample was done unless its command was refused (the codes that end a run in
         # sample_finish and in begin_sample are disjoint; a failed check keeps its sample)
         if code == RUNNING:
@@ -207,14 +230,16 @@ class Stepper:
         return self.status
 
     def sample(self) -> Mapping[str, float]:
-        """The signals recorded for the sample just done (``y`` named per plant)."""
-        row = self.trace.plant[0]
+        """The signals recorded for the sample just done (``y`` named per plant).
+
+        The same values ``simulate`` records for that sample (its measurement and reference
+        included).
+        """
+        row = self.trace.plant[0].copy()
+        for i, j in _MEASURED:
+            row[i] = self.given[j]
         return {(self.plant.y_name if n == "y" else n): float(row[i])
                 for i, n in enumerate(PLANT_SIGNALS)}
-
-    def value(self, name: str) -> float:
-        """One recorded signal of the sample just done (see :meth:`sample`)."""
-        return float(self.trace.plant[0, getattr(PlantSignal, name.upper())])
 
     def metrics(self) -> dict[str, Any]:
         """The accumulated per-segment metrics so far (as ``Result.accumulated``)."""
