@@ -184,3 +184,25 @@ def test_bad_input_gets_one_line_errors(tmp_path, capsys):
         from_fll(to_fll(trained_like()).replace(" and de is", " or de is"))
     with pytest.raises(ConfigError, match=r"abslab imports gaussmf input memberships only"):
         from_fis(to_fis(trained_like()).replace("'gaussmf'", "'trimf'", 1))
+
+
+def test_a_fis_file_can_be_a_scenarios_initial_network(tmp_path):
+    import copy
+
+    from abslab.config import scenario_from_dict
+    from abslab.scenarios import build_controller, builtin_dict, get_scenario, run_scenario
+
+    run = run_scenario(get_scenario("paper"))
+    run.save(tmp_path / "run")
+    fis = export(tmp_path / "run", "fis", tmp_path / "net")[0]
+    d = copy.deepcopy(builtin_dict("paper"))
+    d["controller"].setdefault("network", {})["initial"] = str(fis)
+    ctrl = build_controller(scenario_from_dict(d))
+    trained = [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
+    assert np.array_equal(ctrl.network.theta0, trained)  # type: ignore[union-attr]
+    d["controller"]["network"]["I"] = 4
+    with pytest.raises(ConfigError, match=r"network.initial = .*a 3x3 network; network.I = 4"):
+        build_controller(scenario_from_dict(d))
+    d["controller"]["network"].update(I=3, initial=str(tmp_path / "missing.fis"))
+    with pytest.raises(ConfigError, match=r"missing.fis': cannot be read"):
+        build_controller(scenario_from_dict(d))

@@ -67,6 +67,9 @@ class NetworkConfig(ParamModel):
     span: float = Field(1.0, gt=0, description="initial centres evenly on [−span, span]")
     sigma0: float | None = Field(None, gt=0, description="initial widths; None: the spacing")
     f0: float = Field(0.0, description="initial consequents")
+    initial: str | None = Field(
+        None, description="an .fll or .fis file with the initial network (replaces span, "
+                          "sigma0 and f0; its sizes must be I and J)")
     freeze_when_saturated: bool = Field(
         True, description="skip learning while the command is saturated (not in the paper)")
     learning: LearningLaw = Field(default_factory=LearningLaw)
@@ -132,9 +135,25 @@ class NetworkSpec:
     def from_config(cls, n: NetworkConfig) -> NetworkSpec:
         """The network of a validated ``[controller.network]`` table."""
         layout = Layout(n.I, n.J)
+        if n.initial is not None:
+            theta0 = _network_file(n)
+        else:
+            theta0 = initial_theta(layout, span=n.span, sigma=n.sigma0, f0=n.f0)
         return cls(n.I, n.J, law=n.learning, e_scale=n.e_scale, de_scale=n.de_scale,
-                   theta0=initial_theta(layout, span=n.span, sigma=n.sigma0, f0=n.f0),
-                   freeze_when_saturated=n.freeze_when_saturated)
+                   theta0=theta0, freeze_when_saturated=n.freeze_when_saturated)
+
+
+def _network_file(n: NetworkConfig) -> Array:
+    """θ of ``network.initial``: its memberships, in physical units, on this scaling."""
+    from abslab.fuzzy_files import import_network
+
+    assert n.initial is not None
+    net = import_network(n.initial, e_scale=n.e_scale, de_scale=n.de_scale)
+    if (net.layout.I, net.layout.J) != (n.I, n.J):
+        raise ConfigError(
+            f"network.initial = '{n.initial}': a {net.layout.I}x{net.layout.J} network; "
+            f"network.I = {n.I}, network.J = {n.J} must match it")
+    return net.theta
 
 
 #: The scheme's state vector.

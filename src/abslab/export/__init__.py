@@ -2,7 +2,7 @@
 
 ``export(source, fmt, out)`` (and ``abslab export --format FMT SOURCE --out DIR``) writes
 
-- ``fll``: the TS network as a fuzzylite engine (:mod:`abslab.export.fuzzy_files`);
+- ``fll``: the TS network as a fuzzylite engine (:mod:`abslab.fuzzy_files`);
 - ``fis``: the same as a MATLAB Fuzzy Logic Toolbox FIS file;
 - ``c``: the whole slip-control scheme as C99, learning and frozen (:mod:`abslab.export.c_code`);
 - ``fmu``: FMI 2.0 co-simulation units of the plant and of the controller
@@ -21,8 +21,15 @@ from typing import Any
 
 from abslab.errors import ConfigError
 from abslab.export.c_code import c_identifier, generate, write_c
-from abslab.export.fuzzy_files import FuzzyNetwork, from_fis, from_fll, to_fis, to_fll
 from abslab.export.source import ControllerSource, load_source
+from abslab.fuzzy_files import (
+    FuzzyNetwork,
+    from_fis,
+    from_fll,
+    import_network,
+    to_fis,
+    to_fll,
+)
 
 #: The formats of :func:`export`.
 FORMATS = ("fll", "fis", "c", "fmu")
@@ -56,20 +63,6 @@ def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
     from abslab.export.fmu import write_fmus
 
     return write_fmus(src, Path(out))
-
-
-def import_network(path: str | Path, *, e_scale: float | None = None,
-                   de_scale: float | None = None) -> FuzzyNetwork:
-    """Read an ``.fll`` or ``.fis`` file into a network (scales from its abslab comment)."""
-    p = Path(path)
-    if p.suffix.lower() not in (".fll", ".fis"):
-        raise ConfigError(f"network file = '{p}': must end in .fll or .fis")
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ConfigError(f"network file = '{p}': cannot be read ({exc.strerror})") from exc
-    read = from_fll if p.suffix.lower() == ".fll" else from_fis
-    return read(text, e_scale=e_scale, de_scale=de_scale, where=str(p))
 
 
 __all__ = ["FORMATS", "ControllerSource", "FuzzyNetwork", "export", "from_fis", "from_fll",

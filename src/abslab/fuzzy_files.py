@@ -1,5 +1,9 @@
 """The TS network as a fuzzylite FLL file or a MATLAB FIS file, and back.
 
+Written by ``abslab export --format fll|fis``; read by :func:`import_network`, and by a
+scenario's ``controller.network.initial = "my.fis"``, so a network designed in MATLAB or
+fuzzylite can be the one the scheme starts learning from.
+
 Both formats describe the same zero-order Takagi-Sugeno system: two inputs with Gaussian
 memberships, one constant consequent per rule, product conjunction and weighted-average
 defuzzification, τn = Σ f_ij W_ij / Σ W_ij.  Conventions, all chosen so that a FIS or FLL
@@ -29,6 +33,7 @@ import math
 import re
 from dataclasses import dataclass
 from decimal import Decimal, localcontext
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -303,3 +308,17 @@ def from_fis(text: str, *, e_scale: float | None = None, de_scale: float | None 
             raise ConfigError(f"{where}: rule {r!r} names a membership that is not declared")
         cons[(i, j)] = outs[o]
     return _assemble(where, terms, cons, es, ds, name)
+
+
+def import_network(path: str | Path, *, e_scale: float | None = None,
+                   de_scale: float | None = None) -> FuzzyNetwork:
+    """Read an ``.fll`` or ``.fis`` file into a network (scales from its abslab comment)."""
+    p = Path(path)
+    if p.suffix.lower() not in (".fll", ".fis"):
+        raise ConfigError(f"network file = '{p}': must end in .fll or .fis")
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"network file = '{p}': cannot be read ({exc.strerror})") from exc
+    read = from_fll if p.suffix.lower() == ".fll" else from_fis
+    return read(text, e_scale=e_scale, de_scale=de_scale, where=str(p))
