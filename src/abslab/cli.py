@@ -57,8 +57,17 @@ def _scenario_dict(name_or_path: str) -> dict[str, Any]:
     return builtin_dict(name_or_path)
 
 
+def _check_html(args: argparse.Namespace) -> None:
+    """With --html, fail before any run if Plotly is missing."""
+    if getattr(args, "html", False):
+        from abslab.html_report import plotly_go
+
+        plotly_go()
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario, write its signals and manifest, print a summary."""
+    _check_html(args)
     from abslab.metrics import braking_metrics
     from abslab.scenarios import run_scenario
 
@@ -110,6 +119,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"wrote      {png}")
         if png in paths.removed:
             paths.removed.remove(png)
+    if args.html and res.n_samples > 0:
+        from abslab.html_report import run_report
+
+        page = run_report(res, out / "run.html", files=list(paths))
+        print(f"wrote      {page}")
+        if page in paths.removed:
+            paths.removed.remove(page)
     for p in paths.removed:
         print(f"removed    {p} (written there by an earlier run)")
     if res.status == "failed":
@@ -171,18 +187,23 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study and write figures, metrics and report."""
     from abslab.reproduce import reproduce
 
-    reproduce(args.out, large_error=not args.no_large_error)
+    reproduce(args.out, large_error=not args.no_large_error, html=args.html)
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run the controllers × standard-tests matrix and write tables and plots."""
+    _check_html(args)
     from abslab.compare import compare
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
                  workers=args.workers, progress=not args.no_progress)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
+    if args.html:
+        from abslab.html_report import compare_report
+
+        print(f"wrote {compare_report(df, Path(args.out), plant=args.plant)}")
     return 0
 
 
@@ -208,6 +229,7 @@ def _needs_study_extra() -> None:
 def cmd_study(args: argparse.Namespace) -> int:
     """Run a study file on the distributed engine and write its dataset and summaries."""
     _needs_study_extra()
+    _check_html(args)
     from abslab.result import safe_filename
     from abslab.study import load_study, run_study
 
@@ -219,6 +241,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     print((out / "summary.md").read_text().split("### lockup_time")[0])
     print(f"{len(df)} runs ({bad} did not complete); wrote rows/, runs.parquet, summary.md, "
           f"summary.csv, sensitivity.csv and box plots to {out}/")
+    if args.html:
+        from abslab.html_report import study_report
+
+        print(f"wrote {study_report(df, out, name=st.name, config=st.model_dump(mode='json'))}")
     return 0
 
 
@@ -272,6 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
                    default=["parquet", "csv"], help="signal file formats (default both)")
     s.add_argument("--plot", action="store_true", help="also write run.png")
+    s.add_argument("--html", action="store_true",
+                   help="also write run.html, an interactive report (needs abslab[html])")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios",
@@ -306,6 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--html", action="store_true",
+                   help="also write compare.html, an interactive report (needs abslab[html])")
     s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("study", help="a Monte-Carlo or grid study on the distributed engine",
@@ -322,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--chunk", type=_positive_int, default=None,
                    help="runs per task (default: automatic)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--html", action="store_true",
+                   help="also write report.html, an interactive report (needs abslab[html])")
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("tune", help="equal-budget tuning of every controller, then held out",
@@ -366,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="abslab-reproduce", help="output directory")
     s.add_argument("--no-large-error", action="store_true",
                    help="skip the large-initial-error variant")
+    s.add_argument("--html", action="store_true",
+                   help="also write report.html, an interactive report (needs abslab[html])")
     s.set_defaults(func=cmd_reproduce)
     return p
 

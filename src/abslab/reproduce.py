@@ -225,14 +225,59 @@ def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenar
     return "\n".join(lines)
 
 
+def html_report(d: Path, results: dict[str, Result], metrics: dict[str, Any],
+                rows: list[dict[str, Any]], chi: float) -> Path:
+    """``report.html``: Figs. 3-5, the quarter car, the network, tables, claims, manifest."""
+    from abslab.html_report import (
+        HtmlReport,
+        fig_control,
+        fig_network,
+        fig_phase,
+        fig_slip,
+    )
+
+    main = {k: results[k] for k in ("PID alone", "neuro-fuzzy")}
+    qc = {k.removesuffix(", quarter car"): results[k]
+          for k in ("PID alone, quarter car", "neuro-fuzzy, quarter car")}
+    rep = HtmlReport("abslab: the paper's simulation study, reproduced",
+                     "Neuro-fuzzy control of ABS with a VSS-based learning algorithm: 20 m/s, "
+                     "Ts = 0.5 ms, rough ice → compact snow → dry asphalt")
+    rep.heading("The paper's claims, as numbers")
+    rep.claims(rows)
+    rep.heading("Metrics")
+    cols = ["status", "stop_time", "stop_distance", "iae", "ise", "rmse", "reversals_per_s",
+            "command_tv_per_s"]
+    rep.table([{"run": k} | {c: m[c] for c in cols} for k, m in metrics.items()],
+              ["run", *cols])
+    rep.heading("Figures")
+    rep.figure(fig_slip(main), "Slip of PID alone and of the neuro-fuzzy scheme with the "
+                               "reference; dotted lines: road changes.  Click a legend "
+                               "item to hide or show its trace.")
+    rep.figure(fig_control(main), "The brake command and the scheme's signals: the pure "
+                                  "sign law's chattering is visible on zooming in.")
+    rep.figure(fig_phase(main, chi), "The error's phase plane and the sliding line S_p = 0.")
+    rep.figure(fig_slip(qc, "The same study on the quarter car"), "")
+    rep.figure(fig_network(results["neuro-fuzzy"]), "Dashed: before the run; solid: after.")
+    rep.heading("Data")
+    rep.files(sorted(d.glob("signals_*.parquet")) + sorted(d.glob("signals_*.csv"))
+              + [d / "metrics.json", d / "report.md"], d)
+    rep.manifest(results["neuro-fuzzy"].manifest())
+    return rep.write(d / "report.html")
+
+
 def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
-              progress: Callable[[str], None] | None = print) -> dict[str, Any]:
+              progress: Callable[[str], None] | None = print,
+              html: bool = False) -> dict[str, Any]:
     """Run PID alone and the neuro-fuzzy scheme on the paper scenario and write all outputs.
 
     Writes ``fig3_slip.png``, ``fig4_control.png``, ``fig5_phase.png``, the signals of every
-    run (Parquet and CSV) with manifests, ``metrics.json`` and ``report.md`` into ``out``.
-    Returns the metrics.
+    run (Parquet and CSV) with manifests, ``metrics.json`` and ``report.md`` into ``out``;
+    with ``html``, also the interactive ``report.html``.  Returns the metrics.
     """
+    if html:
+        from abslab.html_report import plotly_go
+
+        plotly_go()  # fail before the runs if Plotly is missing
     d = prepare_output_dir(out)
     say = progress or (lambda _s: None)
     nf_sc = get_scenario("paper")
@@ -274,11 +319,14 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     atomic_write(d / "metrics.json", lambda tmp: tmp.write_text(text))
     report = report_md(metrics, rows, nf_sc)
     atomic_write(d / "report.md", lambda tmp: tmp.write_text(report))
+    if html:
+        html_report(d, results, metrics, rows, chi)
     say("")
     say(metrics_table(metrics))
     say("")
     for r_ in rows:
         say(f"  [{'ok' if r_['holds'] else 'NO'}] {r_['claim']}: {r_['measure']} = "
             f"{_fmt(r_['value'])}")
-    say(f"\nwrote figures, signals, metrics.json and report.md to {d}/")
+    say(f"\nwrote figures, signals, metrics.json and report.md{' and report.html' if html else ''}"
+        f" to {d}/")
     return payload

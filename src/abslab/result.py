@@ -198,8 +198,8 @@ class SavedFiles(list[Path]):
 
 
 def output_names(stem: str = "signals") -> tuple[str, ...]:
-    """The names of the files one run writes into its folder (the plot only when asked)."""
-    return (f"{stem}.parquet", f"{stem}.csv", f"{stem}_manifest.json", "run.png")
+    """The names of the files one run writes into its folder (plot and report when asked)."""
+    return (f"{stem}.parquet", f"{stem}.csv", f"{stem}_manifest.json", "run.png", "run.html")
 
 
 def prepare_output_dir(directory: str | Path) -> Path:
