@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")  # a library must not require a display; callers can switch back
+# No matplotlib.use() here: a library must not switch its caller's backend (a notebook's
+# inline one, say); without a display matplotlib falls back to Agg by itself.
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes

@@ -318,9 +318,6 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     Mean, p5, p50 and p95 of :data:`SUMMARY_METRICS`; box plots; the sensitivity (Spearman
     ρ) of stopping distance to each factor.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     paths: dict[str, Path] = {}

@@ -1,0 +1,105 @@
+"""Every code block of the README and the docs runs (or says why it cannot).
+
+Rules, per Markdown file, blocks in order, in one scratch folder per file (with ``docs`` and
+``examples`` linked in, so paths relative to the repository root work):
+
+- ``python``: executed, the file's blocks sharing one namespace;
+- ``sh`` / ``bash``: run by bash with ``-euo pipefail``, this environment's commands first
+  on the PATH;
+- ``console``: each ``$ command`` line is run and its output must equal the lines below it;
+- ``toml``: parsed;
+- ``c``: compiled (syntax and types) against the headers the file's earlier blocks wrote;
+- ``text``: output shown to the reader, not code;
+- a block right after ``<!-- not-run: REASON -->`` is skipped, and the reason must be given.
+
+A fence without a language fails: say what it is.  The gallery pages are generated from
+notebooks that ``scripts/build_gallery.py`` executes; the API pages are directives.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted(p for p in (ROOT / "docs").rglob("*.md")
+                                     if p.parts[len(ROOT.parts) + 1] not in ("gallery", "api"))]
+FENCE = re.compile(r"^(?P<marker><!-- not-run:(?P<reason>[^>]*)-->\s*\n)?```(?P<lang>[\w-]*)"
+                   r"[^\n]*\n(?P<body>.*?)^```\s*$", re.S | re.M)
+LANGS = {"python", "sh", "bash", "console", "toml", "c", "text"}
+
+
+def blocks(path):
+    text = path.read_text()
+    for m in FENCE.finditer(text):
+        yield (text[:m.start()].count("\n") + 1 + (1 if m.group("marker") else 0),
+               m.group("lang"), m.group("body"), m.group("reason"))
+
+
+def environment():
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    env["NO_MKDOCS_2_WARNING"] = "1"
+    return env
+
+
+def run_console(body, where, cwd):
+    lines = body.rstrip("\n").splitlines()
+    i = 0
+    while i < len(lines):
+        assert lines[i].startswith("$ "), f"{where}: console blocks start each command with '$ '"
+        cmd, expected = lines[i][2:], []
+        i += 1
+        while i < len(lines) and not lines[i].startswith("$ "):
+            expected.append(lines[i])
+            i += 1
+        res = subprocess.run(["bash", "-c", cmd], cwd=cwd, env=environment(),
+                             capture_output=True, text=True, timeout=600)
+        got = (res.stdout + res.stderr).rstrip("\n").splitlines()
+        assert got == expected, f"{where}: `{cmd}` printed {got!r}"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
+def test_every_code_block_runs(page, tmp_path, monkeypatch):
+    for name in ("docs", "examples"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"__name__": "__main__"}
+    for line, lang, body, reason in blocks(page):
+        where = f"{page.relative_to(ROOT)}:{line}"
+        if reason is not None:
+            assert reason.strip(), f"{where}: a not-run block must say why"
+            continue
+        assert lang in LANGS, f"{where}: fence language {lang!r}; use one of {sorted(LANGS)}"
+        if lang == "python":
+            exec(compile(body, where, "exec"), namespace)
+        elif lang in ("sh", "bash"):
+            res = subprocess.run(["bash", "-euo", "pipefail", "-c", body], cwd=tmp_path,
+                                 env=environment(), capture_output=True, text=True,
+                                 timeout=900)
+            assert res.returncode == 0, f"{where}: exit {res.returncode}\n{res.stderr[-3000:]}"
+        elif lang == "console":
+            run_console(body, where, tmp_path)
+        elif lang == "toml":
+            tomllib.loads(body)
+        elif lang == "c":
+            cc = shutil.which("cc")
+            assert cc, "a C compiler is needed for the C blocks"
+            includes = sorted({f"-I{h.parent}" for h in tmp_path.rglob("*.h")})
+            src = tmp_path / f"block_{line}.c"
+            src.write_text(body)
+            res = subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-fsyntax-only",
+                                  *includes, str(src)], capture_output=True, text=True)
+            assert res.returncode == 0, f"{where}: {res.stderr}"
+
+
+def test_the_rules_catch_an_unmarked_or_untyped_block(tmp_path):
+    page = tmp_path / "p.md"
+    page.write_text("a\n\n<!-- not-run:   -->\n```sh\nfalse\n```\n\n```\nuntyped\n```\n")
+    found = list(blocks(page))
+    assert found[0][3].strip() == "" and found[1][1] == ""  # both would fail the test above
