@@ -111,6 +111,10 @@ def test_rewards_and_termination():
         abslab.gym.BrakingEnv("paper", reward="iae")
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(np.zeros(1, np.float64))
+    env.reset(seed=0)
+    _, r, term, trunc, info = env.step(np.array([np.nan]))  # a NaN action ends the episode
+    assert term and not trunc and r == 0.0 and info["status"] == "bad_command"
+    assert "non-finite command" in info["reason"]
 
 
 @pytest.mark.parametrize("mode", ["sync", "async"])

@@ -30,6 +30,7 @@ def test_every_recorded_signal_of_every_sample_equals_simulates(reference):
     assert len(rows) == run.n_samples and st.status is RunStatus.TRUNCATED
     for name in rows[0]:
         assert np.array_equal([r[name] for r in rows], run[name]), name
+    assert st.metrics() == run.accumulated  # the metrics accumulated while it ran, too
 
 
 def test_misuse_is_refused():

@@ -130,7 +130,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         u = self.command(action)
         status = st.step(u)
         row = st.trace.plant[0]
-        if self.reward_kind == "slip_error":
+        if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
+            reward = 0.0
+        elif self.reward_kind == "slip_error":
             reward = -abs(float(st.given[3]) - float(row[_SLIP]))  # the reference it was given
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])

@@ -456,7 +456,7 @@ def simulate(
                 np.array([math.nan, 0.0]))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
-    nominal = plant.nominal_model() | {"d": _bearing_friction(plant)}
+    nominal = plant.nominal_model() | {"d": bearing_friction(plant)}
     plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel(nominal)
     loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
@@ -488,19 +488,19 @@ def simulate(
     return Result(
         signals=signals, status=status.outcome, t_end=k * Ts,  # type: ignore[arg-type]
         final_state=x.copy(), config=config or {}, seed=seed, reason=reason,
-        surface_names=road.names, accumulated=_accumulated(out.acc),
+        surface_names=road.names, accumulated=accumulated_metrics(out.acc),
         n_samples=k, Ts=float(Ts),
         command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
     )
 
 
-def _bearing_friction(plant: Plant) -> float:
+def bearing_friction(plant: Plant) -> float:
     """The braked wheel's viscous friction, part of the nominal model the estimator uses."""
     prm: Any = plant.params
     return float(getattr(prm, "d1", getattr(prm, "d", 0.0)))
 
 
-def _accumulated(acc: Array) -> dict[str, Any]:
+def accumulated_metrics(acc: Array) -> dict[str, Any]:
     """The accumulators as plain numbers per segment (see :func:`abslab.metrics`)."""
     return {"segments": [{f: float(acc[s, i]) for i, f in enumerate(ACC_FIELDS)}
                          for s in range(acc.shape[0])]}

@@ -33,7 +33,8 @@ from abslab.simulate import (
     PlantSignal,
     Timing,
     Trace,
-    _bearing_friction,
+    accumulated_metrics,
+    bearing_friction,
     measurement_ok,
     observe,
     sample_finish,
@@ -43,8 +44,9 @@ from abslab.simulate import (
 
 Array = NDArray[np.float64]
 
-#: What :meth:`Stepper.observation` holds: the measured wheel speed [rad/s] and vehicle speed
-#: [m/s], the slip from them, and the reference slip the controller is given.
+#: The first entries of the measurement vector :attr:`Stepper.obs`: the measured wheel speed
+#: [rad/s] and vehicle speed [m/s], the slip from them, and the reference slip the controller
+#: is given.
 OBSERVATION = ("wheel_speed", "vehicle_speed", "slip", "slip_ref")
 #: Where the measurement vector keeps the road segment and the estimator's signals.
 _SEG, _MU_HAT, _PEAK_HAT = 4, 5, 6
@@ -141,7 +143,7 @@ class Stepper:
         self.block = min(n_max, BLOCK)
         self._redraw = self.sensor_model.noisy and n_max > self.block
         self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
-        nominal = self.plant.nominal_model() | {"d": _bearing_friction(self.plant)}
+        nominal = self.plant.nominal_model() | {"d": bearing_friction(self.plant)}
         self._kernels = (self.plant.kernel, road.kernel(), self.timing,
                          self.sensor_model.kernel(nominal))
         self.command_range = (float(self.plant.command_range[0]),
@@ -243,6 +245,4 @@ class Stepper:
 
     def metrics(self) -> dict[str, Any]:
         """The accumulated per-segment metrics so far (as ``Result.accumulated``)."""
-        from abslab.simulate import _accumulated
-
-        return _accumulated(self.trace.acc)
+        return accumulated_metrics(self.trace.acc)
