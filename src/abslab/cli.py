@@ -57,6 +57,12 @@ def _scenario_dict(name_or_path: str) -> dict[str, Any]:
     return builtin_dict(name_or_path)
 
 
+def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
+    """The --html flag of a command that writes ``page``."""
+    parser.add_argument("--html", action="store_true",
+                        help=f"also write {page}, an interactive report (needs abslab[html])")
+
+
 def _check_html(args: argparse.Namespace) -> None:
     """With --html, fail before any run if Plotly is missing."""
     if getattr(args, "html", False):
@@ -298,8 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
                    default=["parquet", "csv"], help="signal file formats (default both)")
     s.add_argument("--plot", action="store_true", help="also write run.png")
-    s.add_argument("--html", action="store_true",
-                   help="also write run.html, an interactive report (needs abslab[html])")
+    _html_option(s, "run.html")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios",
@@ -334,8 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.add_argument("--html", action="store_true",
-                   help="also write compare.html, an interactive report (needs abslab[html])")
+    _html_option(s, "compare.html")
     s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("study", help="a Monte-Carlo or grid study on the distributed engine",
@@ -352,8 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--chunk", type=_positive_int, default=None,
                    help="runs per task (default: automatic)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.add_argument("--html", action="store_true",
-                   help="also write report.html, an interactive report (needs abslab[html])")
+    _html_option(s, "report.html")
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("tune", help="equal-budget tuning of every controller, then held out",
@@ -398,8 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="abslab-reproduce", help="output directory")
     s.add_argument("--no-large-error", action="store_true",
                    help="skip the large-initial-error variant")
-    s.add_argument("--html", action="store_true",
-                   help="also write report.html, an interactive report (needs abslab[html])")
+    _html_option(s, "report.html")
     s.set_defaults(func=cmd_reproduce)
     return p
 

@@ -49,7 +49,7 @@ from abslab.config import Scenario, scenario_from_dict
 from abslab.errors import ConfigError
 from abslab.kinds import RunStatus
 from abslab.plants.core import StateSlot
-from abslab.scenarios import builtin_dict, get_scenario
+from abslab.scenarios import get_scenario
 from abslab.simulate import PlantSignal
 from abslab.stepping import OBSERVATION, Stepper
 
@@ -69,10 +69,7 @@ def _scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         return scenario
     if isinstance(scenario, dict):
         return scenario_from_dict(scenario)
-    p = Path(scenario)
-    if p.suffix == ".toml" or p.exists():
-        return get_scenario(p)
-    return scenario_from_dict(builtin_dict(str(scenario)))
+    return get_scenario(scenario)  # a TOML path or a built-in name
 
 
 class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):

@@ -122,9 +122,14 @@ class SimConfig(ParamModel):
     t_max: float = Field(5.0, gt=0)
     v_stop: float = Field(0.5, ge=V_STOP_MIN, description="stop speed [m/s]")
 
+    @property
+    def n_samples(self) -> int:
+        """The sample budget, t_max / Ts (the run is truncated there)."""
+        return math.floor(self.t_max / self.Ts + 1e-9)
+
     @model_validator(mode="after")
     def _budget(self) -> SimConfig:
-        n = math.floor(self.t_max / self.Ts + 1e-9)
+        n = self.n_samples
         if n > MAX_SAMPLES:
             need = n * (N_PLANT_SIGNALS + 32) * 8  # plant and ~32 controller signals
             raise ValueError(
@@ -440,7 +445,7 @@ def simulate(
     if v_stop >= speed:
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
     rng = np.random.default_rng(seed)
-    n_max = math.floor(t_max / Ts + 1e-9)
+    n_max = sim.n_samples
     sensor_model = sensors or SensorModel()
     block = min(n_max, BLOCK)
     paused = (trace or sensor_model.noisy) and n_max > block
@@ -451,13 +456,11 @@ def simulate(
     x = plant.initial_state(speed, slip0)
     names = tuple(f"ctrl.{n}" for n in controller.signal_names)
     rows = block if trace else 1
-    out = Trace(bool(trace), np.zeros((rows, N_PLANT_SIGNALS)),
-                np.zeros((rows, max(len(names), 1))), np.zeros((len(road.names), len(AccSlot))),
-                np.array([math.nan, 0.0]))
+    out = new_trace(bool(trace), rows, len(names), len(road.names))
     spec = (controller.compiled_spec()
             if compiled and not _step_overridden(controller) else None)
-    nominal = plant.nominal_model() | {"d": bearing_friction(plant)}
-    plant_k, road_k, sens_k = plant.kernel, road.kernel(), sensor_model.kernel(nominal)
+    plant_k, road_k = plant.kernel, road.kernel()
+    sens_k = sensor_model.kernel(estimator_nominal(plant))
     loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""
@@ -494,10 +497,16 @@ def simulate(
     )
 
 
-def bearing_friction(plant: Plant) -> float:
-    """The braked wheel's viscous friction, part of the nominal model the estimator uses."""
+def estimator_nominal(plant: Plant) -> dict[str, float]:
+    """The plant's nominal model as the estimator is told it, the wheel's viscous friction too."""
     prm: Any = plant.params
-    return float(getattr(prm, "d1", getattr(prm, "d", 0.0)))
+    return plant.nominal_model() | {"d": float(getattr(prm, "d1", getattr(prm, "d", 0.0)))}
+
+
+def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int) -> Trace:
+    """A zeroed :class:`Trace`: ``rows`` plant rows, ``n_ctrl`` controller columns (≥ 1)."""
+    return Trace(record, np.zeros((rows, N_PLANT_SIGNALS)), np.zeros((rows, max(n_ctrl, 1))),
+                 np.zeros((n_segments, len(AccSlot))), np.array([math.nan, 0.0]))
 
 
 def accumulated_metrics(acc: Array) -> dict[str, Any]:

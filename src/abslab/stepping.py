@@ -26,16 +26,15 @@ from abslab.scenarios import build_plant, build_road, build_sensors
 from abslab.sensors import SensorBuffers, SensorKernel
 from abslab.simulate import (
     BLOCK,
-    N_PLANT_SIGNALS,
     PLANT_SIGNALS,
     RUNNING,
-    AccSlot,
     PlantSignal,
     Timing,
     Trace,
     accumulated_metrics,
-    bearing_friction,
+    estimator_nominal,
     measurement_ok,
+    new_trace,
     observe,
     sample_finish,
     sample_start,
@@ -112,11 +111,6 @@ def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     return overload.entry_point if overload is not None else dispatcher
 
 
-def _scratch(trace: Trace) -> Trace:
-    return Trace(trace.record, trace.plant.copy(), trace.ctrl.copy(), trace.acc.copy(),
-                 trace.prev.copy())
-
-
 class Stepper:
     """A scenario's plant, road and sensors, stepped one sample at a time.
 
@@ -139,13 +133,12 @@ class Stepper:
         self.road_names = road.names
         self.sensor_model = build_sensors(scenario)
         sim = scenario.sim
-        n_max = math.floor(sim.t_max / sim.Ts + 1e-9)
+        n_max = sim.n_samples
         self.block = min(n_max, BLOCK)
         self._redraw = self.sensor_model.noisy and n_max > self.block
         self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
-        nominal = self.plant.nominal_model() | {"d": bearing_friction(self.plant)}
         self._kernels = (self.plant.kernel, road.kernel(), self.timing,
-                         self.sensor_model.kernel(nominal))
+                         self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
         # two measurement vectors, swapped each step: ``obs`` is the next sample's, ``given``
@@ -153,8 +146,7 @@ class Stepper:
         # by the next observation)
         self.obs = np.zeros(len(OBSERVATION) + 3)
         self.given = np.zeros(len(OBSERVATION) + 3)
-        self.trace = Trace(False, np.zeros((1, N_PLANT_SIGNALS)), np.zeros((1, 1)),
-                           np.zeros((len(road.names), len(AccSlot))), np.array([math.nan, 0.0]))
+        self.trace = new_trace(False, 1, 0, len(road.names))
         self.k = 0
         self.status: RunStatus | None = None
         self.x = np.zeros(0)
@@ -185,7 +177,8 @@ class Stepper:
         self.status = None
         plant, road, timing, sensors = self._kernels
         if self._fast is None:  # resolved once, on scratch copies (the types are what count)
-            x, obs, trace = self.x.copy(), self.obs.copy(), _scratch(self.trace)
+            x, obs = self.x.copy(), self.obs.copy()
+            trace = new_trace(False, 1, 0, len(self.road_names))
             buf = self.sensor_model.buffers(1, np.random.default_rng(0))
             self._fast = (
                 _entry(begin_sample, (plant, road, timing, sensors, buf, x, 0, trace, obs)),

@@ -100,11 +100,7 @@ def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
     p = Path(source)
     if p.is_dir():
         return _from_run(p)
-    if p.suffix == ".toml" or p.exists():
-        sc = get_scenario(p)
-        return _from_scenario_dict(sc.model_dump(mode="json"), "scenario", None)
-    return _from_scenario_dict(get_scenario(str(source)).model_dump(mode="json"), "scenario",
-                               None)
+    return _from_scenario_dict(get_scenario(source).model_dump(mode="json"), "scenario", None)
 
 
 def _from_run(folder: Path) -> ControllerSource:
