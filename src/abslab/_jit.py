@@ -2,7 +2,8 @@
 
 Every physics, friction, fuzzy-inference and learning function of abslab is a plain function
 over floats, NumPy arrays and ``NamedTuple`` structs, decorated here.  With numba it is
-compiled in nopython mode and cached on disk; with ``NUMBA_DISABLE_JIT=1`` the very same
+compiled in nopython mode and cached on disk, in a folder named by the fingerprint of
+abslab's sources (:mod:`abslab.provenance`); with ``NUMBA_DISABLE_JIT=1`` the very same
 source runs as Python, which is how the tests check that compilation changes nothing.
 
 Three decorators, chosen by measurement (docs/architecture.md, "Speed"):
@@ -25,6 +26,15 @@ from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
 import numba
+
+from abslab.provenance import compile_cache_dir
+
+# The compile cache of this code (a folder named by the source fingerprint), so that an edit
+# to any module recompiles every function that may have inlined it; NUMBA_CACHE_DIR, when set,
+# wins.  numba reads the folder when a function is decorated, so this comes first.
+_CACHE_DIR = compile_cache_dir()
+if _CACHE_DIR is not None:
+    numba.config.CACHE_DIR = str(_CACHE_DIR)  # type: ignore[attr-defined]
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -42,6 +42,7 @@ from abslab.config import Scenario, scenario_from_dict
 from abslab.controllers.scheme import NeuroFuzzyConfig
 from abslab.errors import ConfigError
 from abslab.metrics import braking_metrics, learning_metrics
+from abslab.provenance import SOURCE_FINGERPRINT
 from abslab.result import Result, short_repr, strict_json
 
 Mode = Literal["metrics", "full"]
@@ -155,12 +156,15 @@ def _prepare(raw: object, salt: str) -> _Item:
 
 
 def scenario_key(sc: Scenario, salt: str = "") -> str:
-    """A content hash of the validated scenario (canonical JSON), with ``salt``.
+    """A content hash of the validated scenario (canonical JSON) and of the code, with ``salt``.
 
     Equal for two scenarios that describe the same run, whatever their source (a name, a
-    dict with defaults left out, a :class:`Scenario`).
+    dict with defaults left out, a :class:`Scenario`); different once abslab's sources
+    change (:data:`~abslab.provenance.SOURCE_FINGERPRINT`), so a resumed job recomputes
+    rows that older code produced.
     """
-    return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt)
+    return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt
+                 + "|code " + SOURCE_FINGERPRINT)
 
 
 def run_one(index: int, item: _Item, mode: Mode = "metrics", decimate: int = 1,

@@ -38,6 +38,7 @@ from abslab._version import __version__
 from abslab.batch import _Item, _warm_up, exit_when_gone, run_one, scenario_key
 from abslab.config import Scenario
 from abslab.errors import ConfigError
+from abslab.provenance import SOURCE_FINGERPRINT
 from abslab.result import atomic_write, prepare_output_dir
 
 #: Aim for tasks of about this many runs' worth of work; see :func:`chunk_size`.
@@ -55,7 +56,7 @@ class Run:
 
 
 def run_key(sc: Scenario) -> str:
-    """The dataset key of a run: its validated scenario's content hash and abslab's version."""
+    """The dataset key of a run: scenario content hash, abslab's version, source fingerprint."""
     return scenario_key(sc, f"metrics||engine|abslab {__version__}")
 
 
@@ -74,7 +75,8 @@ def run_chunk(runs: list[Run]) -> list[dict[str, Any]]:
     for r in runs:
         row, _ = run_one(0, _Item(r.scenario.name, r.key, r.scenario))
         row.pop("index")
-        rows.append({**r.columns, **row, "abslab_version": __version__})
+        rows.append({**r.columns, **row, "abslab_version": __version__,
+                     "source_fingerprint": SOURCE_FINGERPRINT})
     return rows
 
 

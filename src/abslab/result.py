@@ -9,7 +9,6 @@ import math
 import os
 import platform
 import re
-import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -20,20 +19,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from abslab.provenance import provenance
+
 Status = Literal["terminated", "truncated", "failed"]
-
-
-def git_commit() -> str | None:
-    """Commit hash of the source tree abslab runs from, when it is a git checkout."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True,
-            timeout=5, check=False,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
 
 
 @dataclass
@@ -124,12 +112,13 @@ class Result:
         return pd.DataFrame(self.signals)
 
     def manifest(self) -> dict[str, object]:
-        """Everything needed to reproduce the run: config, versions, commit, seed, outcome."""
-        from abslab._version import __version__
+        """Everything needed to reproduce the run: config, code, seed, outcome.
 
+        The code is the version, the source fingerprint, the git commit and its dirty flag
+        (:func:`abslab.provenance.provenance`).
+        """
         return {
-            "abslab_version": __version__,
-            "git_commit": git_commit(),
+            **provenance(),
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
             "python": platform.python_version(),
             "numpy": np.__version__,
