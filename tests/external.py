@@ -1,4 +1,4 @@
-"""Independent implementations the export tests check against, found or set up once.
+"""Independent implementations and optional modules the tests need, found or set up once.
 
 Each helper returns the tool, or skips the test when it is missing; with
 ``ABSLAB_REQUIRE_EXTERNAL=1`` (set by ``.ci/run``) a missing tool fails the test instead, so
@@ -7,11 +7,13 @@ CI cannot pass by skipping the independent checks.
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -22,7 +24,20 @@ def missing(what: str) -> None:
     """Skip (or, in CI, fail) a test whose independent tool is not there."""
     if REQUIRED:
         pytest.fail(f"{what} is required (ABSLAB_REQUIRE_EXTERNAL=1) but not available")
-    pytest.skip(f"{what} not available")
+    pytest.skip(f"{what} not available", allow_module_level=True)
+
+
+def module(name: str) -> Any:
+    """Import an optional module (an extra, an independent implementation), or skip/fail.
+
+    The one guard for optional imports: use it instead of ``pytest.importorskip``, which
+    would skip even where ``ABSLAB_REQUIRE_EXTERNAL=1`` asks for every independent check.
+    """
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        missing(f"the Python module {name!r} ({exc})")
+        raise  # pragma: no cover - missing() always raises
 
 
 def executable(name: str) -> str:

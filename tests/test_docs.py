@@ -45,6 +45,9 @@ def environment():
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     env["NO_MKDOCS_2_WARNING"] = "1"
+    # the documented small flag of long jobs: a study of the docs runs 4 draws here, not its
+    # full size (the command is the same; docs/study.md, "A quick look")
+    env["ABSLAB_STUDY_DRAWS"] = "4"
     return env
 
 

@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import external
 from abslab.config import scenario_from_dict
 from abslab.errors import AbslabError
 from abslab.export import export
 from abslab.fuzzy import Layout
 from abslab.scenarios import builtin_dict, get_scenario, run_scenario
 
-pytest.importorskip("pythonfmu")
-pytest.importorskip("fmpy")
+external.module("pythonfmu")
+external.module("fmpy")
 DRIVER = Path(__file__).with_name("fmu_driver.py")
 OUTPUTS = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
            "omega_meas", "v_meas", "slip_meas", "slip_ref")

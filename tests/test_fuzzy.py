@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import external
 from abslab.fuzzy import Layout, firing, initial_theta, output, output_grid, to_simpful
 
 
@@ -75,7 +76,7 @@ def test_layout_and_initial_parameters():
 
 
 def test_agrees_with_simpful_an_independent_ts_implementation():
-    pytest.importorskip("simpful")
+    external.module("simpful")
     lay = Layout(3, 3)
     rng = np.random.default_rng(5)
     theta = initial_theta(lay)

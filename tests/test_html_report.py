@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import external
 from abslab.errors import AbslabError
 from abslab.html_report import decimate
 from external import executable
 
-pytest.importorskip("plotly")
+external.module("plotly")
 STUDY = """
 name = "tiny"
 seed = 1
@@ -70,7 +71,7 @@ def reports(tmp_path_factory):
 
 def render(path: Path, screenshot: Path):
     """Open the report in headless Chromium; return what the checks need."""
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = external.module("playwright.sync_api")
     chromium = executable("chromium")
     outside, errors = [], []
     with playwright.sync_playwright() as p:

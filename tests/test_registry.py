@@ -3,14 +3,13 @@
 import numpy as np
 import pytest
 
+import toy_controller as toy
 from abslab.controllers import CONTROLLERS, register
 from abslab.controllers.registry import build_controller
 from abslab.errors import ConfigError
 from abslab.plants import IntecoRig, QuarterCar
 from abslab.roads import RoadProfile
 from abslab.simulate import simulate
-
-toy = pytest.importorskip("toy_controller")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -27,8 +26,8 @@ def registered():
 def test_toy_compiled_controller_runs_on_both_plants(plant, gain, bias, speed):
     road = RoadProfile(("dry-asphalt", "compact-snow"), (0.0, 0.5))
     ctrl = build_controller(toy.ToyConfig(kind="toy_p", gain=gain, bias=bias), plant)
-    assert ctrl.compiled_spec is not None
     a = simulate(plant, road, ctrl, speed=speed, t_max=1.0)
+    assert isinstance(ctrl.compiled_spec(), toy.ToySpec)  # it ran in the compiled loop
     # the same controller stepped from Python (its Python step runs the same compiled law)
     b = simulate(plant, road, build_controller(toy.ToyConfig(kind="toy_p", gain=gain,
                                                              bias=bias), plant),

@@ -14,15 +14,16 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+import external
 from proc_tools import alive, descendants_of
 
-pytest.importorskip("distributed")
-pytest.importorskip("optuna")
+external.module("distributed")  # before the study modules, which import them
+external.module("optuna")
 
-from abslab.batch import simulate_batch
-from abslab.engine import read_dataset
-from abslab.errors import ConfigError
-from abslab.study import (
+from abslab.batch import simulate_batch  # noqa: E402
+from abslab.engine import read_dataset  # noqa: E402
+from abslab.errors import ConfigError  # noqa: E402
+from abslab.study import (  # noqa: E402
     Factor,
     StudyConfig,
     expand,

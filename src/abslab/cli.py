@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tomllib
 from collections.abc import Callable, Sequence
@@ -232,6 +233,19 @@ def _needs_study_extra() -> None:
                           "'abslab[study]'")
 
 
+#: Environment variable: the draws of every ``abslab study`` (a reduced run), as ``--draws``.
+STUDY_DRAWS_ENV = "ABSLAB_STUDY_DRAWS"
+
+
+def _env_draws() -> int | None:
+    raw = os.environ.get(STUDY_DRAWS_ENV)
+    if raw is None or raw == "":
+        return None
+    if not raw.isdigit() or int(raw) < 1:
+        raise ConfigError(f"{STUDY_DRAWS_ENV} = {raw!r}: must be an integer >= 1")
+    return int(raw)
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     """Run a study file on the distributed engine and write its dataset and summaries."""
     _needs_study_extra()
@@ -240,6 +254,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     from abslab.study import load_study, run_study
 
     st = load_study(args.study)
+    draws = args.draws if args.draws is not None else _env_draws()
+    if draws is not None and draws != st.draws:
+        st = type(st).model_validate(st.model_dump() | {"draws": draws})
+        print(f"study {st.name}: {draws} draws instead of the file's (a reduced run)",
+              file=sys.stderr)
     out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
     df = run_study(st, out, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
                    progress=not args.no_progress)
@@ -355,6 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local cluster worker processes, >= 1 (default: all cores)")
     s.add_argument("--chunk", type=_positive_int, default=None,
                    help="runs per task (default: automatic)")
+    s.add_argument("--draws", type=_positive_int, default=None,
+                   help="run this many draws instead of the file's, for a quick look "
+                        f"(default: ${STUDY_DRAWS_ENV} if set)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "report.html")
     s.set_defaults(func=cmd_study)

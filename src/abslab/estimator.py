@@ -57,7 +57,7 @@ from abslab._jit import jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import FrictionCurve
 from abslab.kinds import slots
-from abslab.params import ParamModel
+from abslab.params import ParamModel, kernel_struct
 
 Array = NDArray[np.float64]
 
@@ -97,11 +97,9 @@ class PeakEstimator(ParamModel):
 
     def kernel(self, J: float, r: float, d: float, fz: float, on: bool) -> EstimatorKernel:
         """The estimator for the compiled core, with the plant's nominal J, r, d and load."""
-        return EstimatorKernel(on, 1.0 + self.torque_gain_error, self.forgetting,
-                               self.tau_filter, self.initial_peak, self.slip_min,
-                               self.slip_max, self.explore, self.tau_ref, self.dither,
-                               self.dither_hz, self.v_min, J, r, d, fz,
-                               self.method == "slope", self.tau_slope, self.climb)
+        return kernel_struct(EstimatorKernel, self, omit=("method", "torque_gain_error"),
+                             on=on, gain=1.0 + self.torque_gain_error, J=J, r=r, d=d, fz=fz,
+                             slope_method=self.method == "slope")
 
 
 class EstimatorKernel(NamedTuple):

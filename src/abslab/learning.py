@@ -42,7 +42,7 @@ from pydantic import Field, model_validator
 from abslab._jit import jit_inline
 from abslab.fuzzy import Layout, Net, ts_firing
 from abslab.kinds import LawVariant
-from abslab.params import ParamModel
+from abslab.params import ParamModel, kernel_struct
 
 Array = NDArray[np.float64]
 
@@ -99,9 +99,7 @@ class LearningLaw(ParamModel):
 
     def kernel(self) -> LawKernel:
         """The law for the compiled functions."""
-        return LawKernel(self.alpha, int(LawVariant[self.variant.upper()]), self.boundary_layer,
-                         self.eps, self.sigma_min, self.B_sigma, self.B_c, self.B_f, self.gamma,
-                         self.nu, self.eta)
+        return kernel_struct(LawKernel, self, variant=int(LawVariant[self.variant.upper()]))
 
     def switching(self, tau_c: float) -> float:
         """sgn(τc), or sat(τc/φ) with a boundary layer."""

@@ -12,7 +12,8 @@ This module sits at the bottom of the package: it imports nothing of abslab but 
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypeVar, get_args
+from collections.abc import Iterable
+from typing import Any, ClassVar, TypeVar, get_args, get_type_hints
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -157,6 +158,57 @@ def format_validation_error(
             else:
                 lines.append(f"{path} = {err.get('input')!r}: {msg}")
     return "invalid scenario:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+
+
+S = TypeVar("S", bound=tuple[Any, ...])
+
+_CASTS: dict[Any, Any] = {float: float, int: int, bool: bool}
+
+
+def kernel_struct(struct: type[S], model: BaseModel, *, omit: Iterable[str] = (),
+                  **derived: Any) -> S:
+    """The compiled core's ``struct`` (a ``NamedTuple``) filled **by field name** from ``model``.
+
+    Each field of ``struct`` takes ``derived[name]`` if given, else ``model``'s field of
+    that name.  Every field of ``model`` must reach the struct, be overridden by ``derived``
+    or be listed in ``omit`` (used elsewhere, or only to derive others), so that a field
+    added to a parameter model cannot silently miss the compiled code.  Floats, ints and
+    bools are converted to the struct's annotated type (numba types the struct by them).
+    Filling by name means a swapped pair of floats cannot compile and run.
+
+    Raises
+    ------
+    TypeError
+        A struct field that neither ``model`` nor ``derived`` gives, a ``derived`` or
+        ``omit`` name the struct or model does not have, or a model field left unused.
+    """
+    fields: tuple[str, ...] = struct._fields  # type: ignore[attr-defined]
+    hints = get_type_hints(struct)
+    model_fields = set(type(model).model_fields)
+    omitted = set(omit)
+    where = f"{struct.__name__} from {type(model).__name__}"
+    unknown = sorted(set(derived) - set(fields))
+    if unknown:
+        raise TypeError(f"{where}: derived {unknown} are not fields of {struct.__name__}")
+    bad_omit = sorted(omitted - model_fields)
+    if bad_omit:
+        raise TypeError(f"{where}: omit {bad_omit} are not fields of {type(model).__name__}")
+    unused = sorted(model_fields - set(fields) - omitted)
+    if unused:
+        raise TypeError(f"{where}: model fields {unused} reach no struct field; map them "
+                        "(a derived value) or list them in omit")
+    values: dict[str, Any] = {}
+    for f in fields:
+        if f in derived:
+            v = derived[f]
+        elif f in model_fields and f not in omitted:
+            v = getattr(model, f)
+        else:
+            raise TypeError(f"{where}: struct field {f!r} is given by neither the model nor "
+                            "a derived value")
+        cast = _CASTS.get(hints.get(f))
+        values[f] = cast(v) if cast is not None else v
+    return struct(**values)
 
 
 def named_set(sets: dict[str, M], name: str, overrides: dict[str, Any], what: str) -> M:

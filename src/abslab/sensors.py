@@ -31,7 +31,7 @@ from pydantic import Field
 from abslab._jit import jit_inline
 from abslab.estimator import EstimatorKernel, PeakEstimator, new_state
 from abslab.kinds import PlantKind, slots
-from abslab.params import ParamModel
+from abslab.params import ParamModel, kernel_struct
 from abslab.plants.core import PlantKernel, StateSlot, car_speed, wheel_radius
 
 Array = NDArray[np.float64]
@@ -85,9 +85,8 @@ class SensorModel(ParamModel):
         nm = nominal or {"J": 1.0, "r": 1.0, "d": 0.0, "Fz": 1.0}
         est = self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"],
                                     self.reference == "estimated")
-        return SensorKernel(float(self.counts), self.wheel_noise, self.vehicle_noise,
-                            int(self.delay), self.vehicle_speed == "estimated", self.max_decel,
-                            float(self.teeth), self.timer, est)
+        return kernel_struct(SensorKernel, self, omit=("vehicle_speed", "reference", "estimator"),
+                             estimate_speed=self.vehicle_speed == "estimated", est=est)
 
     def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
         """Fresh state, delay ring and this run's first ``n_samples`` noise draws.

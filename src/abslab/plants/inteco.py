@@ -35,7 +35,7 @@ from pydantic import Field
 
 from abslab._jit import jit_inline
 from abslab.friction import CurveKernel, mu_scalar
-from abslab.params import ParamModel, named_set
+from abslab.params import ParamModel, kernel_struct, named_set
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
 
@@ -98,8 +98,9 @@ class IntecoParams(ParamModel):
     def kernel(self) -> RigKernel:
         """The parameters for the compiled core."""
         phi = math.radians(self.phi_deg)
-        return RigKernel(self.r1, self.r2, self.J1, self.J2, self.d1, self.d2, self.M10,
-                         self.M20, self.Mg, self.L, math.sin(phi), math.cos(phi))
+        # the actuator's fields go to the rig's DC motor (plants.actuators.RigDCMotor)
+        return kernel_struct(RigKernel, self, omit=("phi_deg", "c31", "b1", "b2", "u0"),
+                             sin_phi=math.sin(phi), cos_phi=math.cos(phi))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> IntecoParams:

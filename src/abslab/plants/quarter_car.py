@@ -26,7 +26,7 @@ from pydantic import Field
 
 from abslab._jit import jit_inline
 from abslab.friction import CurveKernel, mu_scalar
-from abslab.params import ParamModel, named_set
+from abslab.params import ParamModel, kernel_struct, named_set
 from abslab.plants.inteco import slip_and_sign
 
 G = 9.81
@@ -63,8 +63,8 @@ class QuarterCarParams(ParamModel):
 
     def kernel(self) -> CarKernel:
         """The parameters for the compiled core."""
-        return CarKernel(self.r, self.J, self.m, self.d, 0.5 * self.rho * self.CdA, self.C_rr,
-                         self.chi, G)
+        return kernel_struct(CarKernel, self, omit=("CdA", "rho"),
+                             k_aero=0.5 * self.rho * self.CdA, g=G)
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> QuarterCarParams:
