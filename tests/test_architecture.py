@@ -142,3 +142,13 @@ def test_no_bare_kind_codes_in_compiled_code():
     offenders = [f"{p.name}:{i + 1}" for p in SRC.rglob("*.py")
                  for i, line in enumerate(p.read_text().splitlines()) if pat.search(line)]
     assert offenders == []
+
+
+def test_the_theta_layout_is_written_once():
+    # offsets such as 2 * I + J are computed by abslab.fuzzy.ThetaOffsets only; every kernel,
+    # plot, the theorem check and the C generator index through it
+    pat = re.compile(r"\b2 \* (I|i|i_n|layout\.I|lay\.I)\b")
+    offenders = [f"{p.relative_to(SRC)}:{i + 1}" for p in SRC.rglob("*.py")
+                 for i, line in enumerate(p.read_text().splitlines())
+                 if pat.search(line) and "ThetaOffsets(0, I, 2 * I" not in line]
+    assert offenders == []

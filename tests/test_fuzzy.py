@@ -68,11 +68,40 @@ def test_layout_and_initial_parameters():
     ca, sa, cb, sb, f = lay.split(th)
     assert np.allclose(ca, [-1, 0, 1]) and np.allclose(sa, 1.0) and np.all(f == 0)
     assert np.array_equal(cb, ca) and np.array_equal(sb, sa)
-    assert lay.names()[:3] == ["cA0", "cA1", "cA2"] and lay.names()[-1] == "f22"
+    assert lay.names()[:3] == ["cA0", "cA1", "cA2"] and lay.names()[-1] == "f2_2"
     _, a, b = firing(lay, th, 0.5, -0.5)
     assert np.allclose(a, [1.5, 0.5, -0.5]) and np.allclose(b, [0.5, -0.5, -1.5])
     with pytest.raises(ValueError, match="I = 0"):
         Layout(0, 3)
+
+
+@pytest.mark.parametrize(("I", "J"), [(1, 1), (3, 3), (2, 5), (12, 12), (11, 1)])
+def test_one_layout_for_python_compiled_names_and_history(I, J):
+    from abslab.fuzzy import theta_offsets
+
+    lay = Layout(I, J)
+    o = lay.offsets
+    assert tuple(theta_offsets(I, J)) == tuple(o)  # the compiled code's offsets
+    assert (o.cA, o.sA, o.cB, o.sB, o.f, o.size) == (0, I, 2 * I, 2 * I + J, 2 * I + 2 * J,
+                                                      2 * I + 2 * J + I * J)
+    names = lay.names()
+    assert len(names) == len(set(names)) == lay.size  # f1_10 and f11_0 no longer collide
+    th = np.arange(float(lay.size))
+    groups = lay.split(th)
+    flat = np.concatenate([g.ravel() for g in groups])
+    assert np.array_equal(flat, th)
+    for name, value in zip(names, flat, strict=True):  # each name reads its own parameter
+        if name.startswith("f"):
+            i, j = map(int, name[1:].split("_"))
+            assert groups[4][i, j] == value == th[o.f + i * J + j]
+    # a history (samples x size) splits the same way, row by row
+    hist = np.stack([th, th + 0.5])
+    hs = lay.split(hist)
+    assert hs[4].shape == (2, I, J) and np.array_equal(hs[4][1], groups[4] + 0.5)
+    assert Layout.from_names([f"ctrl.{n}" for n in names] + ["ctrl.x1", "t"],
+                             prefix="ctrl.") == lay
+    with pytest.raises(ValueError, match="missing"):
+        Layout.from_names(names[:-1])
 
 
 def test_agrees_with_simpful_an_independent_ts_implementation():

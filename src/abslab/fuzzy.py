@@ -13,6 +13,8 @@ from every centre.
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -57,6 +59,28 @@ class Net(NamedTuple):
     buf: NetBuffers
 
 
+class ThetaOffsets(NamedTuple):
+    """Where each parameter group starts in ``theta`` (the one place the layout is written).
+
+    ``theta = [c_A (I), σ_A (I), c_B (J), σ_B (J), f (I·J, row-major: f_ij at f + i J + j)]``.
+    """
+
+    cA: int
+    sA: int
+    cB: int
+    sB: int
+    f: int
+    size: int
+
+
+def _theta_offsets(I: int, J: int) -> ThetaOffsets:
+    return ThetaOffsets(0, I, 2 * I, 2 * I + J, 2 * I + 2 * J, 2 * I + 2 * J + I * J)
+
+
+#: :func:`_theta_offsets` for the compiled functions (``Layout.offsets`` in Python).
+theta_offsets = jit_inline(_theta_offsets)
+
+
 @dataclass(frozen=True)
 class Layout:
     """Where each parameter group sits in ``theta`` for an I×J network."""
@@ -69,17 +93,25 @@ class Layout:
             raise ValueError(f"network size I = {self.I}, J = {self.J}: both must be >= 1")
 
     @property
+    def offsets(self) -> ThetaOffsets:
+        """Where each group starts in ``theta`` (the same offsets the compiled code uses)."""
+        return _theta_offsets(self.I, self.J)
+
+    @property
     def size(self) -> int:
         """Length of ``theta``."""
-        return 2 * self.I + 2 * self.J + self.I * self.J
+        return self.offsets.size
 
     def split(self, theta: Array) -> tuple[Array, Array, Array, Array, Array]:
-        """Views (c_A, σ_A, c_B, σ_B, f as I×J) into ``theta``."""
-        i, j = self.I, self.J
-        return (
-            theta[0:i], theta[i:2 * i], theta[2 * i:2 * i + j], theta[2 * i + j:2 * i + 2 * j],
-            theta[2 * i + 2 * j:].reshape(i, j),
-        )
+        """Views (c_A, σ_A, c_B, σ_B, f as I×J) into ``theta``, along its last axis.
+
+        ``theta`` may also be a 2-D history (samples × size): the views are then columns,
+        and ``f`` is samples × I × J.
+        """
+        o = self.offsets
+        return (theta[..., o.cA:o.sA], theta[..., o.sA:o.cB], theta[..., o.cB:o.sB],
+                theta[..., o.sB:o.f],
+                theta[..., o.f:o.size].reshape(*theta.shape[:-1], self.I, self.J))
 
     def buffers(self) -> NetBuffers:
         """Fresh scratch buffers for this size."""
@@ -95,8 +127,26 @@ class Layout:
         return (
             [f"cA{i}" for i in range(self.I)] + [f"sA{i}" for i in range(self.I)]
             + [f"cB{j}" for j in range(self.J)] + [f"sB{j}" for j in range(self.J)]
-            + [f"f{i}{j}" for i in range(self.I) for j in range(self.J)]
+            + [f"f{i}_{j}" for i in range(self.I) for j in range(self.J)]
         )
+
+    @classmethod
+    def from_names(cls, names: Iterable[str], prefix: str = "") -> Layout:
+        """The layout of recorded signals (``ctrl.cA0``, ...): I and J from their names.
+
+        Raises ``ValueError`` when the names are not exactly one network's :meth:`names`.
+        """
+        names = [n.removeprefix(prefix) for n in names if n.startswith(prefix)]
+        i_n = sum(1 for n in names if re.fullmatch(r"cA\d+", n))
+        j_n = sum(1 for n in names if re.fullmatch(r"cB\d+", n))
+        if not (i_n and j_n):
+            raise ValueError(f"no neuro-fuzzy network signals ({prefix}cA0, ...)")
+        lay = cls(i_n, j_n)
+        missing = sorted(set(lay.names()) - set(names))
+        if missing:
+            raise ValueError(f"network signals {prefix}{missing[0]} ... missing for a "
+                             f"{i_n}x{j_n} network")
+        return lay
 
 
 def initial_theta(
@@ -131,12 +181,13 @@ def ts_firing(net: Net, x1: float, x2: float) -> None:
     I, J, theta = net.I, net.J, net.theta
     wbar, a, b = net.buf.wbar, net.buf.a, net.buf.b
     amin = math.inf
+    o = theta_offsets(I, J)
     for i in range(I):
-        a[i] = (x1 - theta[i]) / theta[I + i]
+        a[i] = (x1 - theta[o.cA + i]) / theta[o.sA + i]
         amin = min(amin, a[i] * a[i])
     bmin = math.inf
     for j in range(J):
-        b[j] = (x2 - theta[2 * I + j]) / theta[2 * I + J + j]
+        b[j] = (x2 - theta[o.cB + j]) / theta[o.sB + j]
         bmin = min(bmin, b[j] * b[j])
     for j in range(J):
         b[J + j] = math.exp(-(b[j] * b[j] - bmin))
@@ -156,7 +207,7 @@ def ts_firing(net: Net, x1: float, x2: float) -> None:
 def ts_output(net: Net, x1: float, x2: float) -> float:
     """Network output τn = Σ f_ij W̄_ij (eq. 8); W̄, A, B are left in the buffers."""
     ts_firing(net, x1, x2)
-    off = 2 * net.I + 2 * net.J
+    off = theta_offsets(net.I, net.J).f
     tau = 0.0
     for n in range(net.I * net.J):
         tau += net.theta[off + n] * net.buf.wbar[n]

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from abslab._jit import jit_inline
-from abslab.fuzzy import Layout, Net, ts_firing
+from abslab.fuzzy import Layout, Net, theta_offsets, ts_firing
 from abslab.kinds import LawVariant
 from abslab.params import ParamModel, kernel_struct
 
@@ -162,10 +162,11 @@ def law_rates(law: LawKernel, net: Net, alpha: float, inp: LawInput,
     g = alpha * switching(law.boundary_layer, inp.tau_c)
     eps = law.eps
     follow = law.variant == LawVariant.FOLLOW
+    o = theta_offsets(I, J)
     for which in range(2):
         n = I if which == 0 else J
-        c0 = 0 if which == 0 else 2 * I
-        s0 = I if which == 0 else 2 * I + J
+        c0 = o.cA if which == 0 else o.cB
+        s0 = o.sA if which == 0 else o.sB
         x = inp.x1 if which == 0 else inp.x2
         dx = inp.dx1 if which == 0 else inp.dx2
         for k in range(n):
@@ -183,7 +184,7 @@ def law_rates(law: LawKernel, net: Net, alpha: float, inp: LawInput,
     ww = 0.0
     for m in range(I * J):
         ww += wbar[m] * wbar[m]
-    off = 2 * I + 2 * J
+    off = o.f
     gw = -g / ww
     for m in range(I * J):
         out[off + m] = gw * wbar[m]
@@ -194,7 +195,8 @@ def _gradient_rates(g: float, net: Net) -> None:
     """θ̇ = −g ∂τn/∂θ (g = η τc); the buffers hold A, B and W̄ for this θ and x."""
     I, J, theta, out = net.I, net.J, net.theta, net.buf.rates
     wbar, a, b = net.buf.wbar, net.buf.a, net.buf.b
-    off = 2 * I + 2 * J
+    o = theta_offsets(I, J)
+    off = o.f
     tau_n = 0.0
     for m in range(I * J):
         tau_n += theta[off + m] * wbar[m]
@@ -202,14 +204,14 @@ def _gradient_rates(g: float, net: Net) -> None:
         acc = 0.0
         for j in range(J):
             acc += (theta[off + i * J + j] - tau_n) * wbar[i * J + j]
-        out[i] = -g * acc * 2.0 * a[i] / theta[I + i]
-        out[I + i] = -g * acc * 2.0 * a[i] * a[i] / theta[I + i]
+        out[o.cA + i] = -g * acc * 2.0 * a[i] / theta[o.sA + i]
+        out[o.sA + i] = -g * acc * 2.0 * a[i] * a[i] / theta[o.sA + i]
     for j in range(J):
         acc = 0.0
         for i in range(I):
             acc += (theta[off + i * J + j] - tau_n) * wbar[i * J + j]
-        out[2 * I + j] = -g * acc * 2.0 * b[j] / theta[2 * I + J + j]
-        out[2 * I + J + j] = -g * acc * 2.0 * b[j] * b[j] / theta[2 * I + J + j]
+        out[o.cB + j] = -g * acc * 2.0 * b[j] / theta[o.sB + j]
+        out[o.sB + j] = -g * acc * 2.0 * b[j] * b[j] / theta[o.sB + j]
     for m in range(I * J):
         out[off + m] = -g * wbar[m]
 
@@ -219,16 +221,17 @@ def law_project(law: LawKernel, net: Net, counts: NDArray[np.int64]) -> None:
     """Clip θ into the bounds in place, counting each clipped σ, c and f."""
     I, J, theta = net.I, net.J, net.theta
     smin, bsig, bc, bf = law.sigma_min, law.B_sigma, law.B_c, law.B_f
+    o = theta_offsets(I, J)
     for k in range(I + J):
-        ci = k if k < I else 2 * I + (k - I)
-        si = I + k if k < I else 2 * I + J + (k - I)
+        ci = o.cA + k if k < I else o.cB + (k - I)
+        si = o.sA + k if k < I else o.sB + (k - I)
         if theta[si] < smin or theta[si] > bsig:
             counts[PROJ_SIGMA] += 1
             theta[si] = min(max(theta[si], smin), bsig)
         if theta[ci] < -bc or theta[ci] > bc:
             counts[PROJ_C] += 1
             theta[ci] = min(max(theta[ci], -bc), bc)
-    off = 2 * I + 2 * J
+    off = o.f
     for m in range(I * J):
         if theta[off + m] < -bf or theta[off + m] > bf:
             counts[PROJ_F] += 1

@@ -149,14 +149,13 @@ def network_parameters(res: Result) -> tuple[int, int, NDArray[np.float64]]:
 
     ``theta[k]`` is the flat parameter vector of :mod:`abslab.fuzzy` after sample ``k``.
     """
-    i_n = sum(1 for k in res.signals if k.startswith("ctrl.cA"))
-    j_n = sum(1 for k in res.signals if k.startswith("ctrl.cB"))
-    if not (i_n and j_n):
-        raise ValueError("the run has no neuro-fuzzy network signals (ctrl.cA0, ...)")
-    cols = ([f"ctrl.cA{i}" for i in range(i_n)] + [f"ctrl.sA{i}" for i in range(i_n)]
-            + [f"ctrl.cB{j}" for j in range(j_n)] + [f"ctrl.sB{j}" for j in range(j_n)]
-            + [f"ctrl.f{i}{j}" for i in range(i_n) for j in range(j_n)])
-    return i_n, j_n, np.column_stack([res[c] for c in cols])
+    from abslab.fuzzy import Layout
+
+    try:
+        lay = Layout.from_names(res.signals, prefix="ctrl.")
+    except ValueError as exc:
+        raise ValueError(f"the run has {exc}") from None
+    return lay.I, lay.J, np.column_stack([res[f"ctrl.{c}"] for c in lay.names()])
 
 
 def plot_network(res: Result) -> Figure:
@@ -202,9 +201,9 @@ def plot_network(res: Result) -> Figure:
         ax.set_ylabel("x2 (ė)")
     t = res.t
     ax = fig.add_subplot(grid[1, :2])
-    ca, sa, cb, sb, _ = (np.array(v) for v in zip(*[lay.split(row) for row in theta[:: max(
-        1, len(t) // 2000)]], strict=True))
-    tt = t[:: max(1, len(t) // 2000)]
+    every = max(1, len(t) // 2000)
+    ca, sa, cb, sb, f = lay.split(theta[::every])
+    tt = t[::every]
     for k in range(i_n):
         ax.plot(tt, ca[:, k], color=f"C{k}", label=f"c_A{k}")
         ax.plot(tt, sa[:, k], color=f"C{k}", ls="--", label=f"σ_A{k}")
@@ -217,9 +216,10 @@ def plot_network(res: Result) -> Figure:
     _mark_changes(ax, res)
     ax.grid(alpha=0.3)
     ax = fig.add_subplot(grid[1, 2:])
-    f = theta[:, 2 * (i_n + j_n):]
-    for k in range(f.shape[1]):
-        ax.plot(t, f[:, k], lw=0.9, label=f"f{k // j_n}{k % j_n}")
+    f = lay.split(theta)[4]
+    for i in range(i_n):
+        for j in range(j_n):
+            ax.plot(t, f[:, i, j], lw=0.9, label=f"f{i}_{j}")
     ax.set_title("consequents f_ij", fontsize=9)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("τ units")

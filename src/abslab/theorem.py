@@ -38,10 +38,8 @@ def theorem_check(
         changes = np.flatnonzero(np.diff(seg) != 0)
         n = int(changes[0]) + 1 if changes.size else n
     theta = np.stack([res[f"ctrl.{k}"][:n] for k in names], axis=1)
-    i, j = layout.I, layout.J
-    ca, sa = theta[:, :i], theta[:, i:2 * i]
-    cb, sb = theta[:, 2 * i:2 * i + j], theta[:, 2 * i + j:2 * i + 2 * j]
-    f = theta[:, 2 * i + 2 * j:]
+    ca, sa, cb, sb, f3 = layout.split(theta)
+    f = f3.reshape(len(theta), -1)
     x1, x2 = res["ctrl.x1"][:n], res["ctrl.x2"][:n]
     ts = float(res.t[1] - res.t[0])
     dx1 = np.diff(x1, prepend=x1[0]) / ts

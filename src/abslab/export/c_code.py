@@ -30,6 +30,7 @@ import re
 from pathlib import Path
 
 from abslab.export.source import ControllerSource
+from abslab.fuzzy import Layout
 from abslab.learning import COUNTER_NAMES
 
 
@@ -164,6 +165,7 @@ def generate(src: ControllerSource, *, learning: bool = True,
 
 def _network_c(p: str, up: str, I: int, J: int) -> list[str]:
     """τn = Σ f W̄ with W̄ the shifted softmax of abslab.fuzzy.ts_firing (same operations)."""
+    o = Layout(I, J).offsets
     return [
         "/* tau_n of the TS network (eq. 8); leaves wbar, a, b in the state. */",
         f"static double ts_output({p}_state *s, double x1, double x2)", "{",
@@ -171,10 +173,10 @@ def _network_c(p: str, up: str, I: int, J: int) -> list[str]:
         "    double amin = INFINITY, bmin = INFINITY, total = 0.0, inv, tau = 0.0, ea, w;",
         "    int i, j, n;",
         f"    for (i = 0; i < {I}; ++i) {{",
-        f"        s->a[i] = (x1 - th[i]) / th[{I} + i];",
+        f"        s->a[i] = (x1 - th[{o.cA} + i]) / th[{o.sA} + i];",
         "        if (s->a[i] * s->a[i] < amin) amin = s->a[i] * s->a[i];", "    }",
         f"    for (j = 0; j < {J}; ++j) {{",
-        f"        s->b[j] = (x2 - th[{2 * I} + j]) / th[{2 * I + J} + j];",
+        f"        s->b[j] = (x2 - th[{o.cB} + j]) / th[{o.sB} + j];",
         "        if (s->b[j] * s->b[j] < bmin) bmin = s->b[j] * s->b[j];", "    }",
         f"    for (j = 0; j < {J}; ++j) s->b[{J} + j] = exp(-(s->b[j] * s->b[j] - bmin));",
         f"    for (i = 0; i < {I}; ++i) {{",
@@ -184,14 +186,15 @@ def _network_c(p: str, up: str, I: int, J: int) -> list[str]:
         "            total += w;", "        }", "    }",
         "    inv = 1.0 / total;",
         f"    for (n = 0; n < {I * J}; ++n) s->wbar[n] *= inv;",
-        f"    for (n = 0; n < {I * J}; ++n) tau += th[{2 * I + 2 * J} + n] * s->wbar[n];",
+        f"    for (n = 0; n < {I * J}; ++n) tau += th[{o.f} + n] * s->wbar[n];",
         "    return tau;", "}", ""]
 
 
 def _learning_c(p: str, up: str, I: int, J: int, variant: str, layer: bool,
                 adaptive: bool) -> list[str]:
     """One Euler step of the learning law (abslab.learning.law_step, the configured variant)."""
-    off = 2 * I + 2 * J
+    o = Layout(I, J).offsets
+    off = o.f
     sw = ("    sw = tau_c / PHI; if (sw > 1.0) sw = 1.0; if (sw < -1.0) sw = -1.0;" if layer
           else "    sw = tau_c > 0.0 ? 1.0 : (tau_c < 0.0 ? -1.0 : 0.0);")
     out = [f"static void learn({p}_state *s, double x1, double x2, double dx1, double dx2,",
@@ -205,20 +208,21 @@ def _learning_c(p: str, up: str, I: int, J: int, variant: str, layer: bool,
                 f"    for (i = 0; i < {I}; ++i) {{", "        acc = 0.0;",
                 f"        for (j = 0; j < {J}; ++j) acc += (th[{off} + i * {J} + j] - tn)"
                 f" * s->wbar[i * {J} + j];",
-                f"        r[i] = -g * acc * 2.0 * s->a[i] / th[{I} + i];",
-                f"        r[{I} + i] = -g * acc * 2.0 * s->a[i] * s->a[i] / th[{I} + i];", "    }",
+                f"        r[{o.cA} + i] = -g * acc * 2.0 * s->a[i] / th[{o.sA} + i];",
+                f"        r[{o.sA} + i] = -g * acc * 2.0 * s->a[i] * s->a[i] / th[{o.sA} + i];",
+                "    }",
                 f"    for (j = 0; j < {J}; ++j) {{", "        acc = 0.0;",
                 f"        for (i = 0; i < {I}; ++i) acc += (th[{off} + i * {J} + j] - tn)"
                 f" * s->wbar[i * {J} + j];",
-                f"        r[{2 * I} + j] = -g * acc * 2.0 * s->b[j] / th[{2 * I + J} + j];",
-                f"        r[{2 * I + J} + j] = -g * acc * 2.0 * s->b[j] * s->b[j]"
-                f" / th[{2 * I + J} + j];", "    }",
+                f"        r[{o.cB} + j] = -g * acc * 2.0 * s->b[j] / th[{o.sB} + j];",
+                f"        r[{o.sB} + j] = -g * acc * 2.0 * s->b[j] * s->b[j]"
+                f" / th[{o.sB} + j];", "    }",
                 f"    for (m = 0; m < {I * J}; ++m) r[{off} + m] = -g * s->wbar[m];",
                 "    (void)ww; (void)gw;"]
     else:
         out += [sw, "    g = s->alpha * sw;"]
-        for which, (n, c0, s0, x, dx) in enumerate(((I, 0, I, "x1", "dx1"),
-                                                     (J, 2 * I, 2 * I + J, "x2", "dx2"))):
+        for which, (n, c0, s0, x, dx) in enumerate(((I, o.cA, o.sA, "x1", "dx1"),
+                                                     (J, o.cB, o.sB, "x2", "dx2"))):
             out += [f"    for (k = 0; k < {n}; ++k) {{  /* input {which + 1} */",
                     f"        c = th[{c0} + k]; sg = th[{s0} + k]; d = {x} - c;"]
             if variant == "follow":
@@ -235,8 +239,8 @@ def _learning_c(p: str, up: str, I: int, J: int, variant: str, layer: bool,
     out += [f"    for (m = 0; m < {up}_N_THETA; ++m) th[m] += TS * r[m];",
             "    /* projection: sigma in [SIGMA_MIN, B_SIGMA], |c| <= B_C, |f| <= B_F */",
             f"    for (k = 0; k < {I + J}; ++k) {{",
-            f"        int ci = k < {I} ? k : {2 * I} + (k - {I});",
-            f"        int si = k < {I} ? {I} + k : {2 * I + J} + (k - {I});",
+            f"        int ci = k < {I} ? {o.cA} + k : {o.cB} + (k - {I});",
+            f"        int si = k < {I} ? {o.sA} + k : {o.sB} + (k - {I});",
             "        if (th[si] < SIGMA_MIN || th[si] > B_SIGMA) {",
             "            s->counts[1] += 1;",
             "            v = th[si] > SIGMA_MIN ? th[si] : SIGMA_MIN;",
