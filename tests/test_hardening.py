@@ -199,7 +199,7 @@ MODELS = [IntecoParams, QuarterCarParams, Hydraulic, RigDCMotor, SensorModel, Le
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_no_float_field_accepts_nan_or_inf(model, bad):
     fields = _float_fields(model)
-    assert fields or model.__name__ in ("ConstantConfig",), model
+    assert fields or model.__name__ in ("ConstantConfig", "PythonControllerConfig"), model
     base = {"speed": 10.0} if model is InitialConfig else {}
     for f in fields:
         with pytest.raises(ConfigError, match=rf"{f} = {bad!r}: Input should be a finite"):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import toy_controller as toy
-from abslab.controllers import CONTROLLERS, register
+from abslab.controllers import register, unregister
 from abslab.controllers.registry import build_controller
 from abslab.errors import ConfigError
 from abslab.plants import IntecoRig, QuarterCar
@@ -16,7 +16,7 @@ from abslab.simulate import simulate
 def registered():
     register(toy.ENTRY)
     yield
-    CONTROLLERS.pop("toy_p")
+    unregister("toy_p")
 
 
 @pytest.mark.parametrize(("plant", "gain", "bias", "speed"), [
@@ -51,10 +51,11 @@ def test_registry_refuses_a_kind_twice_and_names_unknown_kinds():
 
 
 def test_builtin_registry_is_complete():
+    from abslab.controllers import CONTROLLERS
     from abslab.standard import PRESETS
 
-    assert list(CONTROLLERS)[:6] == ["constant", "relay", "bang_bang", "smc", "pid",
-                                     "neurofuzzy"]
+    assert list(CONTROLLERS)[:7] == ["constant", "relay", "bang_bang", "smc", "pid",
+                                     "neurofuzzy", "python"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
                                             "neurofuzzy", "nf_smooth", "nf_gradient"]
 

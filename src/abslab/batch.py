@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import math
 import os
 import sys
 import threading
@@ -39,9 +38,9 @@ from typing import Any, Literal
 import pandas as pd
 
 from abslab.config import Scenario, scenario_from_dict
-from abslab.controllers.scheme import NeuroFuzzyConfig
+from abslab.controllers import CONTROLLERS
 from abslab.errors import ConfigError
-from abslab.metrics import braking_metrics, learning_metrics
+from abslab.metrics import braking_metrics
 from abslab.provenance import SOURCE_FINGERPRINT
 from abslab.result import Result, short_repr, strict_json
 
@@ -88,11 +87,9 @@ def _flat_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {k: v for k, v in m.items() if k not in ("phases", "status")}
     for ph, d in m["phases"].items():
         out[f"iae[{ph}]"] = d["iae"]
-    if isinstance(sc.controller, NeuroFuzzyConfig) and res.has_traces and res.n_samples > 1:
-        lm = learning_metrics(res)
-        for k in ("t_h", "pd_share", "reaching_fraction", "guard_x_c", "proj_sigma", "proj_c",
-                  "proj_f"):
-            out[k] = lm.get(k, math.nan)
+    entry = CONTROLLERS.get(sc.controller.kind)  # type: ignore[attr-defined]
+    if entry is not None and entry.metrics is not None and res.has_traces and res.n_samples > 1:
+        out.update(entry.metrics(res))
     return out
 
 
@@ -156,15 +153,18 @@ def _prepare(raw: object, salt: str) -> _Item:
 
 
 def scenario_key(sc: Scenario, salt: str = "") -> str:
-    """A content hash of the validated scenario (canonical JSON) and of the code, with ``salt``.
+    """A content hash of the validated scenario (canonical JSON) and of its code, with ``salt``.
 
     Equal for two scenarios that describe the same run, whatever their source (a name, a
     dict with defaults left out, a :class:`Scenario`); different once abslab's sources
-    change (:data:`~abslab.provenance.SOURCE_FINGERPRINT`), so a resumed job recomputes
-    rows that older code produced.
+    change (:data:`~abslab.provenance.SOURCE_FINGERPRINT`), or the code of a user's
+    controller does (its entry's ``code_fingerprint``), so a resumed job recomputes rows
+    that older code produced.
     """
+    entry = CONTROLLERS.get(sc.controller.kind)  # type: ignore[attr-defined]
+    user_code = entry.code_fingerprint(sc.controller) if entry and entry.code_fingerprint else ""
     return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt
-                 + "|code " + SOURCE_FINGERPRINT)
+                 + "|code " + SOURCE_FINGERPRINT + user_code)
 
 
 def run_one(index: int, item: _Item, mode: Mode = "metrics", decimate: int = 1,

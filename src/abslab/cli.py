@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from abslab._version import __version__
-from abslab.config import CONTROLLER_KINDS, read_toml, scenario_from_dict, set_dotted
+from abslab.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
 from abslab.errors import AbslabError, ConfigError
 from abslab.result import atomic_write, prepare_output_dir, safe_filename
 
@@ -310,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "signals (Parquet, CSV) and a manifest; print a summary.")
     s.add_argument("scenario", help="built-in scenario or standard test (see 'abslab "
                                     "scenarios'), or a path to a .toml")
-    s.add_argument("--controller", choices=CONTROLLER_KINDS,
+    s.add_argument("--controller", choices=controller_kinds(),
                    help="replace the scenario's controller by this kind with the plant's "
                         "preset gains (constant: full brake, the 'no ABS' reference)")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",

@@ -18,8 +18,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic.fields import FieldInfo
 
 from abslab.controllers import CONTROLLERS
+from abslab.controllers.registry import on_change
 from abslab.errors import ConfigError
 from abslab.params import ParamModel, format_validation_error
 from abslab.plants.actuators import Hydraulic
@@ -29,14 +31,24 @@ from abslab.roads import RoadProfile
 from abslab.sensors import SensorModel
 from abslab.simulate import InitialConfig, SimConfig
 
-#: The built-in controller kinds (the registry's, in registration order).
+#: The built-in controller kinds (the registry's at import; :func:`controller_kinds` is live).
 CONTROLLER_KINDS = tuple(CONTROLLERS)
+
+
+def controller_kinds() -> tuple[str, ...]:
+    """The controller kinds a scenario may name now (the registry's, in registration order)."""
+    return tuple(CONTROLLERS)
+
+
+def _controller_union() -> Any:
+    return Annotated[Union[tuple(e.config for e in CONTROLLERS.values())],  # noqa: UP007
+                     Field(discriminator="kind")]
+
 
 if TYPE_CHECKING:
     ControllerConfig = BaseModel
 else:
-    ControllerConfig = Annotated[Union[tuple(e.config for e in CONTROLLERS.values())],  # noqa: UP007
-                                 Field(discriminator="kind")]
+    ControllerConfig = _controller_union()
 
 
 class PlantConfig(ParamModel):
@@ -133,6 +145,15 @@ class Scenario(ParamModel):
         if self.sim.t_max < self.sim.Ts:
             raise ValueError(f"sim.t_max = {self.sim.t_max}: must be at least sim.Ts")
         return self
+
+
+def _refresh_schema() -> None:
+    """Make ``[controller]`` the union of the kinds registered now (called on each change)."""
+    Scenario.model_fields["controller"] = FieldInfo.from_annotation(_controller_union())
+    Scenario.model_rebuild(force=True)
+
+
+on_change(_refresh_schema)
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:

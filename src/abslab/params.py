@@ -148,7 +148,10 @@ def format_validation_error(
         else:
             msg = err["msg"].removeprefix("Value error, ")
             head = msg.split(":")[0]
-            if " = " in head:
+            if " = " in head and path and head.split(" = ")[0] == _dotted(loc[-1:]):
+                # a field validator's message names the field its path ends with
+                lines.append(f"{path.rpartition('.')[0]}.{msg}" if "." in path else msg)
+            elif " = " in head:
                 # a model validator's message names its field relative to the model
                 field = head.split(" = ")[0]
                 nested = path and field.isidentifier() and not msg.startswith(path)

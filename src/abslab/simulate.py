@@ -344,7 +344,7 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
     detail naming the exception or the value.
     """
     k = k0
-    ncols = len(controller.signal_names)
+    ncols = len(getattr(controller, "signal_names", ()))
     while True:
         if timing.block > 0 and k != k0 and k % timing.block == 0:
             return k, _PAUSED, ""
@@ -454,11 +454,13 @@ def simulate(
     buf = sensor_model.buffers(block, rng)
     controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     x = plant.initial_state(speed, slip0)
-    names = tuple(f"ctrl.{n}" for n in controller.signal_names)
+    # any object with reset() and step() is a controller: signal names are optional
+    names = tuple(f"ctrl.{n}" for n in getattr(controller, "signal_names", ()))
     rows = block if trace else 1
     out = new_trace(bool(trace), rows, len(names), len(road.names))
     spec = (controller.compiled_spec()
-            if compiled and not _step_overridden(controller) else None)
+            if compiled and hasattr(controller, "compiled_spec")
+            and not _step_overridden(controller) else None)
     plant_k, road_k = plant.kernel, road.kernel()
     sens_k = sensor_model.kernel(estimator_nominal(plant))
     loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
@@ -522,6 +524,8 @@ def _step_overridden(controller: Controller) -> bool:
     stepped from Python, or its change would be silently ignored.
     """
     mro = type(controller).__mro__
-    step_owner = next(k for k in mro if "step" in k.__dict__)
-    spec_owner = next(k for k in mro if "compiled_spec" in k.__dict__)
+    step_owner = next((k for k in mro if "step" in k.__dict__), None)
+    spec_owner = next((k for k in mro if "compiled_spec" in k.__dict__), None)
+    if step_owner is None or spec_owner is None:
+        return False
     return step_owner is not spec_owner and issubclass(step_owner, spec_owner)

@@ -36,6 +36,7 @@ import pandas as pd
 from pydantic import Field
 
 from abslab.config import Scenario, scenario_from_dict, set_dotted
+from abslab.controllers.registry import tuning_spaces
 from abslab.engine import Engine, Run, run_key
 from abslab.params import ParamModel
 from abslab.result import atomic_write, prepare_output_dir, strict_json
@@ -64,17 +65,9 @@ DEFAULT_TRAIN = ("stop-100-dry-asphalt", "stop-20-compact-snow", "stop-100-mf-we
 DEFAULT_HOLDOUT = ("stop-20-dry-asphalt", "stop-100-compact-snow", "stop-20-rough-ice",
                    "stop-20-mf-wet-tarmac", "mujump-low-high")
 
-#: The gains each controller kind is tuned over: dotted field -> (low, high, log scale).
-SPACES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    "pid": {"kp": (0.1, 10.0, True), "kd": (1e-3, 0.5, True), "k_out": (10.0, 1e5, True),
-            "k_int": (1e2, 1e7, True)},
-    "neurofuzzy": {"kp": (0.1, 10.0, True), "kd": (1e-3, 0.5, True),
-                   "k_out": (10.0, 1e5, True), "k_int": (1e2, 1e7, True),
-                   "network.learning.alpha": (0.1, 100.0, True)},
-    "smc": {"k": (1.0, 5000.0, True), "phi": (1e-3, 0.2, True), "mu_hat": (0.1, 1.2, False)},
-    "bang_bang": {"rate": (100.0, 1e5, True)},
-    "relay": {"switch_slip": (0.02, 0.3, False)},
-}
+#: The gains each built-in kind is tuned over (each registry entry's ``tuning``, as at import;
+#: :func:`~abslab.controllers.registry.tuning_spaces` is live).
+SPACES: dict[str, dict[str, tuple[float, float, bool]]] = tuning_spaces()
 
 
 class TuneConfig(ParamModel):
@@ -191,12 +184,13 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
 
     cfg = cfg or TuneConfig()
     say = say or (lambda _s: None)
+    spaces = tuning_spaces()
     for c in cfg.controllers:
-        if c not in SPACES:
+        if c not in spaces:
             from abslab.errors import ConfigError
 
             raise ConfigError(f"tune.controllers: {c!r} has no tuning space; tunable: "
-                              f"{', '.join(SPACES)}")
+                              f"{', '.join(spaces)}")
     d = prepare_output_dir(out)
     train = [_test_dict(t, cfg) for t in cfg.train]
     train_sc = [scenario_from_dict(t) for t in train]
@@ -209,7 +203,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
     t0 = time.perf_counter()
     with Engine(scheduler, workers) as eng:
         for ctrl in cfg.controllers:
-            space = SPACES[ctrl]
+            space = spaces[ctrl]
             sampler: Any = (optuna.samplers.TPESampler(seed=cfg.seed) if cfg.sampler == "tpe"
                             else optuna.samplers.CmaEsSampler(seed=cfg.seed))
             study = optuna.create_study(direction="minimize", sampler=sampler)

@@ -14,12 +14,21 @@ from abslab.controllers.base import (
     controller_step,
     register_step,
 )
-from abslab.controllers.registry import CONTROLLERS, ControllerEntry, register
+from abslab.controllers.registry import (
+    CONTROLLERS,
+    ControllerEntry,
+    load_plugins,
+    register,
+    unregister,
+)
 
-#: The built-in controller modules, in the order of ``abslab compare``'s columns.
-BUILTIN_MODULES = ("constant", "relay", "bang_bang", "smc", "scheme")
+#: The built-in controller modules, in the order of ``abslab compare``'s columns; ``user``
+#: is ``kind = "python"``, a user's Python controller named in the scenario.
+BUILTIN_MODULES = ("constant", "relay", "bang_bang", "smc", "scheme", "user")
 for _name in BUILTIN_MODULES:
     import_module(f"abslab.controllers.{_name}")
+#: Plug-ins installed under the entry-point group ``abslab.controllers``.
+PLUGINS = load_plugins()
 
 from abslab.controllers.bang_bang import BangBang  # noqa: E402
 from abslab.controllers.constant import Constant  # noqa: E402
@@ -33,7 +42,23 @@ from abslab.controllers.scheme import (  # noqa: E402
 from abslab.controllers.smc import SlidingMode  # noqa: E402
 
 __all__ = [
-    "CONTROLLERS", "PID", "BangBang", "CompiledController", "Constant", "Controller",
-    "ControllerEntry", "Measurement", "NetworkSpec", "NeuroFuzzy", "Relay", "SlidingMode",
-    "SlipControlScheme", "StepContext", "controller_step", "register", "register_step",
+    "CONTROLLERS",
+    "PID",
+    "PLUGINS",
+    "BangBang",
+    "CompiledController",
+    "Constant",
+    "Controller",
+    "ControllerEntry",
+    "Measurement",
+    "NetworkSpec",
+    "NeuroFuzzy",
+    "Relay",
+    "SlidingMode",
+    "SlipControlScheme",
+    "StepContext",
+    "controller_step",
+    "register",
+    "register_step",
+    "unregister",
 ]

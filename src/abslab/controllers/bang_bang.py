@@ -75,4 +75,4 @@ def _build(cfg: BangBangConfig, plant: Any) -> BangBang:
 register(ControllerEntry("bang_bang", BangBangConfig, _build, presets={
     "quarter_car": {"bang_bang": {"kind": "bang_bang", "rate": 2000.0}},
     "inteco": {"bang_bang": {"kind": "bang_bang", "rate": 200.0}},
-}))
+}, tuning={"rate": (100.0, 1e5, True)}))

@@ -75,4 +75,4 @@ def _build(cfg: RelayConfig, plant: Any) -> Relay:
 register(ControllerEntry("relay", RelayConfig, _build, presets={
     "quarter_car": {"relay": {"kind": "relay", "switch_slip": 0.1, "on": 3000.0}},
     "inteco": {"relay": {"kind": "relay", "switch_slip": 0.1, "on": 300.0}},
-}))
+}, tuning={"switch_slip": (0.02, 0.3, False)}))

@@ -19,7 +19,8 @@ Without the network the same class is "PID alone": PD followed by the integratin
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal, NamedTuple
+import math
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +32,11 @@ from abslab.errors import ConfigError
 from abslab.fuzzy import Layout, Net, initial_theta, ts_output
 from abslab.kinds import slots
 from abslab.learning import COUNTER_NAMES, LawInput, LawKernel, LearningLaw, law_step
+from abslab.metrics import learning_metrics
 from abslab.params import ParamModel
+
+if TYPE_CHECKING:
+    from abslab.result import Result
 
 Array = NDArray[np.float64]
 
@@ -386,16 +391,30 @@ def _build_nf(cfg: NeuroFuzzyConfig, plant: Any) -> SlipControlScheme:
 # The rig's presets are the paper scenario's; the quarter car's come from a small grid on the
 # dry-asphalt 100 km/h and compact-snow 20 m/s stops (docs/standard-tests.md).
 _QC_GAINS = {"kp": 1.0, "kd": 0.02, "k_out": 3000.0, "k_int": 100000.0}
+#: The gains ``abslab tune`` searches: dotted field -> (low, high, log scale).
+_PID_SPACE = {"kp": (0.1, 10.0, True), "kd": (1e-3, 0.5, True), "k_out": (10.0, 1e5, True),
+              "k_int": (1e2, 1e7, True)}
+#: The learning metrics a traced neuro-fuzzy run adds to its batch or study row.
+LEARNING_COLUMNS = ("t_h", "pd_share", "reaching_fraction", "guard_x_c", "proj_sigma",
+                    "proj_c", "proj_f")
+
+
+def _learning_row(res: Result) -> dict[str, Any]:
+    lm = learning_metrics(res)
+    return {k: lm.get(k, math.nan) for k in LEARNING_COLUMNS}
+
+
 register(ControllerEntry("pid", PIDConfig, _build_pid, presets={
     "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS}},
     "inteco": {"pid": {"kind": "pid"}},
-}))
+}, tuning=_PID_SPACE))
 # nf_smooth: the boundary layer sat(τc/φ) in place of sgn(τc) in the learning law (Slotine &
 # Li, Applied Nonlinear Control, 1991, sec. 7.3), with φ chosen per plant by the sweep of
 # scripts/smooth_tradeoff.py: on the paper run φ = 0.005 N m cuts the command's reversals
 # from 277/s to 10/s at the same slip IAE (0.02132 vs 0.02130); on the quarter car φ = 1 N m
 # cuts them from 134/s to 1.8/s and the IAE from 0.047 to 0.033 (docs/chattering.md).
-register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, presets={
+register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, tuning=_PID_SPACE | {
+    "network.learning.alpha": (0.1, 100.0, True)}, metrics=_learning_row, presets={
     "quarter_car": {
         "neurofuzzy": {"kind": "neurofuzzy", **_QC_GAINS,
                        "network": {"learning": {"alpha": 10.0}}},

@@ -113,4 +113,6 @@ def _build(cfg: SMCConfig, plant: Plant) -> SlidingMode:
 
 _PRESET = {"smc": {"kind": "smc", "k": 200.0, "phi": 0.02, "mu_hat": 0.5}}
 register(ControllerEntry("smc", SMCConfig, _build,
-                         presets={"quarter_car": _PRESET, "inteco": _PRESET}))
+                         presets={"quarter_car": _PRESET, "inteco": _PRESET},
+                         tuning={"k": (1.0, 5000.0, True), "phi": (1e-3, 0.2, True),
+                                 "mu_hat": (0.1, 1.2, False)}))
