@@ -19,6 +19,9 @@ in the same run.  Sections (each can be picked with --only NAME):
 - simpful:   per-sample cost of the 3x3 TS network in simpful beside ours;
 - step:      latency of one Python-level controller.step() call (median, 99th percentile);
 - reproduce: cold (empty compile cache) and warm wall time of `abslab reproduce`;
+- python:    cost per sample of a controller stepped from Python (the compiled PID called
+             from Python, a user's plain-Python PI named as kind = "python") over the
+             compiled loop.
 - memory:    peak RSS of a 10,000-run metrics-only batch.
 """
 
@@ -276,6 +279,40 @@ def bench_step(n: int) -> dict[str, Any]:
             "note": "Measurement built outside the timed call"}
 
 
+def bench_python(repeats: int) -> dict[str, Any]:
+    """Cost per sample of a controller stepped from Python against the compiled loop.
+
+    The quarter car's paper scenario, metrics-only, in one process: the preset PID compiled,
+    the same PID stepped from Python (its compiled step called once per sample), and a
+    user's plain-Python PI named in the scenario (``kind = "python"``).
+    """
+    from abslab.config import scenario_from_dict
+    from abslab.scenarios import build_road, run_scenario
+
+    sys.path.insert(0, str(HERE))
+    d = builtin_dict("paper-quarter-car-pid")
+    pid = scenario_from_dict(d)
+    user = scenario_from_dict(d | {"controller": {"kind": "python",
+                                                  "object": "user_slip_pi:SlipPI"}})
+    plant, road = build_plant(pid), build_road(pid)
+
+    def stepped() -> Any:
+        return simulate(plant, road, build_controller(pid, plant), speed=20.0, Ts=5e-4,
+                        t_max=pid.sim.t_max, trace=False, compiled=False)
+
+    runs = {"pid_compiled": lambda: run_scenario(pid, trace=False),
+            "pid_stepped_from_python": stepped,
+            "user_python_pi": lambda: run_scenario(user, trace=False)}
+    out: dict[str, Any] = {}
+    for name, fn in runs.items():
+        n = fn().n_samples  # also the warm-up
+        out[name] = {"samples": n, "us_per_sample": median_time(fn, repeats) / n * 1e6}
+    base = out["pid_compiled"]["us_per_sample"]
+    for v in out.values():
+        v["over_compiled"] = v["us_per_sample"] / base
+    return out
+
+
 def bench_reproduce() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -311,7 +348,7 @@ def bench_memory(n: int) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", nargs="+", choices=["c", "loop", "batch", "nojit", "simpful",
-                                                  "step", "reproduce", "memory"])
+                                                  "step", "python", "reproduce", "memory"])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke test")
     args = ap.parse_args()
     q = args.quick
@@ -322,6 +359,7 @@ def main() -> None:
         "nojit": bench_nojit,
         "simpful": lambda: bench_simpful(200 if q else 2000),
         "step": lambda: bench_step(20_000 if q else 200_000),
+        "python": lambda: bench_python(3 if q else 7),
         "reproduce": bench_reproduce,
         "memory": lambda: bench_memory(200 if q else 10_000),
     }

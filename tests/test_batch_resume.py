@@ -121,6 +121,7 @@ def test_compare_resumes_after_a_torn_cells_file(tmp_path):
     assert len(cells.read_text().splitlines()) == 2
 
 
+@pytest.mark.slow  # a subprocess that compiles and is killed
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_workers_exit_when_the_parent_is_killed(tmp_path):
     script = tmp_path / "parent.py"

@@ -88,6 +88,7 @@ def test_a_failed_run_says_so_and_exits_1(capsys, tmp_path):
     assert m["status"] == "failed" and m["n_samples"] > 0  # what it had is kept
 
 
+@pytest.mark.slow  # CLI subprocesses
 def test_debug_shows_the_traceback():
     p = subprocess.run([sys.executable, "-m", "abslab.cli", "--debug", "simulate", "paper",
                         "--set", "sim.Ts=-1"], capture_output=True, text=True, check=False)

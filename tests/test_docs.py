@@ -67,7 +67,14 @@ def run_console(body, where, cwd):
         assert got == expected, f"{where}: `{cmd}` printed {got!r}"
 
 
-@pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
+#: Pages whose blocks launch whole studies, clusters, FMU or C builds, or many runs: slow.
+SLOW_PAGES = {"README.md", "docs/export-fmu.md", "docs/export-fuzzy.md", "docs/export-c.md",
+              "docs/guide/paper-study.md", "docs/study.md", "docs/index.md"}
+
+
+@pytest.mark.parametrize("page", [
+    pytest.param(p, marks=[pytest.mark.slow] if str(p.relative_to(ROOT)) in SLOW_PAGES else [])
+    for p in PAGES], ids=[str(p.relative_to(ROOT)) for p in PAGES])
 def test_every_code_block_runs(page, tmp_path, monkeypatch):
     for name in ("docs", "examples"):
         (tmp_path / name).symlink_to(ROOT / name)

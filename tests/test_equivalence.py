@@ -118,6 +118,7 @@ def test_batch_metrics_mode_decimation_and_jsonl(tmp_path):
         simulate_batch(scs, decimate=0)
 
 
+@pytest.mark.slow  # a no-JIT subprocess
 def test_uncompiled_source_gives_the_same_run(tmp_path):
     # NUMBA_DISABLE_JIT=1 runs the very same functions as plain Python.  On this platform
     # numba's compiled maths and CPython's libm agree to the bit, so the runs are identical.

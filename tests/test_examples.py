@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
+import pytest
 
 from abslab.config import scenario_from_dict
 from abslab.scenarios import builtin_dict, run_scenario
@@ -34,6 +35,7 @@ def test_the_pid_policy_on_the_environment_is_the_paper_runs_pid():
     assert abs(ret + float(abs(r["slip_ref"] - r["slip"]).sum())) < 1e-9 * abs(ret)
 
 
+@pytest.mark.slow  # an example script in a subprocess
 def test_the_policies_example_runs():
     out = subprocess.run([sys.executable, str(EXAMPLES / "gym_policies.py")],
                          capture_output=True, text=True, check=True, timeout=300).stdout

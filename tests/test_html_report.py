@@ -112,6 +112,7 @@ def render(path: Path, screenshot: Path):
     return figures, errors, outside, visible
 
 
+@pytest.mark.slow  # runs the commands and a browser
 @pytest.mark.parametrize("which", ["reproduce", "simulate", "compare", "study"])
 def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     from PIL import Image
@@ -131,6 +132,7 @@ def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50
 
 
+@pytest.mark.slow  # runs the commands and a browser
 def test_a_report_is_one_file_with_the_data_linked(reports):
     text = reports["reproduce"].read_text()
     assert "<script src=" not in text  # plotly.js is inlined (and no request leaves: above)

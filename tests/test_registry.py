@@ -60,6 +60,7 @@ def test_builtin_registry_is_complete():
                                             "neurofuzzy", "nf_smooth", "nf_gradient"]
 
 
+@pytest.mark.slow  # cold-compile subprocesses
 def test_a_user_controller_does_not_poison_the_compile_cache(tmp_path):
     # A loop compiled for a spec type from outside abslab must not enter abslab's cache
     # index: a later process without that module would fail to load the index.

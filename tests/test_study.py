@@ -46,6 +46,7 @@ def small_study(**kw):
     return study_from_dict(base | kw)
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_study_rows_equal_the_batch_bit_for_bit(tmp_path):
     st = small_study()
     df = run_study(st, tmp_path / "s", workers=2, progress=False)
@@ -64,6 +65,7 @@ def test_study_rows_equal_the_batch_bit_for_bit(tmp_path):
     assert np.allclose(m.to_numpy(), m.to_numpy()[:, :1])
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_a_rerun_resumes_and_runs_nothing(tmp_path):
     st = small_study(draws=2)
     run_study(st, tmp_path, workers=1, progress=False)
@@ -142,6 +144,7 @@ def test_bad_study_files_other_fields(tmp_path):
     assert isinstance(st, StudyConfig) and len(expand(st)) == 1
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_mu_scale_scales_the_road_grip():
     from abslab.roads import RoadProfile
 
@@ -207,6 +210,7 @@ def cluster(tmp_path):
         c.stop()
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_a_study_on_a_real_cluster_through_the_cli(cluster, tmp_path, capsys):
     from abslab import cli
 
@@ -253,6 +257,7 @@ def _agg(df: pd.DataFrame) -> pd.DataFrame:
         ["mean", "median"]).round(12)
 
 
+@pytest.mark.slow  # starts a Dask cluster
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_killed_client_resumes_with_every_key_once(tmp_path):
     out = tmp_path / "killed"
@@ -280,6 +285,7 @@ def test_a_killed_client_resumes_with_every_key_once(tmp_path):
     pd.testing.assert_frame_equal(_agg(resumed), _agg(fresh))
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_a_killed_worker_loses_nothing(cluster, tmp_path):
     out = tmp_path / "wk"
     client = subprocess.Popen([sys.executable, str(_study_script(
@@ -298,6 +304,7 @@ def test_a_killed_worker_loses_nothing(cluster, tmp_path):
     pd.testing.assert_frame_equal(_agg(got), _agg(fresh))
 
 
+@pytest.mark.slow  # starts a Dask cluster
 def test_seeded_tuning_reproduces_and_improves_on_the_presets(tmp_path):
     from abslab.tune import TuneConfig, tune
 
