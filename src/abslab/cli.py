@@ -72,6 +72,14 @@ def _check_html(args: argparse.Namespace) -> None:
         plotly_go()
 
 
+def _say_if_compiling() -> None:
+    from abslab.simulate import compile_notice
+
+    msg = compile_notice()
+    if msg:
+        print(msg, file=sys.stderr, flush=True)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario, write its signals and manifest, print a summary."""
     _check_html(args)
@@ -101,6 +109,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sc = scenario_from_dict(data)
     out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
     prepare_output_dir(out)  # an unusable --out fails before the run, not after it
+    _say_if_compiling()
     res = run_scenario(sc, seed=args.seed)
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
@@ -194,6 +203,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study and write figures, metrics and report."""
     from abslab.reproduce import reproduce
 
+    _say_if_compiling()
     reproduce(args.out, large_error=not args.no_large_error, html=args.html)
     return 0
 

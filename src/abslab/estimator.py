@@ -47,9 +47,10 @@ not independent of the choice); a test runs the estimator on a surface that swee
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from numba.extending import overload
 from numpy.typing import NDArray
 from pydantic import Field
 
@@ -126,9 +127,48 @@ class EstimatorKernel(NamedTuple):
     climb: float
 
 
+class NoEstimator(NamedTuple):
+    """The oracle reference (the road's peak): no estimator is compiled into the loop.
+
+    The loop is specialised by the estimator's type (:func:`reference_slip`), so a run with the
+    oracle reference compiles none of the estimator's code, which shortens a cold start.
+    """
+
+    on: bool
+
+
 def new_state() -> Array:
     """A fresh estimator state."""
     return np.zeros(len(EstimatorSlot))
+
+
+def reference_slip(est: Any, st: Array, t: float, ts: float, w_m: float, v_m: float,
+                   lam_m: float, torque: float, oracle: float) -> float:
+    """The controller's reference slip: the estimator's step, or ``oracle`` without one.
+
+    Compiled code resolves this by the type of ``est`` (:class:`EstimatorKernel` or
+    :class:`NoEstimator`) when it is compiled; uncompiled, it tests ``est.on``.
+    """
+    if est.on:
+        return float(estimate_reference(est, st, t, ts, w_m, v_m, lam_m, torque))
+    return float(oracle)
+
+
+@overload(reference_slip, inline="always")
+def _reference_slip_typed(est: Any, st: Any, t: Any, ts: Any, w_m: Any, v_m: Any,
+                          lam_m: Any, torque: Any, oracle: Any) -> Any:
+    if getattr(est, "instance_class", None) is NoEstimator:  # NamedUniTuple or NamedTuple
+        def oracle_only(est: Any, st: Any, t: Any, ts: Any, w_m: Any, v_m: Any,  # pragma: no cover
+                        lam_m: Any, torque: Any, oracle: Any) -> float:
+            return float(oracle)
+        return oracle_only
+
+    def estimated(est: Any, st: Any, t: Any, ts: Any, w_m: Any, v_m: Any,  # pragma: no cover
+                  lam_m: Any, torque: Any, oracle: Any) -> float:
+        if est.on:
+            return float(estimate_reference(est, st, t, ts, w_m, v_m, lam_m, torque))
+        return float(oracle)
+    return estimated
 
 
 @jit_inline

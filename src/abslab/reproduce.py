@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -265,6 +266,43 @@ def html_report(d: Path, results: dict[str, Result], metrics: dict[str, Any],
     return rep.write(d / "report.html")
 
 
+def _draw(d: Path, name: str, plot: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    fig = plot(*args)
+    atomic_write(d / name, functools.partial(fig.savefig, dpi=120, format="png"))
+    plt.close(fig)
+
+
+def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[Any, ...]]]
+                  ) -> None:
+    """Draw and write the figures, the last ones in a forked process beside this one.
+
+    Rendering is most of a warm ``reproduce`` (2.6 of 4.6 s here); on a machine with two or
+    more cores and ``fork`` (Linux) a second process draws half of them meanwhile.  Where
+    that is not possible, or the child fails, every figure is drawn here.
+    """
+    import multiprocessing as mp
+
+    split = len(figures) // 2
+    pool = None
+    if (os.cpu_count() or 1) > 1 and "fork" in mp.get_all_start_methods():
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
+    try:
+        later = ([pool.submit(_draw, d, *f) for f in figures[split:]] if pool is not None
+                 else [])
+        for f in figures[:split] if pool is not None else figures:
+            _draw(d, *f)
+        for f, fut in zip(figures[split:], later, strict=True):
+            try:
+                fut.result()
+            except Exception:  # the child died or failed: draw that figure here
+                _draw(d, *f)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
 def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
               progress: Callable[[str], None] | None = print,
               html: bool = False) -> dict[str, Any]:
@@ -303,15 +341,14 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     chi = c.kp / c.kd if isinstance(c, NeuroFuzzyConfig) else 0.0
     qc = {k.removesuffix(", quarter car"): results[k]
           for k in ("PID alone, quarter car", "neuro-fuzzy, quarter car")}
-    for name, fig in (
-        ("fig3_slip.png", plot_slip(main)),
-        ("fig4_control.png", plot_control(main)),
-        ("fig5_phase.png", plot_phase(main, chi)),
-        ("fig6_quarter_car_slip.png", plot_slip(qc)),
-        ("fig7_network.png", plot_network(results["neuro-fuzzy"])),
-    ):
-        atomic_write(d / name, functools.partial(fig.savefig, dpi=120, format="png"))
-        plt.close(fig)
+    figures: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = [
+        ("fig3_slip.png", plot_slip, (main,)),
+        ("fig4_control.png", plot_control, (main,)),
+        ("fig5_phase.png", plot_phase, (main, chi)),
+        ("fig6_quarter_car_slip.png", plot_slip, (qc,)),
+        ("fig7_network.png", plot_network, (results["neuro-fuzzy"],)),
+    ]
+    _draw_figures(d, figures)
     metrics = evaluate(results, nf_sc)
     rows = claims(metrics)
     payload = {"runs": metrics, "claims": rows}

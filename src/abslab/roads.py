@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -114,11 +114,13 @@ class RoadKernel(NamedTuple):
 def segment_index(road: RoadKernel, t: float, distance: float) -> int:
     """Index of the road segment in force at time ``t`` and travelled ``distance``."""
     x = distance if road.by_distance else t
-    k = 0
+    # an int64 from the start, not the literal 0: numba types the loop's calls while a
+    # literal is still in play, and compiled sample_finish twice for it (6 s of a cold start)
+    k: Any = np.int64(0)
     for i in range(1, road.starts.size):
         if x >= road.starts[i]:
             k = i
-    return k
+    return int(k)
 
 
 @dataclass(frozen=True)

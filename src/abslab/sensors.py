@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from abslab._jit import jit_inline
-from abslab.estimator import EstimatorKernel, PeakEstimator, new_state
+from abslab.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
 from abslab.kinds import PlantKind, slots
 from abslab.params import ParamModel, kernel_struct
 from abslab.plants.core import PlantKernel, StateSlot, car_speed, wheel_radius
@@ -83,8 +83,9 @@ class SensorModel(ParamModel):
         ``nominal``: the plant's nominal J, r, d and Fz, which the estimator is told.
         """
         nm = nominal or {"J": 1.0, "r": 1.0, "d": 0.0, "Fz": 1.0}
-        est = self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"],
-                                    self.reference == "estimated")
+        est: EstimatorKernel | NoEstimator = (
+            self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"], True)
+            if self.reference == "estimated" else NoEstimator(False))
         return kernel_struct(SensorKernel, self, omit=("vehicle_speed", "reference", "estimator"),
                              estimate_speed=self.vehicle_speed == "estimated", est=est)
 
@@ -119,7 +120,7 @@ class SensorKernel(NamedTuple):
     max_decel: float
     teeth: float
     timer: float
-    est: EstimatorKernel
+    est: EstimatorKernel | NoEstimator
 
 
 class SensorBuffers(NamedTuple):

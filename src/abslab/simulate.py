@@ -42,7 +42,7 @@ from abslab.controllers.base import (
     is_builtin_spec,
 )
 from abslab.errors import ConfigError
-from abslab.estimator import EstimatorSlot, estimate_reference
+from abslab.estimator import EstimatorSlot, reference_slip
 from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
@@ -219,12 +219,12 @@ def observe(plant: PlantKernel, road: RoadKernel, sensors: SensorKernel, buf: Se
     rows = trace.plant
     rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS], rows[row, _P.SLIP_MEAS] = w_m, v_m, lam_m
     t = k * timing.Ts
-    if sensors.est.on:  # the controller is never told the road: the estimator's reference
-        ref = estimate_reference(sensors.est, buf.est, t, timing.Ts, w_m, v_m, lam_m,
-                                 x[_X.TORQUE])
+    # the controller is never told the road when the estimator is on: its reference
+    ref = reference_slip(sensors.est, buf.est, t, timing.Ts, w_m, v_m, lam_m, x[_X.TORQUE],
+                         road.slip_ref[seg])
+    if sensors.est.on:
         rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = buf.est[_ES.MU], buf.est[_ES.PEAK]
     else:
-        ref = road.slip_ref[seg]
         rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = 0.0, ref
     rows[row, _P.SLIP_REF] = ref
     return Measurement(t, w_m, v_m, lam_m, ref)
@@ -497,6 +497,30 @@ def simulate(
         n_samples=k, Ts=float(Ts),
         command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
     )
+
+
+#: Environment variable: ``1`` shows :func:`compile_notice` even when stderr is no terminal.
+COMPILE_NOTICE_ENV = "ABSLAB_COMPILE_NOTICE"
+
+
+def compile_notice() -> str | None:
+    """A line to show before the first run if the compiled loop is not cached yet, else None.
+
+    The first run after installing or editing abslab compiles the core (10-30 s, see the
+    README's speed table), which with no output looks like a hang.  Shown on a terminal (or
+    with ``ABSLAB_COMPILE_NOTICE=1``), never into a pipe or a log the user compares.
+    """
+    import os
+    import sys
+
+    if not (sys.stderr.isatty() or os.environ.get(COMPILE_NOTICE_ENV) == "1"):
+        return None
+    cache = getattr(run_loop, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    if index is not None and os.path.exists(index):
+        return None
+    return ("compiling the simulation core: the first run after installing or editing abslab "
+            "takes about 20 s more; later runs load it from the cache")
 
 
 def estimator_nominal(plant: Plant) -> dict[str, float]:
