@@ -152,3 +152,43 @@ def test_the_theta_layout_is_written_once():
                  for i, line in enumerate(p.read_text().splitlines())
                  if pat.search(line) and "ThetaOffsets(0, I, 2 * I" not in line]
     assert offenders == []
+
+
+DOC = SRC.parents[1] / "docs" / "architecture.md"
+
+
+def layer_table() -> tuple[dict[str, int], dict[int, set[int]]]:
+    """Module -> layer, and layer -> the layers it may import, from docs/architecture.md."""
+    layers: dict[str, int] = {}
+    allowed: dict[int, set[int]] = {}
+    for line in DOC.read_text().splitlines():
+        m = re.match(r"^\| (\d+) \| (.*) \| (.*) \|$", line)
+        if not m:
+            continue
+        n = int(m.group(1))
+        for name in re.findall(r"`([\w/]+)`", m.group(2)):
+            layers["abslab" if name == "__init__" else f"abslab.{name.rstrip('/')}"] = n
+        lo, _, hi = re.search(r"layers? ([\d-]+)", m.group(3)).group(1).partition("-")
+        allowed[n] = set(range(int(lo), int(hi or lo) + 1))
+    return layers, allowed
+
+
+def _layer_of(mod: str, layers: dict[str, int]) -> int | None:
+    while mod and mod not in layers:
+        mod = mod.rpartition(".")[0]
+    return layers.get(mod) if mod else None
+
+
+def test_every_module_is_in_the_layer_table_and_imports_only_what_it_may():
+    layers, allowed = layer_table()
+    graph = import_graph()
+    unplaced = sorted(m for m in graph if _layer_of(m, layers) is None)
+    assert unplaced == [], f"modules missing from the table of docs/architecture.md: {unplaced}"
+    bad = []
+    for mod, deps in graph.items():
+        n = _layer_of(mod, layers)
+        for dep in deps:
+            d = _layer_of(dep, layers)
+            if d not in allowed[n]:
+                bad.append(f"{mod} (layer {n}) imports {dep} (layer {d})")
+    assert bad == []

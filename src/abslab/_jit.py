@@ -22,6 +22,7 @@ Three decorators, chosen by measurement (docs/architecture.md, "Speed"):
 
 from __future__ import annotations
 
+import types
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
@@ -55,3 +56,25 @@ def kernel(f: F, *, cache: bool = True) -> F:
 def jit_inline(f: F) -> F:
     """Like :func:`jit`, and inlined into its callers at numba's IR level."""
     return cast(F, _njit(**_OPTIONS, inline="always")(f))
+
+
+_UNCACHED: dict[tuple[Any, ...], Any] = {}
+
+
+def uncached(dispatcher: Any, **calls: Any) -> Any:
+    """A copy of a compiled function that is never cached on disk, calling ``calls`` instead.
+
+    For types defined outside abslab (a user's plant or controller): a cache index that named
+    such a type could not be loaded by a later process without its module.  ``calls``
+    replaces the global functions the copy calls (``sample_finish=...``), so that what it
+    calls is uncached too.  Made once per process.
+    """
+    key = (dispatcher, *sorted((k, id(v)) for k, v in calls.items()))
+    if key not in _UNCACHED:
+        f = getattr(dispatcher, "py_func", dispatcher)  # a plain function without the JIT
+        clone = types.FunctionType(f.__code__, {**f.__globals__, **calls}, f.__name__,
+                                   f.__defaults__, f.__closure__)
+        clone.__qualname__, clone.__module__, clone.__doc__ = (f.__qualname__, f.__module__,
+                                                               f.__doc__)
+        _UNCACHED[key] = kernel(clone, cache=False)
+    return _UNCACHED[key]

@@ -13,6 +13,7 @@ from typing import Any, NoReturn
 from abslab._version import __version__
 from abslab.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
 from abslab.errors import AbslabError, ConfigError
+from abslab.plants.registry import plant_kinds
 from abslab.result import atomic_write, prepare_output_dir, safe_filename
 
 
@@ -90,12 +91,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.controller:
         import copy
 
-        from abslab.standard import PRESETS
+        from abslab.plants import PLANTS
+        from abslab.standard import plant_presets
 
         kind = data.get("plant", {}).get("kind", "inteco")
         preset = "none" if args.controller == "constant" else args.controller
-        if kind in PRESETS and preset in PRESETS[kind]:
-            data["controller"] = copy.deepcopy(PRESETS[kind][preset])
+        tables = plant_presets(kind) if kind in PLANTS else {}
+        if preset in tables:
+            data["controller"] = copy.deepcopy(tables[preset])
         else:
             data["controller"] = {"kind": args.controller}
     for item in args.set or []:
@@ -357,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "μ-jumps), on all cores, and write table.csv, table.md and "
                                    "plots. Finished cells are kept in cells.jsonl: an "
                                    "interrupted run resumes where it stopped.")
-    s.add_argument("--plant", choices=["quarter_car", "inteco"], default="quarter_car",
+    s.add_argument("--plant", choices=plant_kinds(), default="quarter_car",
                    help="plant to run the tests on (default quarter_car)")
     s.add_argument("--tests", nargs="+", metavar="TEST",
                    help="tests to run (default all; see 'abslab scenarios')")

@@ -22,9 +22,10 @@ import pandas as pd
 from abslab.batch import simulate_batch
 from abslab.config import Scenario
 from abslab.metrics import standard_test_metrics
+from abslab.plants.registry import plant_kinds
 from abslab.result import Result, atomic_write, prepare_output_dir
 from abslab.roads import get_surface
-from abslab.standard import PRESETS, standard_tests, with_controller
+from abslab.standard import standard_tests, with_controller
 
 DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
                        "nf_gradient")
@@ -102,8 +103,8 @@ def compare(
     progress: bool = True,
 ) -> pd.DataFrame:
     """Run the matrix, resuming from ``out/cells.jsonl``, and write the tables and plots."""
-    if plant not in PRESETS:
-        raise ValueError(f"plant = {plant!r}: must be one of {', '.join(PRESETS)}")
+    if plant not in plant_kinds():
+        raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
     all_tests = standard_tests()
     tests = list(tests or all_tests)
     for t in tests:

@@ -17,16 +17,15 @@ import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 from pydantic.fields import FieldInfo
 
 from abslab.controllers import CONTROLLERS
 from abslab.controllers.registry import on_change
 from abslab.errors import ConfigError
 from abslab.params import ParamModel, format_validation_error
+from abslab.plants import PLANTS, PlantEntry, plant_entry
 from abslab.plants.actuators import Hydraulic
-from abslab.plants.inteco import IntecoParams
-from abslab.plants.quarter_car import QuarterCarParams
 from abslab.roads import RoadProfile
 from abslab.sensors import SensorModel
 from abslab.simulate import InitialConfig, SimConfig
@@ -58,28 +57,42 @@ class PlantConfig(ParamModel):
     car; ``actuator`` to ``"torque"`` for the rig and ``"hydraulic"`` for the quarter car.
     """
 
-    kind: Literal["inteco", "quarter_car"] = "inteco"
+    kind: str = Field("inteco", description="a registered plant kind (abslab.plants.PLANTS)")
     params: str | None = None
     overrides: dict[str, float] = Field(default_factory=dict)
     actuator: Literal["torque", "pwm", "hydraulic"] | None = None
     torque_limit: float | None = Field(None, gt=0)
     hydraulic: Hydraulic | None = None
 
+    @field_validator("kind")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        if v not in PLANTS:  # the registry as it is now: a plant registered late counts
+            raise ValueError(f"kind = {v!r}: unknown; one of "
+                             f"{', '.join(repr(k) for k in PLANTS)}")
+        return v
+
     @model_validator(mode="after")
     def _kind_checks(self) -> PlantConfig:
-        if self.kind == "quarter_car" and self.actuator == "pwm":
-            raise ValueError("actuator = 'pwm': the PWM DC-motor brake is the rig's only")
+        entry = PLANTS[self.kind]
+        if self.actuator is not None and self.actuator not in entry.actuators:
+            only = " (the PWM DC-motor brake is the rig's only)" if self.actuator == "pwm" else ""
+            raise ValueError(f"actuator = {self.actuator!r}: not an actuator of the "
+                             f"{self.kind}; one of {', '.join(entry.actuators)}{only}")
         if self.hydraulic is not None and self.actuator not in (None, "hydraulic"):
             raise ValueError(f"actuator = {self.actuator!r}: plant.hydraulic is given, which "
                              "needs actuator = 'hydraulic'")
         return self
 
     @property
+    def entry(self) -> PlantEntry:
+        """The plant's registry entry."""
+        return plant_entry(self.kind)
+
+    @property
     def params_name(self) -> str:
         """The parameter set's name, with the per-kind default."""
-        if self.params is not None:
-            return self.params
-        return "manual" if self.kind == "inteco" else "passenger-car"
+        return self.params if self.params is not None else self.entry.default_params
 
     @property
     def actuator_name(self) -> str:
@@ -88,13 +101,11 @@ class PlantConfig(ParamModel):
             return self.actuator
         if self.hydraulic is not None:
             return "hydraulic"
-        return "torque" if self.kind == "inteco" else "hydraulic"
+        return self.entry.default_actuator
 
-    def parameter_set(self) -> IntecoParams | QuarterCarParams:
+    def parameter_set(self) -> ParamModel:
         """The named parameter set with the overrides (validated)."""
-        if self.kind == "inteco":
-            return IntecoParams.named(self.params_name, **self.overrides)
-        return QuarterCarParams.named(self.params_name, **self.overrides)
+        return self.entry.parameter_set(self.params_name, self.overrides)
 
 
 class SegmentConfig(ParamModel):

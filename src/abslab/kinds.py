@@ -22,13 +22,6 @@ def slots(name: str, fields: tuple[str, ...]) -> Any:
     return IntEnum(name, [(f.upper(), i) for i, f in enumerate(fields)])
 
 
-class PlantKind(IntEnum):
-    """Which plant's equations the closed loop integrates."""
-
-    RIG = 0
-    QUARTER_CAR = 1
-
-
 class ActuatorKind(IntEnum):
     """Which actuator owns the brake-torque state."""
 
@@ -63,10 +56,19 @@ class RunStatus(IntEnum):
     BAD_MEASUREMENT = 4
     CONTROLLER_ERROR = 5
     BAD_COMMAND_TYPE = 6
-    # the plausibility checks come last: a run that fails one keeps the sample that failed it
+    # the plausibility checks: a run that fails one keeps the sample that failed it
     ENERGY_GAIN = 7
     CAR_REVERSED = 8
     WHEEL_REVERSED = 9
+
+    @property
+    def keeps_sample(self) -> bool:
+        """Whether the sample that ended the run is kept (recorded and counted).
+
+        The plausibility checks run after a sample was integrated and recorded, so its
+        sample is kept; every other status ends the run before its sample is done.
+        """
+        return self in _KEEPS_SAMPLE
 
     @property
     def outcome(self) -> str:
@@ -94,3 +96,9 @@ class RunStatus(IntEnum):
             RunStatus.WHEEL_REVERSED: "implausible: the wheel's speed changed sign within one "
                                       "RK4 step although the brake cannot hold it locked",
         }.get(self, "")
+
+
+#: The statuses whose ending sample is kept (:attr:`RunStatus.keeps_sample`): one table, not
+#: the members' order.
+_KEEPS_SAMPLE = frozenset({RunStatus.ENERGY_GAIN, RunStatus.CAR_REVERSED,
+                           RunStatus.WHEEL_REVERSED})

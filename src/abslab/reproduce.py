@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -272,6 +273,28 @@ def _draw(d: Path, name: str, plot: Callable[..., Any], args: tuple[Any, ...]) -
     plt.close(fig)
 
 
+@contextlib.contextmanager
+def _side_process() -> Iterator[Any]:
+    """A forked worker process beside this one, or None (one core, or no ``fork``)."""
+    import multiprocessing as mp
+
+    if (os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods():
+        yield None
+        return
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
+    try:
+        yield pool
+    finally:
+        pool.shutdown()
+
+
+def _timed_run(sc: Scenario) -> tuple[Result, float]:
+    t0 = time.perf_counter()
+    return run_scenario(sc), time.perf_counter() - t0
+
+
 def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[Any, ...]]]
                   ) -> None:
     """Draw and write the figures, the last ones in a forked process beside this one.
@@ -280,15 +303,8 @@ def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[An
     more cores and ``fork`` (Linux) a second process draws half of them meanwhile.  Where
     that is not possible, or the child fails, every figure is drawn here.
     """
-    import multiprocessing as mp
-
     split = len(figures) // 2
-    pool = None
-    if (os.cpu_count() or 1) > 1 and "fork" in mp.get_all_start_methods():
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"))
-    try:
+    with _side_process() as pool:
         later = ([pool.submit(_draw, d, *f) for f in figures[split:]] if pool is not None
                  else [])
         for f in figures[:split] if pool is not None else figures:
@@ -298,9 +314,6 @@ def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[An
                 fut.result()
             except Exception:  # the child died or failed: draw that figure here
                 _draw(d, *f)
-    finally:
-        if pool is not None:
-            pool.shutdown()
 
 
 def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
@@ -328,14 +341,19 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     plan["PID alone, quarter car"] = get_scenario("paper-quarter-car-pid")
     plan["neuro-fuzzy, quarter car"] = get_scenario("paper-quarter-car")
     results: dict[str, Result] = {}
-    for label, sc in plan.items():
-        t0 = time.perf_counter()
-        r = run_scenario(sc)
-        stem = "signals_" + sc.name.replace("-", "_")
-        r.save(d, stem=stem)
-        results[label] = r
-        say(f"ran {label:<34} {r.status:>10} at t = {r.t_end:.3f} s "
-            f"({time.perf_counter() - t0:.1f} s wall)")
+    # Each plant has its own compiled loop: the quarter car's runs go to a process beside
+    # this one, so that on a cold start the two plants' loops compile at the same time.
+    with _side_process() as pool:
+        beside = ({label: pool.submit(_timed_run, sc) for label, sc in plan.items()
+                   if sc.plant.kind != nf_sc.plant.kind} if pool is not None else {})
+        for label, sc in plan.items():
+            try:
+                r, wall = beside[label].result() if label in beside else _timed_run(sc)
+            except Exception:  # the side process died: run it here
+                r, wall = _timed_run(sc)
+            r.save(d, stem="signals_" + sc.name.replace("-", "_"))
+            results[label] = r
+            say(f"ran {label:<34} {r.status:>10} at t = {r.t_end:.3f} s ({wall:.1f} s wall)")
     main = {k: results[k] for k in ("PID alone", "neuro-fuzzy")}
     c = nf_sc.controller
     chi = c.kp / c.kd if isinstance(c, NeuroFuzzyConfig) else 0.0

@@ -15,9 +15,7 @@ from abslab.config import Scenario, load_toml, scenario_from_dict
 from abslab.controllers import Controller
 from abslab.controllers.registry import build_controller as _build_from_config
 from abslab.errors import ConfigError
-from abslab.plants import IntecoRig, Plant, QuarterCar
-from abslab.plants.inteco import IntecoParams
-from abslab.plants.quarter_car import QuarterCarParams
+from abslab.plants import Plant
 from abslab.result import Result
 from abslab.roads import RoadProfile
 from abslab.sensors import SensorModel
@@ -73,11 +71,8 @@ def build_plant(sc: Scenario) -> Plant:
     if act == "hydraulic" and pc.hydraulic is not None:
         act = (pc.hydraulic if pc.torque_limit is None
                else pc.hydraulic.model_copy(update={"limit": pc.torque_limit}))
-    if isinstance(prm, IntecoParams):
-        return IntecoRig(prm, actuator=act, torque_limit=pc.torque_limit)
-    if not isinstance(prm, QuarterCarParams):  # pragma: no cover - parameter_set is exhaustive
-        raise TypeError(f"no plant for parameters {type(prm).__name__}")
-    return QuarterCar(prm, actuator=act, torque_limit=pc.torque_limit)
+    plant: Plant = pc.entry.build(prm, act, pc.torque_limit)
+    return plant
 
 
 def build_sensors(sc: Scenario) -> SensorModel:

@@ -30,9 +30,10 @@ from pydantic import Field
 
 from abslab._jit import jit_inline
 from abslab.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
-from abslab.kinds import PlantKind, slots
+from abslab.kinds import slots
 from abslab.params import ParamModel, kernel_struct
-from abslab.plants.core import PlantKernel, StateSlot, car_speed, wheel_radius
+from abslab.plants.core import StateSlot
+from abslab.plants.kernel import PlantKernel, sensed_vehicle_speed, wheel_radius
 
 Array = NDArray[np.float64]
 
@@ -199,10 +200,9 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
         w_m = tone_wheel_speed(sensors, st, x[_X.WHEEL_ANGLE], w, k * ts, ts)
     row = k % buf.noise.shape[0]
     w_m += sensors.wheel_noise * buf.noise[row, 0]
-    if plant.kind == PlantKind.RIG:
-        v_m = car_speed(plant, y_m) + sensors.vehicle_noise * buf.noise[row, 1]
-    else:  # the quarter car's vehicle speed comes from a speed sensor, not an encoder
-        v_m = y + sensors.vehicle_noise * buf.noise[row, 1]
+    # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
+    # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
+    v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * buf.noise[row, 1]
     if sensors.estimate_speed:
         if st[_S.STARTED] > 0.5:
             v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from abslab._jit import jit_inline, kernel
+from abslab._jit import jit_inline, kernel, uncached
 from abslab.controllers.base import (
     Controller,
     Measurement,
@@ -47,16 +47,16 @@ from abslab.friction import curve_kernel
 from abslab.kinds import ActuatorKind, RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.params import ParamModel
-from abslab.plants.core import (
-    Plant,
+from abslab.plants.core import Plant, StateSlot, plant_advance
+from abslab.plants.inteco import slip_and_sign
+from abslab.plants.kernel import (
     PlantKernel,
-    StateSlot,
     car_speed,
+    is_builtin_plant,
     kinetic_energy,
-    plant_advance,
+    plant_functions,
     wheel_radius,
 )
-from abslab.plants.inteco import slip_and_sign
 from abslab.result import Result, short_repr
 from abslab.roads import RoadKernel, RoadProfile, segment_index
 from abslab.sensors import SensorBuffers, SensorKernel, SensorModel, sense
@@ -75,6 +75,9 @@ N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 
 #: Index constants of the per-segment accumulators (fields :data:`abslab.metrics.ACC_FIELDS`).
 AccSlot = slots("AccSlot", ACC_FIELDS)
+#: Whether a run that ends with each :class:`RunStatus` (by value) keeps the sample that ended
+#: it (:attr:`RunStatus.keeps_sample`), as a tuple the compiled loop indexes.
+KEEPS_SAMPLE = tuple(s.keeps_sample for s in sorted(RunStatus))
 # RunStatus values as plain ints, for the compiled functions' returns (numba types an IntEnum
 # member apart from an int, and a loop's status must be one type); -1 means "still running",
 # -2 "paused at the end of a block".
@@ -321,7 +324,7 @@ def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: Sen
         u = controller_step(spec, m, ctx, trace.ctrl, trace_row(trace, k))
         status = sample_finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
-            if status >= _ENERGY_GAIN:  # implausible: the sample that got there is kept
+            if KEEPS_SAMPLE[status]:  # implausible: the sample that got there is kept
                 k += 1
             break
         k += 1
@@ -332,6 +335,17 @@ def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: Sen
 run_loop = kernel(_run_loop)
 #: The same loop, compiled afresh in each process, for controllers defined outside abslab.
 run_loop_uncached = kernel(_run_loop, cache=False)
+
+
+def uncached_loop_functions() -> tuple[Any, Any, Any, Any]:
+    """``(run_loop, sample_start, observe, sample_finish)`` compiled afresh in this process.
+
+    For a plant defined outside abslab: none of them, nor anything they call, enters the disk
+    cache, whose index would otherwise name a type a later process could not load.
+    """
+    finish = uncached(sample_finish)
+    return (uncached(run_loop, sample_finish=finish), uncached(sample_start),
+            uncached(observe), finish)
 
 
 def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
@@ -345,13 +359,15 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
     """
     k = k0
     ncols = len(getattr(controller, "signal_names", ()))
+    start, observe_, finish = ((sample_start, observe, sample_finish) if is_builtin_plant(plant)
+                               else uncached_loop_functions()[1:])
     while True:
         if timing.block > 0 and k != k0 and k % timing.block == 0:
             return k, _PAUSED, ""
-        status, seg = sample_start(plant, road, timing, x, k)
+        status, seg = start(plant, road, timing, x, k)
         if status != _RUNNING:
             return k, status, ""
-        m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+        m = observe_(plant, road, sensors, buf, timing, x, k, seg, trace)
         if not measurement_ok(m):
             return k, _BAD_MEASUREMENT, ""
         try:
@@ -365,9 +381,9 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
             return k, int(RunStatus.BAD_COMMAND_TYPE), (
                 f"{type(controller).__name__}.step returned {short_repr(raw)} "
                 f"({type(raw).__name__})")
-        status = sample_finish(plant, road, timing, x, k, seg, u, trace)
+        status = finish(plant, road, timing, x, k, seg, u, trace)
         if status != _RUNNING:
-            return (k + 1 if status >= _ENERGY_GAIN else k), status, ""
+            return (k + 1 if KEEPS_SAMPLE[status] else k), status, ""
         k += 1
 
 
@@ -463,7 +479,10 @@ def simulate(
             and not _step_overridden(controller) else None)
     plant_k, road_k = plant.kernel, road.kernel()
     sens_k = sensor_model.kernel(estimator_nominal(plant))
-    loop = run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached
+    plant_functions(type(plant_k))  # a plant kernel nobody registered fails here, by name
+    own_plant = is_builtin_plant(plant_k)
+    loop = ((run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached)
+            if own_plant else uncached_loop_functions()[0])
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""
     while True:
@@ -525,8 +544,7 @@ def compile_notice() -> str | None:
 
 def estimator_nominal(plant: Plant) -> dict[str, float]:
     """The plant's nominal model as the estimator is told it, the wheel's viscous friction too."""
-    prm: Any = plant.params
-    return plant.nominal_model() | {"d": float(getattr(prm, "d1", getattr(prm, "d", 0.0)))}
+    return plant.estimator_model()
 
 
 def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int) -> Trace:

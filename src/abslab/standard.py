@@ -21,15 +21,26 @@ from typing import Any
 
 from abslab.config import Scenario, scenario_from_dict
 from abslab.controllers.registry import presets
+from abslab.plants.registry import plant_entry
 
 SURFACES = ("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice")
 V100 = 100 / 3.6
 
-#: Controller presets per plant kind: name -> controller table, from each registered
-#: controller's entry (:mod:`abslab.controllers.registry`).
+#: Controller presets of the built-in plant kinds: name -> controller table, from each
+#: registered controller's entry (:mod:`abslab.controllers.registry`), as at import;
+#: :func:`plant_presets` is live and covers every registered plant.
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     kind: presets(kind) for kind in ("quarter_car", "inteco")
 }
+
+
+def plant_presets(plant_kind: str) -> dict[str, dict[str, Any]]:
+    """Every controller preset for a plant kind, from the registries as they are now.
+
+    A plant may borrow another kind's presets
+    (:attr:`~abslab.plants.registry.PlantEntry.presets_from`).
+    """
+    return presets(plant_entry(plant_kind).preset_kind)
 
 
 def _base(name: str, description: str, speed: float, segments: list[dict[str, Any]],
@@ -67,17 +78,17 @@ def standard_tests() -> dict[str, dict[str, Any]]:
 def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
     """A copy of a scenario dict, on ``plant_kind`` if given and different.
 
-    The rig takes the road with torque input (limit 300 N m) on the Simulink parameter set;
-    the quarter car with its hydraulic brake.
+    Each plant kind takes the road with its entry's ``standard_plant`` table: the rig with
+    torque input (limit 300 N m) on the Simulink parameter set, the quarter car with its
+    hydraulic brake.
     """
     d = copy.deepcopy(test)
     d.setdefault("plant", {})
     current = d["plant"].get("kind", "inteco")
     d["plant"].setdefault("kind", current)
     if plant_kind is not None and plant_kind != current:
-        d["plant"] = ({"kind": "inteco", "params": "simulink", "actuator": "torque",
-                       "torque_limit": 300.0} if plant_kind == "inteco"
-                      else {"kind": "quarter_car", "actuator": "hydraulic"})
+        d["plant"] = copy.deepcopy(plant_entry(plant_kind).standard_plant) or {
+            "kind": plant_kind}
     return d
 
 
@@ -89,11 +100,11 @@ def with_controller(test: dict[str, Any], controller: str, plant_kind: str | Non
     input and the rig's own presets).
     """
     d = on_plant(test, plant_kind)
-    presets = PRESETS[d["plant"]["kind"]]
-    if controller not in presets:
+    tables = plant_presets(d["plant"]["kind"])
+    if controller not in tables:
         raise ValueError(
-            f"controller = {controller!r}: no preset; known: {', '.join(presets)}"
+            f"controller = {controller!r}: no preset; known: {', '.join(tables)}"
         )
-    d["controller"] = copy.deepcopy(presets[controller])
+    d["controller"] = copy.deepcopy(tables[controller])
     d["name"] = f"{d['name']}/{controller}"
     return scenario_from_dict(d)

@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from abslab._jit import kernel
+from abslab._jit import kernel, uncached
 from abslab.config import Scenario
 from abslab.kinds import RunStatus
-from abslab.plants.core import Plant, PlantKernel
+from abslab.plants.core import Plant
+from abslab.plants.kernel import PlantKernel, is_builtin_plant, plant_functions
 from abslab.roads import RoadKernel
 from abslab.scenarios import build_plant, build_road, build_sensors
 from abslab.sensors import SensorBuffers, SensorKernel
@@ -39,6 +40,7 @@ from abslab.simulate import (
     sample_finish,
     sample_start,
     trace_row,
+    uncached_loop_functions,
 )
 
 Array = NDArray[np.float64]
@@ -92,6 +94,20 @@ def finish_and_begin(plant: PlantKernel, road: RoadKernel, timing: Timing,
     if status != RUNNING:
         return status
     return begin_sample(plant, road, timing, sensors, buf, x, k + 1, trace, obs)
+
+
+def _kernels_for(plant: Any) -> tuple[Any, Any, Any]:
+    """``(begin_sample, finish_and_begin, sample_finish)`` for this plant kernel.
+
+    A plant defined outside abslab gets copies that are never cached on disk (see
+    :func:`abslab._jit.uncached`).
+    """
+    plant_functions(type(plant))  # a kernel nobody registered fails here, by name
+    if is_builtin_plant(plant):
+        return begin_sample, finish_and_begin, sample_finish
+    _, _, _, finish = uncached_loop_functions()
+    begin = uncached(begin_sample)
+    return begin, uncached(finish_and_begin, sample_finish=finish, begin_sample=begin), finish
 
 
 def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
@@ -151,6 +167,7 @@ class Stepper:
         self.status: RunStatus | None = None
         self.x = np.zeros(0)
         self._fast: tuple[Any, Any] | None = None
+        self._finish: Any = sample_finish
 
     @property
     def Ts(self) -> float:
@@ -180,10 +197,10 @@ class Stepper:
             x, obs = self.x.copy(), self.obs.copy()
             trace = new_trace(False, 1, 0, len(self.road_names))
             buf = self.sensor_model.buffers(1, np.random.default_rng(0))
+            begin, both, self._finish = _kernels_for(plant)
             self._fast = (
-                _entry(begin_sample, (plant, road, timing, sensors, buf, x, 0, trace, obs)),
-                _entry(finish_and_begin,
-                       (plant, road, timing, sensors, buf, x, 0, 0, 0.0, trace, obs)))
+                _entry(begin, (plant, road, timing, sensors, buf, x, 0, trace, obs)),
+                _entry(both, (plant, road, timing, sensors, buf, x, 0, 0, 0.0, trace, obs)))
         code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, 0, self.trace,
                              self.obs)
         if code != RUNNING:
@@ -204,7 +221,7 @@ class Stepper:
         self.obs, self.given = nxt, given
         seg = int(given[_SEG])
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
-            code = sample_finish(plant, road, timing, self.x, k, seg, float(u), self.trace)
+            code = self._finish(plant, road, timing, self.x, k, seg, float(u), self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
                 code = fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,

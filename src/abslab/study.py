@@ -128,8 +128,8 @@ class StudyConfig(ParamModel):
     sampling: Literal["random", "lhs"] = "random"
     bases: list[str] = Field(min_length=1)
     controllers: list[str] = Field(default_factory=list)
-    plant: Literal["quarter_car", "inteco"] | None = Field(
-        None, description="run the bases on this plant (presets of that plant)")
+    plant: str | None = Field(
+        None, description="run the bases on this plant kind (presets of that plant)")
     presets: str | None = Field(None, description="TOML file of extra (tuned) presets")
     fixed: dict[str, Scalar | dict[str, Any] | list[Any]] = Field(
         default_factory=dict, description="dotted field -> value, set in every run")
@@ -165,9 +165,9 @@ def study_from_dict(data: dict[str, Any], base_dir: Path | None = None) -> Study
 
 def preset_tables(st: StudyConfig, plant_kind: str) -> dict[str, dict[str, Any]]:
     """The controller tables the study may name: the plant's presets and its tuned ones."""
-    from abslab.standard import PRESETS
+    from abslab.standard import plant_presets
 
-    out = copy.deepcopy(PRESETS[plant_kind])
+    out = copy.deepcopy(plant_presets(plant_kind))
     if st.presets is not None:
         tuned = read_toml(st.presets)
         for name, table in tuned.items():

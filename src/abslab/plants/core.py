@@ -4,20 +4,21 @@ Every plant has the same state layout, named by :data:`StateSlot`:
 ``x = [ω, y, T, s, θ_w, θ_y]``: wheel speed [rad/s]; ``y`` = the road wheel's speed [rad/s]
 on the rig, the vehicle speed [m/s] on the quarter car; brake torque [N m] (the actuator's
 state); distance [m]; the angles of the wheel and of y [rad] (for encoder models).  The
-closed loop dispatches on :class:`~abslab.kinds.PlantKind` and
-:class:`~abslab.kinds.ActuatorKind`, so any controller, actuator and sensor runs on either
-plant unchanged.
+closed loop calls the plant through the generic functions of :mod:`abslab.plants.kernel`,
+which numba resolves by the kernel's type to that plant's own registered functions, and
+dispatches on :class:`~abslab.kinds.ActuatorKind`, so any controller, actuator and sensor
+runs on any plant unchanged.
 
-To add a plant: write its parameter model, kernel struct, forces and derivative functions in
-a module of its own (like :mod:`abslab.plants.quarter_car`), add a member to ``PlantKind``,
-a field to :class:`PlantKernel` and one branch to :func:`plant_forces`, :func:`plant_deriv`
-and :func:`car_speed`; then a :class:`Plant` subclass below (see docs/architecture.md).
+To add a plant: one module with its parameter model, kernel structs and the functions of
+:class:`~abslab.plants.kernel.PlantFunctions` (registered for its kernel type), a
+:class:`Plant` subclass and a :class:`~abslab.plants.registry.PlantEntry`
+(``tests/toy_plant.py``; docs/architecture.md).
 """
 
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,23 +27,26 @@ from pydantic import BaseModel
 from abslab._jit import jit_inline
 from abslab.errors import ConfigError
 from abslab.friction import CurveKernel, FrictionCurve
-from abslab.kinds import PlantKind, slots
+from abslab.kinds import slots
 from abslab.plants.actuators import (
     Actuator,
-    ActuatorKernel,
     Hydraulic,
     IdealTorque,
     RigDCMotor,
     actuator_deriv,
 )
-from abslab.plants.inteco import PARAMETER_SETS, IntecoParams, RigKernel, rig_deriv, rig_forces
-from abslab.plants.quarter_car import (
-    QUARTER_CAR_SETS,
-    CarKernel,
-    QuarterCarParams,
-    qc_deriv,
-    qc_forces,
+from abslab.plants.inteco import PARAMETER_SETS, IntecoParams, RigPlantKernel
+from abslab.plants.kernel import (
+    PlantKernel,
+    body_deriv,
+    car_speed,
+    hold_offset,
+    inv_mass,
+    plant_forces,
+    wheel_radius,
 )
+from abslab.plants.quarter_car import QUARTER_CAR_SETS, CarPlantKernel, QuarterCarParams
+from abslab.plants.registry import PlantEntry, register_plant
 
 #: Index constants of the plant state vector (same layout for every plant).
 StateSlot = slots("StateSlot", ("wheel", "y", "torque", "distance", "wheel_angle", "y_angle"))
@@ -52,65 +56,15 @@ N_STATES = len(StateSlot)
 Array = NDArray[np.float64]
 
 
-class PlantKernel(NamedTuple):
-    """A plant as the compiled core takes it.
-
-    Attributes
-    ----------
-    kind
-        A :class:`~abslab.kinds.PlantKind` (as int).
-    rig
-        The rig's parameters (used when ``kind`` is ``RIG``; defaults otherwise).
-    car
-        The quarter car's parameters (used when ``kind`` is ``QUARTER_CAR``).
-    actuator
-        The brake actuator.
-    u_min, u_max
-        The admissible command range; the applied command is clipped to it.
-    """
-
-    kind: int
-    rig: RigKernel
-    car: CarKernel
-    actuator: ActuatorKernel
-    u_min: float
-    u_max: float
-
-
-@jit_inline
-def plant_forces(plant: PlantKernel, curve: CurveKernel, w: float, y: float,
-                 torque: float) -> tuple[float, float, float, float, bool]:
-    """Slip, signed μ, normal force, friction force and wheel-locked flag of either plant."""
-    if plant.kind == PlantKind.RIG:
-        return rig_forces(plant.rig, curve, w, y, torque)
-    return qc_forces(plant.car, curve, w, y, torque)
-
-
-@jit_inline
-def car_speed(plant: PlantKernel, y: float) -> float:
-    """Vehicle speed [m/s]: the road-wheel rim speed r2 ω2 on the rig, v on the quarter car."""
-    return float(plant.rig.r2 * y) if plant.kind == PlantKind.RIG else y
-
-
-@jit_inline
-def wheel_radius(plant: PlantKernel) -> float:
-    """Radius of the braked wheel [m]."""
-    return plant.rig.r1 if plant.kind == PlantKind.RIG else plant.car.r
-
-
 @jit_inline
 def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: float,
                 torque: float) -> tuple[float, float, float, float, float, float, float, float]:
-    """(ω', y', T', s') of either plant with its actuator under the held command ``u``.
+    """(ω', y', T', s') of the plant with its actuator under the held command ``u``.
 
     Followed by the slip, signed μ, normal force and friction force at this state.
     """
-    if plant.kind == PlantKind.RIG:
-        lam, mu, fn, ft, stuck = rig_forces(plant.rig, curve, w, y, torque)
-        dw, dy, ds = rig_deriv(plant.rig, w, y, torque, ft, stuck)
-    else:
-        lam, mu, fn, ft, stuck = qc_forces(plant.car, curve, w, y, torque)
-        dw, dy, ds = qc_deriv(plant.car, w, y, torque, ft, stuck)
+    lam, mu, fn, ft, stuck = plant_forces(plant, curve, w, y, torque)
+    dw, dy, ds = body_deriv(plant, w, y, torque, ft, stuck)
     return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
 
 
@@ -137,23 +91,9 @@ def stable_substeps(plant: PlantKernel, mu_slope: float, y: float, fn: float, ts
     v = car_speed(plant, y)
     if v <= 0.0:
         return substeps
-    if plant.kind == PlantKind.RIG:
-        rig = plant.rig
-        inv_mass = rig.r1 * rig.r1 / rig.J1 + rig.r2 * rig.r2 / rig.J2
-    else:
-        car = plant.car
-        inv_mass = car.r * car.r / car.J + 1.0 / car.m
-    k = abs(fn) * mu_slope * inv_mass / v
+    k = abs(fn) * mu_slope * inv_mass(plant) / v
     need = math.ceil(ts * k / STIFF_STEP)
     return min(max(substeps, need), MAX_SUBSTEPS)
-
-
-@jit_inline
-def kinetic_energy(plant: PlantKernel, w: float, y: float) -> float:
-    """Kinetic energy [J] of the moving parts: both wheels of the rig; wheel and car mass."""
-    if plant.kind == PlantKind.RIG:
-        return 0.5 * (plant.rig.J1 * w * w + plant.rig.J2 * y * y)
-    return 0.5 * (plant.car.J * w * w + plant.car.m * y * y)
 
 
 #: A wheel reaching standstill within an RK4 step is a physical lock unless the road's torque
@@ -206,7 +146,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
     n = substeps
     h = ts / n
     radius = wheel_radius(plant)
-    m10 = plant.rig.M10 if plant.kind == PlantKind.RIG else 0.0
+    m10 = hold_offset(plant)
     w, y, tq, s = x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE]
     tw, ty = x[_X.WHEEL_ANGLE], x[_X.Y_ANGLE]
     lam0 = mu0 = fn0 = ft0 = ky0 = 0.0
@@ -272,14 +212,12 @@ ActuatorName = Literal["torque", "pwm", "hydraulic"]
 RIG_TORQUE_LIMIT = 100.0
 #: Default limit [N m] of the quarter car's direct-torque input: the hydraulic brake's.
 CAR_TORQUE_LIMIT = 3000.0
-_RIG_DEFAULT = PARAMETER_SETS["manual"].kernel()
-_CAR_DEFAULT = QUARTER_CAR_SETS["passenger-car"].kernel()
 
 
 class Plant:
     """Base of the plant objects: parameters, actuator and the compiled functions above."""
 
-    kind: ClassVar[PlantKind]
+    kernel_type: ClassVar[type]
     name: ClassVar[str]
     y_name: ClassVar[str]
     params: BaseModel
@@ -288,11 +226,10 @@ class Plant:
     @property
     def kernel(self) -> PlantKernel:
         """The plant for the compiled core."""
-        rig = self.params.kernel() if isinstance(self.params, IntecoParams) else _RIG_DEFAULT
-        car = (self.params.kernel() if isinstance(self.params, QuarterCarParams)
-               else _CAR_DEFAULT)
         lo, hi = self.command_range
-        return PlantKernel(int(self.kind), rig, car, self.actuator.kernel(), lo, hi)
+        prm: Any = self.params
+        return self.kernel_type(prm.kernel(), self.actuator.kernel(),  # type: ignore[no-any-return]
+                                lo, hi)
 
     @property
     def r_wheel(self) -> float:
@@ -311,6 +248,13 @@ class Plant:
     def nominal_model(self) -> dict[str, float]:
         """The nominal quarter-car model (J, r, m, Fz) a model-based controller is told."""
         raise NotImplementedError
+
+    def estimator_model(self) -> dict[str, float]:
+        """What the slip-peak estimator is told: the nominal model and the wheel's friction.
+
+        ``d`` [N m s] is the braked wheel's viscous friction (the rig's d1, the car's d).
+        """
+        return self.nominal_model() | {"d": 0.0}
 
     def initial_state(self, speed: float, slip: float = 0.0) -> Array:
         """State with vehicle speed ``speed`` [m/s] and braking slip ``slip``."""
@@ -396,7 +340,7 @@ class IntecoRig(Plant):
         brake.
     """
 
-    kind = PlantKind.RIG
+    kernel_type = RigPlantKernel
     name = "inteco"
     y_name = "omega_road"
     params: IntecoParams
@@ -426,6 +370,9 @@ class IntecoRig(Plant):
         q = self.params
         return {"J": q.J1, "r": q.r1, "m": q.J2 / q.r2**2, "Fz": q.lever_load}
 
+    def estimator_model(self) -> dict[str, float]:  # noqa: D102
+        return self.nominal_model() | {"d": float(self.params.d1)}
+
 
 class QuarterCar(Plant):
     """The quarter-car braking model (see :mod:`abslab.plants.quarter_car`).
@@ -441,7 +388,7 @@ class QuarterCar(Plant):
         for the ideal input).
     """
 
-    kind = PlantKind.QUARTER_CAR
+    kernel_type = CarPlantKernel
     name = "quarter_car"
     y_name = "v"
     params: QuarterCarParams
@@ -463,3 +410,21 @@ class QuarterCar(Plant):
     def nominal_model(self) -> dict[str, float]:  # noqa: D102
         c = self.params
         return {"J": c.J, "r": c.r, "m": c.m, "Fz": c.m * c.kernel().g}
+
+    def estimator_model(self) -> dict[str, float]:  # noqa: D102
+        return self.nominal_model() | {"d": float(self.params.d)}
+
+
+register_plant(PlantEntry(
+    "inteco", IntecoParams, dict(PARAMETER_SETS), "manual",
+    build=lambda prm, act, lim: IntecoRig(prm, actuator=act, torque_limit=lim),
+    actuators=("torque", "pwm", "hydraulic"), default_actuator="torque",
+    standard_plant={"kind": "inteco", "params": "simulink", "actuator": "torque",
+                    "torque_limit": 300.0},
+    description="the Inteco two-wheel ABS laboratory rig (the paper's plant)"))
+register_plant(PlantEntry(
+    "quarter_car", QuarterCarParams, dict(QUARTER_CAR_SETS), "passenger-car",
+    build=lambda prm, act, lim: QuarterCar(prm, actuator=act, torque_limit=lim),
+    actuators=("torque", "hydraulic"), default_actuator="hydraulic",
+    standard_plant={"kind": "quarter_car", "actuator": "hydraulic"},
+    description="one wheel carrying a quarter of a passenger car"))

@@ -36,6 +36,8 @@ from pydantic import Field
 from abslab._jit import jit_inline
 from abslab.friction import CurveKernel, mu_scalar
 from abslab.params import ParamModel, kernel_struct, named_set
+from abslab.plants.actuators import ActuatorKernel
+from abslab.plants.kernel import PlantFunctions, register_plant_kernel
 
 _V_EPS = 1e-9  # m/s; below this both rims count as stopped and the slip is defined as 0
 
@@ -178,3 +180,54 @@ def rig_deriv(rig: RigKernel, w1: float, w2: float, m1: float, ft: float,
     else:
         dw2 = 0.0
     return dw1, dw2, rig.r2 * max(w2, 0.0)
+
+
+@jit_inline
+def rig_car_speed(rig: RigKernel, y: float) -> float:
+    """The road-wheel rim speed r2 ω2 [m/s]: the rig's "vehicle" speed."""
+    return float(rig.r2 * y)
+
+
+@jit_inline
+def rig_wheel_radius(rig: RigKernel) -> float:
+    """The braked (upper) wheel's radius r1 [m]."""
+    return rig.r1
+
+
+@jit_inline
+def rig_inv_mass(rig: RigKernel) -> float:
+    """r1²/J1 + r2²/J2: both wheels take part in the slip dynamics."""
+    return rig.r1 * rig.r1 / rig.J1 + rig.r2 * rig.r2 / rig.J2
+
+
+@jit_inline
+def rig_kinetic_energy(rig: RigKernel, w1: float, w2: float) -> float:
+    """Kinetic energy [J] of both wheels."""
+    return 0.5 * (rig.J1 * w1 * w1 + rig.J2 * w2 * w2)
+
+
+@jit_inline
+def rig_hold_offset(rig: RigKernel) -> float:
+    """The upper wheel's static friction M10 [N m], which holds it besides the brake."""
+    return rig.M10
+
+
+@jit_inline
+def rig_sensed_speed(rig: RigKernel, w2_measured: float, w2_true: float) -> float:
+    """The rig's "vehicle" speed comes from the road wheel's encoder: r2 times its reading."""
+    return float(rig.r2 * w2_measured)
+
+
+class RigPlantKernel(NamedTuple):
+    """The rig as the compiled core takes it (see :class:`abslab.plants.kernel.PlantKernel`)."""
+
+    params: RigKernel
+    actuator: ActuatorKernel
+    u_min: float
+    u_max: float
+
+
+register_plant_kernel(RigPlantKernel, PlantFunctions(
+    forces=rig_forces, deriv=rig_deriv, car_speed=rig_car_speed,
+    wheel_radius=rig_wheel_radius, inv_mass=rig_inv_mass, kinetic_energy=rig_kinetic_energy,
+    hold_offset=rig_hold_offset, sensed_vehicle_speed=rig_sensed_speed))

@@ -27,7 +27,9 @@ from pydantic import Field
 from abslab._jit import jit_inline
 from abslab.friction import CurveKernel, mu_scalar
 from abslab.params import ParamModel, kernel_struct, named_set
+from abslab.plants.actuators import ActuatorKernel
 from abslab.plants.inteco import slip_and_sign
+from abslab.plants.kernel import PlantFunctions, register_plant_kernel
 
 G = 9.81
 
@@ -97,3 +99,54 @@ def qc_deriv(car: CarKernel, w: float, v: float, torque: float, fx: float,
     dv = -(fx + car.k_aero * vp * vp + car.C_rr * car.m * car.g) / car.m if v > 0.0 else 0.0
     dw = 0.0 if stuck else (car.r * fx - torque - car.d * max(w, 0.0)) / car.J
     return dw, dv, vp
+
+
+@jit_inline
+def qc_car_speed(car: CarKernel, v: float) -> float:
+    """The vehicle speed [m/s] is the state itself."""
+    return v
+
+
+@jit_inline
+def qc_wheel_radius(car: CarKernel) -> float:
+    """The rolling radius r [m]."""
+    return car.r
+
+
+@jit_inline
+def qc_inv_mass(car: CarKernel) -> float:
+    """r²/J + 1/m: the wheel and the quarter mass."""
+    return car.r * car.r / car.J + 1.0 / car.m
+
+
+@jit_inline
+def qc_kinetic_energy(car: CarKernel, w: float, v: float) -> float:
+    """Kinetic energy [J] of the wheel and the quarter mass."""
+    return 0.5 * (car.J * w * w + car.m * v * v)
+
+
+@jit_inline
+def qc_hold_offset(car: CarKernel) -> float:
+    """Nothing but the brake holds the wheel (its bearing friction is viscous)."""
+    return 0.0
+
+
+@jit_inline
+def qc_sensed_speed(car: CarKernel, v_measured: float, v_true: float) -> float:
+    """The car's vehicle speed comes from a speed sensor (true speed; noise added after)."""
+    return v_true
+
+
+class CarPlantKernel(NamedTuple):
+    """The quarter car as the compiled core takes it (see ``plants.kernel.PlantKernel``)."""
+
+    params: CarKernel
+    actuator: ActuatorKernel
+    u_min: float
+    u_max: float
+
+
+register_plant_kernel(CarPlantKernel, PlantFunctions(
+    forces=qc_forces, deriv=qc_deriv, car_speed=qc_car_speed, wheel_radius=qc_wheel_radius,
+    inv_mass=qc_inv_mass, kinetic_energy=qc_kinetic_energy, hold_offset=qc_hold_offset,
+    sensed_vehicle_speed=qc_sensed_speed))
