@@ -192,3 +192,29 @@ def test_every_module_is_in_the_layer_table_and_imports_only_what_it_may():
             if d not in allowed[n]:
                 bad.append(f"{mod} (layer {n}) imports {dep} (layer {d})")
     assert bad == []
+
+
+MAX_ARGS = 8
+
+
+def test_no_compiled_function_takes_more_than_eight_arguments():
+    # plant, road, timing and sensors travel as one World struct (abslab.simulate.World)
+    import importlib
+    import inspect
+
+    from numba.core.registry import CPUDispatcher
+
+    too_many, seen = [], set()
+    for path in SRC.rglob("*.py"):
+        name = _module_name(path)
+        mod = importlib.import_module(name)
+        for attr, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                seen.add(f"{name}.{attr}")
+                n = len(inspect.signature(obj.py_func).parameters)
+                if n > MAX_ARGS:
+                    too_many.append(f"{name}.{attr}: {n}")
+    assert too_many == []
+    # the check sees the compiled functions: the loop and the per-sample kernels are there
+    assert {"abslab.simulate.run_loop", "abslab.simulate.sample_finish",
+            "abslab.stepping.finish_and_begin", "abslab.plants.core.plant_advance"} <= seen

@@ -197,10 +197,22 @@ def trace_row(trace: Trace, k: int) -> int:
     return k % trace.plant.shape[0] if trace.record else 0
 
 
+class World(NamedTuple):
+    """What a run happens in, as one struct: the plant, the road, the timing and the sensors.
+
+    Every per-sample function takes it first, so that none takes more than eight arguments.
+    """
+
+    plant: PlantKernel
+    road: RoadKernel
+    timing: Timing
+    sensors: SensorKernel
+
+
 @jit_inline
-def sample_start(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array,
-                 k: int) -> tuple[int, int]:
+def sample_start(world: World, x: Array, k: int) -> tuple[int, int]:
     """Before sample ``k``: (``_RUNNING`` or the :class:`RunStatus` that ends the run, segment)."""
+    plant, road, timing = world.plant, world.road, world.timing
     for i in range(x.size):
         if not math.isfinite(x[i]):
             return _BAD_STATE, 0
@@ -213,9 +225,10 @@ def sample_start(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array,
 
 
 @jit_inline
-def observe(plant: PlantKernel, road: RoadKernel, sensors: SensorKernel, buf: SensorBuffers,
-            timing: Timing, x: Array, k: int, seg: int, trace: Trace) -> Measurement:
+def observe(world: World, buf: SensorBuffers, x: Array, k: int, seg: int,
+            trace: Trace) -> Measurement:
     """The controller's view at sample ``k`` (also recorded in the trace)."""
+    plant, road, timing, sensors = world.plant, world.road, world.timing, world.sensors
     w_m, v_m = sense(plant, sensors, buf, k, x, timing.Ts)
     lam_m, _ = slip_and_sign(v_m, wheel_radius(plant) * w_m)
     row = trace_row(trace, k)
@@ -241,8 +254,7 @@ def measurement_ok(m: Measurement) -> bool:
 
 
 @kernel
-def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array, k: int,
-                  seg: int, u: float, trace: Trace) -> int:
+def sample_finish(world: World, x: Array, k: int, seg: int, u: float, trace: Trace) -> int:
     """Apply command ``u`` at sample ``k``: record, accumulate, advance ``x`` over one sample.
 
     The sample is integrated by :func:`~abslab.plants.core.stable_substeps` RK4 steps (more
@@ -252,6 +264,7 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or ``WHEEL_REVERSED``
     for a sign change within one RK4 step (see :class:`~abslab.plants.core.Advance`).
     """
+    plant, road, timing = world.plant, world.road, world.timing
     if not math.isfinite(u):
         return _BAD_COMMAND
     ua = min(max(u, plant.u_min), plant.u_max)
@@ -300,29 +313,29 @@ def sample_finish(plant: PlantKernel, road: RoadKernel, timing: Timing, x: Array
     return _RUNNING
 
 
-def _run_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
-             buf: SensorBuffers, spec: Any, x: Array, trace: Trace,
-             k0: int) -> tuple[int, int]:
+def _run_loop(world: World, buf: SensorBuffers, spec: Any, x: Array, trace: Trace,
+              k0: int) -> tuple[int, int]:
     """The run from sample ``k0``, compiled.  Returns (samples done, :class:`RunStatus`).
 
     ``x`` is advanced in place; ``trace`` gets the signals and the metrics.  Returns
     ``_PAUSED`` at the end of a block (see :class:`Timing`); called again with ``k0`` = the
     samples done, it goes on.
     """
-    ctx = StepContext(timing.Ts, plant.u_min, plant.u_max)
+    timing = world.timing
+    ctx = StepContext(timing.Ts, world.plant.u_min, world.plant.u_max)
     k = k0
     while True:
         if timing.block > 0 and k != k0 and k % timing.block == 0:
             return k, _PAUSED
-        status, seg = sample_start(plant, road, timing, x, k)
+        status, seg = sample_start(world, x, k)
         if status != _RUNNING:
             break
-        m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+        m = observe(world, buf, x, k, seg, trace)
         if not measurement_ok(m):
             status = _BAD_MEASUREMENT
             break
         u = controller_step(spec, m, ctx, trace.ctrl, trace_row(trace, k))
-        status = sample_finish(plant, road, timing, x, k, seg, u, trace)
+        status = sample_finish(world, x, k, seg, u, trace)
         if status != _RUNNING:
             if KEEPS_SAMPLE[status]:  # implausible: the sample that got there is kept
                 k += 1
@@ -348,8 +361,7 @@ def uncached_loop_functions() -> tuple[Any, Any, Any, Any]:
             uncached(observe), finish)
 
 
-def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
-                 buf: SensorBuffers, controller: Controller, x: Array,
+def _python_loop(world: World, buf: SensorBuffers, controller: Controller, x: Array,
                  trace: Trace, k0: int) -> tuple[int, int, str]:
     """:func:`run_loop` with the controller stepped from Python.
 
@@ -359,15 +371,17 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
     """
     k = k0
     ncols = len(getattr(controller, "signal_names", ()))
-    start, observe_, finish = ((sample_start, observe, sample_finish) if is_builtin_plant(plant)
+    timing = world.timing
+    start, observe_, finish = ((sample_start, observe, sample_finish)
+                               if is_builtin_plant(world.plant)
                                else uncached_loop_functions()[1:])
     while True:
         if timing.block > 0 and k != k0 and k % timing.block == 0:
             return k, _PAUSED, ""
-        status, seg = start(plant, road, timing, x, k)
+        status, seg = start(world, x, k)
         if status != _RUNNING:
             return k, status, ""
-        m = observe_(plant, road, sensors, buf, timing, x, k, seg, trace)
+        m = observe_(world, buf, x, k, seg, trace)
         if not measurement_ok(m):
             return k, _BAD_MEASUREMENT, ""
         try:
@@ -381,7 +395,7 @@ def _python_loop(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
             return k, int(RunStatus.BAD_COMMAND_TYPE), (
                 f"{type(controller).__name__}.step returned {short_repr(raw)} "
                 f"({type(raw).__name__})")
-        status = finish(plant, road, timing, x, k, seg, u, trace)
+        status = finish(world, x, k, seg, u, trace)
         if status != _RUNNING:
             return (k + 1 if KEEPS_SAMPLE[status] else k), status, ""
         k += 1
@@ -479,6 +493,7 @@ def simulate(
             and not _step_overridden(controller) else None)
     plant_k, road_k = plant.kernel, road.kernel()
     sens_k = sensor_model.kernel(estimator_nominal(plant))
+    world = World(plant_k, road_k, timing, sens_k)
     plant_functions(type(plant_k))  # a plant kernel nobody registered fails here, by name
     own_plant = is_builtin_plant(plant_k)
     loop = ((run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached)
@@ -487,9 +502,9 @@ def simulate(
     k, detail = 0, ""
     while True:
         if spec is not None:
-            k, code = loop(plant_k, road_k, timing, sens_k, buf, spec, x, out, k)
+            k, code = loop(world, buf, spec, x, out, k)
         else:
-            k, code, detail = _python_loop(plant_k, road_k, timing, sens_k, buf, controller, x,
+            k, code, detail = _python_loop(world, buf, controller, x,
                                            out, k)
         if code != _PAUSED:
             break

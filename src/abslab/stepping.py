@@ -21,10 +21,9 @@ from abslab._jit import kernel, uncached
 from abslab.config import Scenario
 from abslab.kinds import RunStatus
 from abslab.plants.core import Plant
-from abslab.plants.kernel import PlantKernel, is_builtin_plant, plant_functions
-from abslab.roads import RoadKernel
+from abslab.plants.kernel import is_builtin_plant, plant_functions
 from abslab.scenarios import build_plant, build_road, build_sensors
-from abslab.sensors import SensorBuffers, SensorKernel
+from abslab.sensors import SensorBuffers
 from abslab.simulate import (
     BLOCK,
     PLANT_SIGNALS,
@@ -32,6 +31,7 @@ from abslab.simulate import (
     PlantSignal,
     Timing,
     Trace,
+    World,
     accumulated_metrics,
     estimator_nominal,
     measurement_ok,
@@ -62,17 +62,17 @@ _BAD_COMMAND = int(RunStatus.BAD_COMMAND)
 
 
 @kernel
-def begin_sample(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: SensorKernel,
-                 buf: SensorBuffers, x: Array, k: int, trace: Trace, obs: Array) -> int:
+def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, trace: Trace,
+                 obs: Array) -> int:
     """Start sample ``k``: its status (``RUNNING`` or how the run ended) and the measurement.
 
     The measurement is written into ``obs`` (:data:`OBSERVATION`), then the road segment,
     the estimator's μ̂ and λ̂* (:data:`_SEG`, :data:`_MU_HAT`, :data:`_PEAK_HAT`).
     """
-    status, seg = sample_start(plant, road, timing, x, k)
+    status, seg = sample_start(world, x, k)
     if status != RUNNING:
         return status
-    m = observe(plant, road, sensors, buf, timing, x, k, seg, trace)
+    m = observe(world, buf, x, k, seg, trace)
     if not measurement_ok(m):
         return _BAD_MEASUREMENT
     obs[0], obs[1], obs[2], obs[3], obs[4] = (m.wheel_speed, m.vehicle_speed, m.slip,
@@ -83,17 +83,16 @@ def begin_sample(plant: PlantKernel, road: RoadKernel, timing: Timing, sensors: 
 
 
 @kernel
-def finish_and_begin(plant: PlantKernel, road: RoadKernel, timing: Timing,
-                     sensors: SensorKernel, buf: SensorBuffers, x: Array, k: int, seg: int,
-                     u: float, trace: Trace, obs: Array) -> int:
+def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, seg: int, u: float,
+                     trace: Trace, obs: Array) -> int:
     """Apply ``u`` to sample ``k`` (on segment ``seg``), then begin sample ``k + 1``.
 
     One call instead of two; the next measurement goes into ``obs``.
     """
-    status = sample_finish(plant, road, timing, x, k, seg, u, trace)
+    status = sample_finish(world, x, k, seg, u, trace)
     if status != RUNNING:
         return status
-    return begin_sample(plant, road, timing, sensors, buf, x, k + 1, trace, obs)
+    return begin_sample(world, buf, x, k + 1, trace, obs)
 
 
 def _kernels_for(plant: Any) -> tuple[Any, Any, Any]:
@@ -153,8 +152,8 @@ class Stepper:
         self.block = min(n_max, BLOCK)
         self._redraw = self.sensor_model.noisy and n_max > self.block
         self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
-        self._kernels = (self.plant.kernel, road.kernel(), self.timing,
-                         self.sensor_model.kernel(estimator_nominal(self.plant)))
+        self._world = World(self.plant.kernel, road.kernel(), self.timing,
+                            self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
         # two measurement vectors, swapped each step: ``obs`` is the next sample's, ``given``
@@ -192,17 +191,15 @@ class Stepper:
         self.trace.plant[:] = 0.0
         self.k = 0
         self.status = None
-        plant, road, timing, sensors = self._kernels
+        world = self._world
         if self._fast is None:  # resolved once, on scratch copies (the types are what count)
             x, obs = self.x.copy(), self.obs.copy()
             trace = new_trace(False, 1, 0, len(self.road_names))
             buf = self.sensor_model.buffers(1, np.random.default_rng(0))
-            begin, both, self._finish = _kernels_for(plant)
-            self._fast = (
-                _entry(begin, (plant, road, timing, sensors, buf, x, 0, trace, obs)),
-                _entry(both, (plant, road, timing, sensors, buf, x, 0, 0, 0.0, trace, obs)))
-        code = self._fast[0](plant, road, timing, sensors, self.buf, self.x, 0, self.trace,
-                             self.obs)
+            begin, both, self._finish = _kernels_for(world.plant)
+            self._fast = (_entry(begin, (world, buf, x, 0, trace, obs)),
+                          _entry(both, (world, buf, x, 0, 0, 0.0, trace, obs)))
+        code = self._fast[0](world, self.buf, self.x, 0, self.trace, self.obs)
         if code != RUNNING:
             self.status = RunStatus(code)
         self.given[:] = self.obs
@@ -216,19 +213,17 @@ class Stepper:
                                f"the run has ended ({self.status.name.lower()}): "  # type: ignore[union-attr]
                                "call reset()")
         k = self.k
-        plant, road, timing, sensors = self._kernels
+        world = self._world
         given, nxt = self.obs, self.given
         self.obs, self.given = nxt, given
         seg = int(given[_SEG])
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
-            code = self._finish(plant, road, timing, self.x, k, seg, float(u), self.trace)
+            code = self._finish(world, self.x, k, seg, float(u), self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
-                code = fast[0](plant, road, timing, sensors, self.buf, self.x, k + 1,
-                               self.trace, nxt)
+                code = fast[0](world, self.buf, self.x, k + 1, self.trace, nxt)
         else:
-            code = fast[1](plant, road, timing, sensors, self.buf, self.x, k, seg, float(u),
-                           self.trace, nxt)
+            code = fast[1](world, self.buf, self.x, k, seg, float(u), self.trace, nxt)
         if code != RUNNING:  # no next sample: its measurement is the last one
             nxt[:] = given
         # the sample was done unless its command was refused (the codes that end a run in
