@@ -109,3 +109,17 @@ def test_road_profile_by_time_and_distance():
 def test_road_profile_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         RoadProfile(**kwargs)
+
+
+def test_an_unknown_curve_kind_gives_nan_not_another_curve():
+    # the compiled μ(λ) has no default branch: a kind nobody defined fails the run
+    # (non-finite state) instead of being evaluated as the magic formula
+    import math
+
+    from abslab.friction import dmu_scalar, mu_scalar
+    from abslab.kinds import CurveKind
+
+    cp = (10.0, 1.9, 1.0, 0.97, 0.0, 0.0)
+    unknown = max(CurveKind) + 1
+    assert math.isnan(mu_scalar(unknown, cp, 0.1)) and math.isnan(dmu_scalar(unknown, cp, 0.1))
+    assert math.isfinite(mu_scalar(int(CurveKind.MAGIC), cp, 0.1))

@@ -425,7 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "needs abslab[fmi]). See docs/export-*.md.")
     s.add_argument("source", help="built-in scenario, scenario .toml, or a folder written by "
                                   "'abslab simulate'")
-    s.add_argument("--format", required=True, choices=["fll", "fis", "c", "fmu"])
+    from abslab.export import EXPORTERS
+
+    s.add_argument("--format", required=True, choices=list(EXPORTERS),
+                   help="; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values()))
     s.add_argument("--out", help="output directory (default exports/SOURCE)")
     s.set_defaults(func=cmd_export)
 

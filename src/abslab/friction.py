@@ -95,9 +95,11 @@ def mu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
     if kind == CurveKind.BURCKHARDT:
         c1, c2, c3, _, _, _ = cp  # BURCKHARDT_FIELDS
         return float(c1 * (1.0 - math.exp(-c2 * lam)) - c3 * lam)
-    b, c, d, e, _, _ = cp  # MAGIC_FIELDS
-    z = b * lam
-    return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))
+    if kind == CurveKind.MAGIC:
+        b, c, d, e, _, _ = cp  # MAGIC_FIELDS
+        z = b * lam
+        return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))
+    return math.nan  # no such curve kind: the run fails (non-finite), never as another curve
 
 
 @jit_inline
@@ -114,11 +116,13 @@ def dmu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
     if kind == CurveKind.BURCKHARDT:
         c1, c2, c3, _, _, _ = cp  # BURCKHARDT_FIELDS
         return float(c1 * c2 * math.exp(-c2 * lam) - c3)
-    b, c, d, e, _, _ = cp  # MAGIC_FIELDS
-    z = b * lam
-    phi = z - e * (z - math.atan(z))
-    dphi = b * (1.0 - e + e / (1.0 + z * z))
-    return float(d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi)
+    if kind == CurveKind.MAGIC:
+        b, c, d, e, _, _ = cp  # MAGIC_FIELDS
+        z = b * lam
+        phi = z - e * (z - math.atan(z))
+        dphi = b * (1.0 - e + e / (1.0 + z * z))
+        return float(d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi)
+    return math.nan
 
 
 @jit

@@ -16,6 +16,8 @@ network, so a FIS designed elsewhere can be the initial network of a scenario.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,8 +33,42 @@ from abslab.fuzzy_files import (
     to_fll,
 )
 
-#: The formats of :func:`export`.
-FORMATS = ("fll", "fis", "c", "fmu")
+
+@dataclass(frozen=True)
+class Exporter:
+    """One export format: its name, what it needs, and how it writes.
+
+    Attributes
+    ----------
+    name
+        The ``--format`` value.
+    description
+        One line for ``abslab export --help`` and the docs.
+    needs_network
+        Whether it exports the neuro-fuzzy network only (FLL, FIS) rather than the whole
+        slip-control scheme.
+    write
+        ``write(source, out) -> files``.
+    extra
+        The optional dependency it needs (``"fmi"``), if any.
+    """
+
+    name: str
+    description: str
+    needs_network: bool
+    write: Callable[[ControllerSource, Path], list[Path]]
+    extra: str | None = None
+
+
+EXPORTERS: dict[str, Exporter] = {}
+
+
+def register_exporter(exporter: Exporter) -> Exporter:
+    """Add an export format (once per name); :func:`export` and the CLI read the registry."""
+    if exporter.name in EXPORTERS:
+        raise ValueError(f"export format {exporter.name!r} is registered already")
+    EXPORTERS[exporter.name] = exporter
+    return exporter
 
 
 def fuzzy_network(src: ControllerSource, fmt: str) -> FuzzyNetwork:
@@ -43,28 +79,61 @@ def fuzzy_network(src: ControllerSource, fmt: str) -> FuzzyNetwork:
                         name=c_identifier(src.name), output_bound=law.B_f)
 
 
-def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
-           out: str | Path) -> list[Path]:
-    """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files."""
-    if fmt not in FORMATS:
-        raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(FORMATS)}")
-    src = source if isinstance(source, ControllerSource) else load_source(source)
-    from abslab.result import atomic_write, prepare_output_dir
+def _fuzzy_writer(fmt: str) -> Callable[[ControllerSource, Path], list[Path]]:
+    def write(src: ControllerSource, out: Path) -> list[Path]:
+        from abslab.result import atomic_write, prepare_output_dir
 
-    if fmt in ("fll", "fis"):
         net = fuzzy_network(src, fmt)
         d = prepare_output_dir(out)
         path = d / f"{c_identifier(src.name)}.{fmt}"
         text = to_fll(net) if fmt == "fll" else to_fis(net)
         atomic_write(path, lambda tmp: tmp.write_text(text))
         return [path]
-    if fmt == "c":
-        return write_c(src, Path(out))
+    return write
+
+
+def _write_fmus(src: ControllerSource, out: Path) -> list[Path]:
     from abslab.export.fmu import write_fmus
 
-    return write_fmus(src, Path(out))
+    return write_fmus(src, out)
 
 
-__all__ = ["FORMATS", "ControllerSource", "FuzzyNetwork", "export", "from_fis", "from_fll",
-           "fuzzy_network", "generate", "import_network", "load_source", "to_fis", "to_fll",
-           "write_c"]
+register_exporter(Exporter("fll", "the TS network as a fuzzylite engine", True,
+                           _fuzzy_writer("fll")))
+register_exporter(Exporter("fis", "the TS network as a MATLAB Fuzzy Logic Toolbox FIS file",
+                           True, _fuzzy_writer("fis")))
+register_exporter(Exporter("c", "the whole slip-control scheme as C99 (learning and frozen)",
+                           False, write_c))
+register_exporter(Exporter("fmu", "FMI 2.0 co-simulation units of the plant and the "
+                           "controller", False, _write_fmus, extra="fmi"))
+#: The formats of :func:`export` (the registry's at import; :data:`EXPORTERS` is live).
+FORMATS = tuple(EXPORTERS)
+
+
+def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
+           out: str | Path) -> list[Path]:
+    """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files."""
+    if fmt not in EXPORTERS:
+        raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(EXPORTERS)}")
+    src = source if isinstance(source, ControllerSource) else load_source(source)
+    return EXPORTERS[fmt].write(src, Path(out))
+
+
+__all__ = [
+    "EXPORTERS",
+    "FORMATS",
+    "ControllerSource",
+    "Exporter",
+    "FuzzyNetwork",
+    "export",
+    "from_fis",
+    "from_fll",
+    "fuzzy_network",
+    "generate",
+    "import_network",
+    "load_source",
+    "register_exporter",
+    "to_fis",
+    "to_fll",
+    "write_c",
+]
