@@ -36,14 +36,18 @@ class SlipPI(abslab.Controller):
 
 
 # %% [markdown]
-# The scenario's plant, road and settings, with our controller in place of its own:
+# The scenario's plant, road, sensors, seed and timing, with our controller in place of its
+# own: `kind = "python"` names the class (`module:Class`; here this notebook's own namespace,
+# `__main__`) and its keyword arguments. Hand-wiring `abslab.simulate(plant, road, ...)`
+# works too, but then every setting of the scenario (sensors, seed, sub-steps) must be
+# passed again by hand.
 
 # %%
 sc = abslab.get_scenario("paper")
-plant, road = abslab.scenarios.build_plant(sc), abslab.scenarios.build_road(sc)
+ours = sc.model_dump(mode="json") | {"controller": {
+    "kind": "python", "object": "__main__:SlipPI", "options": {"kp": 60.0, "ki": 2000.0}}}
 runs = {
-    "slip PI (ours)": abslab.simulate(plant, road, SlipPI(kp=60.0, ki=2000.0),
-                                      speed=sc.initial.speed, Ts=sc.sim.Ts, t_max=sc.sim.t_max),
+    "slip PI (ours)": abslab.run_scenario(abslab.scenario_from_dict(ours)),
     "PID alone (paper)": abslab.run_scenario(abslab.get_scenario("paper-pid")),
 }
 for name, r in runs.items():

@@ -275,10 +275,16 @@ def _draw(d: Path, name: str, plot: Callable[..., Any], args: tuple[Any, ...]) -
 
 @contextlib.contextmanager
 def _side_process() -> Iterator[Any]:
-    """A forked worker process beside this one, or None (one core, or no ``fork``)."""
-    import multiprocessing as mp
+    """A forked worker process beside this one, or None.
 
-    if (os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods():
+    None on one core, without ``fork``, or when this process runs other threads (a fork then
+    could copy a lock another thread holds, and the child would hang instead of failing).
+    """
+    import multiprocessing as mp
+    import threading
+
+    if ((os.cpu_count() or 1) < 2 or "fork" not in mp.get_all_start_methods()
+            or threading.active_count() > 1):
         yield None
         return
     from concurrent.futures import ProcessPoolExecutor
