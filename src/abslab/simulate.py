@@ -44,9 +44,10 @@ from abslab.controllers.base import (
 from abslab.errors import ConfigError
 from abslab.estimator import EstimatorSlot, reference_slip
 from abslab.friction import curve_kernel
-from abslab.kinds import ActuatorKind, RunStatus, slots
+from abslab.kinds import RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.params import ParamModel
+from abslab.plants.actuators import actuator_direct
 from abslab.plants.core import Plant, StateSlot, plant_advance
 from abslab.plants.inteco import slip_and_sign
 from abslab.plants.kernel import (
@@ -268,7 +269,7 @@ def sample_finish(world: World, x: Array, k: int, seg: int, u: float, trace: Tra
     if not math.isfinite(u):
         return _BAD_COMMAND
     ua = min(max(u, plant.u_min), plant.u_max)
-    if plant.actuator.kind == ActuatorKind.IDEAL:  # the command is the torque at once
+    if actuator_direct(plant.actuator):  # the command is the torque at once
         x[_X.TORQUE] = ua
     rows = trace.plant
     row = trace_row(trace, k)

@@ -11,65 +11,149 @@ duty in [0, 1] for the rig's DC motor.
   ABS example; the rate limit stands for the valve and pump.
 
 Each actuator is a parameter model (defaults and ranges defined once, in its fields) and gives
-the compiled core an :class:`ActuatorKernel`.
+the compiled core a kernel struct of its own type (:class:`IdealKernel`, :class:`DCMotorKernel`,
+:class:`HydraulicKernel`), whose compiled functions are registered for that type
+(:func:`register_actuator_kernel`) and resolved by numba when it compiles: each actuator gets
+its own specialised loop, and a new actuator is one kernel type, its functions and its model.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
+from numba.core.errors import TypingError
+from numba.extending import overload
 from pydantic import Field
 
 from abslab._jit import jit_inline
 from abslab.kinds import ActuatorKind
-from abslab.params import ParamModel
+from abslab.params import ParamModel, kernel_struct
 
 
-class ActuatorKernel(NamedTuple):
-    """An actuator as the compiled core takes it; only the fields of ``kind`` are used.
+class IdealKernel(NamedTuple):
+    """The ideal torque input: the command, clipped to [0, limit], is the torque at once."""
 
-    Attributes
-    ----------
-    kind
-        An :class:`~abslab.kinds.ActuatorKind` (as int).
-    limit
-        Torque limit [N m] of the ideal and hydraulic actuators (inf: none).
-    time_constant
-        Hydraulic lag τ [s].
-    rate_limit
-        Hydraulic torque-rate limit [N m/s].
-    c31, b1, b2, u0
-        The rig DC motor's bandwidth [1/s], gain [N m], offset [N m] and dead zone [-].
-    """
-
-    kind: int
     limit: float
-    time_constant: float
-    rate_limit: float
+
+
+class DCMotorKernel(NamedTuple):
+    """The rig's DC motor: bandwidth c31 [1/s], gain b1, offset b2 [N m], dead zone u0 [-]."""
+
     c31: float
     b1: float
     b2: float
     u0: float
 
 
-def _kernel(kind: ActuatorKind, **fields: float) -> ActuatorKernel:
-    base = {"limit": math.inf, "time_constant": 1.0, "rate_limit": math.inf, "c31": 0.0,
-            "b1": 0.0, "b2": 0.0, "u0": 0.0}
-    return ActuatorKernel(int(kind), **(base | fields))
+class HydraulicKernel(NamedTuple):
+    """The hydraulic brake: lag τ [s], torque-rate limit [N m/s], torque limit [N m]."""
+
+    limit: float
+    time_constant: float
+    rate_limit: float
+
+
+#: What the compiled core takes as an actuator: one of the registered kernel types.
+ActuatorKernel = Any
+
+
+class ActuatorFunctions(NamedTuple):
+    """The compiled functions an actuator provides (registered for its kernel type).
+
+    Attributes
+    ----------
+    deriv
+        ``(kernel, u, torque) -> dT/dt`` under the held command ``u``.
+    direct
+        Whether the command is the brake torque at once (no actuator state): the loop then
+        sets the torque to the applied command before integrating.
+    """
+
+    deriv: Callable[..., Any]
+    direct: bool
+
+
+_ACTUATORS: dict[type, ActuatorFunctions] = {}
+
+
+def register_actuator_kernel(kernel_type: type, functions: ActuatorFunctions) -> None:
+    """Give an actuator kernel type its compiled functions (once per type)."""
+    if kernel_type in _ACTUATORS:
+        raise ValueError(f"actuator kernel {kernel_type.__name__} is registered already")
+    _ACTUATORS[kernel_type] = functions
+
+
+def actuator_functions(kernel_type: type) -> ActuatorFunctions:
+    """The functions registered for an actuator kernel type; a ``TypeError`` if none are."""
+    fns = _ACTUATORS.get(kernel_type)
+    if fns is None:
+        raise TypeError(f"actuator kernel {kernel_type.__name__}: no compiled actuator "
+                        "functions are registered for it (register_actuator_kernel)")
+    return fns
+
+
+def _typed(act: Any) -> ActuatorFunctions:
+    cls = getattr(act, "instance_class", None)
+    fns = _ACTUATORS.get(cls) if isinstance(cls, type) else None
+    if fns is None:
+        raise TypingError(f"{act}: not a registered actuator kernel (register_actuator_kernel)")
+    return fns
+
+
+def actuator_deriv(act: Any, u: float, torque: float) -> float:
+    """dT/dt of the brake torque under the held command ``u`` (resolved by the kernel's type)."""
+    return float(actuator_functions(type(act)).deriv(act, u, torque))
+
+
+@overload(actuator_deriv, inline="always")
+def _actuator_deriv(act: Any, u: Any, torque: Any) -> Any:
+    f = _typed(act).deriv
+
+    def impl(act: Any, u: Any, torque: Any) -> Any:  # pragma: no cover
+        return f(act, u, torque)
+    return impl
+
+
+def actuator_direct(act: Any) -> bool:
+    """Whether the actuator applies the command as the torque at once."""
+    return actuator_functions(type(act)).direct
+
+
+@overload(actuator_direct, inline="always")
+def _actuator_direct(act: Any) -> Any:
+    direct = _typed(act).direct
+
+    def impl(act: Any) -> Any:  # pragma: no cover
+        return direct
+    return impl
 
 
 @jit_inline
-def actuator_deriv(act: ActuatorKernel, u: float, torque: float) -> float:
-    """dT/dt of the brake torque under the held command ``u``."""
-    if act.kind == ActuatorKind.DC_MOTOR:
-        b = act.b1 * u + act.b2 if u >= act.u0 else 0.0
-        return float(act.c31 * (b - torque))
-    if act.kind == ActuatorKind.HYDRAULIC:
-        target = min(max(u, 0.0), act.limit)
-        rate = act.rate_limit
-        return float(min(max((target - torque) / act.time_constant, -rate), rate))
+def ideal_deriv(act: IdealKernel, u: float, torque: float) -> float:
+    """No actuator state: the torque is set from the command each sample."""
     return 0.0
+
+
+@jit_inline
+def dc_motor_deriv(act: DCMotorKernel, u: float, torque: float) -> float:
+    """T' = c31 (b(u) − T), b(u) = b1 u + b2 for u ≥ u0, else 0."""
+    b = act.b1 * u + act.b2 if u >= act.u0 else 0.0
+    return float(act.c31 * (b - torque))
+
+
+@jit_inline
+def hydraulic_deriv(act: HydraulicKernel, u: float, torque: float) -> float:
+    """T' = clip((clip(u, 0, limit) − T)/τ, −rate, rate)."""
+    target = min(max(u, 0.0), act.limit)
+    rate = act.rate_limit
+    return float(min(max((target - torque) / act.time_constant, -rate), rate))
+
+
+register_actuator_kernel(IdealKernel, ActuatorFunctions(ideal_deriv, direct=True))
+register_actuator_kernel(DCMotorKernel, ActuatorFunctions(dc_motor_deriv, direct=False))
+register_actuator_kernel(HydraulicKernel, ActuatorFunctions(hydraulic_deriv, direct=False))
 
 
 class Actuator(ParamModel):
@@ -78,7 +162,7 @@ class Actuator(ParamModel):
     kind: ClassVar[ActuatorKind]
     error_prefix: ClassVar[str] = "actuator"
 
-    def kernel(self) -> ActuatorKernel:
+    def kernel(self) -> Any:
         """The actuator for the compiled core."""
         raise NotImplementedError
 
@@ -110,9 +194,8 @@ class IdealTorque(Actuator):
 
     __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
 
-    def kernel(self) -> ActuatorKernel:  # noqa: D102
-        return _kernel(ActuatorKind.IDEAL,
-                       limit=math.inf if self.limit is None else float(self.limit))
+    def kernel(self) -> IdealKernel:  # noqa: D102
+        return IdealKernel(math.inf if self.limit is None else float(self.limit))
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
@@ -128,8 +211,8 @@ class RigDCMotor(Actuator):
     b2: float = Field(-6.21, description="brake-actuator offset [N m]")
     u0: float = Field(0.415, ge=0, lt=1, description="brake-actuator dead zone [-]")
 
-    def kernel(self) -> ActuatorKernel:  # noqa: D102
-        return _kernel(ActuatorKind.DC_MOTOR, c31=self.c31, b1=self.b1, b2=self.b2, u0=self.u0)
+    def kernel(self) -> DCMotorKernel:  # noqa: D102
+        return kernel_struct(DCMotorKernel, self)
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
@@ -149,9 +232,8 @@ class Hydraulic(Actuator):
     rate_limit: float = Field(30_000.0, gt=0, description="torque-rate limit [N m/s]")
     limit: float = Field(3000.0, gt=0, description="torque limit [N m]")
 
-    def kernel(self) -> ActuatorKernel:  # noqa: D102
-        return _kernel(ActuatorKind.HYDRAULIC, limit=self.limit,
-                       time_constant=self.time_constant, rate_limit=self.rate_limit)
+    def kernel(self) -> HydraulicKernel:  # noqa: D102
+        return kernel_struct(HydraulicKernel, self)
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102

@@ -118,8 +118,13 @@ def plant_functions(kernel_type: type) -> PlantFunctions:
 
 
 def is_builtin_plant(kernel: Any) -> bool:
-    """Whether a plant kernel's type is abslab's own (its compiled loops may be cached)."""
-    return type(kernel).__module__.startswith("abslab.")
+    """Whether a plant kernel is abslab's own, its actuator and parameters included.
+
+    Only then may the loops compiled for it be cached on disk: a cache index that named a type
+    from outside abslab could not be loaded by a later process without that module.
+    """
+    return all(type(part).__module__.startswith("abslab.")
+               for part in (kernel, kernel.params, kernel.actuator))
 
 
 def _typed(plant: Any) -> PlantFunctions:
