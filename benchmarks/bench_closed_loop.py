@@ -20,8 +20,8 @@ in the same run.  Sections (each can be picked with --only NAME):
 - step:      latency of one Python-level controller.step() call (median, 99th percentile);
 - reproduce: cold (empty compile cache) and warm wall time of `abslab reproduce`;
 - python:    cost per sample of a controller stepped from Python (the compiled PID called
-             from Python, a user's plain-Python PI named as kind = "python") over the
-             compiled loop.
+             from Python, a user's plain-Python PI named as kind = "python") and of the
+             same PI as a jitted step function (JitController) over the compiled loop.
 - memory:    peak RSS of a 10,000-run metrics-only batch.
 """
 
@@ -283,8 +283,10 @@ def bench_python(repeats: int) -> dict[str, Any]:
     """Cost per sample of a controller stepped from Python against the compiled loop.
 
     The quarter car's paper scenario, metrics-only, in one process: the preset PID compiled,
-    the same PID stepped from Python (its compiled step called once per sample), and a
-    user's plain-Python PI named in the scenario (``kind = "python"``).
+    the same PID stepped from Python (its compiled step called once per sample), a user's
+    plain-Python PI named in the scenario (``kind = "python"``), and the same PI as a
+    numba-jitted step function (``JitController``, the middle route; its compile is the
+    warm-up, not timed).
     """
     from abslab.config import scenario_from_dict
     from abslab.scenarios import build_road, run_scenario
@@ -300,9 +302,19 @@ def bench_python(repeats: int) -> dict[str, Any]:
         return simulate(plant, road, build_controller(pid, plant), speed=20.0, Ts=5e-4,
                         t_max=pid.sim.t_max, trace=False, compiled=False)
 
+    from user_slip_pi import slip_pi_jit  # type: ignore[import-not-found]
+
+    from abslab.controllers import JitController
+
+    def jitted() -> Any:
+        ctrl = JitController(slip_pi_jit, params=[3000.0, 60000.0], signal_names=("integral",))
+        return simulate(plant, road, ctrl, speed=20.0, Ts=5e-4, t_max=pid.sim.t_max,
+                        trace=False)
+
     runs = {"pid_compiled": lambda: run_scenario(pid, trace=False),
             "pid_stepped_from_python": stepped,
-            "user_python_pi": lambda: run_scenario(user, trace=False)}
+            "user_python_pi": lambda: run_scenario(user, trace=False),
+            "user_jitted_pi": jitted}
     out: dict[str, Any] = {}
     for name, fn in runs.items():
         n = fn().n_samples  # also the warm-up

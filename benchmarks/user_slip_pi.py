@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
+
 
 class SlipPI:
     """PI on the slip error with a clamped integral (no abslab base class: duck-typed)."""
@@ -29,3 +31,11 @@ class SlipPI:
     def signals(self) -> tuple[float]:
         """The recorded internal signal: the integral."""
         return (self.i,)
+
+
+@numba.njit
+def slip_pi_jit(state: Any, params: Any, m: Any, ctx: Any) -> float:
+    """The same PI as a numba-jitted step over a state array (abslab.JitController)."""
+    e = m.slip_ref - m.slip
+    state[0] = min(max(state[0] + params[1] * e * ctx.Ts, ctx.u_min), ctx.u_max)
+    return params[0] * e + state[0]

@@ -32,6 +32,7 @@ PLUGINS = load_plugins()
 
 from abslab.controllers.bang_bang import BangBang  # noqa: E402
 from abslab.controllers.constant import Constant  # noqa: E402
+from abslab.controllers.jitted import JitController  # noqa: E402
 from abslab.controllers.relay import Relay  # noqa: E402
 from abslab.controllers.scheme import (  # noqa: E402
     PID,
@@ -50,6 +51,7 @@ __all__ = [
     "Constant",
     "Controller",
     "ControllerEntry",
+    "JitController",
     "Measurement",
     "NetworkSpec",
     "NeuroFuzzy",
