@@ -5,9 +5,9 @@ Every plant has the same state layout, named by :data:`StateSlot`:
 on the rig, the vehicle speed [m/s] on the quarter car; brake torque [N m] (the actuator's
 state); distance [m]; the angles of the wheel and of y [rad] (for encoder models).  The
 closed loop calls the plant through the generic functions of :mod:`abslab.plants.kernel`,
-which numba resolves by the kernel's type to that plant's own registered functions, and
-dispatches on :class:`~abslab.kinds.ActuatorKind`, so any controller, actuator and sensor
-runs on any plant unchanged.
+which numba resolves by the kernel's type to that plant's own registered functions, and the
+actuator's the same way (:mod:`abslab.plants.actuators`), so any controller, actuator and
+sensor runs on any plant unchanged.
 
 To add a plant: one module with its parameter model, kernel structs and the functions of
 :class:`~abslab.plants.kernel.PlantFunctions` (registered for its kernel type), a
