@@ -133,3 +133,20 @@ def test_the_network_plot_reads_the_parameters_from_the_result():
     assert len(fig.axes) >= 6
     with pytest.raises(ValueError, match="no neuro-fuzzy network signals"):
         network_parameters(run_scenario(get_scenario("paper-pid")))
+
+
+def test_reproduce_draws_every_figure_with_or_without_a_side_process(tmp_path, monkeypatch):
+    # a process with other threads (this one, or a caller's) never forks: all figures are
+    # drawn in-process; a quiet one draws half in a forked process; both give every file
+    import threading
+
+    from abslab import reproduce as rep
+
+    calls = []
+    monkeypatch.setattr(rep, "_draw", lambda d, name, plot, args: (
+        calls.append(name), (d / name).write_bytes(b"png")))
+    figures = [(f"f{i}.png", None, ()) for i in range(5)]
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    rep._draw_figures(tmp_path, figures)
+    assert sorted(calls) == [f"f{i}.png" for i in range(5)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(calls)

@@ -309,11 +309,14 @@ def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[An
     more cores and ``fork`` (Linux) a second process draws half of them meanwhile.  Where
     that is not possible, or the child fails, every figure is drawn here.
     """
-    split = len(figures) // 2
     with _side_process() as pool:
-        later = ([pool.submit(_draw, d, *f) for f in figures[split:]] if pool is not None
-                 else [])
-        for f in figures[:split] if pool is not None else figures:
+        if pool is None:
+            for f in figures:
+                _draw(d, *f)
+            return
+        split = len(figures) // 2
+        later = [pool.submit(_draw, d, *f) for f in figures[split:]]
+        for f in figures[:split]:
             _draw(d, *f)
         for f, fut in zip(figures[split:], later, strict=True):
             try:
