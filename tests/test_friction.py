@@ -123,3 +123,33 @@ def test_an_unknown_curve_kind_gives_nan_not_another_curve():
     unknown = max(CurveKind) + 1
     assert math.isnan(mu_scalar(unknown, cp, 0.1)) and math.isnan(dmu_scalar(unknown, cp, 0.1))
     assert math.isfinite(mu_scalar(int(CurveKind.MAGIC), cp, 0.1))
+
+
+# independent formulas, written from each curve's documented equation (NumPy, not abslab's)
+_FORMULAS = {
+    "RigCurve": lambda c, lam: (c.w4 * lam**c.p / (c.a + lam**c.p) + c.w3 * lam**3
+                                + c.w2 * lam**2 + c.w1 * lam),
+    "Burckhardt": lambda c, lam: c.c1 * (1 - np.exp(-c.c2 * lam)) - c.c3 * lam,
+    "MagicFormula": lambda c, lam: c.D * np.sin(c.C * np.arctan(
+        c.B * lam - c.E * (c.B * lam - np.arctan(c.B * lam)))),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SURFACES))
+def test_every_curve_kind_through_the_compiled_path_matches_its_formula(name):
+    from abslab.kinds import CurveKind
+    from abslab.plants import QuarterCar
+
+    curve = SURFACES[name].curve
+    assert {type(s.curve).__name__ for s in SURFACES.values()} == set(_FORMULAS)
+    assert len({s.curve.kind for s in SURFACES.values()}) == len(CurveKind)
+    lam = np.linspace(0.0, 1.0, 201)
+    exact = _FORMULAS[type(curve).__name__](curve, lam)
+    assert np.allclose(curve.mu(lam), exact, rtol=1e-12, atol=1e-14)
+    # and inside the plant's compiled forces, the path the loop takes
+    qc = QuarterCar()
+    for lam0 in (0.05, 0.2, 0.7):
+        x = qc.initial_state(20.0, lam0)
+        _, mu, _, _ = qc.forces(x, curve)
+        assert mu == pytest.approx(float(_FORMULAS[type(curve).__name__](curve, lam0)),
+                                   rel=1e-9)
