@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import types
 from collections.abc import Callable
-from typing import Any, TypeVar, cast
+from typing import Any, Generic, TypeVar, cast
 
 import numba
 
@@ -78,3 +78,45 @@ def uncached(dispatcher: Any, **calls: Any) -> Any:
                                                                f.__doc__)
         _UNCACHED[key] = kernel(clone, cache=False)
     return _UNCACHED[key]
+
+
+V = TypeVar("V")
+
+
+class TypeRegistry(Generic[V]):
+    """What compiled code dispatches on by a struct's type: entries keyed by ``NamedTuple`` type.
+
+    Plants and actuators register their compiled functions for their kernel types here, and
+    the overloads that resolve them at compile time (:meth:`typed`) and the uncompiled path
+    (:meth:`get`) look them up the same way, so a type nobody registered is refused by name.
+    """
+
+    def __init__(self, what: str, functions: str, register_name: str) -> None:
+        self.what, self.functions, self.register_name = what, functions, register_name
+        self.entries: dict[type, V] = {}
+
+    def register(self, kernel_type: type, value: V) -> None:
+        """Add the entry of ``kernel_type`` (once per type)."""
+        if kernel_type in self.entries:
+            raise ValueError(f"{self.what} {kernel_type.__name__} is registered already")
+        self.entries[kernel_type] = value
+
+    def get(self, kernel_type: type) -> V:
+        """The entry of ``kernel_type``; a ``TypeError`` naming it and the known ones if none."""
+        value = self.entries.get(kernel_type)
+        if value is None:
+            known = ", ".join(k.__name__ for k in self.entries)
+            raise TypeError(f"{self.what} {kernel_type.__name__}: no {self.functions} are "
+                            f"registered for it ({self.register_name}); known: {known}")
+        return value
+
+    def typed(self, numba_type: Any) -> V:
+        """The entry of the type numba compiles for (a ``TypingError`` if none)."""
+        from numba.core.errors import TypingError
+
+        cls = getattr(numba_type, "instance_class", None)
+        value = self.entries.get(cls) if isinstance(cls, type) else None
+        if value is None:
+            raise TypingError(f"{numba_type}: not a registered {self.what} "
+                              f"({self.register_name})")
+        return value

@@ -23,11 +23,10 @@ import math
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
-from numba.core.errors import TypingError
 from numba.extending import overload
 from pydantic import Field
 
-from abslab._jit import jit_inline
+from abslab._jit import TypeRegistry, jit_inline
 from abslab.kinds import ActuatorKind
 from abslab.params import ParamModel, kernel_struct
 
@@ -75,31 +74,21 @@ class ActuatorFunctions(NamedTuple):
     direct: bool
 
 
-_ACTUATORS: dict[type, ActuatorFunctions] = {}
+_ACTUATORS: TypeRegistry[ActuatorFunctions] = TypeRegistry(
+    "actuator kernel", "compiled actuator functions", "register_actuator_kernel")
 
 
 def register_actuator_kernel(kernel_type: type, functions: ActuatorFunctions) -> None:
     """Give an actuator kernel type its compiled functions (once per type)."""
-    if kernel_type in _ACTUATORS:
-        raise ValueError(f"actuator kernel {kernel_type.__name__} is registered already")
-    _ACTUATORS[kernel_type] = functions
+    _ACTUATORS.register(kernel_type, functions)
 
 
 def actuator_functions(kernel_type: type) -> ActuatorFunctions:
     """The functions registered for an actuator kernel type; a ``TypeError`` if none are."""
-    fns = _ACTUATORS.get(kernel_type)
-    if fns is None:
-        raise TypeError(f"actuator kernel {kernel_type.__name__}: no compiled actuator "
-                        "functions are registered for it (register_actuator_kernel)")
-    return fns
+    return _ACTUATORS.get(kernel_type)
 
 
-def _typed(act: Any) -> ActuatorFunctions:
-    cls = getattr(act, "instance_class", None)
-    fns = _ACTUATORS.get(cls) if isinstance(cls, type) else None
-    if fns is None:
-        raise TypingError(f"{act}: not a registered actuator kernel (register_actuator_kernel)")
-    return fns
+_typed = _ACTUATORS.typed
 
 
 def actuator_deriv(act: Any, u: float, torque: float) -> float:

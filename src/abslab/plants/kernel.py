@@ -21,9 +21,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol
 
-from numba.core.errors import TypingError
 from numba.extending import overload
 
+from abslab._jit import TypeRegistry
 from abslab.friction import CurveKernel
 from abslab.plants.actuators import ActuatorKernel
 
@@ -92,29 +92,23 @@ class PlantFunctions(NamedTuple):
     sensed_vehicle_speed: Callable[..., Any]
 
 
-_FUNCTIONS: dict[type, PlantFunctions] = {}
+_FUNCTIONS: TypeRegistry[PlantFunctions] = TypeRegistry(
+    "plant kernel", "compiled plant functions", "register_plant_kernel")
 
 
 def register_plant_kernel(kernel_type: type, functions: PlantFunctions) -> None:
     """Give the plant kernel struct ``kernel_type`` its compiled functions (once per type)."""
-    if kernel_type in _FUNCTIONS:
-        raise ValueError(f"plant kernel {kernel_type.__name__} is registered already")
     missing = [f for f in PlantKernel.__dict__ if not f.startswith("_")
                and f not in getattr(kernel_type, "_fields", ())]
     if missing:
         raise ValueError(f"plant kernel {kernel_type.__name__} lacks the fields {missing} "
                          "(a NamedTuple with params, actuator, u_min, u_max)")
-    _FUNCTIONS[kernel_type] = functions
+    _FUNCTIONS.register(kernel_type, functions)
 
 
 def plant_functions(kernel_type: type) -> PlantFunctions:
     """The functions registered for ``kernel_type``; a ``TypeError`` naming it if none are."""
-    fns = _FUNCTIONS.get(kernel_type)
-    if fns is None:
-        known = ", ".join(k.__name__ for k in _FUNCTIONS)
-        raise TypeError(f"plant kernel {kernel_type.__name__}: no compiled plant functions "
-                        f"are registered for it (register_plant_kernel); known: {known}")
-    return fns
+    return _FUNCTIONS.get(kernel_type)
 
 
 def is_builtin_plant(kernel: Any) -> bool:
@@ -127,12 +121,7 @@ def is_builtin_plant(kernel: Any) -> bool:
                for part in (kernel, kernel.params, kernel.actuator))
 
 
-def _typed(plant: Any) -> PlantFunctions:
-    cls = getattr(plant, "instance_class", None)
-    fns = _FUNCTIONS.get(cls) if isinstance(cls, type) else None
-    if fns is None:
-        raise TypingError(f"{plant}: not a registered plant kernel (register_plant_kernel)")
-    return fns
+_typed = _FUNCTIONS.typed
 
 
 # The generic functions: plain Python (uncompiled runs) and, for numba, an overload that picks
