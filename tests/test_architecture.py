@@ -216,5 +216,6 @@ def test_no_compiled_function_takes_more_than_eight_arguments():
                     too_many.append(f"{name}.{attr}: {n}")
     assert too_many == []
     # the check sees the compiled functions: the loop and the per-sample kernels are there
-    assert {"abslab.simulate.run_loop", "abslab.simulate.sample_finish",
+    assert {"abslab.simulate.run_loop", "abslab.simulate.finish_sample",
+            "abslab.simulate.begin_sample", "abslab.simulate.advance_sample",
             "abslab.stepping.finish_and_begin", "abslab.plants.core.plant_advance"} <= seen

@@ -66,7 +66,7 @@ def uncached(dispatcher: Any, **calls: Any) -> Any:
 
     For types defined outside abslab (a user's plant or controller): a cache index that named
     such a type could not be loaded by a later process without its module.  ``calls``
-    replaces the global functions the copy calls (``sample_finish=...``), so that what it
+    replaces the global functions the copy calls (``finish_sample=...``), so that what it
     calls is uncached too.  Made once per process.
     """
     key = (dispatcher, *sorted((k, id(v)) for k, v in calls.items()))

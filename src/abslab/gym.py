@@ -57,6 +57,7 @@ Array = NDArray[np.float64]
 RewardFn = Callable[[Mapping[str, float]], float]
 REWARDS = ("slip_error", "distance")
 _SLIP = PlantSignal.SLIP
+_SLIP_REF = PlantSignal.SLIP_REF
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
@@ -130,7 +131,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
             reward = 0.0
         elif self.reward_kind == "slip_error":
-            reward = -abs(float(st.given[3]) - float(row[_SLIP]))  # the reference it was given
+            reward = -abs(float(row[_SLIP_REF]) - float(row[_SLIP]))  # the reference it was given
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d

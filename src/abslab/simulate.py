@@ -10,12 +10,15 @@ step.  (5) checks that the sample is plausible (the kinetic energy did not rise,
 changed sign within a step beyond a physical lock), else the run fails with its reason and
 the samples up to that one kept (docs/robustness.md).
 
-Compiled controllers run inside one compiled loop (:func:`run_loop`, specialised by numba for
-the controller's spec type); any other controller is stepped from Python by
-:func:`_python_loop`.  Both call the same compiled per-sample functions
-(:func:`sample_start`, :func:`observe`, :func:`sample_finish`) for the road, the measurement,
-the plant and the recording, and a test runs one scenario through both and compares every
-signal.
+One sample protocol serves every driver: :func:`begin_sample` ((1)-(3): the stop checks,
+the measurement and the reference, written into an explicit sample state :data:`SampleSlot`),
+the controller's step, and :func:`finish_sample` ((4)-(5): advance, :func:`record` the row,
+:func:`accumulate` the metrics, check).  Compiled controllers run the whole sample as
+:func:`advance_sample` inside one compiled loop (:func:`run_loop`, specialised by numba for
+the controller's spec type); any other controller is stepped from Python between the same
+two compiled functions by :func:`_python_loop`, and :class:`abslab.stepping.Stepper` opens
+the loop at the controller with them.  Tests run scenarios through every path and compare
+every signal.
 
 Every run accumulates its metrics while it runs (:data:`AccSlot`, per road segment); with
 ``trace=False`` nothing else is written per sample, which is the batch runner's default.
@@ -48,7 +51,7 @@ from abslab.kinds import RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.params import ParamModel
 from abslab.plants.actuators import actuator_direct
-from abslab.plants.core import Plant, StateSlot, plant_advance
+from abslab.plants.core import Advance, Plant, StateSlot, plant_advance
 from abslab.plants.inteco import slip_and_sign
 from abslab.plants.kernel import (
     PlantKernel,
@@ -210,6 +213,21 @@ class World(NamedTuple):
     sensors: SensorKernel
 
 
+#: The explicit state of one sample between its start and its finish
+#: (:func:`begin_sample`, :func:`finish_sample`): what the controller was given, the
+#: estimator's outputs and the road segment.  The first four are the
+#: :class:`~abslab.controllers.base.Measurement`'s speeds, slip and reference.
+SAMPLE_FIELDS = ("wheel_speed", "vehicle_speed", "slip", "slip_ref", "segment", "mu_hat",
+                 "peak_slip_hat")
+SampleSlot = slots("SampleSlot", SAMPLE_FIELDS)
+_M = SampleSlot
+
+
+def new_sample() -> Array:
+    """A zeroed sample state (:data:`SampleSlot`)."""
+    return np.zeros(len(SampleSlot))
+
+
 @jit_inline
 def sample_start(world: World, x: Array, k: int) -> tuple[int, int]:
     """Before sample ``k``: (``_RUNNING`` or the :class:`RunStatus` that ends the run, segment)."""
@@ -226,44 +244,108 @@ def sample_start(world: World, x: Array, k: int) -> tuple[int, int]:
 
 
 @jit_inline
-def observe(world: World, buf: SensorBuffers, x: Array, k: int, seg: int,
-            trace: Trace) -> Measurement:
-    """The controller's view at sample ``k`` (also recorded in the trace)."""
+def measure(world: World, buf: SensorBuffers, x: Array, k: int,
+            seg: int) -> tuple[float, float, float, float, float, float]:
+    """The controller's view at sample ``k``: measured ω, v and slip, reference, μ̂, λ̂*."""
     plant, road, timing, sensors = world.plant, world.road, world.timing, world.sensors
     w_m, v_m = sense(plant, sensors, buf, k, x, timing.Ts)
     lam_m, _ = slip_and_sign(v_m, wheel_radius(plant) * w_m)
-    row = trace_row(trace, k)
-    rows = trace.plant
-    rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS], rows[row, _P.SLIP_MEAS] = w_m, v_m, lam_m
-    t = k * timing.Ts
     # the controller is never told the road when the estimator is on: its reference
-    ref = reference_slip(sensors.est, buf.est, t, timing.Ts, w_m, v_m, lam_m, x[_X.TORQUE],
-                         road.slip_ref[seg])
+    ref = reference_slip(sensors.est, buf.est, k * timing.Ts, timing.Ts, w_m, v_m, lam_m,
+                         x[_X.TORQUE], road.slip_ref[seg])
     if sensors.est.on:
-        rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = buf.est[_ES.MU], buf.est[_ES.PEAK]
-    else:
-        rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = 0.0, ref
-    rows[row, _P.SLIP_REF] = ref
-    return Measurement(t, w_m, v_m, lam_m, ref)
-
-
-@jit_inline
-def measurement_ok(m: Measurement) -> bool:
-    """Whether every field of the measurement is finite."""
-    return (math.isfinite(m.slip) and math.isfinite(m.slip_ref)
-            and math.isfinite(m.wheel_speed) and math.isfinite(m.vehicle_speed))
+        return w_m, v_m, lam_m, ref, buf.est[_ES.MU], buf.est[_ES.PEAK]
+    return w_m, v_m, lam_m, ref, 0.0, ref
 
 
 @kernel
-def sample_finish(world: World, x: Array, k: int, seg: int, u: float, trace: Trace) -> int:
-    """Apply command ``u`` at sample ``k``: record, accumulate, advance ``x`` over one sample.
+def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, ss: Array) -> int:
+    """Start sample ``k``: ``_RUNNING`` with its measurement in ``ss``, or how the run ended.
+
+    ``ss`` (:data:`SampleSlot`) is written only when the sample goes on, so after a run's end
+    it still holds the last sample's measurement.
+    """
+    status, seg = sample_start(world, x, k)
+    if status != _RUNNING:
+        return status
+    w_m, v_m, lam_m, ref, mu_hat, peak_hat = measure(world, buf, x, k, seg)
+    if not (math.isfinite(lam_m) and math.isfinite(ref) and math.isfinite(w_m)
+            and math.isfinite(v_m)):
+        return _BAD_MEASUREMENT
+    ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED], ss[_M.SLIP] = w_m, v_m, lam_m
+    ss[_M.SLIP_REF], ss[_M.SEGMENT] = ref, float(seg)
+    ss[_M.MU_HAT], ss[_M.PEAK_SLIP_HAT] = mu_hat, peak_hat
+    return _RUNNING
+
+
+@jit_inline
+def measurement(ss: Array, k: int, ts: float) -> Measurement:
+    """The :class:`Measurement` of sample ``k`` from its sample state."""
+    return Measurement(k * ts, ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED], ss[_M.SLIP],
+                       ss[_M.SLIP_REF])
+
+
+@jit_inline
+def record(trace: Trace, k: int, plant: PlantKernel, ss: Array,
+           start: tuple[float, float, float, float, float], adv: Advance, u: float,
+           ua: float) -> None:
+    """Write sample ``k``'s trace row.
+
+    ``start`` is (t, ω, y, T, s) as the sample started (after a direct actuator set T),
+    ``adv`` what its integration reported, ``u`` and ``ua`` the command and the applied one.
+    """
+    rows = trace.plant
+    row = trace_row(trace, k)
+    t, w, y, tq, s = start
+    rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, w, y
+    rows[row, _P.TORQUE], rows[row, _P.DISTANCE] = tq, s
+    rows[row, _P.V_CAR] = car_speed(plant, y)
+    rows[row, _P.V_WHEEL] = wheel_radius(plant) * w
+    rows[row, _P.SLIP], rows[row, _P.MU] = adv.slip, adv.mu
+    rows[row, _P.FN], rows[row, _P.FT] = adv.fn, adv.ft
+    rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
+    rows[row, _P.SURFACE] = ss[_M.SEGMENT]
+    rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS] = ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED]
+    rows[row, _P.SLIP_MEAS], rows[row, _P.SLIP_REF] = ss[_M.SLIP], ss[_M.SLIP_REF]
+    rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = ss[_M.MU_HAT], ss[_M.PEAK_SLIP_HAT]
+
+
+@jit_inline
+def accumulate(trace: Trace, seg: int, k: int, error: float, slip: float, ua: float,
+               span: float) -> None:
+    """Add sample ``k`` to segment ``seg``'s accumulators (:data:`AccSlot`).
+
+    ``error`` is the reference minus the slip, ``ua`` the applied command, ``span`` the
+    command range's width (for what counts as a reversal).
+    """
+    acc = trace.acc
+    acc[seg, _A.SAMPLES] += 1.0
+    acc[seg, _A.ABS_ERROR] += abs(error)
+    acc[seg, _A.SQ_ERROR] += error * error
+    if slip > LOCKUP_SLIP:
+        acc[seg, _A.LOCKUP_SAMPLES] += 1.0
+    if k > 0:
+        du = ua - trace.prev[0]
+        acc[seg, _A.COMMAND_TV] += abs(du)
+        if abs(du) > (REVERSAL_TOL * span if math.isfinite(span) else 0.0):
+            move = 1.0 if du > 0.0 else -1.0
+            if trace.prev[1] != 0.0 and move != trace.prev[1]:
+                acc[seg, _A.REVERSALS] += 1.0
+            trace.prev[1] = move
+    trace.prev[0] = ua
+
+
+@kernel
+def finish_sample(world: World, x: Array, k: int, ss: Array, u: float, trace: Trace) -> int:
+    """Apply command ``u`` to sample ``k`` (begun into ``ss``): advance ``x``, record, accumulate.
 
     The sample is integrated by :func:`~abslab.plants.core.stable_substeps` RK4 steps (more
     than ``timing.substeps`` only where the wheel dynamics are stiff, near standstill).
-    Returns ``_RUNNING``; ``RunStatus.BAD_COMMAND`` for a non-finite command; or a failed
-    plausibility check (the sample is recorded first): ``ENERGY_GAIN`` if the kinetic energy
-    rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or ``WHEEL_REVERSED``
-    for a sign change within one RK4 step (see :class:`~abslab.plants.core.Advance`).
+    Returns ``_RUNNING``; ``RunStatus.BAD_COMMAND`` for a non-finite command (nothing done);
+    or a failed plausibility check (the sample is recorded first): ``ENERGY_GAIN`` if the
+    kinetic energy rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or
+    ``WHEEL_REVERSED`` for a sign change within one RK4 step (see
+    :class:`~abslab.plants.core.Advance`).
     """
     plant, road, timing = world.plant, world.road, world.timing
     if not math.isfinite(u):
@@ -271,50 +353,52 @@ def sample_finish(world: World, x: Array, k: int, seg: int, u: float, trace: Tra
     ua = min(max(u, plant.u_min), plant.u_max)
     if actuator_direct(plant.actuator):  # the command is the torque at once
         x[_X.TORQUE] = ua
-    rows = trace.plant
-    row = trace_row(trace, k)
-    t = k * timing.Ts
-    ref = rows[row, _P.SLIP_REF]  # the reference the controller was given (observe)
-    rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, x[_X.WHEEL], x[_X.Y]
-    rows[row, _P.TORQUE], rows[row, _P.DISTANCE] = x[_X.TORQUE], x[_X.DISTANCE]
-    rows[row, _P.V_CAR] = car_speed(plant, x[_X.Y])
-    rows[row, _P.V_WHEEL] = wheel_radius(plant) * x[_X.WHEEL]
+    seg = int(ss[_M.SEGMENT])
+    start = (k * timing.Ts, x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE])
     curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
     energy0 = kinetic_energy(plant, x[_X.WHEEL], x[_X.Y])
-    lam, mu, fn, ft, y_rev, w_rev = plant_advance(plant, curve, x, ua, timing.Ts,
-                                                  timing.substeps, road.mu_slope[seg])
-    rows[row, _P.SLIP], rows[row, _P.MU] = lam, mu
-    rows[row, _P.FN], rows[row, _P.FT] = fn, ft
-    rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
-    rows[row, _P.SURFACE] = float(seg)
-    acc = trace.acc
-    e = ref - lam
-    acc[seg, _A.SAMPLES] += 1.0
-    acc[seg, _A.ABS_ERROR] += abs(e)
-    acc[seg, _A.SQ_ERROR] += e * e
-    if lam > LOCKUP_SLIP:
-        acc[seg, _A.LOCKUP_SAMPLES] += 1.0
-    if k > 0:
-        du = ua - trace.prev[0]
-        acc[seg, _A.COMMAND_TV] += abs(du)
-        span = plant.u_max - plant.u_min
-        if abs(du) > (REVERSAL_TOL * span if math.isfinite(span) else 0.0):
-            move = 1.0 if du > 0.0 else -1.0
-            if trace.prev[1] != 0.0 and move != trace.prev[1]:
-                acc[seg, _A.REVERSALS] += 1.0
-            trace.prev[1] = move
-    trace.prev[0] = ua
+    adv = plant_advance(plant, curve, x, ua, timing.Ts, timing.substeps, road.mu_slope[seg])
+    record(trace, k, plant, ss, start, adv, u, ua)
+    accumulate(trace, seg, k, ss[_M.SLIP_REF] - adv.slip, adv.slip, ua,
+               plant.u_max - plant.u_min)
     # plausibility: no energy source while braking, no reversal within an RK4 step
     if kinetic_energy(plant, x[_X.WHEEL], x[_X.Y]) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
         return _ENERGY_GAIN
-    if y_rev:
+    if adv.y_reversed:
         return _CAR_REVERSED
-    if w_rev:
+    if adv.w_reversed:
         return _WHEEL_REVERSED
     return _RUNNING
 
 
-def _run_loop(world: World, buf: SensorBuffers, spec: Any, x: Array, trace: Trace,
+@jit_inline
+def samples_done(k: int, status: int) -> int:
+    """The samples done when sample ``k`` ended with ``status`` (``k + 1`` if it was kept)."""
+    if status == _RUNNING or (status >= 0 and KEEPS_SAMPLE[status]):
+        return k + 1
+    return k
+
+
+@jit_inline
+def block_ends(timing: Timing, k: int, k0: int) -> bool:
+    """Whether the loop, started at ``k0``, must pause before sample ``k`` (a new block)."""
+    return timing.block > 0 and k != k0 and k % timing.block == 0
+
+
+@jit_inline
+def advance_sample(world: World, buf: SensorBuffers, spec: Any, x: Array, k: int, ss: Array,
+                   trace: Trace) -> int:
+    """One whole sample ``k`` with a compiled controller: begin, step, finish; its status."""
+    status = begin_sample(world, buf, x, k, ss)
+    if status != _RUNNING:
+        return status
+    ctx = StepContext(world.timing.Ts, world.plant.u_min, world.plant.u_max)
+    u = controller_step(spec, measurement(ss, k, world.timing.Ts), ctx, trace.ctrl,
+                        trace_row(trace, k))
+    return finish_sample(world, x, k, ss, u, trace)
+
+
+def _run_loop(world: World, buf: SensorBuffers, spec: Any, x: Array, ss: Array, trace: Trace,
               k0: int) -> tuple[int, int]:
     """The run from sample ``k0``, compiled.  Returns (samples done, :class:`RunStatus`).
 
@@ -322,27 +406,14 @@ def _run_loop(world: World, buf: SensorBuffers, spec: Any, x: Array, trace: Trac
     ``_PAUSED`` at the end of a block (see :class:`Timing`); called again with ``k0`` = the
     samples done, it goes on.
     """
-    timing = world.timing
-    ctx = StepContext(timing.Ts, world.plant.u_min, world.plant.u_max)
     k = k0
     while True:
-        if timing.block > 0 and k != k0 and k % timing.block == 0:
+        if block_ends(world.timing, k, k0):
             return k, _PAUSED
-        status, seg = sample_start(world, x, k)
+        status = advance_sample(world, buf, spec, x, k, ss, trace)
+        k = samples_done(k, status)
         if status != _RUNNING:
-            break
-        m = observe(world, buf, x, k, seg, trace)
-        if not measurement_ok(m):
-            status = _BAD_MEASUREMENT
-            break
-        u = controller_step(spec, m, ctx, trace.ctrl, trace_row(trace, k))
-        status = sample_finish(world, x, k, seg, u, trace)
-        if status != _RUNNING:
-            if KEEPS_SAMPLE[status]:  # implausible: the sample that got there is kept
-                k += 1
-            break
-        k += 1
-    return k, status
+            return k, status
 
 
 #: The compiled loop, cached on disk, for the built-in controllers' specs.
@@ -351,19 +422,19 @@ run_loop = kernel(_run_loop)
 run_loop_uncached = kernel(_run_loop, cache=False)
 
 
-def uncached_loop_functions() -> tuple[Any, Any, Any, Any]:
-    """``(run_loop, sample_start, observe, sample_finish)`` compiled afresh in this process.
+def uncached_loop_functions() -> tuple[Any, Any, Any]:
+    """``(run_loop, begin_sample, finish_sample)`` compiled afresh in this process.
 
     For a plant defined outside abslab: none of them, nor anything they call, enters the disk
     cache, whose index would otherwise name a type a later process could not load.
     """
-    finish = uncached(sample_finish)
-    return (uncached(run_loop, sample_finish=finish), uncached(sample_start),
-            uncached(observe), finish)
+    begin, finish = uncached(begin_sample), uncached(finish_sample)
+    step = uncached(advance_sample, begin_sample=begin, finish_sample=finish)
+    return uncached(run_loop, advance_sample=step), begin, finish
 
 
 def _python_loop(world: World, buf: SensorBuffers, controller: Controller, x: Array,
-                 trace: Trace, k0: int) -> tuple[int, int, str]:
+                 ss: Array, trace: Trace, k0: int) -> tuple[int, int, str]:
     """:func:`run_loop` with the controller stepped from Python.
 
     Returns (samples done, :class:`RunStatus`, detail).  A controller that raises, or returns
@@ -373,20 +444,16 @@ def _python_loop(world: World, buf: SensorBuffers, controller: Controller, x: Ar
     k = k0
     ncols = len(getattr(controller, "signal_names", ()))
     timing = world.timing
-    start, observe_, finish = ((sample_start, observe, sample_finish)
-                               if is_builtin_plant(world.plant)
-                               else uncached_loop_functions()[1:])
+    begin, finish = ((begin_sample, finish_sample) if is_builtin_plant(world.plant)
+                     else uncached_loop_functions()[1:])
     while True:
-        if timing.block > 0 and k != k0 and k % timing.block == 0:
+        if block_ends(timing, k, k0):
             return k, _PAUSED, ""
-        status, seg = start(world, x, k)
+        status = begin(world, buf, x, k, ss)
         if status != _RUNNING:
             return k, status, ""
-        m = observe_(world, buf, x, k, seg, trace)
-        if not measurement_ok(m):
-            return k, _BAD_MEASUREMENT, ""
         try:
-            raw = controller.step(m)
+            raw = controller.step(measurement(ss, k, timing.Ts))
             if ncols:
                 trace.ctrl[trace_row(trace, k), :ncols] = controller.signals()
         except Exception as exc:  # the run fails with its samples kept, the cause named
@@ -396,10 +463,10 @@ def _python_loop(world: World, buf: SensorBuffers, controller: Controller, x: Ar
             return k, int(RunStatus.BAD_COMMAND_TYPE), (
                 f"{type(controller).__name__}.step returned {short_repr(raw)} "
                 f"({type(raw).__name__})")
-        status = finish(world, x, k, seg, u, trace)
+        status = finish(world, x, k, ss, u, trace)
+        k = samples_done(k, status)
         if status != _RUNNING:
-            return (k + 1 if KEEPS_SAMPLE[status] else k), status, ""
-        k += 1
+            return k, status, ""
 
 
 def command_value(raw: object) -> float | None:
@@ -499,14 +566,14 @@ def simulate(
     own_plant = is_builtin_plant(plant_k)
     loop = ((run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached)
             if own_plant else uncached_loop_functions()[0])
+    ss = new_sample()
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""
     while True:
         if spec is not None:
-            k, code = loop(world, buf, spec, x, out, k)
+            k, code = loop(world, buf, spec, x, ss, out, k)
         else:
-            k, code, detail = _python_loop(world, buf, controller, x,
-                                           out, k)
+            k, code, detail = _python_loop(world, buf, controller, x, ss, out, k)
         if code != _PAUSED:
             break
         if trace:

@@ -28,18 +28,17 @@ from abslab.simulate import (
     BLOCK,
     PLANT_SIGNALS,
     RUNNING,
-    PlantSignal,
+    SAMPLE_FIELDS,
+    SampleSlot,
     Timing,
     Trace,
     World,
     accumulated_metrics,
+    begin_sample,
     estimator_nominal,
-    measurement_ok,
+    finish_sample,
+    new_sample,
     new_trace,
-    observe,
-    sample_finish,
-    sample_start,
-    trace_row,
     uncached_loop_functions,
 )
 
@@ -47,66 +46,35 @@ Array = NDArray[np.float64]
 
 #: The first entries of the measurement vector :attr:`Stepper.obs`: the measured wheel speed
 #: [rad/s] and vehicle speed [m/s], the slip from them, and the reference slip the controller
-#: is given.
-OBSERVATION = ("wheel_speed", "vehicle_speed", "slip", "slip_ref")
-#: Where the measurement vector keeps the road segment and the estimator's signals.
-_SEG, _MU_HAT, _PEAK_HAT = 4, 5, 6
-#: The signals of a sample that the next sample's observation overwrites in the trace row,
-#: and where the measurement vector holds them.
-_MEASURED = ((PlantSignal.OMEGA_MEAS, 0), (PlantSignal.V_MEAS, 1), (PlantSignal.SLIP_MEAS, 2),
-             (PlantSignal.SLIP_REF, 3), (PlantSignal.MU_HAT, _MU_HAT),
-             (PlantSignal.PEAK_SLIP_HAT, _PEAK_HAT))
-_P = PlantSignal
-_BAD_MEASUREMENT = int(RunStatus.BAD_MEASUREMENT)
+#: is given (the first fields of :data:`abslab.simulate.SampleSlot`).
+OBSERVATION = SAMPLE_FIELDS[:4]
 _BAD_COMMAND = int(RunStatus.BAD_COMMAND)
 
 
 @kernel
-def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, trace: Trace,
-                 obs: Array) -> int:
-    """Start sample ``k``: its status (``RUNNING`` or how the run ended) and the measurement.
+def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, ss: Array, u: float,
+                     trace: Trace) -> int:
+    """Apply ``u`` to sample ``k`` (begun into ``ss``), then begin sample ``k + 1`` into ``ss``.
 
-    The measurement is written into ``obs`` (:data:`OBSERVATION`), then the road segment,
-    the estimator's μ̂ and λ̂* (:data:`_SEG`, :data:`_MU_HAT`, :data:`_PEAK_HAT`).
+    One call instead of two.
     """
-    status, seg = sample_start(world, x, k)
+    status = finish_sample(world, x, k, ss, u, trace)
     if status != RUNNING:
         return status
-    m = observe(world, buf, x, k, seg, trace)
-    if not measurement_ok(m):
-        return _BAD_MEASUREMENT
-    obs[0], obs[1], obs[2], obs[3], obs[4] = (m.wheel_speed, m.vehicle_speed, m.slip,
-                                              m.slip_ref, float(seg))
-    row = trace_row(trace, k)
-    obs[5], obs[6] = trace.plant[row, _P.MU_HAT], trace.plant[row, _P.PEAK_SLIP_HAT]
-    return RUNNING
-
-
-@kernel
-def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, seg: int, u: float,
-                     trace: Trace, obs: Array) -> int:
-    """Apply ``u`` to sample ``k`` (on segment ``seg``), then begin sample ``k + 1``.
-
-    One call instead of two; the next measurement goes into ``obs``.
-    """
-    status = sample_finish(world, x, k, seg, u, trace)
-    if status != RUNNING:
-        return status
-    return begin_sample(world, buf, x, k + 1, trace, obs)
+    return begin_sample(world, buf, x, k + 1, ss)
 
 
 def _kernels_for(plant: Any) -> tuple[Any, Any, Any]:
-    """``(begin_sample, finish_and_begin, sample_finish)`` for this plant kernel.
+    """``(begin_sample, finish_and_begin, finish_sample)`` for this plant kernel.
 
     A plant defined outside abslab gets copies that are never cached on disk (see
     :func:`abslab._jit.uncached`).
     """
     plant_functions(type(plant))  # a kernel nobody registered fails here, by name
     if is_builtin_plant(plant):
-        return begin_sample, finish_and_begin, sample_finish
-    _, _, _, finish = uncached_loop_functions()
-    begin = uncached(begin_sample)
-    return begin, uncached(finish_and_begin, sample_finish=finish, begin_sample=begin), finish
+        return begin_sample, finish_and_begin, finish_sample
+    _, begin, finish = uncached_loop_functions()
+    return begin, uncached(finish_and_begin, finish_sample=finish, begin_sample=begin), finish
 
 
 def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
@@ -136,8 +104,10 @@ class Stepper:
     is not used.
 
     After each step, :meth:`sample` reads the recorded signals of the sample just done
-    (:data:`abslab.simulate.PLANT_SIGNALS`), :attr:`obs` holds the next measurement and
-    :attr:`x` the plant state.
+    (:data:`abslab.simulate.PLANT_SIGNALS`, the measurement it was given included),
+    :attr:`obs` holds the next sample's state (:data:`abslab.simulate.SampleSlot`: the
+    measurement first, then the road segment and the estimator's μ̂ and λ̂*; after the run's
+    end, the last sample's) and :attr:`x` the plant state.
     """
 
     def __init__(self, scenario: Scenario) -> None:
@@ -156,17 +126,13 @@ class Stepper:
                             self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
-        # two measurement vectors, swapped each step: ``obs`` is the next sample's, ``given``
-        # the one the sample just done was given (its row's measured fields are overwritten
-        # by the next observation)
-        self.obs = np.zeros(len(OBSERVATION) + 3)
-        self.given = np.zeros(len(OBSERVATION) + 3)
+        self.obs = new_sample()
         self.trace = new_trace(False, 1, 0, len(road.names))
         self.k = 0
         self.status: RunStatus | None = None
         self.x = np.zeros(0)
         self._fast: tuple[Any, Any] | None = None
-        self._finish: Any = sample_finish
+        self._finish: Any = finish_sample
 
     @property
     def Ts(self) -> float:
@@ -177,6 +143,11 @@ class Stepper:
     def t(self) -> float:
         """Time of the next sample [s]."""
         return self.k * self.timing.Ts
+
+    @property
+    def segment(self) -> int:
+        """The road segment of the next sample (of the last one after the run's end)."""
+        return int(self.obs[SampleSlot.SEGMENT])
 
     def reset(self, seed: int | None = None) -> Array:
         """Start a run (the scenario's seed unless ``seed``); returns the first measurement."""
@@ -189,20 +160,20 @@ class Stepper:
         self.trace.acc[:] = 0.0
         self.trace.prev[:] = (math.nan, 0.0)
         self.trace.plant[:] = 0.0
+        self.obs[:] = 0.0
         self.k = 0
         self.status = None
         world = self._world
         if self._fast is None:  # resolved once, on scratch copies (the types are what count)
-            x, obs = self.x.copy(), self.obs.copy()
+            x, ss = self.x.copy(), new_sample()
             trace = new_trace(False, 1, 0, len(self.road_names))
             buf = self.sensor_model.buffers(1, np.random.default_rng(0))
             begin, both, self._finish = _kernels_for(world.plant)
-            self._fast = (_entry(begin, (world, buf, x, 0, trace, obs)),
-                          _entry(both, (world, buf, x, 0, 0, 0.0, trace, obs)))
-        code = self._fast[0](world, self.buf, self.x, 0, self.trace, self.obs)
+            self._fast = (_entry(begin, (world, buf, x, 0, ss)),
+                          _entry(both, (world, buf, x, 0, ss, 0.0, trace)))
+        code = self._fast[0](world, self.buf, self.x, 0, self.obs)
         if code != RUNNING:
             self.status = RunStatus(code)
-        self.given[:] = self.obs
         return self.obs[:len(OBSERVATION)]
 
     def step(self, u: float) -> RunStatus | None:
@@ -214,20 +185,15 @@ class Stepper:
                                "call reset()")
         k = self.k
         world = self._world
-        given, nxt = self.obs, self.given
-        self.obs, self.given = nxt, given
-        seg = int(given[_SEG])
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
-            code = self._finish(world, self.x, k, seg, float(u), self.trace)
+            code = self._finish(world, self.x, k, self.obs, float(u), self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
-                code = fast[0](world, self.buf, self.x, k + 1, self.trace, nxt)
+                code = fast[0](world, self.buf, self.x, k + 1, self.obs)
         else:
-            code = fast[1](world, self.buf, self.x, k, seg, float(u), self.trace, nxt)
-        if code != RUNNING:  # no next sample: its measurement is the last one
-            nxt[:] = given
+            code = fast[1](world, self.buf, self.x, k, self.obs, float(u), self.trace)
         # the sample was done unless its command was refused (the codes that end a run in
-        # sample_finish and in begin_sample are disjoint; a failed check keeps its sample)
+        # finish_sample and in begin_sample are disjoint; a failed check keeps its sample)
         if code == RUNNING:
             self.k = k + 1
             return None
@@ -242,9 +208,7 @@ class Stepper:
         The same values ``simulate`` records for that sample (its measurement and reference
         included).
         """
-        row = self.trace.plant[0].copy()
-        for i, j in _MEASURED:
-            row[i] = self.given[j]
+        row = self.trace.plant[0]
         return {(self.plant.y_name if n == "y" else n): float(row[i])
                 for i, n in enumerate(PLANT_SIGNALS)}
 

@@ -49,7 +49,7 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
     def _publish(self) -> None:
         st = self._stepper
         plant, x = st.plant, st.x
-        curve = st.road_profile.surfaces[int(st.obs[4])].curve
+        curve = st.road_profile.surfaces[st.segment].curve
         lam, mu, _, _ = plant.forces(x, curve)
         v_car, v_wheel = plant.speeds(x)
         self.omega_wheel, self.v_car, self.v_wheel = float(x[0]), v_car, v_wheel
