@@ -157,7 +157,9 @@ def braking_metrics(res: Result) -> dict[str, Any]:
     Overall and per road segment.  Chattering: ``command_tv`` (Σ|Δu|), ``command_tv_per_s``,
     ``reversals_per_s`` (:func:`command_reversals`) and, with traces, ``dominant_hz``.
     Computed from the traces when the run has them, else from the sums the compiled loop
-    accumulated while it ran (equal up to the order of summation; a test compares them).
+    accumulated while it ran (equal up to the order of summation; a test compares them).  A
+    run with several wheel channels is summarised from its sums (over all its wheels'
+    samples), with each wheel's own under ``wheels``.
     """
     out: dict[str, Any] = {
         "status": res.status,
@@ -168,7 +170,8 @@ def braking_metrics(res: Result) -> dict[str, Any]:
     }
     phases: dict[str, dict[str, float]] = {}
     dt = _dt(res)
-    if res.has_traces:
+    wheels = res.accumulated.get("wheels")
+    if res.has_traces and wheels is None:
         out.update(tracking_errors(res))
         out["lockup_time"] = lockup_time(res)
         out["command_tv"] = command_total_variation(res)
@@ -189,6 +192,11 @@ def braking_metrics(res: Result) -> dict[str, Any]:
         for k, s in enumerate(segs):
             if s["samples"] > 0:
                 phases[_phase_name(res, k)] = _from_sums(s, dt)
+    if wheels is not None:
+        out["wheels"] = {
+            name: _from_sums({key: sum(s[key] for s in w["segments"]) for key in ACC_FIELDS},
+                             dt)
+            for name, w in wheels.items()}
     out["phases"] = phases
     return out
 

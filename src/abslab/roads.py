@@ -115,7 +115,7 @@ def segment_index(road: RoadKernel, t: float, distance: float) -> int:
     """Index of the road segment in force at time ``t`` and travelled ``distance``."""
     x = distance if road.by_distance else t
     # an int64 from the start, not the literal 0: numba types the loop's calls while a
-    # literal is still in play, and compiled the per-sample kernel twice for it (6 s of a cold start)
+    # literal is still in play, and compiled the per-sample kernel twice for it (6 s cold)
     k: Any = np.int64(0)
     for i in range(1, road.starts.size):
         if x >= road.starts[i]:

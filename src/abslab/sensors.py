@@ -32,7 +32,7 @@ from abslab._jit import jit_inline
 from abslab.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
 from abslab.kinds import slots
 from abslab.params import ParamModel, kernel_struct
-from abslab.plants.core import StateSlot
+from abslab.plants.core import StateSlot, wheel_slots
 from abslab.plants.kernel import PlantKernel, sensed_vehicle_speed, wheel_radius
 
 Array = NDArray[np.float64]
@@ -90,21 +90,27 @@ class SensorModel(ParamModel):
         return kernel_struct(SensorKernel, self, omit=("vehicle_speed", "reference", "estimator"),
                              estimate_speed=self.vehicle_speed == "estimated", est=est)
 
-    def buffers(self, n_samples: int, rng: np.random.Generator) -> SensorBuffers:
+    def buffers(self, n_samples: int, rng: np.random.Generator,
+                n_wheels: int = 1) -> SensorBuffers:
         """Fresh state, delay ring and this run's first ``n_samples`` noise draws.
 
-        The simulator draws the noise in blocks (:meth:`draw_noise`), so that a long run needs
-        one block of memory, not one row per sample of its horizon.
+        One of each per wheel channel (``n_wheels``, the first axis).  The simulator draws
+        the noise in blocks (:meth:`draw_noise`), so that a long run needs one block of
+        memory, not one row per sample of its horizon.
         """
-        buf = SensorBuffers(np.zeros(len(SensorSlot)), np.zeros((self.delay + 1, 2)),
-                            np.zeros((n_samples if self.noisy else 1, 2)), new_state())
+        n = int(n_wheels)
+        buf = SensorBuffers(np.zeros((n, len(SensorSlot))), np.zeros((n, self.delay + 1, 2)),
+                            np.zeros((n, n_samples if self.noisy else 1, 2)),
+                            np.stack([new_state() for _ in range(n)]))
         self.draw_noise(buf, rng)
         return buf
 
     def draw_noise(self, buf: SensorBuffers, rng: np.random.Generator) -> None:
         """Fill the noise block with the next draws of ``rng``.
 
-        Consecutive blocks continue one stream: they equal one draw of all their rows.
+        Consecutive blocks continue one stream: they equal one draw of all their rows.  With
+        several channels each block is drawn channel by channel (one wheel's rows, then the
+        next's); with one it is the same stream as a draw of its rows alone.
         """
         if self.noisy:
             buf.noise[:] = rng.standard_normal(buf.noise.shape)
@@ -125,19 +131,19 @@ class SensorKernel(NamedTuple):
 
 
 class SensorBuffers(NamedTuple):
-    """The sensors' mutable state during a run.
+    """The sensors' mutable state during a run, one row (the first axis) per wheel channel.
 
     Attributes
     ----------
     state
-        Layout :data:`SensorSlot`.
+        Channels × :data:`SensorSlot`.
     ring
-        (delay + 1) × 2 ring buffer of (wheel, vehicle) speeds for the delay.
+        Channels × (delay + 1) × 2 ring buffer of (wheel, vehicle) speeds for the delay.
     est
-        The peak-slip estimator's state (:data:`abslab.estimator.EstimatorSlot`).
+        Channels × the peak-slip estimator's state (:data:`abslab.estimator.EstimatorSlot`).
     noise
-        Standard normal draws, row ``k mod rows`` for sample ``k`` (one block of samples;
-        (1, 2) zeros without noise).
+        Channels × rows × 2 standard normal draws, row ``k mod rows`` for sample ``k`` (one
+        block of samples; one row of zeros without noise).
     """
 
     state: Array
@@ -179,17 +185,22 @@ def tone_wheel_speed(sensors: SensorKernel, st: Array, angle: float, w: float, t
 
 
 @jit_inline
-def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int, x: Array,
-          ts: float) -> tuple[float, float]:
-    """Measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``."""
-    st = buf.state
-    w, y = x[_X.WHEEL], x[_X.Y]
+def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int, k: int,
+          x: Array, ts: float) -> tuple[float, float]:
+    """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
+
+    Each channel has its own sensor state, delay ring and noise; the vehicle speed is read
+    from the body's ``y`` (and its angle) by every channel alike.
+    """
+    st = buf.state[c]
+    i_w, _, i_angle = wheel_slots(plant, c)
+    w, y, angle = x[i_w], x[_X.Y], x[i_angle]
     if sensors.counts > 0.0:
         q = sensors.counts / (2.0 * math.pi)
-        cw = math.floor(x[_X.WHEEL_ANGLE] * q)
+        cw = math.floor(angle * q)
         cy = math.floor(x[_X.Y_ANGLE] * q)
         if st[_S.STARTED] < 0.5:  # the first sample: as if the speeds had been constant before
-            st[_S.PREV_WHEEL_COUNT] = math.floor((x[_X.WHEEL_ANGLE] - w * ts) * q)
+            st[_S.PREV_WHEEL_COUNT] = math.floor((angle - w * ts) * q)
             st[_S.PREV_Y_COUNT] = math.floor((x[_X.Y_ANGLE] - y * ts) * q)
         w_m = (cw - st[_S.PREV_WHEEL_COUNT]) / (q * ts)
         y_m = (cy - st[_S.PREV_Y_COUNT]) / (q * ts)
@@ -197,12 +208,13 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
     else:
         w_m, y_m = w, y
     if sensors.teeth > 0.0:
-        w_m = tone_wheel_speed(sensors, st, x[_X.WHEEL_ANGLE], w, k * ts, ts)
-    row = k % buf.noise.shape[0]
-    w_m += sensors.wheel_noise * buf.noise[row, 0]
+        w_m = tone_wheel_speed(sensors, st, angle, w, k * ts, ts)
+    noise = buf.noise[c]
+    row = k % noise.shape[0]
+    w_m += sensors.wheel_noise * noise[row, 0]
     # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
     # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
-    v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * buf.noise[row, 1]
+    v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * noise[row, 1]
     if sensors.estimate_speed:
         if st[_S.STARTED] > 0.5:
             v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
@@ -211,7 +223,7 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
     d = sensors.delay
     if d == 0:
         return w_m, v_m
-    ring = buf.ring
+    ring = buf.ring[c]
     slot = k % (d + 1)
     ring[slot, 0], ring[slot, 1] = w_m, v_m
     old = (k - d) % (d + 1) if k >= d else 0

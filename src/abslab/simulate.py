@@ -28,8 +28,10 @@ samples a run takes, not its horizon.
 
 from __future__ import annotations
 
+import copy
 import math
 import numbers
+from collections.abc import Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -46,18 +48,24 @@ from abslab.controllers.base import (
 )
 from abslab.errors import ConfigError
 from abslab.estimator import EstimatorSlot, reference_slip
-from abslab.friction import curve_kernel
 from abslab.kinds import RunStatus, slots
 from abslab.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.params import ParamModel
 from abslab.plants.actuators import actuator_direct
-from abslab.plants.core import Advance, Plant, StateSlot, plant_advance
+from abslab.plants.core import (
+    ForceSlot,
+    Plant,
+    StateSlot,
+    advance_plant,
+    n_wheels,
+    state_energy,
+    state_speed,
+    wheel_slots,
+)
 from abslab.plants.inteco import slip_and_sign
 from abslab.plants.kernel import (
     PlantKernel,
-    car_speed,
     is_builtin_plant,
-    kinetic_energy,
     plant_functions,
     wheel_radius,
 )
@@ -68,13 +76,23 @@ from abslab.sensors import SensorBuffers, SensorKernel, SensorModel, sense
 Array = NDArray[np.float64]
 
 #: Recorded plant signals; ``y`` is renamed per plant (``omega_road`` on the rig, ``v`` on the
-#: quarter car).  ``*_meas`` are what the controller saw (after sensors).
+#: quarter car).  ``*_meas`` are what the controller saw (after sensors).  The order of a
+#: one-wheel run's signals.
 PLANT_SIGNALS = (
     "t", "omega_wheel", "y", "torque", "distance", "v_car", "v_wheel", "slip", "slip_ref",
     "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
     "slip_meas", "mu_hat", "peak_slip_hat",
 )
-PlantSignal = slots("PlantSignal", PLANT_SIGNALS)
+#: The signals of the body, recorded once per sample, and those of each wheel channel.  A
+#: plant with several wheels names the latter ``<signal>.<wheel>`` (``slip.fl``); with one,
+#: as in :data:`PLANT_SIGNALS`.
+BODY_SIGNALS = ("t", "y", "distance", "v_car")
+WHEEL_SIGNALS = tuple(n for n in PLANT_SIGNALS if n not in BODY_SIGNALS)
+WheelSignal = slots("WheelSignal", WHEEL_SIGNALS)
+N_BODY = len(BODY_SIGNALS)
+#: The trace columns of a one-wheel run by name: the body's, then the wheel's (channel ``c``'s
+#: wheel signal ``j`` is column ``N_BODY + c * len(WHEEL_SIGNALS) + j``).
+PlantSignal = slots("PlantSignal", BODY_SIGNALS + WHEEL_SIGNALS)
 N_PLANT_SIGNALS = len(PLANT_SIGNALS)
 
 #: Index constants of the per-segment accumulators (fields :data:`abslab.metrics.ACC_FIELDS`).
@@ -177,15 +195,16 @@ class Trace(NamedTuple):
     record
         Whether the per-sample rows are written (else row 0 is reused as scratch).
     plant
-        Rows × :data:`PLANT_SIGNALS`: sample ``k`` in row ``k mod rows`` (one block of
-        samples, see :data:`BLOCK`; one row when not recording).
+        Rows × columns (:data:`PlantSignal`: the body's signals, then each wheel channel's):
+        sample ``k`` in row ``k mod rows`` (one block of samples, see :data:`BLOCK`; one row
+        when not recording).
     ctrl
-        Rows × the controller's signals (at least one column).
+        Channels × rows × the controllers' signals (at least one column).
     acc
-        Segments × :data:`AccSlot`, the accumulated metrics.
+        Channels × segments × :data:`AccSlot`, the accumulated metrics.
     prev
-        The applied command of the previous sample (NaN before the first), and the
-        direction of the command's last move (+1, −1; 0 before the first).
+        Per channel: the applied command of the previous sample (NaN before the first), and
+        the direction of the command's last move (+1, −1; 0 before the first).
     """
 
     record: bool
@@ -213,19 +232,55 @@ class World(NamedTuple):
     sensors: SensorKernel
 
 
-#: The explicit state of one sample between its start and its finish
-#: (:func:`begin_sample`, :func:`finish_sample`): what the controller was given, the
-#: estimator's outputs and the road segment.  The first four are the
-#: :class:`~abslab.controllers.base.Measurement`'s speeds, slip and reference.
+#: The measurement of one wheel channel in a sample (a row of :attr:`Sample.meas`): what the
+#: controller was given, the road segment and the estimator's outputs.  The first four are
+#: the :class:`~abslab.controllers.base.Measurement`'s speeds, slip and reference.
 SAMPLE_FIELDS = ("wheel_speed", "vehicle_speed", "slip", "slip_ref", "segment", "mu_hat",
                  "peak_slip_hat")
 SampleSlot = slots("SampleSlot", SAMPLE_FIELDS)
 _M = SampleSlot
+_F = ForceSlot
+_W = WheelSignal
+_N_WHEEL = len(WHEEL_SIGNALS)
 
 
-def new_sample() -> Array:
-    """A zeroed sample state (:data:`SampleSlot`)."""
-    return np.zeros(len(SampleSlot))
+class Sample(NamedTuple):
+    """The explicit state of one sample between :func:`begin_sample` and :func:`finish_sample`.
+
+    One row per wheel channel.
+
+    Attributes
+    ----------
+    meas
+        Channels × :data:`SampleSlot`: each channel's measurement (written by
+        :func:`begin_sample` when the sample goes on, so after a run's end it holds the last
+        sample's).
+    u
+        The controllers' commands (written by the driver before :func:`finish_sample`).
+    ua
+        The applied commands (clipped to the command range).
+    forces
+        Channels × :data:`~abslab.plants.core.ForceSlot`: slip, μ and forces at the
+        sample's start (written by the plant's advance).
+    """
+
+    meas: Array
+    u: Array
+    ua: Array
+    forces: Array
+
+
+def new_sample(n_wheels: int = 1) -> Sample:
+    """A zeroed :class:`Sample` for ``n_wheels`` channels."""
+    n = int(n_wheels)
+    return Sample(np.zeros((n, len(SampleSlot))), np.zeros(n), np.zeros(n),
+                  np.zeros((n, len(ForceSlot))))
+
+
+@jit_inline
+def wheel_column(c: int, j: int) -> int:
+    """The trace column of channel ``c``'s wheel signal ``j`` (:data:`WheelSignal`)."""
+    return N_BODY + c * _N_WHEEL + j
 
 
 @jit_inline
@@ -236,7 +291,7 @@ def sample_start(world: World, x: Array, k: int) -> tuple[int, int]:
         if not math.isfinite(x[i]):
             return _BAD_STATE, 0
     seg = segment_index(road, k * timing.Ts, x[_X.DISTANCE])
-    if car_speed(plant, x[_X.Y]) < timing.v_stop:
+    if state_speed(plant, x) < timing.v_stop:
         return _TERMINATED, seg
     if k == timing.n_max:
         return _TRUNCATED, seg
@@ -244,129 +299,152 @@ def sample_start(world: World, x: Array, k: int) -> tuple[int, int]:
 
 
 @jit_inline
-def measure(world: World, buf: SensorBuffers, x: Array, k: int,
-            seg: int) -> tuple[float, float, float, float, float, float]:
-    """The controller's view at sample ``k``: measured ω, v and slip, reference, μ̂, λ̂*."""
+def measure(world: World, buf: SensorBuffers, x: Array, k: int, seg: int, c: int,
+            meas: Array) -> bool:
+    """Write channel ``c``'s view at sample ``k`` into ``meas``; whether it is all finite."""
     plant, road, timing, sensors = world.plant, world.road, world.timing, world.sensors
-    w_m, v_m = sense(plant, sensors, buf, k, x, timing.Ts)
+    w_m, v_m = sense(plant, sensors, buf, c, k, x, timing.Ts)
     lam_m, _ = slip_and_sign(v_m, wheel_radius(plant) * w_m)
     # the controller is never told the road when the estimator is on: its reference
-    ref = reference_slip(sensors.est, buf.est, k * timing.Ts, timing.Ts, w_m, v_m, lam_m,
-                         x[_X.TORQUE], road.slip_ref[seg])
+    est = buf.est[c]
+    ref = reference_slip(sensors.est, est, k * timing.Ts, timing.Ts, w_m, v_m, lam_m,
+                         x[wheel_slots(plant, c)[1]], road.slip_ref[seg])
+    meas[_M.WHEEL_SPEED], meas[_M.VEHICLE_SPEED], meas[_M.SLIP] = w_m, v_m, lam_m
+    meas[_M.SLIP_REF], meas[_M.SEGMENT] = ref, float(seg)
     if sensors.est.on:
-        return w_m, v_m, lam_m, ref, buf.est[_ES.MU], buf.est[_ES.PEAK]
-    return w_m, v_m, lam_m, ref, 0.0, ref
+        meas[_M.MU_HAT], meas[_M.PEAK_SLIP_HAT] = est[_ES.MU], est[_ES.PEAK]
+    else:
+        meas[_M.MU_HAT], meas[_M.PEAK_SLIP_HAT] = 0.0, ref
+    return (math.isfinite(lam_m) and math.isfinite(ref) and math.isfinite(w_m)
+            and math.isfinite(v_m))
 
 
 @kernel
-def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, ss: Array) -> int:
-    """Start sample ``k``: ``_RUNNING`` with its measurement in ``ss``, or how the run ended.
+def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, sample: Sample) -> int:
+    """Start sample ``k``: ``_RUNNING`` (every channel's measurement in ``sample``) or its end.
 
-    ``ss`` (:data:`SampleSlot`) is written only when the sample goes on, so after a run's end
-    it still holds the last sample's measurement.
+    Nothing is written when the run ends before measuring (stop speed, horizon, a bad
+    state); a non-finite measurement (``BAD_MEASUREMENT``) is left in ``sample.meas``.
     """
     status, seg = sample_start(world, x, k)
     if status != _RUNNING:
         return status
-    w_m, v_m, lam_m, ref, mu_hat, peak_hat = measure(world, buf, x, k, seg)
-    if not (math.isfinite(lam_m) and math.isfinite(ref) and math.isfinite(w_m)
-            and math.isfinite(v_m)):
-        return _BAD_MEASUREMENT
-    ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED], ss[_M.SLIP] = w_m, v_m, lam_m
-    ss[_M.SLIP_REF], ss[_M.SEGMENT] = ref, float(seg)
-    ss[_M.MU_HAT], ss[_M.PEAK_SLIP_HAT] = mu_hat, peak_hat
-    return _RUNNING
+    ok = True
+    for c in range(n_wheels(world.plant)):
+        ok = measure(world, buf, x, k, seg, c, sample.meas[c]) and ok
+    return _RUNNING if ok else _BAD_MEASUREMENT
 
 
 @jit_inline
-def measurement(ss: Array, k: int, ts: float) -> Measurement:
-    """The :class:`Measurement` of sample ``k`` from its sample state."""
-    return Measurement(k * ts, ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED], ss[_M.SLIP],
-                       ss[_M.SLIP_REF])
+def measurement(meas: Array, k: int, ts: float) -> Measurement:
+    """The :class:`Measurement` of sample ``k`` from a channel's row of :attr:`Sample.meas`."""
+    return Measurement(k * ts, meas[_M.WHEEL_SPEED], meas[_M.VEHICLE_SPEED], meas[_M.SLIP],
+                       meas[_M.SLIP_REF])
 
 
 @jit_inline
-def record(trace: Trace, k: int, plant: PlantKernel, ss: Array,
-           start: tuple[float, float, float, float, float], adv: Advance, u: float,
-           ua: float) -> None:
-    """Write sample ``k``'s trace row.
-
-    ``start`` is (t, ω, y, T, s) as the sample started (after a direct actuator set T),
-    ``adv`` what its integration reported, ``u`` and ``ua`` the command and the applied one.
-    """
+def record_start(trace: Trace, k: int, plant: PlantKernel, x: Array, sample: Sample,
+                 ts: float) -> None:
+    """Write sample ``k``'s trace row as the sample starts (before the plant is advanced)."""
     rows = trace.plant
     row = trace_row(trace, k)
-    t, w, y, tq, s = start
-    rows[row, _P.T], rows[row, _P.OMEGA_WHEEL], rows[row, _P.Y] = t, w, y
-    rows[row, _P.TORQUE], rows[row, _P.DISTANCE] = tq, s
-    rows[row, _P.V_CAR] = car_speed(plant, y)
-    rows[row, _P.V_WHEEL] = wheel_radius(plant) * w
-    rows[row, _P.SLIP], rows[row, _P.MU] = adv.slip, adv.mu
-    rows[row, _P.FN], rows[row, _P.FT] = adv.fn, adv.ft
-    rows[row, _P.COMMAND], rows[row, _P.COMMAND_APPLIED] = u, ua
-    rows[row, _P.SURFACE] = ss[_M.SEGMENT]
-    rows[row, _P.OMEGA_MEAS], rows[row, _P.V_MEAS] = ss[_M.WHEEL_SPEED], ss[_M.VEHICLE_SPEED]
-    rows[row, _P.SLIP_MEAS], rows[row, _P.SLIP_REF] = ss[_M.SLIP], ss[_M.SLIP_REF]
-    rows[row, _P.MU_HAT], rows[row, _P.PEAK_SLIP_HAT] = ss[_M.MU_HAT], ss[_M.PEAK_SLIP_HAT]
+    rows[row, _P.T], rows[row, _P.Y], rows[row, _P.DISTANCE] = k * ts, x[_X.Y], x[_X.DISTANCE]
+    rows[row, _P.V_CAR] = state_speed(plant, x)
+    for c in range(n_wheels(plant)):
+        i_w, i_t, _ = wheel_slots(plant, c)
+        meas = sample.meas[c]
+        rows[row, wheel_column(c, _W.OMEGA_WHEEL)] = x[i_w]
+        rows[row, wheel_column(c, _W.TORQUE)] = x[i_t]
+        rows[row, wheel_column(c, _W.V_WHEEL)] = wheel_radius(plant) * x[i_w]
+        rows[row, wheel_column(c, _W.COMMAND)] = sample.u[c]
+        rows[row, wheel_column(c, _W.COMMAND_APPLIED)] = sample.ua[c]
+        rows[row, wheel_column(c, _W.SURFACE)] = meas[_M.SEGMENT]
+        rows[row, wheel_column(c, _W.OMEGA_MEAS)] = meas[_M.WHEEL_SPEED]
+        rows[row, wheel_column(c, _W.V_MEAS)] = meas[_M.VEHICLE_SPEED]
+        rows[row, wheel_column(c, _W.SLIP_MEAS)] = meas[_M.SLIP]
+        rows[row, wheel_column(c, _W.SLIP_REF)] = meas[_M.SLIP_REF]
+        rows[row, wheel_column(c, _W.MU_HAT)] = meas[_M.MU_HAT]
+        rows[row, wheel_column(c, _W.PEAK_SLIP_HAT)] = meas[_M.PEAK_SLIP_HAT]
 
 
 @jit_inline
-def accumulate(trace: Trace, seg: int, k: int, error: float, slip: float, ua: float,
+def record_forces(trace: Trace, k: int, c: int, forces: Array) -> None:
+    """Write channel ``c``'s slip, μ and forces at sample ``k``'s start into its trace row."""
+    rows = trace.plant
+    row = trace_row(trace, k)
+    rows[row, wheel_column(c, _W.SLIP)] = forces[_F.SLIP]
+    rows[row, wheel_column(c, _W.MU)] = forces[_F.MU]
+    rows[row, wheel_column(c, _W.FN)] = forces[_F.FN]
+    rows[row, wheel_column(c, _W.FT)] = forces[_F.FT]
+
+
+@jit_inline
+def accumulate(trace: Trace, c: int, seg: int, k: int, error: float, slip: float, ua: float,
                span: float) -> None:
-    """Add sample ``k`` to segment ``seg``'s accumulators (:data:`AccSlot`).
+    """Add channel ``c``'s sample ``k`` to its segment ``seg``'s accumulators (:data:`AccSlot`).
 
     ``error`` is the reference minus the slip, ``ua`` the applied command, ``span`` the
     command range's width (for what counts as a reversal).
     """
-    acc = trace.acc
+    acc = trace.acc[c]
+    prev = trace.prev[c]
     acc[seg, _A.SAMPLES] += 1.0
     acc[seg, _A.ABS_ERROR] += abs(error)
     acc[seg, _A.SQ_ERROR] += error * error
     if slip > LOCKUP_SLIP:
         acc[seg, _A.LOCKUP_SAMPLES] += 1.0
     if k > 0:
-        du = ua - trace.prev[0]
+        du = ua - prev[0]
         acc[seg, _A.COMMAND_TV] += abs(du)
         if abs(du) > (REVERSAL_TOL * span if math.isfinite(span) else 0.0):
             move = 1.0 if du > 0.0 else -1.0
-            if trace.prev[1] != 0.0 and move != trace.prev[1]:
+            if prev[1] != 0.0 and move != prev[1]:
                 acc[seg, _A.REVERSALS] += 1.0
-            trace.prev[1] = move
-    trace.prev[0] = ua
+            prev[1] = move
+    prev[0] = ua
 
 
 @kernel
-def finish_sample(world: World, x: Array, k: int, ss: Array, u: float, trace: Trace) -> int:
-    """Apply command ``u`` to sample ``k`` (begun into ``ss``): advance ``x``, record, accumulate.
+def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) -> int:
+    """Apply the commands ``sample.u`` to sample ``k``: advance ``x``, record, accumulate.
 
-    The sample is integrated by :func:`~abslab.plants.core.stable_substeps` RK4 steps (more
-    than ``timing.substeps`` only where the wheel dynamics are stiff, near standstill).
-    Returns ``_RUNNING``; ``RunStatus.BAD_COMMAND`` for a non-finite command (nothing done);
-    or a failed plausibility check (the sample is recorded first): ``ENERGY_GAIN`` if the
-    kinetic energy rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or
-    ``WHEEL_REVERSED`` for a sign change within one RK4 step (see
-    :class:`~abslab.plants.core.Advance`).
+    The plant is advanced by its own advance (a one-wheel plant: by
+    :func:`~abslab.plants.core.stable_substeps` RK4 steps, more than ``timing.substeps``
+    only where the wheel dynamics are stiff, near standstill).  Returns ``_RUNNING``;
+    ``RunStatus.BAD_COMMAND`` for a non-finite command (nothing done); or a failed
+    plausibility check (the sample is recorded first): ``ENERGY_GAIN`` if the kinetic energy
+    rose by more than :data:`ENERGY_RTOL` (relative), ``CAR_REVERSED`` or ``WHEEL_REVERSED``
+    for a sign change within one RK4 step (see :class:`~abslab.plants.core.Advance`).
     """
     plant, road, timing = world.plant, world.road, world.timing
-    if not math.isfinite(u):
-        return _BAD_COMMAND
-    ua = min(max(u, plant.u_min), plant.u_max)
-    if actuator_direct(plant.actuator):  # the command is the torque at once
-        x[_X.TORQUE] = ua
-    seg = int(ss[_M.SEGMENT])
-    start = (k * timing.Ts, x[_X.WHEEL], x[_X.Y], x[_X.TORQUE], x[_X.DISTANCE])
-    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
-    energy0 = kinetic_energy(plant, x[_X.WHEEL], x[_X.Y])
-    adv = plant_advance(plant, curve, x, ua, timing.Ts, timing.substeps, road.mu_slope[seg])
-    record(trace, k, plant, ss, start, adv, u, ua)
-    accumulate(trace, seg, k, ss[_M.SLIP_REF] - adv.slip, adv.slip, ua,
-               plant.u_max - plant.u_min)
+    n = n_wheels(plant)
+    for c in range(n):
+        if not math.isfinite(sample.u[c]):
+            return _BAD_COMMAND
+    direct = actuator_direct(plant.actuator)  # the command is the torque at once
+    for c in range(n):
+        ua = min(max(sample.u[c], plant.u_min), plant.u_max)
+        sample.ua[c] = ua
+        if direct:
+            x[wheel_slots(plant, c)[1]] = ua
+    seg = int(sample.meas[0, _M.SEGMENT])
+    record_start(trace, k, plant, x, sample, timing.Ts)
+    energy0 = state_energy(plant, x)
+    y_rev, w_rev = advance_plant(plant, road, seg, x, sample.ua, timing.Ts, timing.substeps,
+                                 sample.forces)
+    span = plant.u_max - plant.u_min
+    for c in range(n):
+        forces = sample.forces[c]
+        record_forces(trace, k, c, forces)
+        slip = forces[_F.SLIP]
+        accumulate(trace, c, seg, k, sample.meas[c, _M.SLIP_REF] - slip, slip, sample.ua[c],
+                   span)
     # plausibility: no energy source while braking, no reversal within an RK4 step
-    if kinetic_energy(plant, x[_X.WHEEL], x[_X.Y]) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
+    if state_energy(plant, x) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
         return _ENERGY_GAIN
-    if adv.y_reversed:
+    if y_rev:
         return _CAR_REVERSED
-    if adv.w_reversed:
+    if w_rev:
         return _WHEEL_REVERSED
     return _RUNNING
 
@@ -386,31 +464,38 @@ def block_ends(timing: Timing, k: int, k0: int) -> bool:
 
 
 @jit_inline
-def advance_sample(world: World, buf: SensorBuffers, spec: Any, x: Array, k: int, ss: Array,
-                   trace: Trace) -> int:
-    """One whole sample ``k`` with a compiled controller: begin, step, finish; its status."""
-    status = begin_sample(world, buf, x, k, ss)
+def advance_sample(world: World, buf: SensorBuffers, specs: Any, x: Array, k: int,
+                   sample: Sample, trace: Trace) -> int:
+    """One whole sample ``k``: begin, step each channel's compiled controller, finish.
+
+    ``specs`` holds one controller spec per channel; returns the sample's status.
+    """
+    status = begin_sample(world, buf, x, k, sample)
     if status != _RUNNING:
         return status
-    ctx = StepContext(world.timing.Ts, world.plant.u_min, world.plant.u_max)
-    u = controller_step(spec, measurement(ss, k, world.timing.Ts), ctx, trace.ctrl,
-                        trace_row(trace, k))
-    return finish_sample(world, x, k, ss, u, trace)
+    ts = world.timing.Ts
+    ctx = StepContext(ts, world.plant.u_min, world.plant.u_max)
+    row = trace_row(trace, k)
+    for c in range(len(specs)):
+        sample.u[c] = controller_step(specs[c], measurement(sample.meas[c], k, ts), ctx,
+                                      trace.ctrl[c], row)
+    return finish_sample(world, x, k, sample, trace)
 
 
-def _run_loop(world: World, buf: SensorBuffers, spec: Any, x: Array, ss: Array, trace: Trace,
-              k0: int) -> tuple[int, int]:
+def _run_loop(world: World, buf: SensorBuffers, specs: Any, x: Array, sample: Sample,
+              trace: Trace, k0: int) -> tuple[int, int]:
     """The run from sample ``k0``, compiled.  Returns (samples done, :class:`RunStatus`).
 
-    ``x`` is advanced in place; ``trace`` gets the signals and the metrics.  Returns
-    ``_PAUSED`` at the end of a block (see :class:`Timing`); called again with ``k0`` = the
-    samples done, it goes on.
+    ``specs`` holds one compiled controller per wheel channel (a tuple of one type).  ``x``
+    is advanced in place; ``trace`` gets the signals and the metrics.  Returns ``_PAUSED``
+    at the end of a block (see :class:`Timing`); called again with ``k0`` = the samples done,
+    it goes on.
     """
     k = k0
     while True:
         if block_ends(world.timing, k, k0):
             return k, _PAUSED
-        status = advance_sample(world, buf, spec, x, k, ss, trace)
+        status = advance_sample(world, buf, specs, x, k, sample, trace)
         k = samples_done(k, status)
         if status != _RUNNING:
             return k, status
@@ -433,37 +518,39 @@ def uncached_loop_functions() -> tuple[Any, Any, Any]:
     return uncached(run_loop, advance_sample=step), begin, finish
 
 
-def _python_loop(world: World, buf: SensorBuffers, controller: Controller, x: Array,
-                 ss: Array, trace: Trace, k0: int) -> tuple[int, int, str]:
-    """:func:`run_loop` with the controller stepped from Python.
+def _python_loop(world: World, buf: SensorBuffers, controllers: list[Controller], x: Array,
+                 sample: Sample, trace: Trace, k0: int) -> tuple[int, int, str]:
+    """:func:`run_loop` with the controllers (one per channel) stepped from Python.
 
     Returns (samples done, :class:`RunStatus`, detail).  A controller that raises, or returns
     anything but a real number, ends the run as failed, with the samples before kept and the
     detail naming the exception or the value.
     """
     k = k0
-    ncols = len(getattr(controller, "signal_names", ()))
+    ncols = [len(getattr(ctl, "signal_names", ())) for ctl in controllers]
     timing = world.timing
     begin, finish = ((begin_sample, finish_sample) if is_builtin_plant(world.plant)
                      else uncached_loop_functions()[1:])
     while True:
         if block_ends(timing, k, k0):
             return k, _PAUSED, ""
-        status = begin(world, buf, x, k, ss)
+        status = begin(world, buf, x, k, sample)
         if status != _RUNNING:
             return k, status, ""
-        try:
-            raw = controller.step(measurement(ss, k, timing.Ts))
-            if ncols:
-                trace.ctrl[trace_row(trace, k), :ncols] = controller.signals()
-        except Exception as exc:  # the run fails with its samples kept, the cause named
-            return k, int(RunStatus.CONTROLLER_ERROR), f"{type(exc).__name__}: {exc}"
-        u = command_value(raw)
-        if u is None:
-            return k, int(RunStatus.BAD_COMMAND_TYPE), (
-                f"{type(controller).__name__}.step returned {short_repr(raw)} "
-                f"({type(raw).__name__})")
-        status = finish(world, x, k, ss, u, trace)
+        for c, controller in enumerate(controllers):
+            try:
+                raw = controller.step(measurement(sample.meas[c], k, timing.Ts))
+                if ncols[c]:
+                    trace.ctrl[c, trace_row(trace, k), :ncols[c]] = controller.signals()
+            except Exception as exc:  # the run fails with its samples kept, the cause named
+                return k, int(RunStatus.CONTROLLER_ERROR), f"{type(exc).__name__}: {exc}"
+            u = command_value(raw)
+            if u is None:
+                return k, int(RunStatus.BAD_COMMAND_TYPE), (
+                    f"{type(controller).__name__}.step returned {short_repr(raw)} "
+                    f"({type(raw).__name__})")
+            sample.u[c] = u
+        status = finish(world, x, k, sample, trace)
         k = samples_done(k, status)
         if status != _RUNNING:
             return k, status, ""
@@ -483,7 +570,7 @@ def command_value(raw: object) -> float | None:
 def simulate(
     plant: Plant,
     road: RoadProfile,
-    controller: Controller,
+    controller: Controller | Sequence[Controller],
     *,
     sensors: SensorModel | None = None,
     speed: float,
@@ -502,7 +589,9 @@ def simulate(
     Parameters
     ----------
     plant, road, controller
-        The plant, the road profile and the controller (reset here).
+        The plant, the road profile and the controller (reset here).  A plant with several
+        wheel channels takes one controller per wheel (a sequence in the order of
+        ``plant.wheel_names``), or one controller that is copied for each wheel.
     sensors
         What the measurements go through; default ideal (the paper's assumption).
     speed
@@ -544,36 +633,37 @@ def simulate(
         raise ConfigError(f"sim.v_stop = {v_stop}: must be below initial.speed = {speed}")
     rng = np.random.default_rng(seed)
     n_max = sim.n_samples
+    n_ch = plant.n_wheels
+    controllers = wheel_controllers(controller, plant)
     sensor_model = sensors or SensorModel()
     block = min(n_max, BLOCK)
     paused = (trace or sensor_model.noisy) and n_max > block
     timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop),
                     block if paused else 0)
-    buf = sensor_model.buffers(block, rng)
-    controller.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
+    buf = sensor_model.buffers(block, rng, n_ch)
+    for ctl in controllers:
+        ctl.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     x = plant.initial_state(speed, slip0)
     # any object with reset() and step() is a controller: signal names are optional
-    names = tuple(f"ctrl.{n}" for n in getattr(controller, "signal_names", ()))
+    ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]
     rows = block if trace else 1
-    out = new_trace(bool(trace), rows, len(names), len(road.names))
-    spec = (controller.compiled_spec()
-            if compiled and hasattr(controller, "compiled_spec")
-            and not _step_overridden(controller) else None)
+    out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch)
+    specs = compiled_specs(controllers) if compiled else None
     plant_k, road_k = plant.kernel, road.kernel()
     sens_k = sensor_model.kernel(estimator_nominal(plant))
     world = World(plant_k, road_k, timing, sens_k)
     plant_functions(type(plant_k))  # a plant kernel nobody registered fails here, by name
     own_plant = is_builtin_plant(plant_k)
-    loop = ((run_loop if spec is None or is_builtin_spec(spec) else run_loop_uncached)
+    loop = ((run_loop if specs is None or is_builtin_spec(specs[0]) else run_loop_uncached)
             if own_plant else uncached_loop_functions()[0])
-    ss = new_sample()
+    sample = new_sample(n_ch)
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""
     while True:
-        if spec is not None:
-            k, code = loop(world, buf, spec, x, ss, out, k)
+        if specs is not None:
+            k, code = loop(world, buf, specs, x, sample, out, k)
         else:
-            k, code, detail = _python_loop(world, buf, controller, x, ss, out, k)
+            k, code, detail = _python_loop(world, buf, controllers, x, sample, out, k)
         if code != _PAUSED:
             break
         if trace:
@@ -588,17 +678,74 @@ def simulate(
     if trace:
         rest = k - len(blocks) * rows
         plant_rows = np.concatenate([b[0] for b in blocks] + [out.plant[:rest]])
-        ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:rest]])
-        signals = {(plant.y_name if n == "y" else n): plant_rows[:, i].copy()
-                   for i, n in enumerate(PLANT_SIGNALS)}
-        signals.update({n: ctrl_rows[:, i].copy() for i, n in enumerate(names)})
+        ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:, :rest]], axis=1)
+        signals = trace_signals(plant, plant_rows, ctrl_rows, ctrl_names)
     return Result(
         signals=signals, status=status.outcome, t_end=k * Ts,  # type: ignore[arg-type]
         final_state=x.copy(), config=config or {}, seed=seed, reason=reason,
-        surface_names=road.names, accumulated=accumulated_metrics(out.acc),
+        surface_names=road.names,
+        accumulated=accumulated_metrics(out.acc, plant.wheel_names),
         n_samples=k, Ts=float(Ts),
         command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
     )
+
+
+def wheel_controllers(controller: Controller | Sequence[Controller],
+                      plant: Plant) -> list[Controller]:
+    """One controller per wheel channel of ``plant``: those given, or copies of the one given."""
+    n = plant.n_wheels
+    if isinstance(controller, Sequence) and not isinstance(controller, str):
+        given = list(controller)
+        if len(given) != n:
+            raise ConfigError(f"controller: {len(given)} controllers for the {n} wheel "
+                              f"channels of the {plant.name} ({', '.join(plant.wheel_names)})")
+        return given
+    return [controller] + [copy.deepcopy(controller) for _ in range(n - 1)]
+
+
+def compiled_specs(controllers: list[Controller]) -> tuple[Any, ...] | None:
+    """The controllers' compiled specs, one per channel, or ``None``: step them from Python.
+
+    Compiled only when every controller has one, none overrides ``step`` below it, and all
+    are of one type (one compiled loop steps them all).
+    """
+    if not all(hasattr(ctl, "compiled_spec") and not _step_overridden(ctl)
+               for ctl in controllers):
+        return None
+    specs = tuple(ctl.compiled_spec() for ctl in controllers)
+    if len({type(sp) for sp in specs}) != 1:
+        return None
+    if len(specs) > 1:
+        import numba
+
+        typeof: Any = numba.typeof
+        if len({typeof(sp) for sp in specs}) != 1:  # e.g. networks of other sizes
+            return None
+    return specs
+
+
+def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
+                  ctrl_names: list[tuple[str, ...]]) -> dict[str, Array]:
+    """The recorded signals by name.
+
+    A one-wheel run's as :data:`PLANT_SIGNALS`, then ``ctrl.<name>``; with several wheels,
+    the body's, then each wheel's ``<signal>.<wheel>`` and ``ctrl.<name>.<wheel>``.
+    """
+    def name(n: str) -> str:
+        return plant.y_name if n == "y" else n
+
+    if plant.n_wheels == 1:
+        out = {name(n): plant_rows[:, PlantSignal[n.upper()]].copy() for n in PLANT_SIGNALS}
+        out.update({f"ctrl.{n}": ctrl_rows[0, :, i].copy()
+                    for i, n in enumerate(ctrl_names[0])})
+        return out
+    out = {name(n): plant_rows[:, i].copy() for i, n in enumerate(BODY_SIGNALS)}
+    for c, wheel in enumerate(plant.wheel_names):
+        for j, n in enumerate(WHEEL_SIGNALS):
+            out[f"{n}.{wheel}"] = plant_rows[:, N_BODY + c * _N_WHEEL + j].copy()
+        out.update({f"ctrl.{n}.{wheel}": ctrl_rows[c, :, i].copy()
+                    for i, n in enumerate(ctrl_names[c])})
+    return out
 
 
 #: Environment variable: ``1`` shows :func:`compile_notice` even when stderr is no terminal.
@@ -630,16 +777,31 @@ def estimator_nominal(plant: Plant) -> dict[str, float]:
     return plant.estimator_model()
 
 
-def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int) -> Trace:
-    """A zeroed :class:`Trace`: ``rows`` plant rows, ``n_ctrl`` controller columns (≥ 1)."""
-    return Trace(record, np.zeros((rows, N_PLANT_SIGNALS)), np.zeros((rows, max(n_ctrl, 1))),
-                 np.zeros((n_segments, len(AccSlot))), np.array([math.nan, 0.0]))
+def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int,
+              n_wheels: int = 1) -> Trace:
+    """A zeroed :class:`Trace`: ``rows`` rows, ``n_ctrl`` controller columns (≥ 1) per channel."""
+    n = int(n_wheels)
+    prev = np.zeros((n, 2))
+    prev[:, 0] = math.nan
+    return Trace(record, np.zeros((rows, N_BODY + n * _N_WHEEL)),
+                 np.zeros((n, rows, max(n_ctrl, 1))),
+                 np.zeros((n, n_segments, len(AccSlot))), prev)
 
 
-def accumulated_metrics(acc: Array) -> dict[str, Any]:
-    """The accumulators as plain numbers per segment (see :func:`abslab.metrics`)."""
-    return {"segments": [{f: float(acc[s, i]) for i, f in enumerate(ACC_FIELDS)}
-                         for s in range(acc.shape[0])]}
+def accumulated_metrics(acc: Array, wheel_names: Sequence[str] = ("",)) -> dict[str, Any]:
+    """The accumulators as plain numbers per segment (see :func:`abslab.metrics`).
+
+    With several wheel channels, ``segments`` holds the sums over the wheels and ``wheels``
+    each wheel's own, by name.
+    """
+    def segments(a: Array) -> list[dict[str, float]]:
+        return [{f: float(a[s, i]) for i, f in enumerate(ACC_FIELDS)}
+                for s in range(a.shape[0])]
+
+    if acc.shape[0] == 1:
+        return {"segments": segments(acc[0])}
+    return {"segments": segments(acc.sum(axis=0)),
+            "wheels": {w: {"segments": segments(acc[c])} for c, w in enumerate(wheel_names)}}
 
 
 def _step_overridden(controller: Controller) -> bool:

@@ -11,7 +11,7 @@ by a command sequence equals ``simulate`` driven by the same commands, bit for b
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -26,9 +26,9 @@ from abslab.scenarios import build_plant, build_road, build_sensors
 from abslab.sensors import SensorBuffers
 from abslab.simulate import (
     BLOCK,
-    PLANT_SIGNALS,
     RUNNING,
     SAMPLE_FIELDS,
+    Sample,
     SampleSlot,
     Timing,
     Trace,
@@ -39,6 +39,7 @@ from abslab.simulate import (
     finish_sample,
     new_sample,
     new_trace,
+    trace_signals,
     uncached_loop_functions,
 )
 
@@ -52,16 +53,16 @@ _BAD_COMMAND = int(RunStatus.BAD_COMMAND)
 
 
 @kernel
-def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, ss: Array, u: float,
+def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, sample: Sample,
                      trace: Trace) -> int:
-    """Apply ``u`` to sample ``k`` (begun into ``ss``), then begin sample ``k + 1`` into ``ss``.
+    """Apply ``sample.u`` to sample ``k``, then begin sample ``k + 1`` into ``sample``.
 
     One call instead of two.
     """
-    status = finish_sample(world, x, k, ss, u, trace)
+    status = finish_sample(world, x, k, sample, trace)
     if status != RUNNING:
         return status
-    return begin_sample(world, buf, x, k + 1, ss)
+    return begin_sample(world, buf, x, k + 1, sample)
 
 
 def _kernels_for(plant: Any) -> tuple[Any, Any, Any]:
@@ -105,9 +106,11 @@ class Stepper:
 
     After each step, :meth:`sample` reads the recorded signals of the sample just done
     (:data:`abslab.simulate.PLANT_SIGNALS`, the measurement it was given included),
-    :attr:`obs` holds the next sample's state (:data:`abslab.simulate.SampleSlot`: the
+    :attr:`obs` holds the next sample's measurement (:data:`abslab.simulate.SampleSlot`: the
     measurement first, then the road segment and the estimator's μ̂ and λ̂*; after the run's
-    end, the last sample's) and :attr:`x` the plant state.
+    end, the last sample's) and :attr:`x` the plant state.  A plant with several wheel
+    channels takes one command per wheel (a sequence); :attr:`obs` is then the first
+    wheel's measurement and :attr:`measurements` every wheel's.
     """
 
     def __init__(self, scenario: Scenario) -> None:
@@ -126,8 +129,12 @@ class Stepper:
                             self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
-        self.obs = new_sample()
-        self.trace = new_trace(False, 1, 0, len(road.names))
+        self.n_wheels = self.plant.n_wheels
+        self._sample = new_sample(self.n_wheels)
+        #: Channels × :data:`abslab.simulate.SampleSlot`: each wheel's next measurement.
+        self.measurements = self._sample.meas
+        self.obs = self.measurements[0]
+        self.trace = new_trace(False, 1, 0, len(road.names), self.n_wheels)
         self.k = 0
         self.status: RunStatus | None = None
         self.x = np.zeros(0)
@@ -147,51 +154,59 @@ class Stepper:
     @property
     def segment(self) -> int:
         """The road segment of the next sample (of the last one after the run's end)."""
-        return int(self.obs[SampleSlot.SEGMENT])
+        return int(self.measurements[0, SampleSlot.SEGMENT])
 
     def reset(self, seed: int | None = None) -> Array:
         """Start a run (the scenario's seed unless ``seed``); returns the first measurement."""
         run_seed = self.scenario.seed if seed is None else int(seed)
         self.rng = np.random.default_rng(run_seed)
         self.seed = run_seed
-        self.buf = self.sensor_model.buffers(self.block, self.rng)
+        self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels)
         init = self.scenario.initial
         self.x = self.plant.initial_state(init.speed, init.slip)
         self.trace.acc[:] = 0.0
         self.trace.prev[:] = (math.nan, 0.0)
         self.trace.plant[:] = 0.0
-        self.obs[:] = 0.0
+        self.measurements[:] = 0.0
         self.k = 0
         self.status = None
         world = self._world
         if self._fast is None:  # resolved once, on scratch copies (the types are what count)
-            x, ss = self.x.copy(), new_sample()
-            trace = new_trace(False, 1, 0, len(self.road_names))
-            buf = self.sensor_model.buffers(1, np.random.default_rng(0))
+            x, sample = self.x.copy(), new_sample(self.n_wheels)
+            trace = new_trace(False, 1, 0, len(self.road_names), self.n_wheels)
+            buf = self.sensor_model.buffers(1, np.random.default_rng(0), self.n_wheels)
             begin, both, self._finish = _kernels_for(world.plant)
-            self._fast = (_entry(begin, (world, buf, x, 0, ss)),
-                          _entry(both, (world, buf, x, 0, ss, 0.0, trace)))
-        code = self._fast[0](world, self.buf, self.x, 0, self.obs)
+            self._fast = (_entry(begin, (world, buf, x, 0, sample)),
+                          _entry(both, (world, buf, x, 0, sample, trace)))
+        code = self._fast[0](world, self.buf, self.x, 0, self._sample)
         if code != RUNNING:
             self.status = RunStatus(code)
-        return self.obs[:len(OBSERVATION)]
+        obs: Array = self.obs[:len(OBSERVATION)]
+        return obs
 
-    def step(self, u: float) -> RunStatus | None:
-        """Apply ``u`` over the current sample; ``None`` while running, else how it ended."""
+    def step(self, u: float | Sequence[float]) -> RunStatus | None:
+        """Apply ``u`` over the current sample; ``None`` while running, else how it ended.
+
+        ``u``: the command, or one per wheel channel.
+        """
         fast = self._fast
         if fast is None or self.status is not None:
             raise RuntimeError("no run started: call reset() first" if fast is None else
                                f"the run has ended ({self.status.name.lower()}): "  # type: ignore[union-attr]
                                "call reset()")
         k = self.k
-        world = self._world
+        world, sample = self._world, self._sample
+        if self.n_wheels == 1:
+            sample.u[0] = u
+        else:
+            sample.u[:] = u
         if self._redraw and (k + 1) % self.block == 0:  # the next sample starts a noise block
-            code = self._finish(world, self.x, k, self.obs, float(u), self.trace)
+            code = self._finish(world, self.x, k, sample, self.trace)
             if code == RUNNING:
                 self.sensor_model.draw_noise(self.buf, self.rng)
-                code = fast[0](world, self.buf, self.x, k + 1, self.obs)
+                code = fast[0](world, self.buf, self.x, k + 1, sample)
         else:
-            code = fast[1](world, self.buf, self.x, k, self.obs, float(u), self.trace)
+            code = fast[1](world, self.buf, self.x, k, sample, self.trace)
         # the sample was done unless its command was refused (the codes that end a run in
         # finish_sample and in begin_sample are disjoint; a failed check keeps its sample)
         if code == RUNNING:
@@ -208,10 +223,10 @@ class Stepper:
         The same values ``simulate`` records for that sample (its measurement and reference
         included).
         """
-        row = self.trace.plant[0]
-        return {(self.plant.y_name if n == "y" else n): float(row[i])
-                for i, n in enumerate(PLANT_SIGNALS)}
+        row = self.trace.plant[:1]
+        sig = trace_signals(self.plant, row, self.trace.ctrl[:, :0], [()] * self.n_wheels)
+        return {n: float(v[0]) for n, v in sig.items()}
 
     def metrics(self) -> dict[str, Any]:
         """The accumulated per-segment metrics so far (as ``Result.accumulated``)."""
-        return accumulated_metrics(self.trace.acc)
+        return accumulated_metrics(self.trace.acc, self.plant.wheel_names)

@@ -21,12 +21,13 @@ import math
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from numba.extending import overload
 from numpy.typing import NDArray
 from pydantic import BaseModel
 
 from abslab._jit import jit_inline
 from abslab.errors import ConfigError
-from abslab.friction import CurveKernel, FrictionCurve
+from abslab.friction import CurveKernel, FrictionCurve, curve_kernel
 from abslab.kinds import slots
 from abslab.plants.actuators import (
     Actuator,
@@ -42,11 +43,15 @@ from abslab.plants.kernel import (
     car_speed,
     hold_offset,
     inv_mass,
+    kinetic_energy,
     plant_forces,
+    plant_functions,
+    typed_functions,
     wheel_radius,
 )
 from abslab.plants.quarter_car import QUARTER_CAR_SETS, CarPlantKernel, QuarterCarParams
 from abslab.plants.registry import PlantEntry, register_plant
+from abslab.roads import RoadKernel
 
 #: Index constants of the plant state vector (same layout for every plant).
 StateSlot = slots("StateSlot", ("wheel", "y", "torque", "distance", "wheel_angle", "y_angle"))
@@ -203,6 +208,146 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
     return Advance(lam0, mu0, fn0, ft0, y_rev, w_rev)
 
 
+#: The columns of a sample's per-channel forces (the ``out`` of :func:`advance_plant`): slip,
+#: signed μ, normal and friction force [N] at the state the sample started from.
+ForceSlot = slots("ForceSlot", ("slip", "mu", "fn", "ft"))
+_F = ForceSlot
+
+
+# The wheel channels (plants.kernel.WheelChannels): generic functions that numba resolves by
+# the plant kernel's type, to the plant's own functions or, for a plant that registers none,
+# to the one-wheel layout and the RK4 above.
+
+def _channels(plant: Any) -> Any:
+    return plant_functions(type(plant)).channels
+
+
+def n_wheels(plant: Any) -> int:
+    """The plant's wheel channels (1 for a plant that registers no ``channels``)."""
+    ch = _channels(plant)
+    return 1 if ch is None else int(ch.n_wheels(plant.params))
+
+
+@overload(n_wheels, inline="always")
+def _n_wheels(plant: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None:
+        def one(plant: Any) -> Any:  # pragma: no cover
+            return 1
+        return one
+    f = ch.n_wheels
+
+    def impl(plant: Any) -> Any:  # pragma: no cover
+        return f(plant.params)
+    return impl
+
+
+def wheel_slots(plant: Any, c: int) -> tuple[int, int, int]:
+    """Where channel ``c``'s wheel speed, brake torque and wheel angle are in the state."""
+    ch = _channels(plant)
+    if ch is None:
+        return _X.WHEEL, _X.TORQUE, _X.WHEEL_ANGLE
+    return ch.slots(plant.params, c)  # type: ignore[no-any-return]
+
+
+@overload(wheel_slots, inline="always")
+def _wheel_slots(plant: Any, c: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None:
+        iw, it, ia = int(_X.WHEEL), int(_X.TORQUE), int(_X.WHEEL_ANGLE)
+
+        def one(plant: Any, c: Any) -> Any:  # pragma: no cover
+            return iw, it, ia
+        return one
+    f = ch.slots
+
+    def impl(plant: Any, c: Any) -> Any:  # pragma: no cover
+        return f(plant.params, c)
+    return impl
+
+
+def state_speed(plant: Any, x: Array) -> float:
+    """The vehicle speed [m/s] of state ``x``."""
+    ch = _channels(plant)
+    if ch is None:
+        return float(car_speed(plant, x[_X.Y]))
+    return float(ch.speed(plant.params, x))
+
+
+@overload(state_speed, inline="always")
+def _state_speed(plant: Any, x: Any) -> Any:
+    ch = typed_functions(plant).channels
+    iy = int(_X.Y)
+    if ch is None:
+        def one(plant: Any, x: Any) -> Any:  # pragma: no cover
+            return car_speed(plant, x[iy])
+        return one
+    f = ch.speed
+
+    def impl(plant: Any, x: Any) -> Any:  # pragma: no cover
+        return f(plant.params, x)
+    return impl
+
+
+def state_energy(plant: Any, x: Array) -> float:
+    """The kinetic energy [J] of state ``x``."""
+    ch = _channels(plant)
+    if ch is None:
+        return float(kinetic_energy(plant, x[_X.WHEEL], x[_X.Y]))
+    return float(ch.energy(plant.params, x))
+
+
+@overload(state_energy, inline="always")
+def _state_energy(plant: Any, x: Any) -> Any:
+    ch = typed_functions(plant).channels
+    iw, iy = int(_X.WHEEL), int(_X.Y)
+    if ch is None:
+        def one(plant: Any, x: Any) -> Any:  # pragma: no cover
+            return kinetic_energy(plant, x[iw], x[iy])
+        return one
+    f = ch.energy
+
+    def impl(plant: Any, x: Any) -> Any:  # pragma: no cover
+        return f(plant.params, x)
+    return impl
+
+
+@jit_inline
+def one_wheel_advance(plant: PlantKernel, road: RoadKernel, seg: int, x: Array, ua: Array,
+                      ts: float, substeps: int, out: Array) -> tuple[bool, bool]:
+    """:func:`advance_plant` of a one-wheel plant: :func:`plant_advance` on the segment's curve."""
+    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
+    adv = plant_advance(plant, curve, x, ua[0], ts, substeps, road.mu_slope[seg])
+    out[0, _F.SLIP], out[0, _F.MU], out[0, _F.FN], out[0, _F.FT] = (adv.slip, adv.mu, adv.fn,
+                                                                    adv.ft)
+    return adv.y_reversed, adv.w_reversed
+
+
+def advance_plant(plant: Any, road: RoadKernel, seg: int, x: Array, ua: Array, ts: float,
+                  substeps: int, out: Array) -> tuple[bool, bool]:
+    """Advance ``x`` over one sample on segment ``seg`` with the applied commands ``ua`` held.
+
+    Writes each channel's forces at the sample's start into ``out`` (:data:`ForceSlot`);
+    returns the (y reversed, wheel reversed) flags of :class:`Advance`.
+    """
+    ch = _channels(plant)
+    if ch is None:
+        return one_wheel_advance(plant, road, seg, x, ua, ts, substeps, out)
+    return ch.advance(plant, road, seg, x, ua, ts, substeps, out)  # type: ignore[no-any-return]
+
+
+@overload(advance_plant, inline="always")
+def _advance_plant(plant: Any, road: Any, seg: Any, x: Any, ua: Any, ts: Any, substeps: Any,
+                   out: Any) -> Any:
+    ch = typed_functions(plant).channels
+    f = one_wheel_advance if ch is None else ch.advance
+
+    def impl(plant: Any, road: Any, seg: Any, x: Any, ua: Any, ts: Any, substeps: Any,
+             out: Any) -> Any:  # pragma: no cover
+        return f(plant, road, seg, x, ua, ts, substeps, out)
+    return impl
+
+
 ActuatorName = Literal["torque", "pwm", "hydraulic"]
 #: Default limit [N m] of the rig's direct-torque input (``actuator = "torque"``).  The paper's
 #: controllers command at most 45 N m in its study; the rig's own DC-motor brake gives at most
@@ -220,8 +365,17 @@ class Plant:
     kernel_type: ClassVar[type]
     name: ClassVar[str]
     y_name: ClassVar[str]
+    #: The braked wheels (wheel channels), by name; one for the rig and the quarter car.  A
+    #: plant with several registers :class:`~abslab.plants.kernel.WheelChannels` for its
+    #: kernel type and gives its own :meth:`initial_state`.
+    wheel_names: ClassVar[tuple[str, ...]] = ("wheel",)
     params: BaseModel
     actuator: Actuator
+
+    @property
+    def n_wheels(self) -> int:
+        """The wheel channels."""
+        return len(self.wheel_names)
 
     @property
     def kernel(self) -> PlantKernel:
@@ -274,8 +428,15 @@ class Plant:
                                           float(x[_X.Y]), float(x[_X.TORQUE]))
         return float(lam), float(mu), float(fn), float(ft)
 
+    def _one_wheel(self, what: str) -> None:
+        if self.n_wheels != 1:
+            raise NotImplementedError(
+                f"{type(self).__name__}.{what}: the one-wheel step API; a plant with "
+                f"{self.n_wheels} wheels is advanced by simulate() or stepping.Stepper")
+
     def rhs(self, x: Array, u: float, curve: FrictionCurve) -> Array:
-        """(ω', y', T', s', θ_w', θ_y') at ``x`` under the command ``u``."""
+        """(ω', y', T', s', θ_w', θ_y') at ``x`` under the command ``u`` (one-wheel plants)."""
+        self._one_wheel("rhs")
         d = plant_deriv(self.kernel, curve.kernel(), float(u), float(x[_X.WHEEL]),
                         float(x[_X.Y]), float(x[_X.TORQUE]))
         return np.array([*d[:4], x[_X.WHEEL], x[_X.Y]])
@@ -288,6 +449,7 @@ class Plant:
         else exactly ``substeps``.  Returns slip, μ, normal and friction force at the
         initial state.
         """
+        self._one_wheel("advance")
         slope = curve.max_slope if adaptive else 0.0
         a = plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts), int(substeps),
                           slope)

@@ -90,6 +90,44 @@ class PlantFunctions(NamedTuple):
     kinetic_energy: Callable[..., Any]
     hold_offset: Callable[..., Any]
     sensed_vehicle_speed: Callable[..., Any]
+    channels: WheelChannels | None = None
+
+
+class WheelChannels(NamedTuple):
+    """What a plant with several braked wheels adds (``PlantFunctions.channels``).
+
+    Without it a plant has one wheel channel in the one-wheel state layout of
+    :data:`abslab.plants.core.StateSlot` and is advanced by the core's RK4
+    (:func:`abslab.plants.core.plant_advance`).  With it, the state keeps that layout's first
+    six slots (wheel 0, y, its torque, the distance, wheel 0's angle, y's angle) and adds the
+    further wheels wherever ``slots`` says.
+
+    Attributes
+    ----------
+    n_wheels
+        ``(params) -> N``: the braked wheels (channels), each with its own actuator state,
+        sensor, estimator and controller instance.
+    slots
+        ``(params, c) -> (wheel speed, brake torque, wheel angle)``: where channel ``c``'s
+        states are in ``x``.
+    speed
+        ``(params, x) -> v`` [m/s]: the vehicle speed of state ``x`` (the stop check).
+    energy
+        ``(params, x) -> E`` [J]: the kinetic energy of state ``x`` (the plausibility check).
+    advance
+        ``(plant, road, seg, x, ua, ts, substeps, out) -> (y_reversed, w_reversed)``: advance
+        ``x`` in place over one sample ``ts`` on road segment ``seg`` of the
+        :class:`~abslab.roads.RoadKernel` ``road`` with the applied commands ``ua`` (one per
+        channel) held, writing each channel's slip, signed μ, normal and friction force at
+        the sample's start into row ``c`` of ``out`` (:data:`abslab.plants.core.ForceSlot`);
+        the flags as in :class:`abslab.plants.core.Advance`.
+    """
+
+    n_wheels: Callable[..., Any]
+    slots: Callable[..., Any]
+    speed: Callable[..., Any]
+    energy: Callable[..., Any]
+    advance: Callable[..., Any]
 
 
 _FUNCTIONS: TypeRegistry[PlantFunctions] = TypeRegistry(
@@ -122,6 +160,11 @@ def is_builtin_plant(kernel: Any) -> bool:
 
 
 _typed = _FUNCTIONS.typed
+
+
+def typed_functions(numba_type: Any) -> PlantFunctions:
+    """The functions registered for the plant kernel type numba compiles for."""
+    return _typed(numba_type)
 
 
 # The generic functions: plain Python (uncompiled runs) and, for numba, an overload that picks

@@ -8,7 +8,8 @@ standard tests, compare, studies and tuning are read from it.  The compiled side
 (its kernel type and functions) is registered in :mod:`abslab.plants.kernel`.
 
 Plants may have several wheel channels (``n_wheels``): each channel is a braked wheel with its
-own actuator, sensor, estimator and controller instance.  The built-in plants have one.
+own actuator state, sensor, estimator and controller instance (``tests/toy_two_wheels.py``;
+docs/architecture.md).  The built-in plants have one.
 """
 
 from __future__ import annotations
@@ -73,6 +74,8 @@ class PlantEntry:
 
 
 PLANTS: dict[str, PlantEntry] = {}
+#: The most wheel channels a plant may have.
+MAX_WHEELS = 16
 
 
 def register_plant(entry: PlantEntry) -> PlantEntry:
@@ -85,9 +88,9 @@ def register_plant(entry: PlantEntry) -> PlantEntry:
     if entry.default_actuator not in entry.actuators:
         raise ValueError(f"plant kind {entry.kind!r}: default_actuator = "
                          f"{entry.default_actuator!r} is not one of {entry.actuators}")
-    if entry.n_wheels != 1:
-        raise ValueError(f"plant kind {entry.kind!r}: n_wheels = {entry.n_wheels}; the loop "
-                         "runs one wheel channel so far (the car of issue 20 adds more)")
+    if not 1 <= entry.n_wheels <= MAX_WHEELS:
+        raise ValueError(f"plant kind {entry.kind!r}: n_wheels = {entry.n_wheels}; must be "
+                         f"in [1, {MAX_WHEELS}]")
     PLANTS[entry.kind] = entry
     return entry
 
