@@ -17,7 +17,15 @@ import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pydantic.fields import FieldInfo
 
 from abslab.controllers import CONTROLLERS
@@ -27,7 +35,8 @@ from abslab.params import ParamModel, format_validation_error
 from abslab.plants import PLANTS, PlantEntry, plant_entry
 from abslab.plants.actuators import Hydraulic
 from abslab.roads import RoadProfile
-from abslab.sensors import SensorModel
+from abslab.sensors import SENSOR_MODELS, SensorModel
+from abslab.sensors import on_change as on_sensor_change
 from abslab.simulate import InitialConfig, SimConfig
 
 #: The built-in controller kinds (the registry's at import; :func:`controller_kinds` is live).
@@ -140,11 +149,20 @@ class Scenario(ParamModel):
     description: str = ""
     seed: int = Field(0, ge=0)
     plant: PlantConfig = Field(default_factory=PlantConfig)
-    sensors: SensorModel = Field(default_factory=SensorModel)
+    sensors: SensorModel = Field(default_factory=SensorModel)  # a union of SENSOR_MODELS
     road: RoadConfig
     initial: InitialConfig
     sim: SimConfig = Field(default_factory=SimConfig)
     controller: ControllerConfig
+
+    @field_validator("sensors", mode="before")
+    @classmethod
+    def _sensor_kind(cls, v: Any) -> Any:
+        kind = v.get("kind", "standard") if isinstance(v, dict) else getattr(v, "kind", None)
+        if isinstance(v, dict) and kind not in SENSOR_MODELS:
+            raise ValueError(f"sensors.kind = {kind!r}: unknown; one of "
+                             f"{', '.join(repr(k) for k in SENSOR_MODELS)}")
+        return v
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -158,13 +176,31 @@ class Scenario(ParamModel):
         return self
 
 
+def _sensor_union() -> Any:
+    """``[sensors]``: the sensor models registered now, told apart by ``kind``."""
+    models = list(SENSOR_MODELS.items())
+    if len(models) == 1:
+        return models[0][1]
+
+    def kind_of(v: Any) -> str:
+        return str(v.get("kind", "standard") if isinstance(v, dict) else v.kind)
+    return Annotated[Union[tuple(Annotated[m, Tag(k)] for k, m in models)],  # noqa: UP007
+                     Discriminator(kind_of)]
+
+
 def _refresh_schema() -> None:
-    """Make ``[controller]`` the union of the kinds registered now (called on each change)."""
+    """Make ``[controller]`` and ``[sensors]`` the unions of the kinds registered now.
+
+    Called on each change of either registry.
+    """
     Scenario.model_fields["controller"] = FieldInfo.from_annotation(_controller_union())
+    Scenario.model_fields["sensors"] = FieldInfo.from_annotated_attribute(
+        _sensor_union(), Field(default_factory=SensorModel))
     Scenario.model_rebuild(force=True)
 
 
 on_change(_refresh_schema)
+on_sensor_change(_refresh_schema)
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:

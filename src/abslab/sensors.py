@@ -17,18 +17,26 @@
   quarter car) or ``"estimated"``: v̂_k = max(r ω_meas, v̂_{k−1} − a_max Ts), the classic
   reference speed from the wheel with a deceleration bound (exact until the wheel slips,
   an under-estimate while it does), stated in the result as ``v_meas``.
+
+Sensor models are plug-ins, as controllers and plants are: :class:`SensorModel` is the
+``"standard"`` kind.  Another kind is a subclass with its own ``kind`` literal, kernel type
+and compiled ``sense`` (registered with :func:`register_sensor_model` and
+:func:`register_sensor_kernel`); ``[sensors] kind = "..."`` picks it in a scenario file
+(``tests/toy_sensor.py``; docs/architecture.md).
 """
 
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal, NamedTuple
+from collections.abc import Callable
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from numba.extending import overload
 from numpy.typing import NDArray
 from pydantic import Field
 
-from abslab._jit import jit_inline
+from abslab._jit import TypeRegistry, jit_inline
 from abslab.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
 from abslab.kinds import slots
 from abslab.params import ParamModel, kernel_struct
@@ -50,6 +58,8 @@ class SensorModel(ParamModel):
     """What the controller's measurements go through (defaults: ideal, as in the paper)."""
 
     error_prefix: ClassVar[str] = "sensors"
+    kind: Literal["standard"] = Field(
+        "standard", description="the sensor model (a registered kind; see SENSOR_MODELS)")
     counts: int = Field(0, ge=0, le=1_000_000,
                         description="encoder counts per revolution; 0: exact speeds")
     teeth: int = Field(0, ge=0, le=1000,
@@ -78,17 +88,23 @@ class SensorModel(ParamModel):
         """Whether random numbers are needed."""
         return self.wheel_noise > 0 or self.vehicle_noise > 0
 
-    def kernel(self, nominal: dict[str, float] | None = None) -> SensorKernel:
-        """The sensor model for the compiled core.
+    def kernel(self, nominal: dict[str, float] | None = None) -> Any:
+        """The sensor model for the compiled core (a :class:`SensorKernel` for this kind).
 
         ``nominal``: the plant's nominal J, r, d and Fz, which the estimator is told.
         """
+        return kernel_struct(SensorKernel, self,
+                             omit=("kind", "vehicle_speed", "reference", "estimator"),
+                             estimate_speed=self.vehicle_speed == "estimated",
+                             est=self.estimator_kernel(nominal))
+
+    def estimator_kernel(self, nominal: dict[str, float] | None = None
+                         ) -> EstimatorKernel | NoEstimator:
+        """The peak-slip estimator's kernel (``NoEstimator`` for the oracle reference)."""
         nm = nominal or {"J": 1.0, "r": 1.0, "d": 0.0, "Fz": 1.0}
-        est: EstimatorKernel | NoEstimator = (
-            self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"], True)
-            if self.reference == "estimated" else NoEstimator(False))
-        return kernel_struct(SensorKernel, self, omit=("vehicle_speed", "reference", "estimator"),
-                             estimate_speed=self.vehicle_speed == "estimated", est=est)
+        if self.reference == "estimated":
+            return self.estimator.kernel(nm["J"], nm["r"], nm.get("d", 0.0), nm["Fz"], True)
+        return NoEstimator(False)
 
     def buffers(self, n_samples: int, rng: np.random.Generator,
                 n_wheels: int = 1) -> SensorBuffers:
@@ -185,8 +201,8 @@ def tone_wheel_speed(sensors: SensorKernel, st: Array, angle: float, w: float, t
 
 
 @jit_inline
-def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int, k: int,
-          x: Array, ts: float) -> tuple[float, float]:
+def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
+                   k: int, x: Array, ts: float) -> tuple[float, float]:
     """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
 
     Each channel has its own sensor state, delay ring and noise; the vehicle speed is read
@@ -228,3 +244,108 @@ def sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
     ring[slot, 0], ring[slot, 1] = w_m, v_m
     old = (k - d) % (d + 1) if k >= d else 0
     return ring[old, 0], ring[old, 1]
+
+
+# The registry of sensor models: a kind's parameter model (a SensorModel subclass) for
+# scenario files, and its kernel type's compiled functions for the loop.
+
+class SensorFunctions(NamedTuple):
+    """The compiled functions of a sensor model, registered for its kernel type.
+
+    Attributes
+    ----------
+    sense
+        ``(plant, sensors, buf, c, k, x, ts) -> (ω_meas, v_meas)``: wheel channel ``c``'s
+        measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k`` of state ``x``,
+        with ``buf`` the channel-indexed :class:`SensorBuffers` (as :func:`standard_sense`).
+    """
+
+    sense: Callable[..., Any]
+
+
+_FUNCTIONS: TypeRegistry[SensorFunctions] = TypeRegistry(
+    "sensor kernel", "compiled sensor functions", "register_sensor_kernel")
+
+
+def register_sensor_kernel(kernel_type: type, functions: SensorFunctions) -> None:
+    """Give the sensor kernel struct ``kernel_type`` its compiled functions (once per type).
+
+    The struct must have a field ``est``: the peak-slip estimator the loop steps after it.
+    """
+    if "est" not in getattr(kernel_type, "_fields", ()):
+        raise ValueError(f"sensor kernel {kernel_type.__name__} lacks the field 'est' (the "
+                         "estimator's kernel: SensorModel.estimator_kernel())")
+    _FUNCTIONS.register(kernel_type, functions)
+
+
+def sensor_functions(kernel_type: type) -> SensorFunctions:
+    """The functions registered for ``kernel_type``; a ``TypeError`` naming it if none are."""
+    return _FUNCTIONS.get(kernel_type)
+
+
+def sense(plant: PlantKernel, sensors: Any, buf: SensorBuffers, c: int, k: int, x: Array,
+          ts: float) -> tuple[float, float]:
+    """Channel ``c``'s measured wheel and vehicle speed, by the sensor kernel's own function."""
+    return sensor_functions(type(sensors)).sense(  # type: ignore[no-any-return]
+        plant, sensors, buf, c, k, x, ts)
+
+
+@overload(sense, inline="always")
+def _sense(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any, ts: Any) -> Any:
+    f = _FUNCTIONS.typed(sensors).sense
+
+    def impl(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any,
+             ts: Any) -> Any:  # pragma: no cover
+        return f(plant, sensors, buf, c, k, x, ts)
+    return impl
+
+
+register_sensor_kernel(SensorKernel, SensorFunctions(sense=standard_sense))
+
+#: The sensor models by ``kind``: ``[sensors] kind`` of scenario files.
+SENSOR_MODELS: dict[str, type[SensorModel]] = {"standard": SensorModel}
+_LISTENERS: list[Callable[[], None]] = []
+
+
+def on_change(listener: Callable[[], None]) -> None:
+    """Call ``listener`` whenever a sensor model is registered or removed (the schema's)."""
+    _LISTENERS.append(listener)
+
+
+def _kind_of(model: type[SensorModel]) -> str:
+    default = model.model_fields["kind"].default
+    if not isinstance(default, str):
+        raise ValueError(f"sensor model {model.__name__}: its kind field needs a default")
+    return default
+
+
+def register_sensor_model(model: type[SensorModel]) -> type[SensorModel]:
+    """Add a sensor model kind: a :class:`SensorModel` subclass with its own ``kind`` literal.
+
+    Its kernel type must be registered with :func:`register_sensor_kernel` too.  Usable as a
+    class decorator.
+    """
+    if not (isinstance(model, type) and issubclass(model, SensorModel)):
+        raise TypeError(f"{model!r}: a sensor model is a SensorModel subclass")
+    kind = _kind_of(model)
+    if kind in SENSOR_MODELS:
+        raise ValueError(f"sensor model kind {kind!r} is registered already")
+    SENSOR_MODELS[kind] = model
+    for listener in _LISTENERS:
+        listener()
+    return model
+
+
+def unregister_sensor_model(kind: str) -> type[SensorModel]:
+    """Remove a sensor model kind (not the standard one)."""
+    if kind == "standard":
+        raise ValueError("the standard sensor model cannot be removed")
+    model = SENSOR_MODELS.pop(kind)
+    for listener in _LISTENERS:
+        listener()
+    return model
+
+
+def is_builtin_sensor(kernel: Any) -> bool:
+    """Whether a sensor kernel (and its estimator's) is abslab's own (may be cached on disk)."""
+    return all(type(part).__module__.startswith("abslab.") for part in (kernel, kernel.est))

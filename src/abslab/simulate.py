@@ -71,7 +71,14 @@ from abslab.plants.kernel import (
 )
 from abslab.result import Result, short_repr
 from abslab.roads import RoadKernel, RoadProfile, segment_index
-from abslab.sensors import SensorBuffers, SensorKernel, SensorModel, sense
+from abslab.sensors import (
+    SensorBuffers,
+    SensorKernel,
+    SensorModel,
+    is_builtin_sensor,
+    sense,
+    sensor_functions,
+)
 
 Array = NDArray[np.float64]
 
@@ -229,7 +236,7 @@ class World(NamedTuple):
     plant: PlantKernel
     road: RoadKernel
     timing: Timing
-    sensors: SensorKernel
+    sensors: SensorKernel  # or a registered sensor model's own kernel type
 
 
 #: The measurement of one wheel channel in a sample (a row of :attr:`Sample.meas`): what the
@@ -507,11 +514,21 @@ run_loop = kernel(_run_loop)
 run_loop_uncached = kernel(_run_loop, cache=False)
 
 
+def is_builtin_world(world: World) -> bool:
+    """Whether the plant and the sensors are abslab's own: their loops may be cached on disk.
+
+    A cache index that named a type from outside abslab could not be loaded by a later
+    process without that module; such types run on :func:`uncached_loop_functions`.
+    """
+    return is_builtin_plant(world.plant) and is_builtin_sensor(world.sensors)
+
+
 def uncached_loop_functions() -> tuple[Any, Any, Any]:
     """``(run_loop, begin_sample, finish_sample)`` compiled afresh in this process.
 
-    For a plant defined outside abslab: none of them, nor anything they call, enters the disk
-    cache, whose index would otherwise name a type a later process could not load.
+    For a plant or sensor model defined outside abslab: none of them, nor anything they
+    call, enters the disk cache, whose index would otherwise name a type a later process
+    could not load.
     """
     begin, finish = uncached(begin_sample), uncached(finish_sample)
     step = uncached(advance_sample, begin_sample=begin, finish_sample=finish)
@@ -529,7 +546,7 @@ def _python_loop(world: World, buf: SensorBuffers, controllers: list[Controller]
     k = k0
     ncols = [len(getattr(ctl, "signal_names", ())) for ctl in controllers]
     timing = world.timing
-    begin, finish = ((begin_sample, finish_sample) if is_builtin_plant(world.plant)
+    begin, finish = ((begin_sample, finish_sample) if is_builtin_world(world)
                      else uncached_loop_functions()[1:])
     while True:
         if block_ends(timing, k, k0):
@@ -653,9 +670,9 @@ def simulate(
     sens_k = sensor_model.kernel(estimator_nominal(plant))
     world = World(plant_k, road_k, timing, sens_k)
     plant_functions(type(plant_k))  # a plant kernel nobody registered fails here, by name
-    own_plant = is_builtin_plant(plant_k)
+    sensor_functions(type(sens_k))  # and a sensor kernel
     loop = ((run_loop if specs is None or is_builtin_spec(specs[0]) else run_loop_uncached)
-            if own_plant else uncached_loop_functions()[0])
+            if is_builtin_world(world) else uncached_loop_functions()[0])
     sample = new_sample(n_ch)
     blocks: list[tuple[Array, Array]] = []  # the traces of the finished blocks
     k, detail = 0, ""

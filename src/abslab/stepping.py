@@ -21,9 +21,9 @@ from abslab._jit import kernel, uncached
 from abslab.config import Scenario
 from abslab.kinds import RunStatus
 from abslab.plants.core import Plant
-from abslab.plants.kernel import is_builtin_plant, plant_functions
+from abslab.plants.kernel import plant_functions
 from abslab.scenarios import build_plant, build_road, build_sensors
-from abslab.sensors import SensorBuffers
+from abslab.sensors import SensorBuffers, sensor_functions
 from abslab.simulate import (
     BLOCK,
     RUNNING,
@@ -37,6 +37,7 @@ from abslab.simulate import (
     begin_sample,
     estimator_nominal,
     finish_sample,
+    is_builtin_world,
     new_sample,
     new_trace,
     trace_signals,
@@ -65,14 +66,15 @@ def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, sample:
     return begin_sample(world, buf, x, k + 1, sample)
 
 
-def _kernels_for(plant: Any) -> tuple[Any, Any, Any]:
-    """``(begin_sample, finish_and_begin, finish_sample)`` for this plant kernel.
+def _kernels_for(world: World) -> tuple[Any, Any, Any]:
+    """``(begin_sample, finish_and_begin, finish_sample)`` for this world's plant and sensors.
 
-    A plant defined outside abslab gets copies that are never cached on disk (see
-    :func:`abslab._jit.uncached`).
+    A plant or sensor model defined outside abslab gets copies that are never cached on disk
+    (see :func:`abslab._jit.uncached`).
     """
-    plant_functions(type(plant))  # a kernel nobody registered fails here, by name
-    if is_builtin_plant(plant):
+    plant_functions(type(world.plant))  # a kernel nobody registered fails here, by name
+    sensor_functions(type(world.sensors))
+    if is_builtin_world(world):
         return begin_sample, finish_and_begin, finish_sample
     _, begin, finish = uncached_loop_functions()
     return begin, uncached(finish_and_begin, finish_sample=finish, begin_sample=begin), finish
@@ -175,7 +177,7 @@ class Stepper:
             x, sample = self.x.copy(), new_sample(self.n_wheels)
             trace = new_trace(False, 1, 0, len(self.road_names), self.n_wheels)
             buf = self.sensor_model.buffers(1, np.random.default_rng(0), self.n_wheels)
-            begin, both, self._finish = _kernels_for(world.plant)
+            begin, both, self._finish = _kernels_for(world)
             self._fast = (_entry(begin, (world, buf, x, 0, sample)),
                           _entry(both, (world, buf, x, 0, sample, trace)))
         code = self._fast[0](world, self.buf, self.x, 0, self._sample)
