@@ -33,7 +33,13 @@ from abslab.controllers.registry import on_change
 from abslab.errors import ConfigError
 from abslab.params import ParamModel, format_validation_error
 from abslab.plants import PLANTS, PlantEntry, plant_entry
-from abslab.plants.actuators import Hydraulic
+from abslab.plants.actuators import (
+    ACTUATORS,
+    BUILTIN_ACTUATORS,
+    Actuator,
+    Hydraulic,
+    accepted_actuators,
+)
 from abslab.roads import RoadProfile
 from abslab.sensors import SENSOR_MODELS, SensorModel
 from abslab.sensors import on_change as on_sensor_change
@@ -69,9 +75,12 @@ class PlantConfig(ParamModel):
     kind: str = Field("inteco", description="a registered plant kind (abslab.plants.PLANTS)")
     params: str | None = None
     overrides: dict[str, float] = Field(default_factory=dict)
-    actuator: Literal["torque", "pwm", "hydraulic"] | None = None
+    actuator: str | None = Field(
+        None, description="a registered actuator (abslab.plants.actuators.ACTUATORS)")
     torque_limit: float | None = Field(None, gt=0)
     hydraulic: Hydraulic | None = None
+    actuator_params: dict[str, Any] = Field(
+        default_factory=dict, description="fields of the actuator's model (a registered one's)")
 
     @field_validator("kind")
     @classmethod
@@ -84,10 +93,23 @@ class PlantConfig(ParamModel):
     @model_validator(mode="after")
     def _kind_checks(self) -> PlantConfig:
         entry = PLANTS[self.kind]
-        if self.actuator is not None and self.actuator not in entry.actuators:
+        accepted = accepted_actuators(self.kind, entry.actuators)
+        if self.actuator is not None and self.actuator not in accepted:
             only = " (the PWM DC-motor brake is the rig's only)" if self.actuator == "pwm" else ""
             raise ValueError(f"actuator = {self.actuator!r}: not an actuator of the "
-                             f"{self.kind}; one of {', '.join(entry.actuators)}{only}")
+                             f"{self.kind}; one of {', '.join(accepted)}{only}")
+        if self.actuator_params:
+            if self.actuator_name in BUILTIN_ACTUATORS:
+                raise ValueError(f"actuator_params = {self.actuator_params!r}: for a "
+                                 f"registered actuator; the "
+                                 f"{self.actuator_name!r} actuator takes plant.torque_limit"
+                                 " (and plant.hydraulic)")
+        if self.actuator_name not in BUILTIN_ACTUATORS:
+            if self.torque_limit is not None or self.hydraulic is not None:
+                raise ValueError(f"actuator = {self.actuator!r}: a registered actuator takes "
+                                 "its limits from plant.actuator_params, not torque_limit "
+                                 "or hydraulic")
+            self.actuator_model()  # its fields, validated now
         if self.hydraulic is not None and self.actuator not in (None, "hydraulic"):
             raise ValueError(f"actuator = {self.actuator!r}: plant.hydraulic is given, which "
                              "needs actuator = 'hydraulic'")
@@ -111,6 +133,18 @@ class PlantConfig(ParamModel):
         if self.hydraulic is not None:
             return "hydraulic"
         return self.entry.default_actuator
+
+    def actuator_model(self) -> Actuator | None:
+        """A registered (not built-in) actuator's model from ``actuator_params``, else None."""
+        name = self.actuator_name
+        if name in BUILTIN_ACTUATORS:
+            return None
+        model = ACTUATORS[name].model
+        try:
+            return model.model_validate(self.actuator_params)
+        except ValidationError as exc:
+            raise ValueError(format_validation_error(exc, prefix="plant.actuator_params",
+                                                     model=model)) from None
 
     def parameter_set(self) -> ParamModel:
         """The named parameter set with the overrides (validated)."""

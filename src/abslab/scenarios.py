@@ -67,7 +67,7 @@ def build_plant(sc: Scenario) -> Plant:
     """The plant object of a scenario."""
     pc = sc.plant
     prm = pc.parameter_set()
-    act: Any = pc.actuator_name
+    act: Any = pc.actuator_model() or pc.actuator_name
     if act == "hydraulic" and pc.hydraulic is not None:
         act = (pc.hydraulic if pc.torque_limit is None
                else pc.hydraulic.model_copy(update={"limit": pc.torque_limit}))

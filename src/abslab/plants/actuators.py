@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 from numba.extending import overload
@@ -227,3 +228,62 @@ class Hydraulic(Actuator):
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
         return 0.0, self.limit
+
+
+# The actuators by name: what ``plant.actuator = "..."`` means in scenario files.
+
+@dataclass(frozen=True)
+class ActuatorEntry:
+    """One named actuator.
+
+    Attributes
+    ----------
+    name
+        The ``plant.actuator`` of scenario files.
+    model
+        Its parameter model; ``plant.actuator_params`` are its fields.
+    plants
+        The plant kinds it fits; ``None``: every plant.  (A plant entry's own ``actuators``
+        list says which of the built-in ones it takes.)
+    description
+        One line for listings.
+    """
+
+    name: str
+    model: type[Actuator]
+    plants: tuple[str, ...] | None = None
+    description: str = ""
+
+
+#: The built-in actuators, whose defaults each plant gives (its entry's ``actuators``).
+BUILTIN_ACTUATORS = ("torque", "pwm", "hydraulic")
+ACTUATORS: dict[str, ActuatorEntry] = {
+    "torque": ActuatorEntry("torque", IdealTorque, None, "the command is the brake torque"),
+    "pwm": ActuatorEntry("pwm", RigDCMotor, ("inteco",), "the rig's PWM DC-motor brake"),
+    "hydraulic": ActuatorEntry("hydraulic", Hydraulic, None,
+                               "first-order lag with rate and torque limits"),
+}
+
+
+def register_actuator(entry: ActuatorEntry) -> ActuatorEntry:
+    """Add a named actuator; its kernel type is registered with :func:`register_actuator_kernel`."""
+    if entry.name in ACTUATORS:
+        raise ValueError(f"actuator {entry.name!r} is registered already")
+    if not (isinstance(entry.model, type) and issubclass(entry.model, Actuator)):
+        raise TypeError(f"actuator {entry.name!r}: its model must be an Actuator subclass")
+    ACTUATORS[entry.name] = entry
+    return entry
+
+
+def unregister_actuator(name: str) -> ActuatorEntry:
+    """Remove a named actuator (not a built-in one)."""
+    if name in BUILTIN_ACTUATORS:
+        raise ValueError(f"the built-in actuator {name!r} cannot be removed")
+    return ACTUATORS.pop(name)
+
+
+def accepted_actuators(plant_kind: str, builtin: tuple[str, ...]) -> tuple[str, ...]:
+    """The actuator names a plant takes: its built-in ones, then every registered one that fits."""
+    extra = tuple(n for n, e in ACTUATORS.items() if n not in BUILTIN_ACTUATORS
+                  and (e.plants is None or plant_kind in e.plants))
+    return builtin + extra
