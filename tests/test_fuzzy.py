@@ -120,3 +120,25 @@ def test_agrees_with_simpful_an_independent_ts_implementation():
         fs.set_variable("de", x2, verbose=False)
         theirs = fs.Sugeno_inference(["u"], ignore_warnings=True)["u"]
         assert output(lay, theta, x1, x2)[0] == pytest.approx(theirs, rel=1e-10, abs=1e-12)
+
+
+def test_a_run_keeps_theta_as_one_array_with_its_layout_in_the_manifest():
+    from abslab.batch import _decimate
+    from abslab.scenarios import get_scenario, run_scenario
+
+    sc = get_scenario("paper")
+    res = run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.05})}))
+    theta = res.vectors["ctrl.theta"]
+    meta = res.vector_layouts["ctrl.theta"]
+    lay = Layout(meta["I"], meta["J"])
+    assert meta["layout"] == "ts_network" and theta.shape == (res.n_samples, lay.size)
+    # its columns are the signals of the same names, in θ order, and share their memory
+    assert meta["columns"] == [f"ctrl.{n}" for n in lay.names()]
+    for j, col in enumerate(meta["columns"]):
+        assert np.shares_memory(res[col], theta) and np.array_equal(res[col], theta[:, j])
+    # the layout travels in the manifest; the last row is the controller's θ after the run
+    assert res.manifest()["vectors"]["ctrl.theta"] == meta
+    # decimated by the batch runner, vector and columns stay one
+    d = _decimate(res, 10)
+    assert d.vectors["ctrl.theta"].shape[0] == len(d.t)
+    assert np.shares_memory(d["ctrl.f1_1"], d.vectors["ctrl.theta"])

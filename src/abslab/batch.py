@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import pandas as pd
 
 from abslab.config import Scenario, scenario_from_dict
@@ -97,6 +98,10 @@ def _decimate(res: Result, every: int) -> Result:
     if every <= 1:
         return res
     res.signals = {k: v[::every].copy() for k, v in res.signals.items()}
+    res.vectors = {k: np.asfortranarray(v[::every]) for k, v in res.vectors.items()}
+    for name, meta in res.vector_layouts.items():  # the columns again views of the vector
+        for j, col in enumerate(meta["columns"]):
+            res.signals[col] = res.vectors[name][:, j]
     return res
 
 

@@ -145,12 +145,16 @@ def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
 
 
 def network_parameters(res: Result) -> tuple[int, int, NDArray[np.float64]]:
-    """(I, J, theta over time) of a neuro-fuzzy run, from its recorded ``ctrl.`` signals.
+    """(I, J, theta over time) of a neuro-fuzzy run: its ``ctrl.theta`` vector and layout.
 
-    ``theta[k]`` is the flat parameter vector of :mod:`abslab.fuzzy` after sample ``k``.
+    ``theta[k]`` is the flat parameter vector of :mod:`abslab.fuzzy` after sample ``k``.  A
+    result made without them (by hand) is read from its ``ctrl.`` column names.
     """
     from abslab.fuzzy import Layout
 
+    meta = res.vector_layouts.get("ctrl.theta")
+    if meta is not None and meta.get("layout") == "ts_network":
+        return int(meta["I"]), int(meta["J"]), res.vectors["ctrl.theta"]
     try:
         lay = Layout.from_names(res.signals, prefix="ctrl.")
     except ValueError as exc:

@@ -57,6 +57,12 @@ class Result:
         Sampling period [s].
     command_range
         The plant's admissible command range (for the chattering metrics).
+    vectors
+        Vector-valued controller state as samples × size arrays (``ctrl.theta``: the
+        network's parameters in θ order); its columns are also in ``signals``, as views.
+    vector_layouts
+        Each vector's layout (``{"layout": "ts_network", "I": 3, "J": 3, "columns": [...]}``),
+        written into the manifest, so a reader never parses it back from column names.
     """
 
     signals: dict[str, NDArray[np.float64]]
@@ -71,6 +77,8 @@ class Result:
     n_samples: int = -1
     Ts: float = math.nan
     command_range: tuple[float, float] = (math.nan, math.nan)
+    vectors: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    vector_layouts: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.n_samples < 0:
@@ -130,6 +138,7 @@ class Result:
             "n_samples": self.n_samples,
             "command_range": list(self.command_range),
             "surfaces": list(self.surface_names),
+            "vectors": self.vector_layouts,
             "config": self.config,
         }
 

@@ -692,11 +692,14 @@ def simulate(
     reason = (f"{status.message} at t = {k * Ts:.6g} s" + (f": {detail}" if detail else "")
               if status.message else "")
     signals: dict[str, Array] = {}
+    vectors: dict[str, Array] = {}
+    layouts: dict[str, dict[str, Any]] = {}
     if trace:
         rest = k - len(blocks) * rows
         plant_rows = np.concatenate([b[0] for b in blocks] + [out.plant[:rest]])
         ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:, :rest]], axis=1)
         signals = trace_signals(plant, plant_rows, ctrl_rows, ctrl_names)
+        vectors, layouts = trace_vectors(plant, controllers, ctrl_names, signals)
     return Result(
         signals=signals, status=status.outcome, t_end=k * Ts,  # type: ignore[arg-type]
         final_state=x.copy(), config=config or {}, seed=seed, reason=reason,
@@ -704,7 +707,36 @@ def simulate(
         accumulated=accumulated_metrics(out.acc, plant.wheel_names),
         n_samples=k, Ts=float(Ts),
         command_range=(float(plant.command_range[0]), float(plant.command_range[1])),
+        vectors=vectors, vector_layouts=layouts,
     )
+
+
+def trace_vectors(plant: Plant, controllers: list[Controller],
+                  ctrl_names: list[tuple[str, ...]], signals: dict[str, Array]
+                  ) -> tuple[dict[str, Array], dict[str, dict[str, Any]]]:
+    """The controllers' vector-valued signals (``signal_vectors``) as samples × size arrays.
+
+    Each becomes one Fortran-ordered array, and its columns in ``signals`` are replaced by
+    views into it (the same numbers, held once).  Returns the arrays and their layouts, by
+    ``ctrl.<name>`` (``ctrl.<name>.<wheel>`` with several wheels).
+    """
+    vectors: dict[str, Array] = {}
+    layouts: dict[str, dict[str, Any]] = {}
+    for c, ctl in enumerate(controllers):
+        suffix = "" if plant.n_wheels == 1 else f".{plant.wheel_names[c]}"
+        for name, meta in getattr(ctl, "signal_vectors", {}).items():
+            cols = [f"ctrl.{n}{suffix}" for n in meta["columns"]]
+            missing = [n for n in meta["columns"] if n not in ctrl_names[c]]
+            if missing:
+                raise ValueError(f"{type(ctl).__name__}.signal_vectors[{name!r}]: columns "
+                                 f"{missing} are not among its signal_names")
+            arr = np.asfortranarray(np.column_stack([signals[n] for n in cols]))
+            for j, n in enumerate(cols):
+                signals[n] = arr[:, j]
+            key = f"ctrl.{name}{suffix}"
+            vectors[key] = arr
+            layouts[key] = {**meta, "columns": cols}
+    return vectors, layouts
 
 
 def wheel_controllers(controller: Controller | Sequence[Controller],

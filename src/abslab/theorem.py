@@ -37,7 +37,8 @@ def theorem_check(
         seg = res["surface"]
         changes = np.flatnonzero(np.diff(seg) != 0)
         n = int(changes[0]) + 1 if changes.size else n
-    theta = np.stack([res[f"ctrl.{k}"][:n] for k in names], axis=1)
+    theta = (res.vectors["ctrl.theta"][:n] if "ctrl.theta" in res.vectors
+             else np.stack([res[f"ctrl.{k}"][:n] for k in names], axis=1))
     ca, sa, cb, sb, f3 = layout.split(theta)
     f = f3.reshape(len(theta), -1)
     x1, x2 = res["ctrl.x1"][:n], res["ctrl.x2"][:n]

@@ -139,11 +139,16 @@ class Controller(ABC):
     """A sampled slip controller.
 
     Subclasses set :attr:`signal_names` to the internal signals they expose and return their
-    values of the latest step from :meth:`signals`; the simulator records them all.
+    values of the latest step from :meth:`signals`; the simulator records them all.  A
+    vector-valued state among them (the network's θ) is declared in :attr:`signal_vectors`:
+    name -> ``{"columns": [its signal names, in vector order], ...its layout}``; the result
+    then holds it as one samples × size array (``Result.vectors["ctrl.<name>"]``) with that
+    layout (``Result.vector_layouts``, in the manifest too).
     """
 
     name: str = "controller"
     signal_names: tuple[str, ...] = ()
+    signal_vectors: dict[str, dict[str, Any]] = {}  # noqa: RUF012 (read-only default)
     Ts: float
     command_range: tuple[float, float]
     rng: np.random.Generator

@@ -301,6 +301,9 @@ class SlipControlScheme(CompiledController):
         names = list(BASE_SIGNALS)
         if network is not None:
             names += [*NET_SIGNALS, *COUNTER_NAMES, *network.layout.names()]
+            lay = network.layout
+            self.signal_vectors = {"theta": {"layout": "ts_network", "I": lay.I, "J": lay.J,
+                                             "columns": lay.names()}}
         self.signal_names = tuple(names)
 
     @property

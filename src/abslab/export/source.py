@@ -113,14 +113,20 @@ def _from_run(folder: Path) -> ControllerSource:
     if d.get("controller", {}).get("kind") == "neurofuzzy":
         net = d["controller"].get("network", {})
         layout = Layout(int(net.get("I", 3)), int(net.get("J", 3)))
-        theta = _last_theta(folder, layout)
+        theta = _last_theta(folder, layout, manifest.get("vectors", {}).get("ctrl.theta"))
     return _from_scenario_dict(d, "run", theta)
 
 
-def _last_theta(folder: Path, layout: Layout) -> Array:
+def _last_theta(folder: Path, layout: Layout, meta: dict[str, Any] | None) -> Array:
     import pandas as pd
 
-    names = [f"ctrl.{n}" for n in layout.names()]  # as Result.save names them
+    # the columns of θ as the manifest lists them (a run saved before it listed them: the
+    # names Result.save gives a layout's parameters)
+    names = (list(meta["columns"]) if meta is not None
+             else [f"ctrl.{n}" for n in layout.names()])
+    if len(names) != layout.size:
+        raise ConfigError(f"source = '{folder}': the manifest's θ has {len(names)} columns, "
+                          f"a {layout.I}x{layout.J} network {layout.size}")
     pq, csv = folder / "signals.parquet", folder / "signals.csv"
     if pq.is_file():
         df = pd.read_parquet(pq, columns=names)
