@@ -5,7 +5,7 @@ result, scenarios and metrics.
 """
 
 from abslab._version import __version__
-from abslab.batch import BatchResult, simulate_batch
+from abslab.batch import BatchResult, run_batch, simulate_batch
 from abslab.config import Scenario, load_toml, scenario_from_dict
 from abslab.controllers import (
     PID,
@@ -91,6 +91,7 @@ __all__ = [
     "get_surface",
     "learning_metrics",
     "load_toml",
+    "run_batch",
     "run_scenario",
     "scenario_from_dict",
     "simulate",

@@ -42,6 +42,7 @@ from abslab.config import Scenario, scenario_from_dict
 from abslab.controllers import CONTROLLERS
 from abslab.errors import ConfigError
 from abslab.metrics import braking_metrics
+from abslab.progress import progress as progress_bar
 from abslab.provenance import SOURCE_FINGERPRINT
 from abslab.result import Result, short_repr, strict_json
 
@@ -249,15 +250,34 @@ def _warm_up() -> None:
     run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.01})}))
 
 
-def _progress_bar(total: int, enabled: bool) -> Callable[[int], None]:
-    if not enabled:
-        return lambda _n: None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return lambda _n: None
-    bar = tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True)
-    return lambda k: bar.update(k) and None
+Done = list[tuple[dict[str, Any], Result | None]]
+
+
+def _run_chunks(chunks: list[list[tuple[int, _Item]]], workers: int, mode: Mode,
+                decimate: int, metrics_fn: MetricsFn | None,
+                take: Callable[[Done], None], tick: Callable[[int], None]) -> None:
+    """Run the chunks here (one worker or chunk) or on a process pool; ``take`` each as done."""
+    if workers == 1 or len(chunks) <= 1:
+        for c in chunks:
+            done = _run_chunk(c, mode, decimate, metrics_fn)
+            take(done)
+            tick(len(done))
+        return
+    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
+                             initargs=(os.getpid(),)) as pool:
+        pending: set[Future[Done]] = {
+            pool.submit(_run_chunk, c, mode, decimate, metrics_fn) for c in chunks}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    done = fut.result()
+                    take(done)
+                    tick(len(done))
+        except KeyboardInterrupt:
+            for fut in pending:
+                fut.cancel()
+            raise
 
 
 def read_rows(path: str | Path) -> dict[str, dict[str, Any]]:
@@ -309,7 +329,7 @@ def read_rows(path: str | Path) -> dict[str, dict[str, Any]]:
     return rows
 
 
-def simulate_batch(
+def run_batch(
     scenarios: Sequence[object],
     *,
     mode: Mode = "metrics",
@@ -384,7 +404,6 @@ def simulate_batch(
     chunk = chunksize or max(1, len(todo) // (8 * workers))
     chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
     sink = open(jsonl, "a") if jsonl is not None else None  # closed in the finally below
-    tick = _progress_bar(len(todo), progress)
 
     def take(done: Iterable[tuple[dict[str, Any], Result | None]]) -> None:
         for row, res in done:
@@ -395,28 +414,11 @@ def simulate_batch(
             if sink is not None:
                 sink.write(line + "\n")
                 sink.flush()
-            tick(1)
 
     interrupted = False
     try:
-        if workers == 1 or len(chunks) <= 1:
-            for c in chunks:
-                take(_run_chunk(c, mode, decimate, metrics_fn))
-        else:
-            with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                                     initargs=(os.getpid(),)) as pool:
-                pending: set[Future[list[tuple[dict[str, Any], Result | None]]]] = {
-                    pool.submit(_run_chunk, c, mode, decimate, metrics_fn) for c in chunks
-                }
-                try:
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for fut in finished:
-                            take(fut.result())
-                except KeyboardInterrupt:
-                    for fut in pending:
-                        fut.cancel()
-                    raise
+        with progress_bar(len(todo), progress) as tick:
+            _run_chunks(chunks, workers, mode, decimate, metrics_fn, take, tick)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -434,3 +436,7 @@ def simulate_batch(
         results=[results[i] for i in order] if mode == "full" else [],
         interrupted=interrupted, resumed=resumed,
     )
+
+
+#: The batch runner's former name, kept working.
+simulate_batch = run_batch

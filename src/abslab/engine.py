@@ -24,9 +24,8 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
-import sys
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager, suppress
+from collections.abc import Callable, Sequence
+from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +37,7 @@ from abslab._version import __version__
 from abslab.batch import _Item, _warm_up, exit_when_gone, run_one, scenario_key
 from abslab.config import Scenario
 from abslab.errors import ConfigError
+from abslab.progress import progress as progress_bar
 from abslab.provenance import SOURCE_FINGERPRINT
 from abslab.result import atomic_write, prepare_output_dir
 
@@ -201,7 +201,7 @@ class Engine:
         chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
         new: list[dict[str, Any]] = []
         futures = self.client.map(run_chunk, chunks, pure=False)
-        with _progress(len(todo), progress) as tick:
+        with progress_bar(len(todo), progress) as tick:
             try:
                 for fut in as_completed(futures):
                     rows = fut.result()
@@ -217,15 +217,3 @@ class Engine:
         return new, skipped
 
 
-@contextmanager
-def _progress(total: int, enabled: bool) -> Iterator[Callable[[int], None]]:
-    if not enabled or total == 0:
-        yield lambda _n: None
-        return
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-    try:
-        yield lambda k: bar.update(k) and None
-    finally:
-        bar.close()
