@@ -290,7 +290,8 @@ def sense(plant: PlantKernel, sensors: Any, buf: SensorBuffers, c: int, k: int, 
         plant, sensors, buf, c, k, x, ts)
 
 
-@overload(sense, inline="always")
+# Not inlined, as plants.core.advance_plant: compiled once, called once per channel and sample.
+@overload(sense)
 def _sense(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any, ts: Any) -> Any:
     f = _FUNCTIONS.typed(sensors).sense
 

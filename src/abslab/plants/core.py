@@ -336,7 +336,11 @@ def advance_plant(plant: Any, road: RoadKernel, seg: int, x: Array, ua: Array, t
     return ch.advance(plant, road, seg, x, ua, ts, substeps, out)  # type: ignore[no-any-return]
 
 
-@overload(advance_plant, inline="always")
+# Not inlined: the RK4 is compiled once, as this function, and called once per sample.  An
+# inlined overload is compiled on its own for typing and then again inside its caller, which
+# took the cold start of the wheel-channel loop from 15 s to 30 s (measured with numba's
+# compile events); the call costs nothing measurable beside the RK4's four stages.
+@overload(advance_plant)
 def _advance_plant(plant: Any, road: Any, seg: Any, x: Any, ua: Any, ts: Any, substeps: Any,
                    out: Any) -> Any:
     ch = typed_functions(plant).channels
