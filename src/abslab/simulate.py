@@ -716,9 +716,10 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
                   ) -> tuple[dict[str, Array], dict[str, dict[str, Any]]]:
     """The controllers' vector-valued signals (``signal_vectors``) as samples × size arrays.
 
-    Each becomes one Fortran-ordered array, and its columns in ``signals`` are replaced by
-    views into it (the same numbers, held once).  Returns the arrays and their layouts, by
-    ``ctrl.<name>`` (``ctrl.<name>.<wheel>`` with several wheels).
+    Where a vector's columns lie side by side in the controller's signal block (as θ's do),
+    the array is a view of that block (no copy); else a copy, and its columns in ``signals``
+    become views into it.  Returns the arrays and their layouts, by ``ctrl.<name>``
+    (``ctrl.<name>.<wheel>`` with several wheels).
     """
     vectors: dict[str, Array] = {}
     layouts: dict[str, dict[str, Any]] = {}
@@ -730,9 +731,16 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
             if missing:
                 raise ValueError(f"{type(ctl).__name__}.signal_vectors[{name!r}]: columns "
                                  f"{missing} are not among its signal_names")
-            arr = np.asfortranarray(np.column_stack([signals[n] for n in cols]))
-            for j, n in enumerate(cols):
-                signals[n] = arr[:, j]
+            first, last = signals[cols[0]], signals[cols[-1]]
+            base = first.base
+            idx = [ctrl_names[c].index(n) for n in meta["columns"]]
+            if (base is not None and base is last.base and base.ndim == 2
+                    and idx == list(range(idx[0], idx[0] + len(idx)))):
+                arr = base[:, idx[0]:idx[0] + len(idx)]
+            else:
+                arr = np.asfortranarray(np.column_stack([signals[n] for n in cols]))
+                for j, n in enumerate(cols):
+                    signals[n] = arr[:, j]
             key = f"ctrl.{name}{suffix}"
             vectors[key] = arr
             layouts[key] = {**meta, "columns": cols}
@@ -783,17 +791,18 @@ def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
     def name(n: str) -> str:
         return plant.y_name if n == "y" else n
 
+    # one column-major copy of each block, the signals its columns (views: one copy in all)
+    rows = np.asfortranarray(plant_rows)
+    ctrl = [np.asfortranarray(ctrl_rows[c]) for c in range(ctrl_rows.shape[0])]
     if plant.n_wheels == 1:
-        out = {name(n): plant_rows[:, PlantSignal[n.upper()]].copy() for n in PLANT_SIGNALS}
-        out.update({f"ctrl.{n}": ctrl_rows[0, :, i].copy()
-                    for i, n in enumerate(ctrl_names[0])})
+        out = {name(n): rows[:, PlantSignal[n.upper()]] for n in PLANT_SIGNALS}
+        out.update({f"ctrl.{n}": ctrl[0][:, i] for i, n in enumerate(ctrl_names[0])})
         return out
-    out = {name(n): plant_rows[:, i].copy() for i, n in enumerate(BODY_SIGNALS)}
+    out = {name(n): rows[:, i] for i, n in enumerate(BODY_SIGNALS)}
     for c, wheel in enumerate(plant.wheel_names):
         for j, n in enumerate(WHEEL_SIGNALS):
-            out[f"{n}.{wheel}"] = plant_rows[:, N_BODY + c * _N_WHEEL + j].copy()
-        out.update({f"ctrl.{n}.{wheel}": ctrl_rows[c, :, i].copy()
-                    for i, n in enumerate(ctrl_names[c])})
+            out[f"{n}.{wheel}"] = rows[:, N_BODY + c * _N_WHEEL + j]
+        out.update({f"ctrl.{n}.{wheel}": ctrl[c][:, i] for i, n in enumerate(ctrl_names[c])})
     return out
 
 
