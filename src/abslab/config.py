@@ -192,8 +192,8 @@ class Scenario(ParamModel):
     @field_validator("sensors", mode="before")
     @classmethod
     def _sensor_kind(cls, v: Any) -> Any:
-        kind = v.get("kind", "standard") if isinstance(v, dict) else getattr(v, "kind", None)
-        if isinstance(v, dict) and kind not in SENSOR_MODELS:
+        kind = v.get("kind", "standard") if isinstance(v, dict) else None
+        if kind is not None and kind not in SENSOR_MODELS:
             raise ValueError(f"sensors.kind = {kind!r}: unknown; one of "
                              f"{', '.join(repr(k) for k in SENSOR_MODELS)}")
         return v

@@ -137,6 +137,11 @@ def _phase_name(res: Result, k: int) -> str:
     return f"{k}:{name}"
 
 
+def _summed(segments: list[dict[str, float]]) -> dict[str, float]:
+    """The :data:`ACC_FIELDS` sums of several segments added up."""
+    return {key: sum(s[key] for s in segments) for key in ACC_FIELDS}
+
+
 def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
     """Metrics from one set of :data:`ACC_FIELDS` sums."""
     n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
@@ -187,16 +192,14 @@ def braking_metrics(res: Result) -> dict[str, Any]:
             }
     else:
         segs = res.accumulated.get("segments", [])
-        total = {key: sum(s[key] for s in segs) for key in ACC_FIELDS}
+        total = _summed(segs)
         out.update(_from_sums(total, dt))
         for k, s in enumerate(segs):
             if s["samples"] > 0:
                 phases[_phase_name(res, k)] = _from_sums(s, dt)
     if wheels is not None:
         out["wheels"] = {
-            name: _from_sums({key: sum(s[key] for s in w["segments"]) for key in ACC_FIELDS},
-                             dt)
-            for name, w in wheels.items()}
+            name: _from_sums(_summed(w["segments"]), dt) for name, w in wheels.items()}
     out["phases"] = phases
     return out
 

@@ -770,8 +770,6 @@ def compiled_specs(controllers: list[Controller]) -> tuple[Any, ...] | None:
                for ctl in controllers):
         return None
     specs = tuple(ctl.compiled_spec() for ctl in controllers)
-    if len({type(sp) for sp in specs}) != 1:
-        return None
     if len(specs) > 1:
         import numba
 
@@ -781,28 +779,37 @@ def compiled_specs(controllers: list[Controller]) -> tuple[Any, ...] | None:
     return specs
 
 
-def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
-                  ctrl_names: list[tuple[str, ...]]) -> dict[str, Array]:
-    """The recorded signals by name.
+def signal_columns(plant: Plant) -> dict[str, int]:
+    """The recorded plant signals by name and their trace columns (:data:`PlantSignal`).
 
-    A one-wheel run's as :data:`PLANT_SIGNALS`, then ``ctrl.<name>``; with several wheels,
-    the body's, then each wheel's ``<signal>.<wheel>`` and ``ctrl.<name>.<wheel>``.
+    A one-wheel run's in the order of :data:`PLANT_SIGNALS`; with several wheels, the body's,
+    then each wheel's as ``<signal>.<wheel>``.  ``y`` is named per plant.
     """
     def name(n: str) -> str:
         return plant.y_name if n == "y" else n
 
+    if plant.n_wheels == 1:
+        return {name(n): int(PlantSignal[n.upper()]) for n in PLANT_SIGNALS}
+    out = {name(n): i for i, n in enumerate(BODY_SIGNALS)}
+    for c, wheel in enumerate(plant.wheel_names):
+        out.update({f"{n}.{wheel}": N_BODY + c * _N_WHEEL + j
+                    for j, n in enumerate(WHEEL_SIGNALS)})
+    return out
+
+
+def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
+                  ctrl_names: list[tuple[str, ...]]) -> dict[str, Array]:
+    """The recorded signals by name: :func:`signal_columns`, then the controllers'.
+
+    ``ctrl.<name>``, or with several wheels ``ctrl.<name>.<wheel>``.
+    """
     # one column-major copy of each block, the signals its columns (views: one copy in all)
     rows = np.asfortranarray(plant_rows)
-    ctrl = [np.asfortranarray(ctrl_rows[c]) for c in range(ctrl_rows.shape[0])]
-    if plant.n_wheels == 1:
-        out = {name(n): rows[:, PlantSignal[n.upper()]] for n in PLANT_SIGNALS}
-        out.update({f"ctrl.{n}": ctrl[0][:, i] for i, n in enumerate(ctrl_names[0])})
-        return out
-    out = {name(n): rows[:, i] for i, n in enumerate(BODY_SIGNALS)}
-    for c, wheel in enumerate(plant.wheel_names):
-        for j, n in enumerate(WHEEL_SIGNALS):
-            out[f"{n}.{wheel}"] = rows[:, N_BODY + c * _N_WHEEL + j]
-        out.update({f"ctrl.{n}.{wheel}": ctrl[c][:, i] for i, n in enumerate(ctrl_names[c])})
+    out = {n: rows[:, i] for n, i in signal_columns(plant).items()}
+    for c, names in enumerate(ctrl_names):
+        ctrl = np.asfortranarray(ctrl_rows[c])
+        suffix = "" if plant.n_wheels == 1 else f".{plant.wheel_names[c]}"
+        out.update({f"ctrl.{n}{suffix}": ctrl[:, i] for i, n in enumerate(names)})
     return out
 
 

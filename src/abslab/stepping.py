@@ -40,7 +40,7 @@ from abslab.simulate import (
     is_builtin_world,
     new_sample,
     new_trace,
-    trace_signals,
+    signal_columns,
     uncached_loop_functions,
 )
 
@@ -132,6 +132,7 @@ class Stepper:
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))
         self.n_wheels = self.plant.n_wheels
+        self._columns = signal_columns(self.plant)
         self._sample = new_sample(self.n_wheels)
         #: Channels × :data:`abslab.simulate.SampleSlot`: each wheel's next measurement.
         self.measurements = self._sample.meas
@@ -225,9 +226,8 @@ class Stepper:
         The same values ``simulate`` records for that sample (its measurement and reference
         included).
         """
-        row = self.trace.plant[:1]
-        sig = trace_signals(self.plant, row, self.trace.ctrl[:, :0], [()] * self.n_wheels)
-        return {n: float(v[0]) for n, v in sig.items()}
+        row = self.trace.plant[0]
+        return {n: float(row[i]) for n, i in self._columns.items()}
 
     def metrics(self) -> dict[str, Any]:
         """The accumulated per-segment metrics so far (as ``Result.accumulated``)."""
