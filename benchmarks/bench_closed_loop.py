@@ -43,11 +43,11 @@ from typing import Any
 
 import numpy as np
 
-from abslab.config import Scenario, set_dotted
-from abslab.controllers import Measurement
-from abslab.roads import RoadProfile
-from abslab.scenarios import build_controller, build_plant, builtin_dict, get_scenario
-from abslab.simulate import simulate
+from abslab.core.controllers import Measurement
+from abslab.core.loop import simulate
+from abslab.core.roads import RoadProfile
+from abslab.workflows.config import Scenario, set_dotted
+from abslab.workflows.scenarios import build_controller, build_plant, builtin_dict, get_scenario
 
 HERE = Path(__file__).resolve().parent
 LONG_ROAD = RoadProfile.constant("rough-ice")  # one surface, so one run lasts ~20,000 samples
@@ -64,7 +64,7 @@ def median_time(fn: Any, repeats: int) -> float:
 
 def _timed_loop() -> tuple[Any, list[float]]:
     """Put a clock around the compiled loop (the same compiled function) inside simulate()."""
-    sim_mod = importlib.import_module("abslab.simulate")
+    sim_mod = importlib.import_module("abslab.core.loop")
     compiled_loop = sim_mod.run_loop
     loop_times: list[float] = []
 
@@ -80,7 +80,7 @@ def _timed_loop() -> tuple[Any, list[float]]:
 
 def bench_loop(repeats: int) -> dict[str, Any]:
     """Steps/s of whole simulate() calls, and of the compiled loop alone inside them."""
-    sim_mod = importlib.import_module("abslab.simulate")
+    sim_mod = importlib.import_module("abslab.core.loop")
     compiled_loop, loop_times = _timed_loop()
     out: dict[str, Any] = {}
     try:
@@ -122,8 +122,8 @@ def _long_paper_scenario() -> Scenario:
 
 def bench_c(repeats: int) -> dict[str, Any]:
     """Compare abslab with the plain C loop of the same step, as ratios from one run."""
-    from abslab.metrics import braking_metrics
-    from abslab.scenarios import run_scenario
+    from abslab.core.metrics import braking_metrics
+    from abslab.workflows.scenarios import run_scenario
 
     cc = os.environ.get("CC", "cc")
     src = HERE / "c_reference" / "paper_loop.c"
@@ -143,7 +143,7 @@ def bench_c(repeats: int) -> dict[str, Any]:
     sc = _long_paper_scenario()
     plant, ctrl = build_plant(sc), build_controller(sc)
     compiled_loop, loop_times = _timed_loop()
-    sim_mod = importlib.import_module("abslab.simulate")
+    sim_mod = importlib.import_module("abslab.core.loop")
     out: dict[str, Any] = {"c": {"samples": n_c, "t_end": t_c, "distance": dist_c,
                                  "best_seconds": best_c, "median_seconds": median_c,
                                  "steps_per_s": c_rate, "compiler": f"{cc} -O2"}}
@@ -195,7 +195,7 @@ def _variants(n: int) -> list[Scenario]:
 
 
 def bench_batch(n: int) -> dict[str, Any]:
-    from abslab.batch import simulate_batch
+    from abslab.workflows.batch import simulate_batch
 
     scs = _variants(n)
     simulate_batch(scs[:4], workers=1)
@@ -208,8 +208,9 @@ def bench_batch(n: int) -> dict[str, Any]:
 
 def bench_nojit() -> dict[str, Any]:
     code = (
-        "import time; from abslab.scenarios import get_scenario, build_plant, build_controller;"
-        "from abslab.simulate import simulate; from abslab.roads import RoadProfile;"
+        "import time;"
+        "from abslab.workflows.scenarios import get_scenario, build_plant, build_controller;"
+        "from abslab.core.loop import simulate; from abslab.core.roads import RoadProfile;"
         "sc = get_scenario('paper'); p, c = build_plant(sc), build_controller(sc);"
         "road = RoadProfile.constant('rough-ice');"
         "t0 = time.perf_counter(); r = simulate(p, road, c, speed=30.0, t_max=2.0, substeps=1);"
@@ -227,7 +228,7 @@ def bench_simpful(n: int) -> dict[str, Any]:
         import simpful  # noqa: F401
     except ImportError:
         return {"skipped": "simpful not installed (pip install -e '.[bench]')"}
-    from abslab.fuzzy import Layout, initial_theta, output, to_simpful
+    from abslab.core.fuzzy import Layout, initial_theta, output, to_simpful
 
     lay = Layout(3, 3)
     theta = initial_theta(lay)
@@ -252,7 +253,7 @@ def bench_simpful(n: int) -> dict[str, Any]:
     theirs = run_simpful()
     t_s = median_time(run_simpful, 3) / n
     t_o = median_time(run_ours, 5) / n
-    from abslab.fuzzy import output_grid
+    from abslab.core.fuzzy import output_grid
 
     t_v = median_time(lambda: output_grid(lay, theta, xs[:, 0], xs[:, 1]), 5) / n
     return {"evaluations": n, "simpful_us": t_s * 1e6, "abslab_python_call_us": t_o * 1e6,
@@ -288,8 +289,8 @@ def bench_python(repeats: int) -> dict[str, Any]:
     numba-jitted step function (``JitController``, the middle route; its compile is the
     warm-up, not timed).
     """
-    from abslab.config import scenario_from_dict
-    from abslab.scenarios import build_road, run_scenario
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.scenarios import build_road, run_scenario
 
     sys.path.insert(0, str(HERE))
     d = builtin_dict("paper-quarter-car-pid")
@@ -304,7 +305,7 @@ def bench_python(repeats: int) -> dict[str, Any]:
 
     from user_slip_pi import slip_pi_jit  # type: ignore[import-not-found]
 
-    from abslab.controllers import JitController
+    from abslab.core.controllers import JitController
 
     def jitted() -> Any:
         ctrl = JitController(slip_pi_jit, params=[3000.0, 60000.0], signal_names=("integral",))
@@ -340,7 +341,8 @@ def bench_reproduce() -> dict[str, Any]:
 def bench_memory(n: int) -> dict[str, Any]:
     code = (
         f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
-        "from bench_closed_loop import _variants; from abslab.batch import simulate_batch;"
+        "from bench_closed_loop import _variants;"
+        "from abslab.workflows.batch import simulate_batch;"
         f"scs = _variants({n}); br = simulate_batch(scs, mode='metrics');"
         "me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
         "ch = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss;"

@@ -9,7 +9,7 @@ since this machine is shared and noisy):
   the passive checker and the order enforcer), a constant action, reset when an episode ends;
 - ``null``: a trivial environment with the same spaces and the same wrappers, whose step
   returns a stored observation: Gymnasium's own overhead plus the least a Python env costs;
-- ``stepper``: ``abslab.stepping.Stepper.step`` alone (the compiled sample, no Gymnasium).
+- ``stepper``: ``abslab.core.stepping.Stepper.step`` alone (the compiled sample, no Gymnasium).
 
 Target (issue 12): abslab − null ≤ 5 µs per step.  Writes benchmarks/results/gym_<date>.json.
 """
@@ -29,9 +29,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-import abslab.gym  # noqa: F401  (registers the environments)
-from abslab.scenarios import get_scenario
-from abslab.stepping import Stepper
+import abslab.interop.gym  # noqa: F401  (registers the environments)
+from abslab.core.stepping import Stepper
+from abslab.workflows.scenarios import build_stepper, get_scenario
 
 HERE = Path(__file__).resolve().parent
 
@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     envs = {"abslab": gym.make("abslab/RigBraking-v0"), "null": gym.make("bench/Null-v0")}
-    st = Stepper(get_scenario("paper"))
+    st = build_stepper(get_scenario("paper"))
     for env in envs.values():
         loop(env, 2000)  # warm: compile or load the core, settle the caches
     stepper_loop(st, 2000)

@@ -29,9 +29,9 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from abslab.batch import simulate_batch
-from abslab.engine import Engine, Run, run_key
-from abslab.study import expand, run_study, study_from_dict
+from abslab.workflows.batch import simulate_batch
+from abslab.workflows.engine import Engine, Run, run_key
+from abslab.workflows.study import expand, run_study, study_from_dict
 
 HERE = Path(__file__).resolve().parent
 
@@ -83,7 +83,7 @@ def main() -> None:
             t0 = time.perf_counter()
             eng.run(tiny, None, chunk=1, progress=False)
             t_tasks = time.perf_counter() - t0
-        from abslab.engine import run_chunk
+        from abslab.workflows.engine import run_chunk
 
         t0 = time.perf_counter()
         run_chunk(tiny)

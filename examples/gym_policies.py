@@ -15,9 +15,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import abslab.gym  # noqa: F401  (registers abslab/RigBraking-v0 and abslab/QuarterCarBraking-v0)
-from abslab.controllers.base import Measurement
-from abslab.controllers.scheme import PID
+import abslab.interop.gym  # noqa: F401  (registers abslab/RigBraking-v0 and abslab/QuarterCarBraking-v0)
+from abslab.core.controllers.base import Measurement
+from abslab.core.controllers.scheme import PID
 
 
 class PIDPolicy:

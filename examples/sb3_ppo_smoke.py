@@ -14,7 +14,7 @@ import argparse
 import gymnasium as gym
 import numpy as np
 
-import abslab.gym  # noqa: F401
+import abslab.interop.gym  # noqa: F401
 
 
 def episode_return(env: gym.Env, act, seed: int) -> float:  # type: ignore[type-arg]

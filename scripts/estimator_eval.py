@@ -23,13 +23,13 @@ import copy
 
 import numpy as np
 
-from abslab.batch import simulate_batch
-from abslab.config import scenario_from_dict
-from abslab.estimator import PeakEstimator, idealised_loop
-from abslab.result import Result
-from abslab.roads import PAPER_SURFACES, SURFACES
-from abslab.scenarios import run_scenario
-from abslab.standard import PRESETS, standard_tests
+from abslab.core.estimator import PeakEstimator, idealised_loop
+from abslab.core.result import Result
+from abslab.core.roads import PAPER_SURFACES, SURFACES
+from abslab.workflows.batch import simulate_batch
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import run_scenario
+from abslab.workflows.standard import PRESETS, standard_tests
 
 SENSORS = {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1}
 CONTROLLERS = ("pid", "neurofuzzy", "nf_smooth", "nf_gradient", "smc", "bang_bang")  # relay: no λd
@@ -81,12 +81,12 @@ def _which(dd: float, limit: float, st: float, lk: float) -> str:
 
 
 def idealised_section() -> list[str]:
-    """What each method finds when the loop lets it: :func:`abslab.estimator.idealised_loop`."""
+    """What each method finds when the loop lets it (``core.estimator.idealised_loop``)."""
     lines = ["", "## The estimator alone, in an idealised loop", "",
              "From a constant slip of 0.1 the slip follows the estimator's reference through a "
              "10 ms lag, the car speed is held at 20 m/s, the brake torque balances the road's "
              "(seen through the +15 % gain error), no noise; 3 s per surface "
-             "(`abslab.estimator.idealised_loop`).  settle: time after which λ̂* stays within "
+             "(`abslab.core.estimator.idealised_loop`).  settle: time after which λ̂* stays within "
              f"{TOL} of λ* (target {SETTLE_TARGET} s); last 1 s: mean and largest error.", "",
              "| surface | λ* | slope: settle [s] | slope: last 1 s | rls: settle [s] | "
              "rls: last 1 s |", "|---|---|---|---|---|---|"]

@@ -21,10 +21,10 @@ import itertools
 
 import numpy as np
 
-from abslab.config import scenario_from_dict, set_dotted
-from abslab.metrics import braking_metrics, learning_metrics
-from abslab.result import Result
-from abslab.scenarios import builtin_dict, run_scenario
+from abslab.core.metrics import braking_metrics, learning_metrics
+from abslab.core.result import Result
+from abslab.workflows.config import scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
 
 def run(name: str, params: str, sets: dict[str, object]) -> Result:

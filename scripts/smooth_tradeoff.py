@@ -17,9 +17,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from abslab.config import scenario_from_dict, set_dotted
-from abslab.metrics import braking_metrics
-from abslab.scenarios import builtin_dict, run_scenario
+from abslab.core.metrics import braking_metrics
+from abslab.workflows.config import scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
 SWEEPS = {
     "paper (rig, τ in N m)": ("paper", [0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05],

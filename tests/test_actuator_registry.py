@@ -14,10 +14,8 @@ import pytest
 from pydantic import Field
 
 from abslab import Constant, QuarterCar, RoadProfile, simulate
-from abslab._jit import jit_inline
-from abslab.config import scenario_from_dict
-from abslab.errors import ConfigError
-from abslab.plants.actuators import (
+from abslab.core._jit import jit_inline
+from abslab.core.plants.actuators import (
     Actuator,
     ActuatorEntry,
     ActuatorFunctions,
@@ -26,8 +24,10 @@ from abslab.plants.actuators import (
     register_actuator_kernel,
     unregister_actuator,
 )
-from abslab.scenarios import build_plant, run_scenario
-from abslab.standard import standard_tests, with_controller
+from abslab.errors import ConfigError
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_plant, run_scenario
+from abslab.workflows.standard import standard_tests, with_controller
 
 
 class LagKernel(NamedTuple):

@@ -93,32 +93,46 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_no_import_cycles():
     graph = import_graph()
-    assert graph.get("abslab.config")  # the walk sees the imports
+    assert graph.get("abslab.workflows.config")  # the walk sees the imports
     assert cycles(graph) == []
 
 
-# The physics and the control laws sit below the scenario schema and the builders.
-COMPONENTS = ("abslab.friction", "abslab.fuzzy", "abslab.learning", "abslab.roads",
-              "abslab.sensors", "abslab.plants", "abslab.controllers", "abslab.simulate",
-              "abslab.params", "abslab.kinds", "abslab.metrics", "abslab.result")
-ABOVE = ("abslab.config", "abslab.scenarios", "abslab.standard", "abslab.batch",
-         "abslab.compare", "abslab.reproduce", "abslab.cli", "abslab.plotting",
-         "abslab.theorem")
+# The compiled core (abslab.core) sits below every workflow, interop and reporting module, the
+# CLI and the package root.  The one module outside it that it may use is the FLL/FIS reader
+# (the neuro-fuzzy controller's network.initial), which imports only core.fuzzy and errors.
+CORE = "abslab.core"
+ABOVE = ("abslab.workflows", "abslab.interop", "abslab.reporting", "abslab.cli")
+CORE_MAY_USE = {"abslab.interop.fuzzy_files"}
 
 
-def test_components_do_not_import_config_or_builders():
+def test_the_core_imports_nothing_above_it():
     graph = import_graph()
+    assert graph["abslab.core.loop"] and graph["abslab.workflows.config"]
     for mod, deps in graph.items():
-        if mod == "abslab" or not mod.startswith(COMPONENTS):
+        if not mod.startswith(CORE):
             continue
-        bad = sorted(d for d in deps if d == "abslab" or d.startswith(ABOVE))
+        bad = sorted(d for d in deps - CORE_MAY_USE if d == "abslab" or d.startswith(ABOVE))
         assert not bad, f"{mod} imports {bad}"
+    # and the exception stays one: the reader's own imports are all in the core, or errors
+    assert graph["abslab.interop.fuzzy_files"] <= {"abslab.core.fuzzy", "abslab.errors"}
+
+
+def test_the_tree_shows_the_architecture():
+    # every module but the root's few lives in one of the four subpackages
+    root = {m for m in import_graph() if m.count(".") == 1}
+    assert root == {"abslab._version", "abslab.errors", "abslab.cli", "abslab.core",
+                    "abslab.workflows", "abslab.interop", "abslab.reporting"}
+    # the function abslab.simulate is no longer hiding a module of the same name
+    assert callable(abslab.simulate) and not hasattr(abslab.simulate, "__path__")
+    import importlib.util
+    assert importlib.util.find_spec("abslab.simulate") is None
+    assert importlib.util.find_spec("abslab.core.loop") is not None
 
 
 def test_one_definition_per_parameter():
-    from abslab.config import Scenario
-    from abslab.controllers.scheme import NetworkConfig
-    from abslab.learning import LearningLaw
+    from abslab.core.controllers.scheme import NetworkConfig
+    from abslab.core.learning import LearningLaw
+    from abslab.workflows.config import Scenario
 
     # the scenario's learning law is the runtime law: one default, one range
     assert NetworkConfig.model_fields["learning"].default_factory is LearningLaw
@@ -137,7 +151,7 @@ def test_one_definition_per_parameter():
 
 
 def test_no_bare_kind_codes_in_compiled_code():
-    # kinds are compared through the IntEnums of abslab.kinds, never as bare integers
+    # kinds are compared through the IntEnums of abslab.core.kinds, never as bare integers
     pat = re.compile(r"\b(kind|variant|status)\s*[=!]=\s*\d")
     offenders = [f"{p.name}:{i + 1}" for p in SRC.rglob("*.py")
                  for i, line in enumerate(p.read_text().splitlines()) if pat.search(line)]
@@ -145,7 +159,7 @@ def test_no_bare_kind_codes_in_compiled_code():
 
 
 def test_the_theta_layout_is_written_once():
-    # offsets such as 2 * I + J are computed by abslab.fuzzy.ThetaOffsets only; every kernel,
+    # offsets such as 2 * I + J are computed by abslab.core.fuzzy.ThetaOffsets only; every kernel,
     # plot, the theorem check and the C generator index through it
     pat = re.compile(r"\b2 \* (I|i|i_n|layout\.I|lay\.I)\b")
     offenders = [f"{p.relative_to(SRC)}:{i + 1}" for p in SRC.rglob("*.py")
@@ -167,7 +181,8 @@ def layer_table() -> tuple[dict[str, int], dict[int, set[int]]]:
             continue
         n = int(m.group(1))
         for name in re.findall(r"`([\w/]+)`", m.group(2)):
-            layers["abslab" if name == "__init__" else f"abslab.{name.rstrip('/')}"] = n
+            mod = name.rstrip("/").removesuffix("__init__").rstrip("/").replace("/", ".")
+            layers[f"abslab.{mod}" if mod else "abslab"] = n
         lo, _, hi = re.search(r"layers? ([\d-]+)", m.group(3)).group(1).partition("-")
         allowed[n] = set(range(int(lo), int(hi or lo) + 1))
     return layers, allowed
@@ -198,7 +213,7 @@ MAX_ARGS = 8
 
 
 def test_no_compiled_function_takes_more_than_eight_arguments():
-    # plant, road, timing and sensors travel as one World struct (abslab.simulate.World)
+    # plant, road, timing and sensors travel as one World struct (abslab.core.loop.World)
     import importlib
     import inspect
 
@@ -216,6 +231,7 @@ def test_no_compiled_function_takes_more_than_eight_arguments():
                     too_many.append(f"{name}.{attr}: {n}")
     assert too_many == []
     # the check sees the compiled functions: the loop and the per-sample kernels are there
-    assert {"abslab.simulate.run_loop", "abslab.simulate.finish_sample",
-            "abslab.simulate.begin_sample", "abslab.simulate.advance_sample",
-            "abslab.stepping.finish_and_begin", "abslab.plants.core.plant_advance"} <= seen
+    assert {"abslab.core.loop.run_loop", "abslab.core.loop.finish_sample",
+            "abslab.core.loop.begin_sample", "abslab.core.loop.advance_sample",
+            "abslab.core.stepping.finish_and_begin",
+            "abslab.core.plants.core.plant_advance"} <= seen

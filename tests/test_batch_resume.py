@@ -13,10 +13,10 @@ import time
 
 import pytest
 
-from abslab.batch import read_rows, scenario_key, simulate_batch
-from abslab.config import scenario_from_dict, set_dotted
 from abslab.errors import ConfigError
-from abslab.scenarios import builtin_dict
+from abslab.workflows.batch import read_rows, scenario_key, simulate_batch
+from abslab.workflows.config import scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict
 from proc_tools import alive as proc_alive
 from proc_tools import children_of
 
@@ -107,7 +107,7 @@ def test_lines_that_are_not_rows_are_skipped_with_a_warning(tmp_path):
 
 
 def test_compare_resumes_after_a_torn_cells_file(tmp_path):
-    from abslab.compare import compare
+    from abslab.workflows.compare import compare
 
     kw = {"tests": ["stop-20-dry-asphalt"], "controllers": ["none", "pid"], "workers": 1,
           "progress": False}
@@ -126,9 +126,9 @@ def test_compare_resumes_after_a_torn_cells_file(tmp_path):
 def test_workers_exit_when_the_parent_is_killed(tmp_path):
     script = tmp_path / "parent.py"
     script.write_text(textwrap.dedent("""
-        from abslab.batch import simulate_batch
-        from abslab.config import set_dotted
-        from abslab.scenarios import builtin_dict
+        from abslab.workflows.batch import simulate_batch
+        from abslab.workflows.config import set_dotted
+        from abslab.workflows.scenarios import builtin_dict
         items = []
         for i in range(40):   # distinct runs (equal ones would run once)
             d = builtin_dict("paper")

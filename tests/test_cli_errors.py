@@ -124,7 +124,7 @@ def test_names_from_configs_are_sanitised(capsys, tmp_path, monkeypatch):
     assert code == 0
     written = list(tmp_path.rglob("signals_manifest.json"))
     assert len(written) == 1 and written[0].parent == tmp_path / "runs" / "x"
-    from abslab.result import safe_filename
+    from abslab.core.result import safe_filename
 
     assert [safe_filename(n) for n in ("a/b", ".hidden", "..", "", "ok-1.2")] == [
         "a_b", "hidden", "custom", "custom", "ok-1.2"]
@@ -148,7 +148,7 @@ def test_filesystem_errors_while_writing_are_one_line(capsys, tmp_path, monkeypa
     # what a read-only filesystem or a full disk does, also where the tests run as root
     import errno
 
-    from abslab import result
+    from abslab.core import result
 
     monkeypatch.setattr(result.os, "access", lambda *_a: False)
     code, _, err = run(capsys, "simulate", "paper", "--out", str(tmp_path / "ro"))

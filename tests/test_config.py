@@ -2,9 +2,9 @@ import re
 
 import pytest
 
-from abslab.config import load_toml, scenario_from_dict, set_dotted
 from abslab.errors import ConfigError
-from abslab.scenarios import builtin_dict, builtin_names, get_scenario
+from abslab.workflows.config import load_toml, scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict, builtin_names, get_scenario
 
 
 def bad(mod):

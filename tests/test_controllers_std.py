@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from abslab import cli
-from abslab.compare import compare
-from abslab.controllers import BangBang, Measurement, SlidingMode
-from abslab.fuzzy import Layout, initial_theta, output
-from abslab.learning import COUNTER_NAMES, LearningLaw, rates
-from abslab.scenarios import run_scenario
-from abslab.standard import PRESETS, standard_tests, with_controller
+from abslab.core.controllers import BangBang, Measurement, SlidingMode
+from abslab.core.fuzzy import Layout, initial_theta, output
+from abslab.core.learning import COUNTER_NAMES, LearningLaw, rates
+from abslab.workflows.compare import compare
+from abslab.workflows.scenarios import run_scenario
+from abslab.workflows.standard import PRESETS, standard_tests, with_controller
 
 
 @pytest.mark.parametrize("plant", sorted(PRESETS))
@@ -20,7 +20,7 @@ def test_every_controller_on_every_plant_without_nan(plant, ctrl):
     sc = with_controller(standard_tests()["mujump-low-high"], ctrl, plant)
     d = sc.model_dump()
     d["sim"]["t_max"] = 1.5
-    from abslab.config import scenario_from_dict
+    from abslab.workflows.config import scenario_from_dict
 
     r = run_scenario(scenario_from_dict(d))
     assert r.status in ("terminated", "truncated")
@@ -109,8 +109,8 @@ def test_compare_writes_the_matrix_and_resumes(tmp_path, capsys):
 
 
 def test_quarter_car_config_validation():
-    from abslab.config import scenario_from_dict
     from abslab.errors import ConfigError
+    from abslab.workflows.config import scenario_from_dict
 
     d = standard_tests()["stop-20-dry-asphalt"]
     d = json.loads(json.dumps(d))

@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from abslab.batch import simulate_batch
-from abslab.config import set_dotted
-from abslab.controllers import Controller
-from abslab.scenarios import (
+from abslab.core.controllers import Controller
+from abslab.core.loop import simulate
+from abslab.workflows.batch import simulate_batch
+from abslab.workflows.config import set_dotted
+from abslab.workflows.scenarios import (
     build_controller,
     build_plant,
     build_road,
@@ -19,7 +20,6 @@ from abslab.scenarios import (
     get_scenario,
     run_scenario,
 )
-from abslab.simulate import simulate
 
 
 class Wrapped(Controller):
@@ -90,7 +90,7 @@ def test_batch_equals_single_runs_bit_for_bit():
     assert len(br.rows) == len(scs) and [r["index"] for r in br.rows] == list(range(len(scs)))
     assert br.rows[2]["status"] == "error" and "plant.overrides.J2 = -1.0" in br.rows[2]["reason"]
     assert br.results[2] is None and br.n_failed == 1
-    from abslab.config import scenario_from_dict
+    from abslab.workflows.config import scenario_from_dict
 
     for i, d in enumerate(scs):
         if i == 2:
@@ -124,7 +124,8 @@ def test_uncompiled_source_gives_the_same_run(tmp_path):
     # numba's compiled maths and CPython's libm agree to the bit, so the runs are identical.
     out = tmp_path / "signals.npz"
     code = (
-        "import sys, numpy as np; from abslab.scenarios import get_scenario, run_scenario;"
+        "import sys, numpy as np;"
+        "from abslab.workflows.scenarios import get_scenario, run_scenario;"
         "r = run_scenario(get_scenario('paper'));"
         "m = run_scenario(get_scenario('paper'), trace=False);"
         "acc = np.array([[s[f] for f in sorted(s)] for s in m.accumulated['segments']]);"

@@ -5,12 +5,12 @@ import copy
 import numpy as np
 import pytest
 
-from abslab.config import scenario_from_dict
+from abslab.core.estimator import PeakEstimator, idealised_loop
+from abslab.core.roads import SURFACES, get_surface
 from abslab.errors import ConfigError
-from abslab.estimator import PeakEstimator, idealised_loop
-from abslab.roads import SURFACES, get_surface
-from abslab.scenarios import run_scenario
-from abslab.standard import PRESETS, standard_tests
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import run_scenario
+from abslab.workflows.standard import PRESETS, standard_tests
 
 SENSORS = {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1}
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 
-from abslab.config import scenario_from_dict
-from abslab.scenarios import builtin_dict, run_scenario
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -6,8 +6,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from abslab.export import export, generate, load_source
-from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+from abslab.interop.export import export, generate, load_source
+from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
 from external import executable
 
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
@@ -53,7 +53,7 @@ def scenario_dict(name, **learning):
 ])
 def test_the_c_controller_reproduces_every_command_of_a_recorded_run(tmp_path, name, learning):
     d = scenario_dict(name, **learning)
-    from abslab.config import scenario_from_dict
+    from abslab.workflows.config import scenario_from_dict
 
     run = run_scenario(scenario_from_dict(d))
     export(d, "c", tmp_path)
@@ -79,9 +79,9 @@ def test_the_lock_step_check_can_fail(tmp_path):
 def test_the_frozen_variant_and_the_pid(tmp_path):
     # frozen: the network fixed at the exported θ, as the Python scheme with learning off
     # would be; checked against the Python network with the same θ and no learning
-    from abslab.controllers.base import Measurement
-    from abslab.controllers.scheme import NetworkSpec, SlipControlScheme
-    from abslab.learning import LearningLaw
+    from abslab.core.controllers.base import Measurement
+    from abslab.core.controllers.scheme import NetworkSpec, SlipControlScheme
+    from abslab.core.learning import LearningLaw
 
     run = run_scenario(get_scenario("paper"))
     run.save(tmp_path / "run")

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import external
-from abslab.config import scenario_from_dict
+from abslab.core.fuzzy import Layout
 from abslab.errors import AbslabError
-from abslab.export import export
-from abslab.fuzzy import Layout
-from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+from abslab.interop.export import export
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
 
 external.module("pythonfmu")
 external.module("fmpy")
@@ -43,7 +43,7 @@ def case(request, tmp_path_factory):
     if request.param == "paper":
         d = copy.deepcopy(builtin_dict("paper"))
     else:  # quarter car, hydraulic brake, tone wheel, noise and delay, neuro-fuzzy
-        from abslab.standard import PRESETS
+        from abslab.workflows.standard import PRESETS
 
         d = copy.deepcopy(builtin_dict("stop-20-dry-asphalt"))
         d["controller"] = copy.deepcopy(PRESETS["quarter_car"]["nf_smooth"])
@@ -99,9 +99,9 @@ def test_a_saved_runs_fmu_carries_the_trained_network(tmp_path):
         theta = json.loads(z.read("resources/theta.json"))
     assert theta == [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
     # and the controller starts from it: its commands are those of the trained network
-    from abslab.controllers.base import Measurement
-    from abslab.controllers.scheme import SlipControlScheme
-    from abslab.export import load_source
+    from abslab.core.controllers.base import Measurement
+    from abslab.core.controllers.scheme import SlipControlScheme
+    from abslab.interop.export import load_source
 
     src = load_source(tmp_path / "run")
     c = src.config

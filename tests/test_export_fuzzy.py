@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from abslab.cli import main
+from abslab.core.fuzzy import Layout, output_grid
 from abslab.errors import ConfigError
-from abslab.export import (
+from abslab.interop.export import (
     FuzzyNetwork,
     export,
     from_fis,
@@ -19,7 +20,6 @@ from abslab.export import (
     to_fis,
     to_fll,
 )
-from abslab.fuzzy import Layout, output_grid
 from external import executable, side_venv
 
 PYFL_EVAL = """
@@ -151,7 +151,7 @@ def test_a_file_from_elsewhere_takes_the_scales_given():
 
 
 def test_export_writes_the_scenario_network_and_a_saved_run_trained(tmp_path):
-    from abslab.scenarios import get_scenario, run_scenario
+    from abslab.workflows.scenarios import get_scenario, run_scenario
 
     files = export("paper", "fll", tmp_path / "cfg")
     assert [p.name for p in files] == ["paper.fll"]
@@ -189,8 +189,13 @@ def test_bad_input_gets_one_line_errors(tmp_path, capsys):
 def test_a_fis_file_can_be_a_scenarios_initial_network(tmp_path):
     import copy
 
-    from abslab.config import scenario_from_dict
-    from abslab.scenarios import build_controller, builtin_dict, get_scenario, run_scenario
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.scenarios import (
+        build_controller,
+        builtin_dict,
+        get_scenario,
+        run_scenario,
+    )
 
     run = run_scenario(get_scenario("paper"))
     run.save(tmp_path / "run")

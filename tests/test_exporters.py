@@ -8,7 +8,7 @@ import pytest
 
 from abslab.cli import main
 from abslab.errors import ConfigError
-from abslab.export import EXPORTERS, Exporter, export, register_exporter
+from abslab.interop.export import EXPORTERS, Exporter, export, register_exporter
 
 
 def _write_json(src, out: Path) -> list[Path]:

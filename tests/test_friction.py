@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from abslab.core.friction import Burckhardt, MagicFormula, RigCurve
+from abslab.core.roads import PAPER_SURFACES, SURFACES, RoadProfile, get_surface
 from abslab.errors import NoInteriorPeakError
-from abslab.friction import Burckhardt, MagicFormula, RigCurve
-from abslab.roads import PAPER_SURFACES, SURFACES, RoadProfile, get_surface
 
 BURCKHARDT_TABLE = {  # surface: (λ*, μ*) as printed in the reference table
     "burckhardt-dry-asphalt": (0.170, 1.170),
@@ -116,8 +116,8 @@ def test_an_unknown_curve_kind_gives_nan_not_another_curve():
     # (non-finite state) instead of being evaluated as the magic formula
     import math
 
-    from abslab.friction import dmu_scalar, mu_scalar
-    from abslab.kinds import CurveKind
+    from abslab.core.friction import dmu_scalar, mu_scalar
+    from abslab.core.kinds import CurveKind
 
     cp = (10.0, 1.9, 1.0, 0.97, 0.0, 0.0)
     unknown = max(CurveKind) + 1
@@ -137,8 +137,8 @@ _FORMULAS = {
 
 @pytest.mark.parametrize("name", sorted(SURFACES))
 def test_every_curve_kind_through_the_compiled_path_matches_its_formula(name):
-    from abslab.kinds import CurveKind
-    from abslab.plants import QuarterCar
+    from abslab.core.kinds import CurveKind
+    from abslab.core.plants import QuarterCar
 
     curve = SURFACES[name].curve
     assert {type(s.curve).__name__ for s in SURFACES.values()} == set(_FORMULAS)

@@ -17,13 +17,13 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from abslab.config import scenario_from_dict
-from abslab.controllers import Controller
+from abslab.core.controllers import Controller
+from abslab.core.loop import simulate
+from abslab.core.plants import IntecoRig, QuarterCar
+from abslab.core.roads import RoadProfile
 from abslab.errors import AbslabError
-from abslab.plants import IntecoRig, QuarterCar
-from abslab.roads import RoadProfile
-from abslab.scenarios import builtin_dict, run_scenario
-from abslab.simulate import simulate
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
 BASES = {n: builtin_dict(n) for n in ("paper", "paper-pid", "paper-quarter-car", "relay-demo",
                                       "stop-20-dry-asphalt", "mujump-high-low")}

@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import external
-from abslab.fuzzy import Layout, firing, initial_theta, output, output_grid, to_simpful
+from abslab.core.fuzzy import Layout, firing, initial_theta, output, output_grid, to_simpful
 
 
 def hand_network(x1, x2, ca, sa, cb, sb, f):
@@ -77,7 +77,7 @@ def test_layout_and_initial_parameters():
 
 @pytest.mark.parametrize(("I", "J"), [(1, 1), (3, 3), (2, 5), (12, 12), (11, 1)])
 def test_one_layout_for_python_compiled_names_and_history(I, J):
-    from abslab.fuzzy import theta_offsets
+    from abslab.core.fuzzy import theta_offsets
 
     lay = Layout(I, J)
     o = lay.offsets
@@ -123,8 +123,8 @@ def test_agrees_with_simpful_an_independent_ts_implementation():
 
 
 def test_a_run_keeps_theta_as_one_array_with_its_layout_in_the_manifest():
-    from abslab.batch import _decimate
-    from abslab.scenarios import get_scenario, run_scenario
+    from abslab.workflows.batch import _decimate
+    from abslab.workflows.scenarios import get_scenario, run_scenario
 
     sc = get_scenario("paper")
     res = run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.05})}))

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import abslab.gym
-from abslab.config import scenario_from_dict
-from abslab.controllers.base import Controller
+import abslab.interop.gym
+from abslab.core.controllers.base import Controller
+from abslab.core.loop import BLOCK, simulate
 from abslab.errors import ConfigError
-from abslab.scenarios import build_plant, build_road, build_sensors, builtin_dict
-from abslab.simulate import BLOCK, simulate
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_plant, build_road, build_sensors, builtin_dict
 
 NOISY = {"wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1, "teeth": 48}
 
@@ -51,7 +51,7 @@ def random_policy(seed):
 
 # the measured speeds carry Gaussian noise, so their bounds are infinite (the checker warns)
 @pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")
-@pytest.mark.parametrize("env_id", sorted(abslab.gym.ENVIRONMENTS))
+@pytest.mark.parametrize("env_id", sorted(abslab.interop.gym.ENVIRONMENTS))
 def test_the_environments_pass_gymnasiums_checker(env_id):
     env = gym.make(env_id)
     check_env(env.unwrapped, skip_render_check=True)
@@ -80,7 +80,7 @@ def test_an_episode_equals_simulate_with_the_same_commands_bit_for_bit(name, ove
     for key, value in overrides.items():
         d[key] = d.get(key, {}) | value if isinstance(value, dict) else value
     sc = scenario_from_dict(d)
-    env = abslab.gym.BrakingEnv(sc)
+    env = abslab.interop.gym.BrakingEnv(sc)
     obs, commands, _, info = episode(env, 11, random_policy(2))
     if name == "stop-20-rough-ice":
         assert len(commands) > BLOCK
@@ -96,19 +96,19 @@ def test_an_episode_equals_simulate_with_the_same_commands_bit_for_bit(name, ove
 
 
 def test_rewards_and_termination():
-    env = abslab.gym.BrakingEnv("paper")
+    env = abslab.interop.gym.BrakingEnv("paper")
     _, _, rewards, info = episode(env, 0, lambda obs: np.array([-0.95], np.float64))
     assert info["status"] == "terminated" and np.all(rewards <= 0)
-    env = abslab.gym.BrakingEnv("paper", reward="distance")
+    env = abslab.interop.gym.BrakingEnv("paper", reward="distance")
     _, _, rewards, _ = episode(env, 0, lambda obs: np.array([-0.95], np.float64))
     assert -rewards.sum() == pytest.approx(env.stepper.x[3], rel=1e-12)
     d = copy.deepcopy(builtin_dict("paper"))
     d["sim"]["t_max"] = 0.05
-    env = abslab.gym.BrakingEnv(d, reward=lambda s: s["v_car"])
+    env = abslab.interop.gym.BrakingEnv(d, reward=lambda s: s["v_car"])
     _, _, rewards, info = episode(env, 0, lambda obs: np.array([0.0], np.float64))
     assert info["status"] == "truncated" and len(rewards) == 100 and rewards[0] > 19
     with pytest.raises(ConfigError, match=r"reward = 'iae': must be one of"):
-        abslab.gym.BrakingEnv("paper", reward="iae")
+        abslab.interop.gym.BrakingEnv("paper", reward="iae")
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(np.zeros(1, np.float64))
     env.reset(seed=0)
@@ -122,7 +122,7 @@ def test_vector_environments(mode):
     envs = gym.make_vec("abslab/RigBraking-v0", num_envs=2, vectorization_mode=mode)
     try:
         obs, _ = envs.reset(seed=[3, 4])
-        single = abslab.gym.BrakingEnv("paper")
+        single = abslab.interop.gym.BrakingEnv("paper")
         first, _ = single.reset(seed=3)
         assert obs.shape == (2, 4) and np.array_equal(obs[0], first)
         for _ in range(200):

@@ -13,22 +13,22 @@ import pytest
 from pydantic import BaseModel
 from scipy.integrate import solve_ivp
 
-from abslab.config import load_toml, scenario_from_dict, set_dotted
-from abslab.controllers import Constant, Controller
-from abslab.controllers.registry import CONTROLLERS
+from abslab.core.controllers import Constant, Controller
+from abslab.core.controllers.registry import CONTROLLERS
+from abslab.core.friction import Burckhardt, MagicFormula, RigCurve
+from abslab.core.learning import LearningLaw
+from abslab.core.loop import MAX_SAMPLES, V_STOP_MIN, InitialConfig, SimConfig, simulate
+from abslab.core.plants import Hydraulic, IntecoRig, QuarterCar, RigDCMotor
+from abslab.core.plants.core import RIG_TORQUE_LIMIT
+from abslab.core.plants.inteco import IntecoParams
+from abslab.core.plants.quarter_car import QuarterCarParams
+from abslab.core.roads import RoadProfile, get_surface
+from abslab.core.sensors import SensorModel
 from abslab.errors import ConfigError
-from abslab.friction import Burckhardt, MagicFormula, RigCurve
-from abslab.learning import LearningLaw
-from abslab.plants import Hydraulic, IntecoRig, QuarterCar, RigDCMotor
-from abslab.plants.core import RIG_TORQUE_LIMIT
-from abslab.plants.inteco import IntecoParams
-from abslab.plants.quarter_car import QuarterCarParams
-from abslab.roads import RoadProfile, get_surface
-from abslab.scenarios import builtin_dict, run_scenario
-from abslab.sensors import SensorModel
-from abslab.simulate import MAX_SAMPLES, V_STOP_MIN, InitialConfig, SimConfig, simulate
+from abslab.workflows.config import load_toml, scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
-simulate_module = importlib.import_module("abslab.simulate")
+simulate_module = importlib.import_module("abslab.core.loop")
 RIG_ROAD = RoadProfile.constant("rig", slip_ref=0.1)
 
 

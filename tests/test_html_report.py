@@ -10,7 +10,7 @@ import pytest
 
 import external
 from abslab.errors import AbslabError
-from abslab.html_report import decimate
+from abslab.reporting.html_report import decimate
 from external import executable
 
 external.module("plotly")
@@ -145,7 +145,7 @@ def test_without_plotly_the_error_says_what_to_install(monkeypatch, tmp_path, ca
 
     monkeypatch.setitem(sys.modules, "plotly.graph_objects", None)
     with pytest.raises(AbslabError, match=r"pip install 'abslab\[html\]'"):
-        from abslab.html_report import plotly_go
+        from abslab.reporting.html_report import plotly_go
 
         plotly_go()
     assert main(["simulate", "paper", "--out", str(tmp_path / "x"), "--html"]) != 0

@@ -54,7 +54,7 @@ def test_a_jitted_step_runs_in_the_loop_as_its_python_twin_does():
     # it ran inside the compiled loop (specialised for its own spec type), not from Python
     import importlib
 
-    loop = importlib.import_module("abslab.simulate").run_loop_uncached
+    loop = importlib.import_module("abslab.core.loop").run_loop_uncached
     assert any("JitSpec_slip_pi" in str(sig) for sig in loop.signatures)
 
 

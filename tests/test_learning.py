@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from abslab.fuzzy import Layout, firing, initial_theta, output
-from abslab.learning import COUNTER_NAMES, LearningLaw, learn_step, rates
+from abslab.core.fuzzy import Layout, firing, initial_theta, output
+from abslab.core.learning import COUNTER_NAMES, LearningLaw, learn_step, rates
 
 LAY = Layout(3, 3)
 

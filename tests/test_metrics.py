@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from abslab.metrics import (
+from abslab.core.metrics import (
     adhesion_utilisation,
     command_cycles_per_s,
     fmvss135_limit,
@@ -12,7 +12,7 @@ from abslab.metrics import (
     slip_spread,
     standard_test_metrics,
 )
-from abslab.result import Result
+from abslab.core.result import Result
 
 
 def fake(v, slip=None, u=None, ts=1e-3, ref=0.1):
@@ -83,7 +83,7 @@ def test_epsilon_and_fmvss_across_a_mu_jump():
 # --- chattering on hand-made signals (issue 11) ---------------------------------------------
 
 def _command_result(u, ts=5e-4, command_range=(0.0, 10.0)):
-    from abslab.result import Result
+    from abslab.core.result import Result
 
     n = len(u)
     return Result(signals={"t": np.arange(n) * ts, "command_applied": np.asarray(u, float),
@@ -93,7 +93,7 @@ def _command_result(u, ts=5e-4, command_range=(0.0, 10.0)):
 
 
 def test_chattering_of_a_sine():
-    from abslab.metrics import chattering
+    from abslab.core.metrics import chattering
 
     t = np.arange(2000) * 5e-4  # 1 s
     r = _command_result(5.0 + 2.0 * np.sin(2 * np.pi * 10.0 * t + 0.3))
@@ -104,7 +104,7 @@ def test_chattering_of_a_sine():
 
 
 def test_chattering_of_a_square_wave_and_a_constant():
-    from abslab.metrics import chattering, command_cycles_per_s
+    from abslab.core.metrics import chattering, command_cycles_per_s
 
     t = np.arange(2000) * 5e-4
     sq = np.where(np.sin(2 * np.pi * 5.0 * t + 0.1) >= 0, 1.0, 0.0)
@@ -125,10 +125,10 @@ def test_chattering_of_a_square_wave_and_a_constant():
 def test_the_smooth_preset_removes_the_chattering_at_the_same_accuracy():
     import copy
 
-    from abslab.config import scenario_from_dict
-    from abslab.metrics import braking_metrics
-    from abslab.scenarios import builtin_dict, run_scenario
-    from abslab.standard import PRESETS
+    from abslab.core.metrics import braking_metrics
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.scenarios import builtin_dict, run_scenario
+    from abslab.workflows.standard import PRESETS
 
     sign = braking_metrics(run_scenario(scenario_from_dict(builtin_dict("paper"))))
     d = builtin_dict("paper")

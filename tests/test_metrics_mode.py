@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from abslab.batch import simulate_batch
-from abslab.config import scenario_from_dict, set_dotted
-from abslab.metrics import braking_metrics
-from abslab.scenarios import builtin_dict, run_scenario
+from abslab.core.metrics import braking_metrics
+from abslab.workflows.batch import simulate_batch
+from abslab.workflows.config import scenario_from_dict, set_dotted
+from abslab.workflows.scenarios import builtin_dict, run_scenario
 
 
 def scenarios():

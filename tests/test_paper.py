@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from abslab.config import scenario_from_dict, set_dotted
-from abslab.metrics import braking_metrics, learning_metrics, sliding_line_distance
-from abslab.reproduce import reproduce
-from abslab.scenarios import builtin_dict, get_scenario, run_scenario
+from abslab.core.metrics import braking_metrics, learning_metrics, sliding_line_distance
+from abslab.workflows.config import scenario_from_dict, set_dotted
+from abslab.workflows.reproduce import reproduce
+from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
 
 
 @pytest.fixture(scope="module")
@@ -120,8 +120,8 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
 
 
 def test_the_network_plot_reads_the_parameters_from_the_result():
-    from abslab.fuzzy import Layout
-    from abslab.plotting import network_parameters, plot_network
+    from abslab.core.fuzzy import Layout
+    from abslab.reporting.plotting import network_parameters, plot_network
 
     r = run_scenario(get_scenario("paper"))
     i_n, j_n, theta = network_parameters(r)
@@ -140,7 +140,7 @@ def test_reproduce_draws_every_figure_with_or_without_a_side_process(tmp_path, m
     # drawn in-process; a quiet one draws half in a forked process; both give every file
     import threading
 
-    from abslab import reproduce as rep
+    from abslab.workflows import reproduce as rep
 
     calls = []
     monkeypatch.setattr(rep, "_draw", lambda d, name, plot, args: (

@@ -5,18 +5,18 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from abslab.controllers import Constant
-from abslab.errors import ConfigError
-from abslab.friction import Burckhardt, RigCurve
-from abslab.plants import IntecoRig
-from abslab.plants.core import plant_advance
-from abslab.plants.inteco import (
+from abslab.core.controllers import Constant
+from abslab.core.friction import Burckhardt, RigCurve
+from abslab.core.loop import simulate
+from abslab.core.plants import IntecoRig
+from abslab.core.plants.core import plant_advance
+from abslab.core.plants.inteco import (
     PARAMETER_SETS,
     IntecoParams,
     slip_and_sign,
 )
-from abslab.roads import RoadProfile
-from abslab.simulate import simulate
+from abslab.core.roads import RoadProfile
+from abslab.errors import ConfigError
 
 RIG = RigCurve()
 
@@ -44,7 +44,7 @@ def test_rhs_while_braking_matches_equations_1_to_4():
     w1, w2, m1 = 180.0, 200.0, 2.0
     lam = (0.099 * w2 - 0.0995 * w1) / (0.099 * w2)
     assert lam == pytest.approx(0.0954545454, rel=1e-9)
-    # the rig curve written out independently of abslab.friction
+    # the rig curve written out independently of abslab.core.friction
     p = 2.09945271667129
     mu = (0.40662691102315 * lam**p / (0.00025724985785 + lam**p)
           + 0.03508217905067 * lam**3 + 0.00000000029375 * lam**2 - 0.04240011450454 * lam)

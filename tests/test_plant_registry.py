@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 import toy_plant
-from abslab.config import scenario_from_dict
+from abslab.core.loop import simulate
+from abslab.core.plants import PLANTS, register_plant, unregister_plant
+from abslab.core.plants.actuators import ActuatorKernel
+from abslab.core.plants.kernel import PlantFunctions, register_plant_kernel
+from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
-from abslab.plants import PLANTS, register_plant, unregister_plant
-from abslab.plants.actuators import ActuatorKernel
-from abslab.plants.kernel import PlantFunctions, register_plant_kernel
-from abslab.roads import RoadProfile
-from abslab.scenarios import build_controller, build_plant, build_road, run_scenario
-from abslab.simulate import simulate
-from abslab.standard import plant_presets, standard_tests, with_controller
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_controller, build_plant, build_road, run_scenario
+from abslab.workflows.standard import plant_presets, standard_tests, with_controller
 
 
 @pytest.fixture

@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 import abslab
-from abslab import provenance
-from abslab.batch import scenario_key
-from abslab.scenarios import get_scenario
+from abslab.core import provenance
+from abslab.workflows.batch import scenario_key
+from abslab.workflows.scenarios import get_scenario
 
 PKG = Path(abslab.__file__).resolve().parent
 MAGIC_RETURN = "return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))"
@@ -31,7 +31,7 @@ def test_fingerprint_covers_every_source_file(tmp_path: Path) -> None:
     shutil.copytree(PKG, copy, ignore=shutil.ignore_patterns("__pycache__"))
     fp = provenance._source_fingerprint(copy)
     assert fp == provenance.SOURCE_FINGERPRINT
-    f = copy / "controllers" / "constant.py"
+    f = copy / "core" / "controllers" / "constant.py"
     f.write_text(f.read_text() + "\n# an edit\n")
     assert provenance._source_fingerprint(copy) != fp
     (copy / "new_module.py").write_text("X = 1\n")
@@ -50,7 +50,7 @@ def test_manifest_and_keys_carry_the_code() -> None:
     key = scenario_key(sc)
     original = provenance.SOURCE_FINGERPRINT
     try:
-        import abslab.batch as batch
+        import abslab.workflows.batch as batch
 
         batch.SOURCE_FINGERPRINT = "0" * 16
         assert scenario_key(sc) != key
@@ -78,8 +78,9 @@ def test_cache_folder_is_named_by_the_fingerprint(tmp_path: Path,
 _PROBE = """
 import json, sys
 import numpy as np
-from abslab import QuarterCar, get_surface, provenance, run_scenario, simulate_batch
-from abslab.scenarios import get_scenario
+from abslab import QuarterCar, get_surface, run_scenario, simulate_batch
+from abslab.core import provenance
+from abslab.workflows.scenarios import get_scenario
 curve = get_surface("dry-asphalt").curve
 qc = QuarterCar()
 lam, mu, fn, ft = qc.forces(qc.initial_state(20.0, 0.1), curve)
@@ -112,7 +113,7 @@ def test_an_edit_anywhere_recompiles_and_recomputes(tmp_path: Path) -> None:
     assert again == before
     assert len(rows.read_text().splitlines()) == 1
 
-    friction = parent / "abslab" / "friction.py"
+    friction = parent / "abslab" / "core" / "friction.py"
     text = friction.read_text()
     assert text.count(MAGIC_RETURN) == 1
     friction.write_text(text.replace(MAGIC_RETURN, MAGIC_RETURN.replace("d * ", "2.0 * d * ")))
@@ -133,7 +134,7 @@ def test_a_cold_cache_is_announced_on_a_terminal(tmp_path: Path,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     import importlib
 
-    sm = importlib.import_module("abslab.simulate")
+    sm = importlib.import_module("abslab.core.loop")
     cache_file = sm.run_loop._cache._cache_file
     monkeypatch.setattr(cache_file, "_index_path", str(tmp_path / "loop.nbi"))
     monkeypatch.delenv("ABSLAB_COMPILE_NOTICE", raising=False)

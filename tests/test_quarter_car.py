@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
-from abslab.controllers import Constant
-from abslab.plants import Hydraulic, IdealTorque, QuarterCar, QuarterCarParams
-from abslab.roads import RoadProfile, get_surface
-from abslab.simulate import simulate
+from abslab.core.controllers import Constant
+from abslab.core.loop import simulate
+from abslab.core.plants import Hydraulic, IdealTorque, QuarterCar, QuarterCarParams
+from abslab.core.roads import RoadProfile, get_surface
 
 
 def test_locked_wheel_decelerates_at_mu_of_one_times_g():

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 import toy_controller as toy
-from abslab.controllers import register, unregister
-from abslab.controllers.registry import build_controller
+from abslab.core.controllers import register, unregister
+from abslab.core.controllers.registry import build_controller
+from abslab.core.loop import simulate
+from abslab.core.plants import IntecoRig, QuarterCar
+from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
-from abslab.plants import IntecoRig, QuarterCar
-from abslab.roads import RoadProfile
-from abslab.simulate import simulate
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -51,8 +51,8 @@ def test_registry_refuses_a_kind_twice_and_names_unknown_kinds():
 
 
 def test_builtin_registry_is_complete():
-    from abslab.controllers import CONTROLLERS
-    from abslab.standard import PRESETS
+    from abslab.core.controllers import CONTROLLERS
+    from abslab.workflows.standard import PRESETS
 
     assert list(CONTROLLERS)[:7] == ["constant", "relay", "bang_bang", "smc", "pid",
                                      "neurofuzzy", "python"]
@@ -73,13 +73,13 @@ def test_a_user_controller_does_not_poison_the_compile_cache(tmp_path):
     here = str(Path(__file__).parent)
     use_toy = (
         f"import sys; sys.path.insert(0, {here!r}); import toy_controller as t;"
-        "from abslab.controllers import register; register(t.ENTRY);"
-        "from abslab.plants import QuarterCar; from abslab.roads import RoadProfile;"
-        "from abslab.simulate import simulate;"
+        "from abslab.core.controllers import register; register(t.ENTRY);"
+        "from abslab.core.plants import QuarterCar; from abslab.core.roads import RoadProfile;"
+        "from abslab.core.loop import simulate;"
         "simulate(QuarterCar(), RoadProfile.constant('dry-asphalt'), t.Toy(8000.0),"
         " speed=20.0, t_max=0.01)"
     )
-    plain = ("from abslab.scenarios import get_scenario, run_scenario;"
+    plain = ("from abslab.workflows.scenarios import get_scenario, run_scenario;"
              "print(run_scenario(get_scenario('paper')).status)")
     for code in (plain, use_toy, plain):
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

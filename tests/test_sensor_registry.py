@@ -14,18 +14,18 @@ import numpy as np
 import pytest
 
 import toy_sensor
-from abslab.config import scenario_from_dict
-from abslab.errors import ConfigError
-from abslab.scenarios import build_controller, build_plant, build_road, build_sensors
-from abslab.sensors import (
+from abslab.core.loop import simulate
+from abslab.core.sensors import (
     SENSOR_MODELS,
     SensorFunctions,
     SensorModel,
     register_sensor_kernel,
     unregister_sensor_model,
 )
-from abslab.simulate import simulate
-from abslab.standard import standard_tests, with_controller
+from abslab.errors import ConfigError
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_controller, build_plant, build_road, build_sensors
+from abslab.workflows.standard import standard_tests, with_controller
 
 
 @pytest.fixture

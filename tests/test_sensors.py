@@ -3,12 +3,12 @@ import math
 import numpy as np
 import pytest
 
-from abslab.controllers import Constant
+from abslab.core.controllers import Constant
+from abslab.core.loop import simulate
+from abslab.core.plants import IntecoRig, QuarterCar
+from abslab.core.roads import RoadProfile
+from abslab.core.sensors import SensorModel
 from abslab.errors import ConfigError
-from abslab.plants import IntecoRig, QuarterCar
-from abslab.roads import RoadProfile
-from abslab.sensors import SensorModel
-from abslab.simulate import simulate
 
 ROAD = RoadProfile.constant("dry-asphalt")
 
@@ -71,11 +71,11 @@ def test_sensor_validation():
 # --- tone wheel (issue 11) ------------------------------------------------------------------
 
 def test_a_tone_wheel_reads_the_speed_from_edge_timing():
-    from abslab.controllers import Constant
-    from abslab.plants import QuarterCar
-    from abslab.roads import RoadProfile
-    from abslab.sensors import SensorModel
-    from abslab.simulate import simulate
+    from abslab.core.controllers import Constant
+    from abslab.core.loop import simulate
+    from abslab.core.plants import QuarterCar
+    from abslab.core.roads import RoadProfile
+    from abslab.core.sensors import SensorModel
 
     plant = QuarterCar()
     road = RoadProfile.constant("dry-asphalt")
@@ -96,11 +96,11 @@ def test_a_tone_wheel_reads_the_speed_from_edge_timing():
 
 
 def test_a_tone_wheel_on_a_locking_wheel_bounds_the_speed_by_the_time_since_an_edge():
-    from abslab.controllers import Constant
-    from abslab.plants import QuarterCar
-    from abslab.roads import RoadProfile
-    from abslab.sensors import SensorModel
-    from abslab.simulate import simulate
+    from abslab.core.controllers import Constant
+    from abslab.core.loop import simulate
+    from abslab.core.plants import QuarterCar
+    from abslab.core.roads import RoadProfile
+    from abslab.core.sensors import SensorModel
 
     r = simulate(QuarterCar(), RoadProfile.constant("dry-asphalt"), Constant(3000.0),
                  sensors=SensorModel(teeth=48), speed=20.0, t_max=1.0, v_stop=1.0)

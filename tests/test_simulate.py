@@ -6,13 +6,13 @@ import pandas as pd
 import pytest
 
 from abslab import cli
-from abslab.controllers import PID, Constant, Measurement, Relay
+from abslab.core.controllers import PID, Constant, Measurement, Relay
+from abslab.core.loop import simulate
+from abslab.core.plants import IdealTorque, IntecoRig
+from abslab.core.plants.core import RIG_TORQUE_LIMIT
+from abslab.core.roads import RoadProfile
 from abslab.errors import SensorError
-from abslab.plants import IdealTorque, IntecoRig
-from abslab.plants.core import RIG_TORQUE_LIMIT
-from abslab.roads import RoadProfile
-from abslab.scenarios import build_controller, get_scenario, run_scenario
-from abslab.simulate import simulate
+from abslab.workflows.scenarios import build_controller, get_scenario, run_scenario
 
 
 def test_seeded_runs_are_bit_identical_and_reset_clears_state():

@@ -5,10 +5,9 @@ import copy
 import numpy as np
 import pytest
 
-from abslab.config import scenario_from_dict
-from abslab.kinds import RunStatus
-from abslab.scenarios import builtin_dict, get_scenario, run_scenario
-from abslab.stepping import Stepper
+from abslab.core.kinds import RunStatus
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_stepper, builtin_dict, get_scenario, run_scenario
 
 
 @pytest.mark.parametrize("reference", ["oracle", "estimated"])
@@ -19,7 +18,7 @@ def test_every_recorded_signal_of_every_sample_equals_simulates(reference):
     d["sim"]["t_max"] = 1.5
     sc = scenario_from_dict(d)
     run = run_scenario(sc)  # its own controller; the stepper is then given its commands
-    st = Stepper(sc)
+    st = build_stepper(sc)
     st.reset()
     rows = []
     for u in run["command"]:
@@ -34,7 +33,7 @@ def test_every_recorded_signal_of_every_sample_equals_simulates(reference):
 
 
 def test_misuse_is_refused():
-    st = Stepper(get_scenario("paper"))
+    st = build_stepper(get_scenario("paper"))
     with pytest.raises(RuntimeError, match="call reset"):
         st.step(1.0)
     st.reset()

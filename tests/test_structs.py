@@ -1,4 +1,4 @@
-"""Kernel structs are filled by field name from their parameter models (abslab.params)."""
+"""Kernel structs are filled by field name from their parameter models (abslab.core.params)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ from typing import Any, NamedTuple, get_type_hints
 import pytest
 from pydantic import BaseModel, ValidationError
 
-from abslab.estimator import EstimatorKernel
-from abslab.learning import LawKernel, LearningLaw
-from abslab.params import ParamModel, kernel_struct
-from abslab.plants.inteco import IntecoParams, RigKernel
-from abslab.plants.quarter_car import CarKernel, QuarterCarParams
-from abslab.sensors import PeakEstimator, SensorKernel, SensorModel
+from abslab.core.estimator import EstimatorKernel
+from abslab.core.learning import LawKernel, LearningLaw
+from abslab.core.params import ParamModel, kernel_struct
+from abslab.core.plants.inteco import IntecoParams, RigKernel
+from abslab.core.plants.quarter_car import CarKernel, QuarterCarParams
+from abslab.core.sensors import PeakEstimator, SensorKernel, SensorModel
 
 
 def distinct(model: type[BaseModel]) -> Any:

@@ -20,10 +20,10 @@ from proc_tools import alive, descendants_of
 external.module("distributed")  # before the study modules, which import them
 external.module("optuna")
 
-from abslab.batch import simulate_batch  # noqa: E402
-from abslab.engine import read_dataset  # noqa: E402
 from abslab.errors import ConfigError  # noqa: E402
-from abslab.study import (  # noqa: E402
+from abslab.workflows.batch import simulate_batch  # noqa: E402
+from abslab.workflows.engine import read_dataset  # noqa: E402
+from abslab.workflows.study import (  # noqa: E402
     Factor,
     StudyConfig,
     expand,
@@ -146,7 +146,7 @@ def test_bad_study_files_other_fields(tmp_path):
 
 @pytest.mark.slow  # starts a Dask cluster
 def test_mu_scale_scales_the_road_grip():
-    from abslab.roads import RoadProfile
+    from abslab.core.roads import RoadProfile
 
     a = RoadProfile.constant("dry-asphalt")
     b = RoadProfile(("dry-asphalt",), (0.0,), mu_scale=0.5)
@@ -244,7 +244,7 @@ KILL_STUDY = {"name": "kill", "seed": 5, "draws": 40, "bases": ["stop-20-dry-asp
 def _study_script(tmp: Path, out: Path, extra: str = "") -> Path:
     s = tmp / "client.py"
     s.write_text(textwrap.dedent(f"""
-        from abslab.study import run_study, study_from_dict
+        from abslab.workflows.study import run_study, study_from_dict
         if __name__ == "__main__":  # a local cluster's workers start by importing the script
             st = study_from_dict({KILL_STUDY!r})
             run_study(st, {str(out)!r}, chunk=2, progress=False{extra})
@@ -306,7 +306,7 @@ def test_a_killed_worker_loses_nothing(cluster, tmp_path):
 
 @pytest.mark.slow  # starts a Dask cluster
 def test_seeded_tuning_reproduces_and_improves_on_the_presets(tmp_path):
-    from abslab.tune import TuneConfig, tune
+    from abslab.workflows.tune import TuneConfig, tune
 
     cfg = TuneConfig(controllers=["smc", "bang_bang"], trials=6, batch=3, holdout_draws=2,
                      holdout=["stop-20-dry-asphalt"], seed=7)

@@ -2,8 +2,8 @@
 
 ``[controller] kind = "python"`` must run a user's class with the scenario's sensors, seed and
 timing through run_scenario and the batch (bit for bit the hand-wired run), its key must follow
-the user's code, and a compiled kind registered after ``abslab.config`` was imported must be
-usable from scenario files and the batch.
+the user's code, and a compiled kind registered after ``abslab.workflows.config`` was imported must
+be usable from scenario files and the batch.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 import toy_controller as toy
-from abslab.batch import scenario_key, simulate_batch
-from abslab.config import load_toml, scenario_from_dict
-from abslab.controllers import CONTROLLERS, register, unregister
+from abslab.core.controllers import CONTROLLERS, register, unregister
+from abslab.core.loop import simulate
+from abslab.core.metrics import braking_metrics
 from abslab.errors import ConfigError
-from abslab.metrics import braking_metrics
-from abslab.scenarios import build_plant, build_road, builtin_dict, run_scenario
-from abslab.simulate import simulate
+from abslab.workflows.batch import scenario_key, simulate_batch
+from abslab.workflows.config import load_toml, scenario_from_dict
+from abslab.workflows.scenarios import build_plant, build_road, builtin_dict, run_scenario
 
 #: A small rule-based ABS in plain Python, written against the public interface only: it
 #: dumps while the wheel decelerates faster than ``decel`` (from the wheel speed alone),

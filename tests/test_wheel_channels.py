@@ -18,22 +18,22 @@ import pytest
 
 import toy_plant
 import toy_two_wheels
-from abslab.config import scenario_from_dict
-from abslab.controllers import Constant
+from abslab.core.controllers import Constant
+from abslab.core.loop import simulate
+from abslab.core.metrics import braking_metrics
+from abslab.core.plants import register_plant, unregister_plant
+from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
-from abslab.metrics import braking_metrics
-from abslab.plants import register_plant, unregister_plant
-from abslab.roads import RoadProfile
-from abslab.scenarios import (
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import (
     build_controller,
     build_plant,
     build_road,
     build_sensors,
+    build_stepper,
     run_scenario,
 )
-from abslab.simulate import simulate
-from abslab.standard import standard_tests, with_controller
-from abslab.stepping import Stepper
+from abslab.workflows.standard import standard_tests, with_controller
 
 pytestmark = pytest.mark.slow  # the loops are compiled afresh for the toy plants
 
@@ -144,7 +144,7 @@ def test_the_stepper_takes_one_command_per_wheel_as_simulate_runs_them(pair):
     ref = simulate(plant, road, [Constant(900.0), Constant(400.0)],
                    speed=sc.initial.speed, t_max=0.4, sensors=build_sensors(sc),
                    seed=sc.seed)
-    st = Stepper(sc)
+    st = build_stepper(sc)
     st.reset()
     assert st.measurements.shape == (2, 7)
     rows = []

@@ -8,8 +8,8 @@ from typing import Any, ClassVar, Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from abslab.controllers import CompiledController, ControllerEntry, register_step
-from abslab.params import ParamModel
+from abslab.core.controllers import CompiledController, ControllerEntry, register_step
+from abslab.core.params import ParamModel
 
 
 class ToyConfig(ParamModel):

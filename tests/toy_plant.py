@@ -3,7 +3,7 @@
 A wheel on a sliding block: mass ``m`` on one wheel of radius ``r`` and inertia ``J``, a
 constant load ``m g`` and no drag, so that with the wheel locked on a surface of constant
 friction the block decelerates at exactly μ(1) g.  Parameter model, kernel structs, the
-compiled functions of ``abslab.plants.kernel.PlantFunctions``, a ``Plant`` class and the
+compiled functions of ``abslab.core.plants.kernel.PlantFunctions``, a ``Plant`` class and the
 registry entry.  Used by test_plant_registry.py.
 """
 
@@ -11,13 +11,13 @@ from typing import Any, ClassVar, NamedTuple
 
 from pydantic import Field
 
-from abslab._jit import jit_inline
-from abslab.friction import CurveKernel, mu_scalar
-from abslab.params import ParamModel, kernel_struct
-from abslab.plants import PlantEntry, slip_and_sign
-from abslab.plants.actuators import ActuatorKernel, Hydraulic
-from abslab.plants.core import Plant, make_actuator
-from abslab.plants.kernel import PlantFunctions, register_plant_kernel
+from abslab.core._jit import jit_inline
+from abslab.core.friction import CurveKernel, mu_scalar
+from abslab.core.params import ParamModel, kernel_struct
+from abslab.core.plants import PlantEntry, slip_and_sign
+from abslab.core.plants.actuators import ActuatorKernel, Hydraulic
+from abslab.core.plants.core import Plant, make_actuator
+from abslab.core.plants.kernel import PlantFunctions, register_plant_kernel
 
 G = 9.81
 

@@ -12,11 +12,11 @@ from typing import Any, ClassVar, Literal, NamedTuple
 
 from pydantic import Field
 
-from abslab._jit import jit_inline
-from abslab.estimator import EstimatorKernel, NoEstimator
-from abslab.plants.core import StateSlot, wheel_slots
-from abslab.plants.kernel import car_speed
-from abslab.sensors import (
+from abslab.core._jit import jit_inline
+from abslab.core.estimator import EstimatorKernel, NoEstimator
+from abslab.core.plants.core import StateSlot, wheel_slots
+from abslab.core.plants.kernel import car_speed
+from abslab.core.sensors import (
     SensorFunctions,
     SensorModel,
     register_sensor_kernel,

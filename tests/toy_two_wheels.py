@@ -16,12 +16,12 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from abslab._jit import jit_inline
-from abslab.friction import CurveKernel, curve_kernel, mu_scalar
-from abslab.params import ParamModel, kernel_struct
-from abslab.plants import PlantEntry, slip_and_sign
-from abslab.plants.actuators import ActuatorKernel, actuator_deriv
-from abslab.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
+from abslab.core._jit import jit_inline
+from abslab.core.friction import CurveKernel, curve_kernel, mu_scalar
+from abslab.core.params import ParamModel, kernel_struct
+from abslab.core.plants import PlantEntry, slip_and_sign
+from abslab.core.plants.actuators import ActuatorKernel, actuator_deriv
+from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
 from toy_plant import Block, block_hold, block_radius, block_sensed, block_speed
 
 G = 9.81

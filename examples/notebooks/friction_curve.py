@@ -45,7 +45,7 @@ plt.show()
 # %%
 import copy
 
-from abslab.standard import PRESETS, standard_tests
+from abslab.workflows.standard import PRESETS, standard_tests
 
 base = copy.deepcopy(standard_tests()["stop-20-dry-asphalt"])
 base["road"]["segments"] = [{"surface": "my-wet-road", "start": 0.0}]

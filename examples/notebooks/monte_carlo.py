@@ -8,7 +8,7 @@
 # %%
 import matplotlib.pyplot as plt
 
-from abslab.study import run_study, study_from_dict
+from abslab.workflows.study import run_study, study_from_dict
 
 study = study_from_dict({
     "name": "gallery-mc", "seed": 7, "draws": 30, "sampling": "lhs",

@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import abslab
-from abslab.export import export, import_network
-from abslab.plotting import plot_network
+from abslab.interop.export import export, import_network
+from abslab.reporting.plotting import plot_network
 
 run = abslab.run_scenario(abslab.get_scenario("paper"))
 run.save("trained-run")

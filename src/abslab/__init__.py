@@ -5,9 +5,7 @@ result, scenarios and metrics.
 """
 
 from abslab._version import __version__
-from abslab.batch import BatchResult, run_batch, simulate_batch
-from abslab.config import Scenario, load_toml, scenario_from_dict
-from abslab.controllers import (
+from abslab.core.controllers import (
     PID,
     BangBang,
     Constant,
@@ -20,16 +18,16 @@ from abslab.controllers import (
     SlidingMode,
     SlipControlScheme,
 )
-from abslab.errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
-from abslab.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
-from abslab.learning import LearningLaw
-from abslab.metrics import (
+from abslab.core.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.core.learning import LearningLaw
+from abslab.core.loop import simulate
+from abslab.core.metrics import (
     braking_metrics,
     learning_metrics,
     standard_test_metrics,
     tracking_errors,
 )
-from abslab.plants import (
+from abslab.core.plants import (
     PARAMETER_SETS,
     Hydraulic,
     IdealTorque,
@@ -40,11 +38,13 @@ from abslab.plants import (
     QuarterCarParams,
     RigDCMotor,
 )
-from abslab.result import Result
-from abslab.roads import PAPER_SURFACES, SURFACES, RoadProfile, Surface, get_surface
-from abslab.scenarios import builtin_names, get_scenario, run_scenario
-from abslab.sensors import SensorModel
-from abslab.simulate import simulate
+from abslab.core.result import Result
+from abslab.core.roads import PAPER_SURFACES, SURFACES, RoadProfile, Surface, get_surface
+from abslab.core.sensors import SensorModel
+from abslab.errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
+from abslab.workflows.batch import BatchResult, run_batch, simulate_batch
+from abslab.workflows.config import Scenario, load_toml, scenario_from_dict
+from abslab.workflows.scenarios import builtin_names, get_scenario, run_scenario
 
 __all__ = [
     "PAPER_SURFACES",

@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from abslab._version import __version__
-from abslab.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
+from abslab.core.plants.registry import plant_kinds
+from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
 from abslab.errors import AbslabError, ConfigError
-from abslab.plants.registry import plant_kinds
-from abslab.result import atomic_write, prepare_output_dir, safe_filename
+from abslab.workflows.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,7 +51,7 @@ def _parse_value(text: str) -> Any:
 
 
 def _scenario_dict(name_or_path: str) -> dict[str, Any]:
-    from abslab.scenarios import builtin_dict
+    from abslab.workflows.scenarios import builtin_dict
 
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
@@ -68,13 +68,13 @@ def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
 def _check_html(args: argparse.Namespace) -> None:
     """With --html, fail before any run if Plotly is missing."""
     if getattr(args, "html", False):
-        from abslab.html_report import plotly_go
+        from abslab.reporting.html_report import plotly_go
 
         plotly_go()
 
 
 def _say_if_compiling() -> None:
-    from abslab.simulate import compile_notice
+    from abslab.core.loop import compile_notice
 
     msg = compile_notice()
     if msg:
@@ -84,15 +84,15 @@ def _say_if_compiling() -> None:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario, write its signals and manifest, print a summary."""
     _check_html(args)
-    from abslab.metrics import braking_metrics
-    from abslab.scenarios import run_scenario
+    from abslab.core.metrics import braking_metrics
+    from abslab.workflows.scenarios import run_scenario
 
     data = _scenario_dict(args.scenario)
     if args.controller:
         import copy
 
-        from abslab.plants import PLANTS
-        from abslab.standard import plant_presets
+        from abslab.core.plants import PLANTS
+        from abslab.workflows.standard import plant_presets
 
         kind = data.get("plant", {}).get("kind", "inteco")
         preset = "none" if args.controller == "constant" else args.controller
@@ -130,7 +130,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     for p in paths:
         print(f"wrote      {p}")
     if args.plot and res.n_samples > 0:
-        from abslab.plotting import plot_run
+        from abslab.reporting.plotting import plot_run
 
         fig = plot_run(res)
         png = out / "run.png"
@@ -139,7 +139,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if png in paths.removed:
             paths.removed.remove(png)
     if args.html and res.n_samples > 0:
-        from abslab.html_report import run_report
+        from abslab.reporting.html_report import run_report
 
         page = run_report(res, out / "run.html", files=list(paths))
         print(f"wrote      {page}")
@@ -155,7 +155,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     """List the built-in scenarios, or print one as TOML."""
-    from abslab.scenarios import builtin_names, builtin_toml, get_scenario
+    from abslab.workflows.scenarios import builtin_names, builtin_toml, get_scenario
 
     if args.show:
         print(builtin_toml(args.show), end="")
@@ -163,7 +163,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     for n in builtin_names():
         sc = get_scenario(n)
         print(f"{n:<20} {sc.description}")
-    from abslab.standard import standard_tests
+    from abslab.workflows.standard import standard_tests
 
     print("\nstandard braking tests (quarter car; run with 'abslab compare'):")
     for n, t in standard_tests().items():
@@ -173,8 +173,8 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def cmd_friction(args: argparse.Namespace) -> int:
     """Plot friction curves of named surfaces and their peaks to a PNG."""
-    from abslab.plotting import plot_friction
-    from abslab.roads import SURFACES, get_surface
+    from abslab.core.roads import SURFACES, get_surface
+    from abslab.reporting.plotting import plot_friction
 
     names = args.surfaces or ["rig", "rough-ice", "compact-snow", "dry-asphalt",
                               "burckhardt-dry-asphalt", "burckhardt-snow"]
@@ -204,7 +204,7 @@ def cmd_friction(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study and write figures, metrics and report."""
-    from abslab.reproduce import reproduce
+    from abslab.workflows.reproduce import reproduce
 
     _say_if_compiling()
     reproduce(args.out, large_error=not args.no_large_error, html=args.html)
@@ -214,14 +214,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run the controllers × standard-tests matrix and write tables and plots."""
     _check_html(args)
-    from abslab.compare import compare
+    from abslab.workflows.compare import compare
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
                  workers=args.workers, progress=not args.no_progress)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     if args.html:
-        from abslab.html_report import compare_report
+        from abslab.reporting.html_report import compare_report
 
         print(f"wrote {compare_report(df, Path(args.out), plant=args.plant)}")
     return 0
@@ -229,7 +229,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Export a scenario's controller, or a saved run's trained network, to a file format."""
-    from abslab.export import export
+    from abslab.interop.export import export
 
     out = args.out or str(Path("exports") / safe_filename(Path(args.source).stem))
     for path in export(args.source, args.format, out):
@@ -263,8 +263,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     """Run a study file on the distributed engine and write its dataset and summaries."""
     _needs_study_extra()
     _check_html(args)
-    from abslab.result import safe_filename
-    from abslab.study import load_study, run_study
+    from abslab.core.result import safe_filename
+    from abslab.workflows.study import load_study, run_study
 
     st = load_study(args.study)
     draws = args.draws if args.draws is not None else _env_draws()
@@ -280,7 +280,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     print(f"{len(df)} runs ({bad} did not complete); wrote rows/, runs.parquet, summary.md, "
           f"summary.csv, sensitivity.csv and box plots to {out}/")
     if args.html:
-        from abslab.html_report import study_report
+        from abslab.reporting.html_report import study_report
 
         print(f"wrote {study_report(df, out, name=st.name, config=st.model_dump(mode='json'))}")
     return 0
@@ -289,7 +289,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune every controller with the same budget, then compare them on held-out tests."""
     _needs_study_extra()
-    from abslab.tune import TuneConfig, tune
+    from abslab.workflows.tune import TuneConfig, tune
 
     fields: dict[str, Any] = {"seed": args.seed, "trials": args.trials,
                               "sampler": args.sampler, "holdout_draws": args.holdout_draws}
@@ -425,7 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "needs abslab[fmi]). See docs/export-*.md.")
     s.add_argument("source", help="built-in scenario, scenario .toml, or a folder written by "
                                   "'abslab simulate'")
-    from abslab.export import EXPORTERS
+    from abslab.interop.export import EXPORTERS
 
     s.add_argument("--format", required=True, choices=list(EXPORTERS),
                    help="; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values()))

@@ -1,0 +1,157 @@
+"""``[controller] kind = "python"``: a user's Python controller in a scenario.
+
+::
+
+    [controller]
+    kind = "python"
+    object = "my_abs:RuleBasedABS"         # module:attribute, a class or a factory
+    options = { decel = 30.0, hold = 0.02 } # its keyword arguments
+
+runs the user's controller through everything that takes a scenario (``run_scenario``,
+``simulate_batch``, ``compare``, ``study``) with the scenario's sensors, seed and timing, in
+parallel: every worker imports the module itself.  The object is any callable returning a
+controller (an object with ``reset(*, Ts, command_range, rng)`` and ``step(measurement)``);
+if it takes a ``plant`` keyword, it gets the scenario's plant object (for model-based
+controllers).  A :class:`~abslab.core.controllers.base.CompiledController` runs in the compiled
+loop; any other controller is stepped from Python by the same per-sample functions.
+
+The module is imported when the scenario is read, so a wrong path or a failing import is an
+error naming ``controller.object`` at once.  It is found on ``sys.path``, else in the current
+folder.  Run keys include a hash of the module's source file
+(:attr:`~abslab.core.controllers.registry.ControllerEntry.code_fingerprint`), so a resumed batch
+or study recomputes its rows after the controller's code is edited.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import inspect
+import math
+import os
+import sys
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
+
+from pydantic import Field, field_validator
+
+from abslab.core.controllers.base import Controller
+from abslab.core.controllers.registry import ControllerEntry, register
+from abslab.core.params import ParamModel
+from abslab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from abslab.core.plants.core import Plant
+
+#: ``module.sub:attribute.sub`` (Python identifiers).
+OBJECT_PATTERN = r"^[A-Za-z_][\w]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$"
+
+
+def resolve(path: str) -> Any:
+    """The object ``module:attribute`` names, importing the module (ValueError if it cannot).
+
+    The module is looked up on ``sys.path``; if it is not found there, the current folder is
+    added to ``sys.path`` (as ``python -m`` would have it) and it is looked up once more.
+    """
+    mod_name, _, attr = path.partition(":")
+    try:
+        try:
+            module = importlib.import_module(mod_name)
+        except ModuleNotFoundError as exc:
+            top = mod_name.split(".")[0]
+            if exc.name != top or os.getcwd() in sys.path:
+                raise
+            sys.path.append(os.getcwd())
+            module = importlib.import_module(mod_name)
+    except ModuleNotFoundError as exc:
+        raise ValueError(f"object = {path!r}: no module {exc.name!r} (not on sys.path nor in "
+                         f"the current folder {os.getcwd()})") from None
+    except Exception as exc:  # the user's module may raise anything while importing
+        raise ValueError(f"object = {path!r}: importing {mod_name!r} failed: "
+                         f"{type(exc).__name__}: {exc}") from None
+    obj: Any = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"object = {path!r}: {mod_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise ValueError(f"object = {path!r}: {type(obj).__name__} is not callable; give a "
+                         "controller class or a function that returns a controller")
+    return obj
+
+
+class PythonControllerConfig(ParamModel):
+    """A user's Python controller: where it is and its keyword arguments."""
+
+    error_prefix: ClassVar[str] = "controller"
+    kind: Literal["python"]
+    object: str = Field(pattern=OBJECT_PATTERN,
+                        description="module:attribute of a controller class or factory")
+    options: dict[str, Any] = Field(default_factory=dict,
+                                    description="keyword arguments of the object")
+
+    @field_validator("object")
+    @classmethod
+    def _importable(cls, v: str) -> str:
+        resolve(v)
+        return v
+
+    @field_validator("options")
+    @classmethod
+    def _finite(cls, v: dict[str, Any]) -> dict[str, Any]:
+        def walk(x: Any, where: str) -> None:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ValueError(f"options = {v!r}: {where} = {x!r}, but every number of a "
+                                 "scenario must be finite")
+            if isinstance(x, dict):
+                for k, y in x.items():
+                    walk(y, f"{where}.{k}" if where else str(k))
+            elif isinstance(x, list | tuple):
+                for i, y in enumerate(x):
+                    walk(y, f"{where}[{i}]")
+
+        walk(v, "")
+        return v
+
+
+def _build(cfg: PythonControllerConfig, plant: Plant) -> Controller:
+    try:
+        factory = resolve(cfg.object)
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from None
+    kwargs = dict(cfg.options)
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):  # a builtin or C callable: no signature to read
+        params = {}  # type: ignore[assignment]
+    if "plant" in params and "plant" not in kwargs:
+        kwargs["plant"] = plant
+    try:
+        ctrl = factory(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"controller.options = {cfg.options!r}: {cfg.object} refused them: "
+                          f"{exc}") from None
+    if not (callable(getattr(ctrl, "reset", None)) and callable(getattr(ctrl, "step", None))):
+        raise ConfigError(f"controller.object = {cfg.object!r}: returned a "
+                          f"{type(ctrl).__name__}, which has no reset(*, Ts, command_range, "
+                          "rng) and step(measurement) methods")
+    return ctrl  # type: ignore[no-any-return]
+
+
+def source_fingerprint(cfg: PythonControllerConfig) -> str:
+    """sha256 (16 hex) of the source file of the object's module ("" if it has none)."""
+    module = sys.modules.get(cfg.object.partition(":")[0])
+    if module is None:
+        resolve(cfg.object)
+        module = sys.modules[cfg.object.partition(":")[0]]
+    try:
+        src = inspect.getsourcefile(module)
+    except TypeError:
+        src = None
+    if src is None or not os.path.isfile(src):
+        return ""
+    with open(src, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()[:16]
+
+
+ENTRY = register(ControllerEntry("python", PythonControllerConfig, _build,
+                                 code_fingerprint=source_fingerprint))

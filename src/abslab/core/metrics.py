@@ -1,0 +1,412 @@
+"""Metrics: pure functions of a :class:`~abslab.core.result.Result`.
+
+Slip-tracking errors use e = λd − λ at the sampling instants and rectangle sums over Ts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abslab.core.result import Result
+
+#: Slip above which the wheel counts as locked (the compiled loop's accumulator uses it too).
+LOCKUP_SLIP = 0.9
+#: What the compiled loop accumulates per road segment while it runs: samples, Σ|e|, Σe²,
+#: samples with slip above :data:`LOCKUP_SLIP`, and Σ|Δu| of the applied command (each Δ
+#: counted in its later sample's segment).  :func:`braking_metrics` turns them into metrics.
+ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv", "reversals")
+#: A change of the applied command counts as a move (for direction reversals) when it is
+#: larger than this share of the plant's command range: rounding and a held command are no
+#: movement.  The one definition of a reversal, used by the compiled loop's accumulators
+#: and by :func:`chattering`.
+REVERSAL_TOL = 1e-3
+
+Array = NDArray[np.float64]
+
+
+def _dt(res: Result) -> float:
+    if math.isfinite(res.Ts):
+        return float(res.Ts)
+    t = res.t
+    return float(t[1] - t[0]) if len(t) > 1 else float(res.t_end)
+
+
+def tracking_errors(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[str, float]:
+    """IAE [s], ISE [s] and RMSE [-] of the slip error over the (masked) samples."""
+    e = res["slip_ref"] - res["slip"]
+    if mask is not None:
+        e = e[mask]
+    if e.size == 0:
+        return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0}
+    dt = _dt(res)
+    return {
+        "iae": float(np.abs(e).sum() * dt),
+        "ise": float((e * e).sum() * dt),
+        "rmse": float(np.sqrt(np.mean(e * e))),
+        "duration": float(e.size * dt),
+    }
+
+
+def segment_starts(res: Result) -> list[float]:
+    """Times at which the road segment changed during the run (first sample of each)."""
+    seg = res["surface"]
+    idx = np.flatnonzero(np.diff(seg) != 0) + 1
+    return [float(res.t[i]) for i in idx]
+
+
+def command_total_variation(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
+    """Σ|Δu| of the applied command [command units]; each Δ counts in its later sample."""
+    u = res["command_applied"]
+    du = np.zeros(u.size)
+    du[1:] = np.abs(np.diff(u))
+    return float(du[mask].sum() if mask is not None else du.sum())
+
+
+def _reversal_tol(res: Result) -> float:
+    lo, hi = res.command_range
+    span = hi - lo
+    return REVERSAL_TOL * span if math.isfinite(span) else 0.0
+
+
+def command_reversals(res: Result, mask: NDArray[np.bool_] | None = None) -> int:
+    """Direction reversals of the applied command.
+
+    Moves are changes larger than :data:`REVERSAL_TOL` of the command range; a reversal
+    counts in the sample that completes it.
+    """
+    u = res["command_applied"]
+    if u.size < 3:
+        return 0
+    du = np.diff(u)
+    idx = np.nonzero(np.abs(du) > _reversal_tol(res))[0]
+    if idx.size < 2:
+        return 0
+    sign = np.sign(du[idx])
+    at = idx[1:][sign[1:] != sign[:-1]] + 1  # the sample whose move reversed the direction
+    return int(at.size if mask is None else np.count_nonzero(mask[at]))
+
+
+def dominant_frequency(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
+    """The frequency [Hz] of the largest peak of the applied command's spectrum.
+
+    The command's linear trend is removed and a Hann window applied (zero-padded to a fast
+    FFT length); frequencies below 3 / duration are left out, as they hold what remains of
+    the trend, not a chatter.  0 for a constant command.  With ``mask`` its samples are taken
+    as one contiguous signal.
+    """
+    u = res["command_applied"] if mask is None else res["command_applied"][mask]
+    if u.size < 8 or float(np.ptp(u)) == 0.0:
+        return 0.0
+    x = np.arange(u.size, dtype=float) - 0.5 * (u.size - 1)
+    slope = float(np.dot(x, u - u.mean())) / float(np.dot(x, x))
+    resid = u - u.mean() - slope * x
+    if float(np.ptp(resid)) <= 1e-12 * max(1.0, float(np.abs(u).max())):
+        return 0.0  # a ramp
+    from scipy.fft import next_fast_len, rfft, rfftfreq
+
+    n = next_fast_len(u.size, real=True)  # zero-padded to a fast length
+    spec = np.abs(rfft(resid * np.hanning(u.size), n))
+    freqs = rfftfreq(n, _dt(res))
+    valid = freqs >= 3.0 / (u.size * _dt(res))
+    if not valid.any():
+        return 0.0
+    return float(freqs[valid][int(np.argmax(spec[valid]))])
+
+
+def chattering(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[str, float]:
+    """How much the brake command moves, over the run or the samples of ``mask``.
+
+    Total variation per second, direction reversals per second and the dominant frequency.
+    """
+    n = int(res["command_applied"].size if mask is None else np.count_nonzero(mask))
+    duration = n * _dt(res)
+    if duration <= 0:
+        return {"command_tv_per_s": 0.0, "reversals_per_s": 0.0, "dominant_hz": 0.0}
+    return {"command_tv_per_s": command_total_variation(res, mask) / duration,
+            "reversals_per_s": command_reversals(res, mask) / duration,
+            "dominant_hz": dominant_frequency(res, mask)}
+
+
+def _phase_name(res: Result, k: int) -> str:
+    name = res.surface_names[k] if k < len(res.surface_names) else str(k)
+    return f"{k}:{name}"
+
+
+def _summed(segments: list[dict[str, float]]) -> dict[str, float]:
+    """The :data:`ACC_FIELDS` sums of several segments added up."""
+    return {key: sum(s[key] for s in segments) for key in ACC_FIELDS}
+
+
+def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
+    """Metrics from one set of :data:`ACC_FIELDS` sums."""
+    n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
+    lock, tv, rev = acc["lockup_samples"], acc["command_tv"], acc["reversals"]
+    if n == 0:
+        return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0,
+                "lockup_time": 0.0, "command_tv": 0.0, "command_tv_per_s": 0.0,
+                "reversals_per_s": 0.0, "dominant_hz": math.nan}
+    return {"iae": abs_e * dt, "ise": sq_e * dt, "rmse": math.sqrt(sq_e / n),
+            "duration": n * dt, "lockup_time": lock * dt, "command_tv": tv,
+            "command_tv_per_s": tv / (n * dt), "reversals_per_s": rev / (n * dt),
+            "dominant_hz": math.nan}  # a spectrum needs the traces
+
+
+def braking_metrics(res: Result) -> dict[str, Any]:
+    """Outcome, stop time and distance, slip errors, lock-up and the command's chattering.
+
+    Overall and per road segment.  Chattering: ``command_tv`` (Σ|Δu|), ``command_tv_per_s``,
+    ``reversals_per_s`` (:func:`command_reversals`) and, with traces, ``dominant_hz``.
+    Computed from the traces when the run has them, else from the sums the compiled loop
+    accumulated while it ran (equal up to the order of summation; a test compares them).  A
+    run with several wheel channels is summarised from its sums (over all its wheels'
+    samples), with each wheel's own under ``wheels``.
+    """
+    out: dict[str, Any] = {
+        "status": res.status,
+        "stop_time": float(res.t_end) if res.terminated else math.nan,
+        "stop_distance": res.stop_distance if res.terminated else math.nan,
+        "distance": res.stop_distance,
+        "t_end": float(res.t_end),
+    }
+    phases: dict[str, dict[str, float]] = {}
+    dt = _dt(res)
+    wheels = res.accumulated.get("wheels")
+    if res.has_traces and wheels is None:
+        out.update(tracking_errors(res))
+        out["lockup_time"] = lockup_time(res)
+        out["command_tv"] = command_total_variation(res)
+        out.update(chattering(res))
+        seg = res["surface"].astype(int)
+        for k in np.unique(seg):
+            m = seg == k
+            phases[_phase_name(res, int(k))] = {
+                **tracking_errors(res, m),
+                "lockup_time": lockup_time(res, mask=m),
+                "command_tv": command_total_variation(res, m),
+                **chattering(res, m),
+            }
+    else:
+        segs = res.accumulated.get("segments", [])
+        total = _summed(segs)
+        out.update(_from_sums(total, dt))
+        for k, s in enumerate(segs):
+            if s["samples"] > 0:
+                phases[_phase_name(res, k)] = _from_sums(s, dt)
+    if wheels is not None:
+        out["wheels"] = {
+            name: _from_sums(_summed(w["segments"]), dt) for name, w in wheels.items()}
+    out["phases"] = phases
+    return out
+
+
+def reaching_time(res: Result) -> float:
+    """t_h: first instant at which the learning error τc reaches zero (changes sign).
+
+    In discrete time τc seldom equals 0 exactly; the first sign change is where the
+    continuous-time trajectory of Theorem 1 would cross the manifold τc = 0.  NaN if τc never
+    changes sign.
+    """
+    tc = res["ctrl.tau_c"]
+    s = np.sign(tc)
+    idx = np.flatnonzero(s[1:] * s[:-1] <= 0)
+    return float(res.t[idx[0] + 1]) if idx.size else math.nan
+
+
+def outside_change_windows(res: Result, window: float) -> NDArray[np.bool_]:
+    """Mask of samples not within ``window`` seconds after a road change."""
+    mask = np.ones(len(res.t), dtype=bool)
+    for tc in segment_starts(res):
+        mask &= ~((res.t >= tc) & (res.t < tc + window))
+    return mask
+
+
+def learning_metrics(res: Result, *, window: float = 0.05, settle: float = 0.1) -> dict[str, Any]:
+    """Metrics of the neuro-fuzzy scheme's learning.
+
+    - ``t_h``: :func:`reaching_time`;
+    - ``pd_share``: mean |τc| / mean |τ| after t_h, outside ``window`` seconds after each road
+      change (the paper: the PD output is zero except when the road changes);
+    - ``pd_share_near_changes``: the same inside those windows;
+    - ``reaching_fraction``: share of samples before t_h with τc·τ̇c < 0 (τ̇c by backward
+      difference), the reaching condition of the paper's definition;
+    - ``band_after_t_h``: largest |τc| after t_h outside the windows, and the same relative to
+      |τc(0)| (this includes the overshoot right after the first crossing);
+    - ``band_by_phase``: per road segment, the largest |τc| / |τc(0)| from ``settle`` seconds
+      after t_h (and after the segment's change window) on, with the segment's settled
+      duration: a segment that ends before it settles (the rig's dry-asphalt phase, where the
+      car stops within about 0.15 s) has no sliding phase to judge;
+    - guard and projection counts of the learning law.
+    """
+    tc = res["ctrl.tau_c"]
+    tau = res["ctrl.tau"]
+    t = res.t
+    t_h = reaching_time(res)
+    out: dict[str, Any] = {"t_h": t_h, "tau_c0": float(tc[0])}
+    quiet = outside_change_windows(res, window)
+    after = (t >= t_h) & quiet if math.isfinite(t_h) else np.zeros_like(quiet)
+    near = ~quiet
+
+    def share(m: NDArray[np.bool_]) -> float:
+        den = float(np.mean(np.abs(tau[m]))) if m.any() else math.nan
+        return float(np.mean(np.abs(tc[m]))) / den if m.any() and den > 0 else math.nan
+
+    out["pd_share"] = share(after)
+    out["pd_share_near_changes"] = share(near)
+    out["pd_share_whole_run"] = share(np.ones_like(quiet))
+    if math.isfinite(t_h) and (t < t_h).sum() > 1:
+        before = t < t_h
+        dtc = np.diff(tc, prepend=tc[0])
+        prod = (tc * dtc)[before][1:]
+        out["reaching_fraction"] = float(np.mean(prod < 0))
+    else:
+        out["reaching_fraction"] = math.nan
+    out["band_after_t_h"] = float(np.max(np.abs(tc[after]))) if after.any() else math.nan
+    tc0 = abs(out["tau_c0"])
+    out["band_after_t_h_rel"] = out["band_after_t_h"] / tc0 if tc0 != 0 else math.nan
+    seg = res["surface"].astype(int)
+    dt = _dt(res)
+    by_phase = {}
+    settled = after & (t >= t_h + settle) if math.isfinite(t_h) else after
+    for k in np.unique(seg):
+        m = settled & (seg == k)
+        by_phase[_phase_name(res, int(k))] = {
+            "settled_duration": float(m.sum() * dt),
+            "band_rel": float(np.max(np.abs(tc[m])) / tc0) if m.any() and tc0 else math.nan,
+        }
+    out["band_by_phase"] = by_phase
+    for name in ("guard_x_c", "proj_sigma", "proj_c", "proj_f"):
+        col = f"ctrl.{name}"
+        if col in res.signals and len(t):
+            out[name] = int(res[col][-1])
+    return out
+
+
+def sliding_line_distance(res: Result, chi: float, t_until: float | None = None) -> Array:
+    """|S_p| / sqrt(1 + χ²): Euclidean distance of (e, ė) from the line S_p = ė + χe = 0."""
+    d = np.abs(res["ctrl.S_p"]) / math.sqrt(1.0 + chi * chi)
+    if t_until is not None:
+        d = d[res.t <= t_until]
+    return np.asarray(d)
+
+
+# --- standard braking-test metrics ---------------------------------------------------------
+
+G = 9.81
+KMH = 1 / 3.6
+
+
+def _crossing(x: Array, y: Array, level: float) -> float:
+    """X where the decreasing signal y first falls to ``level`` (linear interpolation)."""
+    idx = np.flatnonzero(y <= level)
+    if idx.size == 0:
+        return math.nan
+    k = int(idx[0])
+    if k == 0:
+        return float(x[0])
+    y0, y1 = y[k - 1], y[k]
+    f = (y0 - level) / (y0 - y1) if y0 != y1 else 1.0
+    return float(x[k - 1] + f * (x[k] - x[k - 1]))
+
+
+def mfdd(res: Result) -> float:
+    """Mean fully developed deceleration [m/s²] as UN R13 defines it.
+
+    d_m = (v_b² − v_e²) / (2 (s_e − s_b)) with v_b = 0.8 v0 and v_e = 0.1 v0, s_b and s_e the
+    distances travelled when the vehicle passes those speeds.  NaN if it never reaches v_e.
+    """
+    v, s = res["v_car"], res["distance"]
+    v0 = float(v[0])
+    vb, ve = 0.8 * v0, 0.1 * v0
+    sb, se = _crossing(s, v, vb), _crossing(s, v, ve)
+    if not (math.isfinite(sb) and math.isfinite(se)) or se <= sb:
+        return math.nan
+    return (vb * vb - ve * ve) / (2.0 * (se - sb))
+
+
+def lockup_time(res: Result, threshold: float = LOCKUP_SLIP,
+                mask: NDArray[np.bool_] | None = None) -> float:
+    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up), over ``mask``."""
+    slip = res["slip"] if mask is None else res["slip"][mask]
+    return float(np.count_nonzero(slip > threshold) * _dt(res))
+
+
+def slip_spread(res: Result) -> float:
+    """Standard deviation of the slip error λd − λ over the run."""
+    e = res["slip_ref"] - res["slip"]
+    return float(np.std(e)) if e.size else math.nan
+
+
+def command_cycles_per_s(res: Result) -> float:
+    """Brake-command cycles per second: half the direction reversals per second.
+
+    Reversals as :func:`command_reversals` counts them (the one definition).
+    """
+    return chattering(res)["reversals_per_s"] / 2.0
+
+
+def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float:
+    """Adhesion utilisation ε of UN R13-H Annex 6, for a single corner.
+
+    z_AL = 0.566 / t_m, t_m the time to brake from 40 to 20 km/h with the ABS working
+    (0.566 = (40 − 20) km/h / 3.6 / g, so z_AL is that phase's mean deceleration in g), and
+    k_M the adhesion coefficient.  Assumptions for one corner: k_M is taken as the friction
+    curve's peak μ* (the regulation measures it by braking one axle without ABS at its best),
+    there is no other axle to share the load, and drag and rolling resistance, which the
+    regulation's vehicle also has, are included in z_AL (so ε can exceed 1 slightly on
+    low-μ roads).  ε = z_AL / k_M; R13-H asks ≥ 0.75.  ``mu_peak`` is one value or one per
+    road segment; NaN if the run does not pass both speeds, or changes road between them.
+    """
+    t, v = res.t, res["v_car"]
+    t40, t20 = _crossing(t, v, 40 * KMH), _crossing(t, v, 20 * KMH)
+    if not (math.isfinite(t40) and math.isfinite(t20)) or t20 <= t40 or float(v[0]) < 40 * KMH:
+        return math.nan
+    seg = res["surface"]
+    k40 = min(int(np.searchsorted(t, t40)), len(t) - 1)
+    k20 = min(int(np.searchsorted(t, t20)), len(t) - 1)
+    s40, s20 = int(seg[k40]), int(seg[k20])
+    if s40 != s20:
+        return math.nan
+    mus = [mu_peak] if isinstance(mu_peak, float | int) else list(mu_peak)
+    return 0.566 / (t20 - t40) / float(mus[min(s40, len(mus) - 1)])
+
+
+def fmvss135_limit(v0_kmh: float) -> float:
+    """FMVSS 135's stopping-distance limit [m], S ≤ 0.10 V + 0.0060 V² (V in km/h).
+
+    At 100 km/h it is 70 m, the service-brake requirement on a high-friction surface (peak
+    friction coefficient 0.9).
+    """
+    return 0.10 * v0_kmh + 0.0060 * v0_kmh * v0_kmh
+
+
+def standard_test_metrics(res: Result,
+                          mu_peak: float | Sequence[float] | None = None) -> dict[str, Any]:
+    """Stopping distance and time, MFDD, lock-up, slip errors, command cycles, ε, FMVSS 135.
+
+    ``mu_peak`` (the surface's μ*, or one per road segment) enables ε; FMVSS 135 is evaluated
+    for runs from 100 km/h (within 1 km/h) whose every segment has μ* ≥ 0.9, and is ``None``
+    where it does not apply.
+    """
+    out = braking_metrics(res)
+    out.pop("phases")
+    v0_kmh = float(res["v_car"][0]) * 3.6 if len(res.t) else math.nan
+    out.update({
+        "v0_kmh": v0_kmh,
+        "mfdd": mfdd(res),
+        "lockup_time": lockup_time(res),
+        "slip_spread": slip_spread(res),
+        "cycles_per_s": command_cycles_per_s(res),
+        "epsilon": adhesion_utilisation(res, mu_peak) if mu_peak else math.nan,
+    })
+    mus = [] if mu_peak is None else (
+        [float(mu_peak)] if isinstance(mu_peak, float | int) else [float(m) for m in mu_peak])
+    applies = bool(mus) and min(mus) >= 0.9 and abs(v0_kmh - 100.0) < 1.0
+    out["fmvss135_limit"] = fmvss135_limit(v0_kmh) if applies else math.nan
+    out["fmvss135_pass"] = (bool(res.terminated and out["stop_distance"] <= out["fmvss135_limit"])
+                            if applies else None)
+    return out

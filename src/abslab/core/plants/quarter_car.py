@@ -1,0 +1,152 @@
+"""A quarter-car braking model: one wheel carrying a quarter of the vehicle.
+
+States (:class:`abslab.core.plants.core.StateSlot`) ``x = [ω, v, T, s, θ, ·]``: wheel speed [rad/s],
+vehicle speed [m/s], brake torque [N m] (the actuator's state), distance [m], wheel angle::
+
+    m v' = −σμ(λ) Fz − ½ ρ CdA v² − C_rr m g          (while v > 0)
+    J ω' =  r σμ(λ) Fz − T − d ω
+    Fz   = m g + χ m a,   a = −v'  (χ = 0: static load; χ > 0: load transfer onto this wheel)
+
+with λ = (v − rω)/v (the same piecewise definition as the rig, so λ ∈ [0, 1]).  The algebraic
+loop of the load transfer is solved exactly: Fz = (m g + χ (F_aero + F_roll))/(1 − χ σμ).  A
+wheel at rest is held by the brake while r μ Fz ≤ T (stiction, as on the rig); the vehicle at
+rest stays at rest, and a run ends at ``v_stop`` before that.
+
+Defaults: a typical mid-size passenger car of 1,800 kg (a front quarter of 450 kg), 205/55 R16
+tyre (r = 0.31 m), wheel and brake-disc inertia 1.2 kg m², Cd A = 0.68 m² shared by four
+corners, C_rr = 0.010.  Sources: textbook values (Kiencke & Nielsen, *Automotive Control
+Systems*; Gillespie, *Fundamentals of Vehicle Dynamics*).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, NamedTuple
+
+from pydantic import Field
+
+from abslab.core._jit import jit_inline
+from abslab.core.friction import CurveKernel, mu_scalar
+from abslab.core.params import ParamModel, kernel_struct, named_set
+from abslab.core.plants.actuators import ActuatorKernel
+from abslab.core.plants.inteco import slip_and_sign
+from abslab.core.plants.kernel import PlantFunctions, register_plant_kernel
+
+G = 9.81
+
+
+class CarKernel(NamedTuple):
+    """The quarter car's parameters as the compiled core takes them (SI units).
+
+    ``k_aero`` = ½ ρ Cd A [kg/m]; the others as in :class:`QuarterCarParams`; ``g`` [m/s²].
+    """
+
+    r: float
+    J: float
+    m: float
+    d: float
+    k_aero: float
+    C_rr: float
+    chi: float
+    g: float
+
+
+class QuarterCarParams(ParamModel):
+    """Quarter-car parameters (SI units); defaults for a typical passenger car."""
+
+    error_prefix: ClassVar[str] = "plant.params"
+    r: float = Field(0.31, gt=0, description="rolling radius [m]")
+    J: float = Field(1.2, gt=0, description="wheel, hub and disc inertia [kg m^2]")
+    m: float = Field(450.0, gt=0, description="quarter mass [kg]")
+    d: float = Field(0.0, ge=0, description="wheel bearing viscous friction [N m s]")
+    CdA: float = Field(0.17, ge=0, description="this corner's share of drag area Cd·A [m^2]")
+    rho: float = Field(1.225, gt=0, description="air density [kg/m^3]")
+    C_rr: float = Field(0.010, ge=0, description="rolling-resistance coefficient [-]")
+    chi: float = Field(0.0, ge=0, lt=1, description="dynamic load transfer Fz = m g + χ m a [-]")
+
+    def kernel(self) -> CarKernel:
+        """The parameters for the compiled core."""
+        return kernel_struct(CarKernel, self, omit=("CdA", "rho"),
+                             k_aero=0.5 * self.rho * self.CdA, g=G)
+
+    @classmethod
+    def named(cls, name: str, **overrides: float) -> QuarterCarParams:
+        """A named parameter set (only ``"passenger-car"``) with optional overrides."""
+        return named_set(QUARTER_CAR_SETS, name, overrides, "quarter-car")
+
+
+QUARTER_CAR_SETS: dict[str, QuarterCarParams] = {"passenger-car": QuarterCarParams()}
+
+
+@jit_inline
+def qc_forces(car: CarKernel, curve: CurveKernel, w: float, v: float,
+              torque: float) -> tuple[float, float, float, float, bool]:
+    """Slip, signed μ, Fz [N], Fx = μ Fz [N] and whether the brake holds the wheel locked."""
+    lam, sig = slip_and_sign(v, car.r * max(w, 0.0))
+    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    vp = max(v, 0.0)
+    resist = car.k_aero * vp * vp + (car.C_rr * car.m * car.g if vp > 0.0 else 0.0)
+    fz = (car.m * car.g + car.chi * resist) / max(1.0 - car.chi * mu, 0.1)
+    fx = mu * fz
+    stuck = w <= 0.0 and car.r * fx <= torque
+    return lam, mu, fz, fx, stuck
+
+
+@jit_inline
+def qc_deriv(car: CarKernel, w: float, v: float, torque: float, fx: float,
+             stuck: bool) -> tuple[float, float, float]:
+    """(ω', v', s') of the quarter car; ``fx``, ``stuck`` from :func:`qc_forces` here."""
+    vp = max(v, 0.0)
+    dv = -(fx + car.k_aero * vp * vp + car.C_rr * car.m * car.g) / car.m if v > 0.0 else 0.0
+    dw = 0.0 if stuck else (car.r * fx - torque - car.d * max(w, 0.0)) / car.J
+    return dw, dv, vp
+
+
+@jit_inline
+def qc_car_speed(car: CarKernel, v: float) -> float:
+    """The vehicle speed [m/s] is the state itself."""
+    return v
+
+
+@jit_inline
+def qc_wheel_radius(car: CarKernel) -> float:
+    """The rolling radius r [m]."""
+    return car.r
+
+
+@jit_inline
+def qc_inv_mass(car: CarKernel) -> float:
+    """r²/J + 1/m: the wheel and the quarter mass."""
+    return car.r * car.r / car.J + 1.0 / car.m
+
+
+@jit_inline
+def qc_kinetic_energy(car: CarKernel, w: float, v: float) -> float:
+    """Kinetic energy [J] of the wheel and the quarter mass."""
+    return 0.5 * (car.J * w * w + car.m * v * v)
+
+
+@jit_inline
+def qc_hold_offset(car: CarKernel) -> float:
+    """Nothing but the brake holds the wheel (its bearing friction is viscous)."""
+    return 0.0
+
+
+@jit_inline
+def qc_sensed_speed(car: CarKernel, v_measured: float, v_true: float) -> float:
+    """The car's vehicle speed comes from a speed sensor (true speed; noise added after)."""
+    return v_true
+
+
+class CarPlantKernel(NamedTuple):
+    """The quarter car as the compiled core takes it (see ``plants.kernel.PlantKernel``)."""
+
+    params: CarKernel
+    actuator: ActuatorKernel
+    u_min: float
+    u_max: float
+
+
+register_plant_kernel(CarPlantKernel, PlantFunctions(
+    forces=qc_forces, deriv=qc_deriv, car_speed=qc_car_speed, wheel_radius=qc_wheel_radius,
+    inv_mass=qc_inv_mass, kinetic_energy=qc_kinetic_energy, hold_offset=qc_hold_offset,
+    sensed_vehicle_speed=qc_sensed_speed))

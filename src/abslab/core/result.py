@@ -1,0 +1,267 @@
+"""The result of a closed-loop run: every signal as an array, the scenario and how it ended."""
+
+from __future__ import annotations
+
+import errno
+import functools
+import json
+import math
+import os
+import platform
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from abslab.core.provenance import provenance
+
+Status = Literal["terminated", "truncated", "failed"]
+
+
+@dataclass
+class Result:
+    """Signals of one run, sampled at the controller's instants t_k = k Ts.
+
+    Attributes
+    ----------
+    signals
+        Column name -> array, all of the same length; ``t`` is the time.  Controller internals
+        are prefixed ``ctrl.``.
+    status
+        ``"terminated"`` (car rim speed fell below v_stop), ``"truncated"`` (reached t_max) or
+        ``"failed"`` (the state became non-finite; ``reason`` says more).
+    t_end
+        Time at which the run ended [s].
+    final_state
+        Plant state at ``t_end``.
+    config
+        The scenario as plain data.
+    seed
+        Seed of the run's random generator.
+    reason
+        Why a failed run failed.
+    surface_names
+        The road's surfaces, by segment index (the ``surface`` signal).
+    accumulated
+        The metrics accumulated while the run ran, per road segment (see
+        :data:`abslab.core.loop.AccSlot`); present with and without traces.
+    n_samples
+        Number of samples taken.
+    Ts
+        Sampling period [s].
+    command_range
+        The plant's admissible command range (for the chattering metrics).
+    vectors
+        Vector-valued controller state as samples × size arrays (``ctrl.theta``: the
+        network's parameters in θ order); its columns are also in ``signals``, as views.
+    vector_layouts
+        Each vector's layout (``{"layout": "ts_network", "I": 3, "J": 3, "columns": [...]}``),
+        written into the manifest, so a reader never parses it back from column names.
+    """
+
+    signals: dict[str, NDArray[np.float64]]
+    status: Status
+    t_end: float
+    final_state: NDArray[np.float64]
+    config: dict[str, object] = field(default_factory=dict)
+    seed: int | None = None
+    reason: str = ""
+    surface_names: tuple[str, ...] = ()
+    accumulated: dict[str, Any] = field(default_factory=dict)
+    n_samples: int = -1
+    Ts: float = math.nan
+    command_range: tuple[float, float] = (math.nan, math.nan)
+    vectors: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    vector_layouts: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.n_samples < 0:
+            self.n_samples = len(self.signals.get("t", ()))
+
+    def __getitem__(self, key: str) -> NDArray[np.float64]:
+        if not self.signals:
+            raise KeyError(f"{key!r}: this run was simulated without traces (trace=False); "
+                           "only its accumulated metrics are kept")
+        return self.signals[key]
+
+    @property
+    def has_traces(self) -> bool:
+        """Whether the per-sample signals were recorded."""
+        return bool(self.signals)
+
+    @property
+    def t(self) -> NDArray[np.float64]:
+        """Sample times [s]."""
+        return self["t"]
+
+    @property
+    def terminated(self) -> bool:
+        """Whether the run ended because the car (road wheel) stopped."""
+        return self.status == "terminated"
+
+    @property
+    def truncated(self) -> bool:
+        """Whether the run ended at t_max."""
+        return self.status == "truncated"
+
+    @property
+    def stop_distance(self) -> float:
+        """Distance travelled by the road-wheel rim until the end of the run [m]."""
+        return float(self.final_state[3])
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """All signals as a DataFrame, one row per sample."""
+        return pd.DataFrame(self.signals)
+
+    def manifest(self) -> dict[str, object]:
+        """Everything needed to reproduce the run: config, code, seed, outcome.
+
+        The code is the version, the source fingerprint, the git commit and its dirty flag
+        (:func:`abslab.core.provenance.provenance`).
+        """
+        return {
+            **provenance(),
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "seed": self.seed,
+            "status": self.status,
+            "reason": self.reason,
+            "t_end": self.t_end,
+            "stop_distance": self.stop_distance,
+            "n_samples": self.n_samples,
+            "command_range": list(self.command_range),
+            "surfaces": list(self.surface_names),
+            "vectors": self.vector_layouts,
+            "config": self.config,
+        }
+
+    def save(self, directory: str | Path, *, stem: str = "signals",
+             formats: tuple[str, ...] = ("parquet", "csv")) -> SavedFiles:
+        """Write the signals (Parquet and/or CSV) and ``{stem}_manifest.json`` to ``directory``.
+
+        Each file is written to a temporary name and renamed into place, so a file of the
+        folder is either the old one or the complete new one, never a torn mixture.  The
+        folder then holds this run only: files that an earlier abslab run wrote there under
+        the same stem (its :func:`output_names`) and that this save does not rewrite are
+        removed, and listed in the returned object's ``removed``.
+        """
+        for fmt in formats:
+            if fmt not in ("parquet", "csv"):
+                raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
+        d = prepare_output_dir(directory)
+        df = self.to_dataframe()
+        paths = SavedFiles()
+        for fmt in formats:
+            p = d / f"{stem}.{fmt}"
+            if fmt == "parquet":
+                atomic_write(p, lambda tmp: df.to_parquet(tmp, index=False))
+            else:
+                # pyarrow's writer: the same numbers as pandas' to_csv (they read back
+                # equal), about 8 times faster on a paper run's 2,000 × 50 signals
+                import pyarrow as pa
+                import pyarrow.csv as pa_csv
+
+                atomic_write(p, functools.partial(
+                    _write_csv, pa.Table.from_pandas(df, preserve_index=False), pa_csv))
+            paths.append(p)
+        p = d / f"{stem}_manifest.json"
+        text = strict_json(self.manifest(), indent=2)
+        stale = [d / n for n in output_names(stem) if (d / n).exists() and d / n not in paths
+                 and d / n != p] if p.exists() else []
+        atomic_write(p, lambda tmp: tmp.write_text(text))
+        paths.append(p)
+        for q in stale:
+            q.unlink()
+            paths.removed.append(q)
+        return paths
+
+
+def _write_csv(table: Any, pa_csv: Any, path: Path) -> None:
+    pa_csv.write_csv(table, path, pa_csv.WriteOptions(quoting_style="none"))
+
+
+class SavedFiles(list[Path]):
+    """The files a save wrote, and in ``removed`` the stale ones of an earlier run it removed."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.removed: list[Path] = []
+
+
+def output_names(stem: str = "signals") -> tuple[str, ...]:
+    """The names of the files one run writes into its folder (plot and report when asked)."""
+    return (f"{stem}.parquet", f"{stem}.csv", f"{stem}_manifest.json", "run.png", "run.html")
+
+
+def prepare_output_dir(directory: str | Path) -> Path:
+    """``directory``, created if needed; an :class:`OSError` naming it if it cannot be used."""
+    d = Path(directory)
+    if d.exists() and not d.is_dir():
+        raise FileExistsError(errno.EEXIST, "exists and is not a directory", str(d))
+    d.mkdir(parents=True, exist_ok=True)
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise PermissionError(errno.EACCES, "not writable", str(d))
+    return d
+
+
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """Write ``path`` through ``write(tmp)`` to a temporary file in its folder, then rename.
+
+    A crash or a full disk leaves the old file (or none), never a partial one.
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def short_repr(o: object, width: int = 60) -> str:
+    """``repr(o)``, cut to ``width`` characters (for error messages)."""
+    r = repr(o)
+    return r if len(r) <= width else r[:width - 3] + "..."
+
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def safe_filename(name: str, default: str = "custom") -> str:
+    """``name`` as one path component.
+
+    Characters other than letters, digits and ``._-``, and runs of dots, become ``_`` (so no
+    separator and no ``..``); runs of ``_`` are merged and leading or trailing dots and
+    underscores dropped (no hidden files); at most 100 characters.  ``"../../x"`` → ``"x"``.
+    """
+    out = re.sub(r"_+", "_", re.sub(r"\.\.+", "_", _UNSAFE.sub("_", name))).strip("._")
+    return out[:100] or default
+
+
+def _finite_or_none(o: Any) -> Any:
+    """``o`` with every non-finite float (NaN, ±inf) replaced by ``None``, recursively."""
+    if isinstance(o, np.ndarray):
+        o = o.tolist()
+    elif isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {str(k): _finite_or_none(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite_or_none(v) for v in o]
+    if o is None or isinstance(o, str | int | bool):
+        return o
+    return str(o)
+
+
+def strict_json(obj: Any, *, indent: int | None = None) -> str:
+    """``obj`` as strict JSON (RFC 8259): NaN and ±inf become ``null``, never bare tokens."""
+    return json.dumps(_finite_or_none(obj), indent=indent, allow_nan=False)

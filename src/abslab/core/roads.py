@@ -1,0 +1,216 @@
+"""Named road surfaces and road profiles (which surface applies from which time or distance).
+
+The three surfaces the paper names (rough ice, compact snow, dry asphalt) get no curves in the
+paper.  abslab takes all three from one source, MathWorks' typical magic-formula values
+(ice, snow, dry tarmac), for two reasons: Burckhardt's ice curve is monotone and so has no peak
+slip to track, and one consistent family keeps the three curves comparable.  Changing the
+choice is a one-line edit of :data:`PAPER_SURFACES`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abslab.core._jit import jit_inline
+from abslab.core.friction import N_CURVE_PARAMS, Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.errors import ConfigError, NoInteriorPeakError
+
+_SIMSCAPE = "MathWorks Simscape, Tire-Road Interaction (Magic Formula) block, typical values"
+_BURCKHARDT = "Burckhardt (1993), table in Kiencke & Nielsen, Automotive Control Systems"
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A named road surface: its friction curve and where the numbers come from."""
+
+    name: str
+    curve: FrictionCurve
+    source: str
+    description: str = ""
+
+
+def _b(c1: float, c2: float, c3: float) -> Burckhardt:
+    return Burckhardt(c1=c1, c2=c2, c3=c3)
+
+
+def _mf(b: float, c: float, d: float, e: float) -> MagicFormula:
+    return MagicFormula(B=b, C=c, D=d, E=e)
+
+
+SURFACES: dict[str, Surface] = {
+    s.name: s
+    for s in [
+        Surface("rig", RigCurve(), "Inteco ABS user's manual, section 5.2.5",
+                "the rig's own wheel pair"),
+        Surface("burckhardt-dry-asphalt", _b(1.2801, 23.99, 0.52), _BURCKHARDT),
+        Surface("burckhardt-wet-asphalt", _b(0.857, 33.822, 0.347), _BURCKHARDT),
+        Surface("burckhardt-dry-concrete", _b(1.1973, 25.168, 0.5373), _BURCKHARDT),
+        Surface("burckhardt-dry-cobblestone", _b(1.3713, 6.4565, 0.6691), _BURCKHARDT),
+        Surface("burckhardt-wet-cobblestone", _b(0.4004, 33.708, 0.1204), _BURCKHARDT),
+        Surface("burckhardt-snow", _b(0.1946, 94.129, 0.0646), _BURCKHARDT),
+        Surface("burckhardt-ice", _b(0.05, 306.39, 0.0), _BURCKHARDT,
+                "monotone: no peak slip; give slip_ref explicitly"),
+        Surface("mf-dry-tarmac", _mf(10, 1.9, 1.0, 0.97), _SIMSCAPE),
+        Surface("mf-wet-tarmac", _mf(12, 2.3, 0.82, 1.0), _SIMSCAPE),
+        Surface("mf-snow", _mf(5, 2.0, 0.3, 1.0), _SIMSCAPE),
+        Surface("mf-ice", _mf(4, 2.0, 0.1, 1.0), _SIMSCAPE),
+    ]
+}
+
+#: The paper's three roads and the library curve each one uses (see the module docstring).
+PAPER_SURFACES: dict[str, str] = {
+    "rough-ice": "mf-ice",
+    "compact-snow": "mf-snow",
+    "dry-asphalt": "mf-dry-tarmac",
+}
+for _alias, _target in PAPER_SURFACES.items():
+    _t = SURFACES[_target]
+    SURFACES[_alias] = Surface(_alias, _t.curve, _t.source, f"the paper's '{_alias}' = {_target}")
+
+
+def get_surface(name: str) -> Surface:
+    """Return the named surface, or raise :class:`ConfigError` listing the known names."""
+    try:
+        return SURFACES[name]
+    except KeyError:
+        raise ConfigError(
+            f"surface = {name!r}: unknown surface; known: {', '.join(sorted(SURFACES))}"
+        ) from None
+
+
+class RoadKernel(NamedTuple):
+    """A road profile as the compiled core takes it, one entry per segment.
+
+    Attributes
+    ----------
+    starts
+        Start of each segment [s or m].
+    by_distance
+        Whether ``starts`` are travelled distances (else times).
+    curve_kind
+        Each segment's :class:`~abslab.core.kinds.CurveKind` (int64).
+    curve_params
+        Each segment's curve parameters (segments × :data:`~abslab.core.friction.N_CURVE_PARAMS`).
+    slip_ref
+        Each segment's reference slip.
+    mu_slope
+        Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`).
+    """
+
+    starts: NDArray[np.float64]
+    by_distance: bool
+    curve_kind: NDArray[np.int64]
+    curve_params: NDArray[np.float64]
+    slip_ref: NDArray[np.float64]
+    mu_slope: NDArray[np.float64]
+
+
+@jit_inline
+def segment_index(road: RoadKernel, t: float, distance: float) -> int:
+    """Index of the road segment in force at time ``t`` and travelled ``distance``."""
+    x = distance if road.by_distance else t
+    # an int64 from the start, not the literal 0: numba types the loop's calls while a
+    # literal is still in play, and compiled the per-sample kernel twice for it (6 s cold)
+    k: Any = np.int64(0)
+    for i in range(1, road.starts.size):
+        if x >= road.starts[i]:
+            k = i
+    return int(k)
+
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """A piecewise-constant road: surface ``names[k]`` applies from ``starts[k]`` on.
+
+    Parameters
+    ----------
+    names
+        Surface names, in order of application.
+    starts
+        Start of each segment, in seconds (``by="time"``) or metres travelled
+        (``by="distance"``); the first must be 0 and the sequence strictly increasing.
+    by
+        Whether ``starts`` are times or travelled distances.
+    slip_ref
+        A fixed reference slip in (0, 1); ``None`` makes the reference follow the current
+        surface's peak slip λ*.
+    mu_scale
+        Every surface's μ multiplied by this (> 0); the peak slips are unchanged.
+    """
+
+    names: tuple[str, ...]
+    starts: tuple[float, ...]
+    by: Literal["time", "distance"] = "time"
+    slip_ref: float | None = None
+    mu_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.names) == 0 or len(self.names) != len(self.starts):
+            raise ConfigError(
+                f"road: {len(self.names)} surfaces for {len(self.starts)} start values; "
+                "need one start per surface and at least one surface"
+            )
+        if self.starts[0] != 0.0:
+            raise ConfigError(f"road.segments[0].start = {self.starts[0]}: must be 0")
+        for k in range(1, len(self.starts)):
+            if not self.starts[k] > self.starts[k - 1]:
+                raise ConfigError(
+                    f"road.segments[{k}].start = {self.starts[k]}: must be greater than the "
+                    f"previous start {self.starts[k - 1]}"
+                )
+        if self.by not in ("time", "distance"):
+            raise ConfigError(f"road.by = {self.by!r}: must be 'time' or 'distance'")
+        if self.slip_ref is not None and not 0.0 < self.slip_ref < 1.0:
+            raise ConfigError(f"road.slip_ref = {self.slip_ref}: must lie in (0, 1)")
+        if not (math.isfinite(self.mu_scale) and self.mu_scale > 0):
+            raise ConfigError(f"road.mu_scale = {self.mu_scale}: must be a finite number > 0")
+        for k, n in enumerate(self.names):
+            s = get_surface(n)
+            if self.slip_ref is None:
+                try:
+                    s.curve.peak  # noqa: B018 - computed here to fail early
+                except NoInteriorPeakError as exc:
+                    raise NoInteriorPeakError(
+                        f"road.segments[{k}].surface = {n!r}: no peak slip to track ({exc}); "
+                        "give road.slip_ref explicitly") from None
+
+    @classmethod
+    def constant(cls, name: str, slip_ref: float | None = None) -> RoadProfile:
+        """A road of one surface."""
+        return cls((name,), (0.0,), "time", slip_ref)
+
+    @property
+    def surfaces(self) -> tuple[Surface, ...]:
+        """The surfaces of the segments (their curves scaled by ``mu_scale``)."""
+        out = tuple(get_surface(n) for n in self.names)
+        if self.mu_scale == 1.0:
+            return out
+        return tuple(Surface(s.name, s.curve.scaled(self.mu_scale), s.source,
+                             f"{s.description} (μ × {self.mu_scale:g})") for s in out)
+
+    @property
+    def references(self) -> tuple[float, ...]:
+        """The reference slip of each segment."""
+        if self.slip_ref is not None:
+            return tuple(self.slip_ref for _ in self.names)
+        return tuple(s.curve.peak[0] for s in self.surfaces)
+
+    def segment_at(self, t: float, distance: float) -> int:
+        """Index of the segment in force at time ``t`` [s] and travelled ``distance`` [m]."""
+        return int(segment_index(self.kernel(), float(t), float(distance)))
+
+    def kernel(self) -> RoadKernel:
+        """The road for the compiled core."""
+        surf = self.surfaces
+        return RoadKernel(
+            np.asarray(self.starts, dtype=float), self.by == "distance",
+            np.array([int(s.curve.kind) for s in surf], dtype=np.int64),
+            np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
+            np.asarray(self.references, dtype=float),
+            np.array([s.curve.max_slope for s in surf], dtype=float),
+        )

@@ -1,0 +1,140 @@
+"""What an export starts from: a controller as configured, or a network as trained.
+
+A *source* is a scenario (a built-in name, a scenario TOML file or a dict: the controller as
+configured, θ its initial parameters) or the folder of a saved run (``abslab simulate``'s
+output: the controller of the run's manifest, θ as it stood at the run's last recorded
+sample).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from abslab.core.controllers.scheme import NetworkSpec, NeuroFuzzyConfig, PIDConfig
+from abslab.core.fuzzy import Layout
+from abslab.errors import ConfigError
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import build_plant, get_scenario
+
+Array = NDArray[np.float64]
+
+#: The manifest ``abslab simulate`` writes next to a run's signals.
+MANIFEST = "signals_manifest.json"
+
+
+@dataclass(frozen=True)
+class ControllerSource:
+    """A slip-control scheme ready to export.
+
+    Attributes
+    ----------
+    name
+        The scenario's name (used for file and C identifiers).
+    config
+        The controller's validated table (``pid`` or ``neurofuzzy``).
+    theta
+        The network's parameters (initial, or trained for a saved run); ``None`` for PID.
+    Ts
+        Sampling period [s].
+    u_min, u_max
+        The plant's command range (the integrator's anti-windup acts at these bounds).
+    origin
+        ``"scenario"`` or ``"run"``.
+    scenario
+        The whole scenario as plain data (for the FMUs).
+    """
+
+    name: str
+    config: PIDConfig
+    theta: Array | None
+    Ts: float
+    u_min: float
+    u_max: float
+    origin: str
+    scenario: dict[str, Any]
+
+    @property
+    def network(self) -> NetworkSpec | None:
+        """The network (with ``theta`` as its initial parameters), or ``None`` for PID."""
+        if not isinstance(self.config, NeuroFuzzyConfig):
+            return None
+        spec = NetworkSpec.from_config(self.config.network)
+        if self.theta is not None:
+            spec.theta0 = np.array(self.theta, dtype=float)
+        return spec
+
+    def require_network(self, what: str) -> NetworkSpec:
+        """The network, or a one-line error saying that ``what`` needs one."""
+        net = self.network
+        if net is None:
+            raise ConfigError(
+                f"controller.kind = {self.config.kind!r}: {what} needs a neuro-fuzzy network "
+                "(controller.kind = 'neurofuzzy')")
+        return net
+
+
+def _from_scenario_dict(d: dict[str, Any], origin: str, theta: Array | None) -> ControllerSource:
+    sc = scenario_from_dict(d)
+    cfg = sc.controller
+    if not isinstance(cfg, PIDConfig):
+        raise ConfigError(
+            f"controller.kind = {cfg.kind!r}: only the slip-control scheme exports "  # type: ignore[attr-defined]
+            "('pid' or 'neurofuzzy')")
+    lo, hi = build_plant(sc).command_range
+    if theta is None and isinstance(cfg, NeuroFuzzyConfig):
+        theta = NetworkSpec.from_config(cfg.network).theta0
+    return ControllerSource(sc.name, cfg, theta, sc.sim.Ts, float(lo), float(hi), origin,
+                            sc.model_dump(mode="json"))
+
+
+def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
+    """The controller of a scenario (name, TOML path or dict) or of a saved run's folder."""
+    if isinstance(source, dict):
+        return _from_scenario_dict(source, "scenario", None)
+    p = Path(source)
+    if p.is_dir():
+        return _from_run(p)
+    return _from_scenario_dict(get_scenario(source).model_dump(mode="json"), "scenario", None)
+
+
+def _from_run(folder: Path) -> ControllerSource:
+    m = folder / MANIFEST
+    if not m.is_file():
+        raise ConfigError(f"source = '{folder}': a folder, but not a saved run (no {MANIFEST})")
+    manifest = json.loads(m.read_text())
+    d = manifest["config"]
+    theta = None
+    if d.get("controller", {}).get("kind") == "neurofuzzy":
+        net = d["controller"].get("network", {})
+        layout = Layout(int(net.get("I", 3)), int(net.get("J", 3)))
+        theta = _last_theta(folder, layout, manifest.get("vectors", {}).get("ctrl.theta"))
+    return _from_scenario_dict(d, "run", theta)
+
+
+def _last_theta(folder: Path, layout: Layout, meta: dict[str, Any] | None) -> Array:
+    import pandas as pd
+
+    # the columns of θ as the manifest lists them (a run saved before it listed them: the
+    # names Result.save gives a layout's parameters)
+    names = (list(meta["columns"]) if meta is not None
+             else [f"ctrl.{n}" for n in layout.names()])
+    if len(names) != layout.size:
+        raise ConfigError(f"source = '{folder}': the manifest's θ has {len(names)} columns, "
+                          f"a {layout.I}x{layout.J} network {layout.size}")
+    pq, csv = folder / "signals.parquet", folder / "signals.csv"
+    if pq.is_file():
+        df = pd.read_parquet(pq, columns=names)
+    elif csv.is_file():
+        df = pd.read_csv(csv, usecols=names)
+    else:
+        raise ConfigError(f"source = '{folder}': the run has no signals file "
+                          "(signals.parquet or signals.csv)")
+    if len(df) == 0:
+        raise ConfigError(f"source = '{folder}': the run has no samples")
+    return np.asarray(df.iloc[-1].to_numpy(dtype=float))

@@ -1,0 +1,154 @@
+"""Gymnasium environments of abslab's braking manoeuvres, registered on import.
+
+``import abslab.interop.gym`` registers
+
+- ``abslab/RigBraking-v0``: the Inteco rig, the paper scenario (20 m/s, ice → snow → asphalt);
+- ``abslab/QuarterCarBraking-v0``: the quarter car with its hydraulic brake, the 100 km/h stop
+  on dry asphalt;
+
+and any scenario is an option: ``gymnasium.make("abslab/RigBraking-v0", scenario="my.toml")``
+(a built-in name, a TOML path, a dict or a :class:`~abslab.workflows.config.Scenario`).
+
+One step is one sample (``sim.Ts``) of the scenario's plant, road and sensors
+(:class:`abslab.core.stepping.Stepper`, the same compiled functions as ``simulate``); the scenario's
+controller is replaced by the agent.
+
+- **Observation** (float64, 4): what a real slip controller measures, through the scenario's
+  sensor model: wheel speed [rad/s], vehicle speed [m/s] (measured or estimated), the slip
+  from them, and the reference slip it is given (the road's peak, or the estimator's with
+  ``sensors.reference = "estimated"``).
+- **Action** (float64, 1) in [−1, 1], mapped linearly onto the plant's command range
+  [u_min, u_max] (the brake torque or valve command; values outside [−1, 1] are clipped).
+  float64, not the float32 many RL examples use: a float32 action rounds the command to 7
+  digits, and a classical controller run as a policy would then not be itself (the PID run
+  through the environment stops within 1e-12 of the paper's PID run: the scaling u → a → u
+  moves a command by at most an ulp; tested); RL libraries take float64 boxes as they are.
+- **Reward**: ``"slip_error"`` (default) −|λd − λ| of the sample, with λ the true slip: the
+  episode's return is −IAE/Ts, the slip-tracking error the paper's study measures;
+  ``"distance"``: minus the distance travelled in the sample [m], so the return is minus the
+  stopping distance; or any callable ``f(sample) -> float`` of the sample's recorded signals
+  (:meth:`abslab.core.stepping.Stepper.sample`).
+- ``terminated`` when the car is below ``sim.v_stop`` (stopped) or the run failed a check
+  (``info["status"]`` says which); ``truncated`` at ``sim.t_max``.
+- ``reset(seed=s)`` seeds the sensor noise exactly as ``simulate(seed=s)`` does: an episode
+  driven by a command sequence equals ``simulate`` with the same commands, bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from abslab.core.kinds import RunStatus
+from abslab.core.loop import PlantSignal
+from abslab.core.plants.core import StateSlot
+from abslab.core.stepping import OBSERVATION
+from abslab.errors import ConfigError
+from abslab.workflows.config import Scenario, scenario_from_dict
+from abslab.workflows.scenarios import build_stepper, get_scenario
+
+Array = NDArray[np.float64]
+RewardFn = Callable[[Mapping[str, float]], float]
+REWARDS = ("slip_error", "distance")
+_SLIP = PlantSignal.SLIP
+_SLIP_REF = PlantSignal.SLIP_REF
+
+ENVIRONMENTS = {
+    "abslab/RigBraking-v0": "paper",
+    "abslab/QuarterCarBraking-v0": "stop-100-dry-asphalt",
+}
+
+
+def _scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return scenario_from_dict(scenario)
+    return get_scenario(scenario)  # a TOML path or a built-in name
+
+
+class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
+    """One braking manoeuvre of a scenario, one sample per step (see the module docstring)."""
+
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(self, scenario: str | Path | dict[str, Any] | Scenario = "paper",
+                 reward: str | RewardFn = "slip_error") -> None:
+        if isinstance(reward, str) and reward not in REWARDS:
+            raise ConfigError(f"reward = {reward!r}: must be one of {', '.join(REWARDS)} "
+                              "or a callable of the sample")
+        self.scenario = _scenario(scenario)
+        self.stepper = build_stepper(self.scenario)
+        lo, hi = self.stepper.command_range
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ConfigError(f"plant command range = [{lo}, {hi}]: must be finite to scale "
+                              "the action (set plant.torque_limit)")
+        self._lo, self._half = lo, 0.5 * (hi - lo)
+        self.reward_kind = reward
+        inf = np.inf
+        self.observation_space = spaces.Box(
+            low=np.array([-inf, -inf, 0.0, 0.0]), high=np.array([inf, inf, 1.0, 1.0]),
+            dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+        self.observation_names = OBSERVATION
+        self._dist = 0.0
+
+    def command(self, action: NDArray[np.float64] | float) -> float:
+        """The plant command of an action (clipped to [−1, 1], then scaled)."""
+        try:
+            a = float(action[0])  # type: ignore[index]
+        except (TypeError, IndexError):
+            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        if not -1.0 <= a <= 1.0:
+            a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)  # NaN passes: a bad command
+        return self._lo + (a + 1.0) * self._half
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Array, dict[str, Any]]:
+        """Start an episode; ``seed`` seeds the sensor noise as ``simulate(seed=...)`` does."""
+        super().reset(seed=seed)
+        if options:
+            raise ConfigError(f"options = {options!r}: this environment takes none (choose "
+                              "the scenario when making it)")
+        run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
+        obs = self.stepper.reset(run_seed).copy()
+        self._dist = float(self.stepper.x[StateSlot.DISTANCE])
+        return obs, {"seed": run_seed, "t": 0.0}
+
+    def step(self, action: NDArray[np.float64]) -> tuple[Array, SupportsFloat, bool, bool,
+                                                          dict[str, Any]]:
+        """Apply the action over one sample."""
+        st = self.stepper
+        u = self.command(action)
+        status = st.step(u)
+        row = st.trace.plant[0]
+        if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
+            reward = 0.0
+        elif self.reward_kind == "slip_error":
+            reward = -abs(float(row[_SLIP_REF]) - float(row[_SLIP]))  # the reference it was given
+        elif self.reward_kind == "distance":
+            d = float(st.x[StateSlot.DISTANCE])
+            reward, self._dist = -(d - self._dist), d
+        else:
+            reward = float(self.reward_kind(st.sample()))  # type: ignore[operator]
+        info: dict[str, Any] = {"t": st.k * st.timing.Ts, "command": u}
+        if status is None:
+            return st.obs[:4].copy(), reward, False, False, info
+        info["status"] = status.name.lower()
+        if status is RunStatus.TRUNCATED:
+            return st.obs[:4].copy(), reward, False, True, info
+        if status.outcome == "failed":
+            info["reason"] = status.message
+        return st.obs[:4].copy(), reward, True, False, info
+
+
+for _id, _name in ENVIRONMENTS.items():
+    if _id not in gym.registry:
+        gym.register(id=_id, entry_point="abslab.interop.gym:BrakingEnv",
+                     kwargs={"scenario": _name})

@@ -1,0 +1,1 @@
+"""Reporting: the paper's figures (matplotlib) and the interactive HTML report (Plotly)."""

@@ -1,0 +1,233 @@
+"""Figure functions: each takes ``ax=None`` (or axes) and returns the figure; none calls show()."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+# No matplotlib.use() here: a library must not switch its caller's backend (a notebook's
+# inline one, say); without a display matplotlib falls back to Agg by itself.
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from abslab.core.metrics import segment_starts
+from abslab.core.result import Result
+from abslab.core.roads import get_surface
+
+
+def _fig_ax(ax: Axes | None, figsize: tuple[float, float] = (8, 4)) -> tuple[Figure, Axes]:
+    if ax is None:
+        fig, ax = plt.subplots(figsize=figsize, layout="constrained")
+        return fig, ax
+    return _figure_of(ax), ax
+
+
+def _figure_of(ax: Axes) -> Figure:
+    fig = ax.get_figure(root=True)
+    if not isinstance(fig, Figure):  # pragma: no cover - an Axes always has a root figure
+        raise TypeError("axes are not attached to a figure")
+    return fig
+
+
+def _mark_changes(ax: Axes, res: Result) -> None:
+    for t in segment_starts(res):
+        ax.axvline(t, color="0.7", lw=0.8, ls=":")
+
+
+def plot_friction(names: Sequence[str], ax: Axes | None = None) -> Figure:
+    """μ(λ) of the named surfaces with their peaks marked."""
+    fig, ax = _fig_ax(ax)
+    lam = np.linspace(0, 1, 501)
+    for n in names:
+        s = get_surface(n)
+        (line,) = ax.plot(lam, s.curve.mu(lam), label=n)
+        try:
+            ls, ms = s.curve.peak
+            ax.plot([ls], [ms], "o", color=line.get_color())
+            line.set_label(f"{n} (λ*={ls:.3f}, μ*={ms:.3f})")
+        except ValueError:
+            line.set_label(f"{n} (no interior peak)")
+    ax.set_xlabel("slip λ")
+    ax.set_ylabel("μ(λ)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def plot_slip(results: Mapping[str, Result], ax: Axes | None = None) -> Figure:
+    """Slip of each run with the reference (the paper's Fig. 3)."""
+    fig, ax = _fig_ax(ax)
+    ref = None
+    for label, r in results.items():
+        ax.plot(r.t, r["slip"], label=label, lw=1.2)
+        ref = r
+    if ref is not None:
+        ax.plot(ref.t, ref["slip_ref"], "k--", lw=1, label="reference λd")
+        _mark_changes(ax, ref)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("wheel slip λ")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_control(results: Mapping[str, Result], axes: Sequence[Axes] | None = None) -> Figure:
+    """Brake torque of each run, and τc, τn, τ of each run that has them (the paper's Fig. 4)."""
+    if axes is None:
+        fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+        axes = list(axs)
+    fig = _figure_of(axes[0])
+    a0, a1 = axes[0], axes[1]
+    for label, r in results.items():
+        a0.plot(r.t, r["command_applied"], label=f"{label}: command u", lw=1.1)
+        if "ctrl.tau_n" in r.signals and np.any(r["ctrl.tau_n"] != 0):
+            a1.plot(r.t, r["ctrl.tau_c"], label=f"{label}: τc (PD)", lw=1.1)
+            a1.plot(r.t, r["ctrl.tau_n"], label=f"{label}: τn (network)", lw=1.1)
+            a1.plot(r.t, r["ctrl.tau"], label=f"{label}: τ = τc − τn", lw=1.1, ls="--")
+        elif "ctrl.tau_c" in r.signals:
+            a1.plot(r.t, r["ctrl.tau_c"], label=f"{label}: τc (PD)", lw=1.1)
+        _mark_changes(a0, r)
+        _mark_changes(a1, r)
+    a0.set_ylabel("brake command")
+    a0.set_yscale("symlog", linthresh=1.0)
+    a1.set_ylabel("controller signals")
+    a1.set_xlabel("time [s]")
+    for a in (a0, a1):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    return fig
+
+
+def plot_phase(results: Mapping[str, Result], chi: float, *, t_until: float = 0.22,
+               ax: Axes | None = None) -> Figure:
+    """Phase plane (e, ė) up to ``t_until`` with the sliding line S_p = ė + χe = 0 (Fig. 5)."""
+    fig, ax = _fig_ax(ax, (6, 5))
+    emax = 0.0
+    for label, r in results.items():
+        m = r.t <= t_until
+        e, de = r["ctrl.e"][m], r["ctrl.de"][m]
+        ax.plot(e, de, label=label, lw=1.1)
+        ax.plot(e[:1], de[:1], "o", color=ax.lines[-1].get_color())
+        emax = max(emax, float(np.abs(e).max()))
+    ee = np.linspace(-1.1 * emax, 1.1 * emax, 3)
+    ax.plot(ee, -chi * ee, "k--", lw=1, label=f"S_p = 0 (ė = −{chi:g} e)")
+    ax.set_xlabel("e = λd − λ")
+    ax.set_ylabel("ė [1/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"first {t_until} s")
+    return fig
+
+
+def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
+    """Overview of one run: speeds, slip with reference, brake torque."""
+    if axes is None:
+        fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True, layout="constrained")
+        axes = list(axs)
+    fig = _figure_of(axes[0])
+    axes[0].plot(res.t, res["v_car"], label="car (road wheel) r2ω2")
+    axes[0].plot(res.t, res["v_wheel"], label="wheel r1ω1")
+    axes[0].set_ylabel("rim speed [m/s]")
+    axes[1].plot(res.t, res["slip"], label="slip λ")
+    axes[1].plot(res.t, res["slip_ref"], "k--", label="reference")
+    axes[1].set_ylabel("slip")
+    axes[2].plot(res.t, res["torque"], label="brake torque")
+    axes[2].set_ylabel("torque [N m]")
+    axes[2].set_xlabel("time [s]")
+    for a in axes:
+        _mark_changes(a, res)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    return fig
+
+
+def network_parameters(res: Result) -> tuple[int, int, NDArray[np.float64]]:
+    """(I, J, theta over time) of a neuro-fuzzy run: its ``ctrl.theta`` vector and layout.
+
+    ``theta[k]`` is the flat parameter vector of :mod:`abslab.core.fuzzy` after sample ``k``.  A
+    result made without them (by hand) is read from its ``ctrl.`` column names.
+    """
+    from abslab.core.fuzzy import Layout
+
+    meta = res.vector_layouts.get("ctrl.theta")
+    if meta is not None and meta.get("layout") == "ts_network":
+        return int(meta["I"]), int(meta["J"]), res.vectors["ctrl.theta"]
+    try:
+        lay = Layout.from_names(res.signals, prefix="ctrl.")
+    except ValueError as exc:
+        raise ValueError(f"the run has {exc}") from None
+    return lay.I, lay.J, np.column_stack([res[f"ctrl.{c}"] for c in lay.names()])
+
+
+def plot_network(res: Result) -> Figure:
+    """What the network learned, from a neuro-fuzzy run's recorded signals.
+
+    Membership functions and the rule surface τn(x1, x2) before (dashed, first sample) and
+    after (solid, last sample) the run, with the run's (x1, x2) trajectory, and the
+    parameters' trajectories.  x1, x2 are the network's scaled inputs (e and ė).
+    """
+    from abslab.core.fuzzy import Layout, output_grid
+
+    i_n, j_n, theta = network_parameters(res)
+    lay = Layout(i_n, j_n)
+    first, last = theta[0], theta[-1]
+    x1, x2 = res["ctrl.x1"], res["ctrl.x2"]
+    fig = plt.figure(figsize=(13, 8), layout="constrained")
+    grid = fig.add_gridspec(2, 4)
+    for col, (name, xs, group) in enumerate((("x1 (e)", x1, 0), ("x2 (ė)", x2, 2))):
+        ax = fig.add_subplot(grid[0, col])
+        lo, hi = float(np.percentile(xs, 1)), float(np.percentile(xs, 99))
+        span = max(hi - lo, 1e-6)
+        xx = np.linspace(lo - 0.5 * span, hi + 0.5 * span, 400)
+        for th, ls in ((first, "--"), (last, "-")):
+            c, s = lay.split(th)[group], lay.split(th)[group + 1]
+            for k in range(c.size):
+                ax.plot(xx, np.exp(-(((xx - c[k]) / s[k]) ** 2)), ls, color=f"C{k}", lw=1.2)
+        ax.set_title(f"memberships of {name}: before - -, after —", fontsize=9)
+        ax.set_xlabel(name)
+        ax.grid(alpha=0.3)
+    lo1, hi1 = float(x1.min()), float(x1.max())
+    lo2, hi2 = float(x2.min()), float(x2.max())
+    g1 = np.linspace(lo1 - 0.2 * abs(hi1 - lo1), hi1 + 0.2 * abs(hi1 - lo1), 60)
+    g2 = np.linspace(lo2 - 0.2 * abs(hi2 - lo2), hi2 + 0.2 * abs(hi2 - lo2), 60)
+    gx, gy = np.meshgrid(g1, g2)
+    for col, (th, label) in enumerate(((first, "before"), (last, "after")), start=2):
+        ax = fig.add_subplot(grid[0, col])
+        z = output_grid(lay, th, gx, gy)
+        pc = ax.pcolormesh(gx, gy, z, shading="auto", cmap="coolwarm")
+        fig.colorbar(pc, ax=ax, shrink=0.8, label="τn")
+        ax.plot(x1, x2, color="k", lw=0.4, alpha=0.5)
+        ax.set_title(f"rule surface τn(x1, x2), {label}", fontsize=9)
+        ax.set_xlabel("x1 (e)")
+        ax.set_ylabel("x2 (ė)")
+    t = res.t
+    ax = fig.add_subplot(grid[1, :2])
+    every = max(1, len(t) // 2000)
+    ca, sa, cb, sb, f = lay.split(theta[::every])
+    tt = t[::every]
+    for k in range(i_n):
+        ax.plot(tt, ca[:, k], color=f"C{k}", label=f"c_A{k}")
+        ax.plot(tt, sa[:, k], color=f"C{k}", ls="--", label=f"σ_A{k}")
+    for k in range(j_n):
+        ax.plot(tt, cb[:, k], color=f"C{k + i_n}", label=f"c_B{k}")
+        ax.plot(tt, sb[:, k], color=f"C{k + i_n}", ls="--", label=f"σ_B{k}")
+    ax.set_title("centres (—) and widths (- -)", fontsize=9)
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=7, ncol=4)
+    _mark_changes(ax, res)
+    ax.grid(alpha=0.3)
+    ax = fig.add_subplot(grid[1, 2:])
+    f = lay.split(theta)[4]
+    for i in range(i_n):
+        for j in range(j_n):
+            ax.plot(t, f[:, i, j], lw=0.9, label=f"f{i}_{j}")
+    ax.set_title("consequents f_ij", fontsize=9)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("τ units")
+    ax.legend(fontsize=7, ncol=3)
+    _mark_changes(ax, res)
+    ax.grid(alpha=0.3)
+    return fig

@@ -1,0 +1,146 @@
+"""``abslab compare``: a controllers × standard-tests matrix on either plant.
+
+Each cell is one closed-loop run through :func:`abslab.workflows.batch.simulate_batch` (all cores, a
+progress bar).  Every finished cell is appended at once to ``cells.jsonl`` in the output
+folder; a run that is interrupted, or fails, keeps them, and running the same command again
+only runs the cells still missing.  Writes ``table.csv`` (every metric of every cell),
+``table.md`` (the headline matrices) and plots.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from abslab.core.metrics import standard_test_metrics
+from abslab.core.plants.registry import plant_kinds
+from abslab.core.result import Result, atomic_write, prepare_output_dir
+from abslab.core.roads import get_surface
+from abslab.workflows.batch import simulate_batch
+from abslab.workflows.config import Scenario
+from abslab.workflows.standard import standard_tests, with_controller
+
+DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
+                       "nf_gradient")
+
+
+def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
+    """The standard-test metrics of one cell, with each road segment's peak μ*."""
+    try:
+        mu_peaks: list[float] | None = [get_surface(s.surface).curve.peak[1]
+                                        for s in sc.road.segments]
+    except ValueError:
+        mu_peaks = None
+    test, _, ctrl = sc.name.partition("/")
+    return {"test": test, "controller": ctrl, "plant": sc.plant.kind,
+            **standard_test_metrics(res, mu_peaks)}
+
+
+def _fmt(v: Any, nd: int = 2) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "pass" if v else "FAIL"
+    if isinstance(v, float):
+        return "–" if math.isnan(v) else f"{v:.{nd}f}"
+    return str(v)
+
+
+def matrix_markdown(df: pd.DataFrame, value: str, title: str, nd: int = 2) -> str:
+    """A tests × controllers markdown table of one metric."""
+    piv = df.pivot_table(index="test", columns="controller", values=value, aggfunc="first",
+                         dropna=False)
+    cols = [c for c in DEFAULT_CONTROLLERS if c in piv.columns] + [
+        c for c in piv.columns if c not in DEFAULT_CONTROLLERS]
+    lines = [f"### {title}", "", "| test | " + " | ".join(cols) + " |",
+             "|---" * (len(cols) + 1) + "|"]
+    for test in piv.index:
+        lines.append(f"| {test} | " + " | ".join(_fmt(piv.loc[test, c], nd) for c in cols)
+                     + " |")
+    return "\n".join(lines)
+
+
+def _plot(df: pd.DataFrame, out: Path) -> list[Path]:
+    paths = []
+    for value, label, fname in (("stop_distance", "stopping distance [m]", "stop_distance.png"),
+                                ("rmse", "slip RMSE", "slip_rmse.png")):
+        piv = df.pivot_table(index="test", columns="controller", values=value, aggfunc="first")
+        if piv.empty:
+            continue
+        cols = [c for c in DEFAULT_CONTROLLERS if c in piv.columns]
+        piv = piv[cols]
+        fig, ax = plt.subplots(figsize=(11, 0.45 * len(piv) + 2), layout="constrained")
+        y = np.arange(len(piv))
+        h = 0.8 / max(len(cols), 1)
+        for k, c in enumerate(cols):
+            ax.barh(y + k * h, piv[c].to_numpy(dtype=float), height=h, label=c)
+        ax.set_yticks(y + 0.4 - h / 2, piv.index)
+        ax.set_xlabel(label)
+        ax.invert_yaxis()
+        ax.grid(axis="x", alpha=0.3)
+        ax.legend(fontsize=8, ncol=min(len(cols), 4))
+        p = out / fname
+        atomic_write(p, functools.partial(fig.savefig, dpi=110, format="png"))
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def compare(
+    out: str | Path = "abslab-compare",
+    *,
+    plant: str = "quarter_car",
+    tests: Sequence[str] | None = None,
+    controllers: Sequence[str] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run the matrix, resuming from ``out/cells.jsonl``, and write the tables and plots."""
+    if plant not in plant_kinds():
+        raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
+    all_tests = standard_tests()
+    tests = list(tests or all_tests)
+    for t in tests:
+        if t not in all_tests:
+            raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
+    controllers = list(controllers or DEFAULT_CONTROLLERS)
+    d = prepare_output_dir(out)
+    cells_file = d / "cells.jsonl"
+    cells = [with_controller(all_tests[t], c, plant) for t in tests for c in controllers]
+    # finished cells are in cells.jsonl, keyed by their scenario's content hash: the batch
+    # runs only the missing ones, and appends each new one at once (a killed run keeps it)
+    br = simulate_batch(cells, workers=workers, progress=progress, metrics_fn=cell_metrics,
+                        jsonl=cells_file)
+    if br.interrupted:
+        raise KeyboardInterrupt(f"interrupted; {len(br.rows) - br.resumed} new cells kept in "
+                                f"{cells_file}")
+    done = {row["name"]: row | {"plant": row.get("plant", plant)} for row in br.rows}
+    wanted = {f"{t}/{c}" for t in tests for c in controllers}
+    df = pd.DataFrame([r for n, r in done.items() if n in wanted])
+    atomic_write(d / "table.csv", lambda tmp: df.to_csv(tmp, index=False))
+    md = [f"# abslab compare: {plant}", "",
+          f"{len(tests)} tests × {len(controllers)} controllers; every metric in table.csv.", "",
+          matrix_markdown(df, "stop_distance", "Stopping distance [m]", 1), "",
+          matrix_markdown(df, "rmse", "Slip RMSE", 3), "",
+          matrix_markdown(df, "lockup_time", "Wheel lock-up time (slip > 0.9) [s]", 2), "",
+          matrix_markdown(df, "epsilon", "Adhesion utilisation ε (UN R13-H, one corner)", 2), "",
+          matrix_markdown(df, "mfdd", "Mean fully developed deceleration [m/s²]", 2), "",
+          matrix_markdown(df, "cycles_per_s", "Brake-command cycles per second", 0), ""]
+    if "fmvss135_pass" in df and df["fmvss135_pass"].notna().any():
+        md += [matrix_markdown(df, "fmvss135_pass", "FMVSS 135: ≤ 70 m from 100 km/h "
+                               "(dry, μ* ≥ 0.9)"), ""]
+    failed = df[df["status"].isin(["failed", "error"])] if "status" in df else df.iloc[:0]
+    if len(failed):
+        md += ["### Cells that did not complete", "",
+               *[f"- {r['name']}: {r['status']}: {r.get('reason', '')}"
+                 for _, r in failed.iterrows()], ""]
+    atomic_write(d / "table.md", lambda tmp: tmp.write_text("\n".join(md)))
+    _plot(df, d)
+    return df

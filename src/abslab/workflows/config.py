@@ -1,0 +1,313 @@
+"""Scenario configuration: a validated, plain-data description of one closed-loop run.
+
+A scenario is plant + road + initial condition + timing + controller.  It loads from TOML (or
+a dict) and is validated on load: an unknown key, a wrong type or an out-of-range value raises
+:class:`~abslab.errors.ConfigError` naming the field, its value and the allowed range.
+
+The schema composes the components' own parameter models (:class:`~abslab.core.plants.Hydraulic`,
+:class:`~abslab.core.sensors.SensorModel`, each registered controller's config model, and through
+them :class:`~abslab.core.learning.LearningLaw`), so every range and default is defined once, next
+to the code that uses it.  This module imports the components; none of them imports it.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic.fields import FieldInfo
+
+from abslab.core.controllers import CONTROLLERS
+from abslab.core.controllers.registry import on_change
+from abslab.core.loop import InitialConfig, SimConfig
+from abslab.core.params import ParamModel, format_validation_error
+from abslab.core.plants import PLANTS, PlantEntry, plant_entry
+from abslab.core.plants.actuators import (
+    ACTUATORS,
+    BUILTIN_ACTUATORS,
+    Actuator,
+    Hydraulic,
+    accepted_actuators,
+)
+from abslab.core.roads import RoadProfile
+from abslab.core.sensors import SENSOR_MODELS, SensorModel
+from abslab.core.sensors import on_change as on_sensor_change
+from abslab.errors import ConfigError
+
+#: The built-in controller kinds (the registry's at import; :func:`controller_kinds` is live).
+CONTROLLER_KINDS = tuple(CONTROLLERS)
+
+
+def controller_kinds() -> tuple[str, ...]:
+    """The controller kinds a scenario may name now (the registry's, in registration order)."""
+    return tuple(CONTROLLERS)
+
+
+def _controller_union() -> Any:
+    return Annotated[Union[tuple(e.config for e in CONTROLLERS.values())],  # noqa: UP007
+                     Field(discriminator="kind")]
+
+
+if TYPE_CHECKING:
+    ControllerConfig = BaseModel
+else:
+    ControllerConfig = _controller_union()
+
+
+class PlantConfig(ParamModel):
+    """Which plant, which parameter set, which actuator.
+
+    ``params`` defaults to ``"manual"`` for the rig and ``"passenger-car"`` for the quarter
+    car; ``actuator`` to ``"torque"`` for the rig and ``"hydraulic"`` for the quarter car.
+    """
+
+    kind: str = Field("inteco", description="a registered plant kind (abslab.core.plants.PLANTS)")
+    params: str | None = None
+    overrides: dict[str, float] = Field(default_factory=dict)
+    actuator: str | None = Field(
+        None, description="a registered actuator (abslab.core.plants.actuators.ACTUATORS)")
+    torque_limit: float | None = Field(None, gt=0)
+    hydraulic: Hydraulic | None = None
+    actuator_params: dict[str, Any] = Field(
+        default_factory=dict, description="fields of the actuator's model (a registered one's)")
+
+    @field_validator("kind")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        if v not in PLANTS:  # the registry as it is now: a plant registered late counts
+            raise ValueError(f"kind = {v!r}: unknown; one of "
+                             f"{', '.join(repr(k) for k in PLANTS)}")
+        return v
+
+    @model_validator(mode="after")
+    def _kind_checks(self) -> PlantConfig:
+        entry = PLANTS[self.kind]
+        accepted = accepted_actuators(self.kind, entry.actuators)
+        if self.actuator is not None and self.actuator not in accepted:
+            only = " (the PWM DC-motor brake is the rig's only)" if self.actuator == "pwm" else ""
+            raise ValueError(f"actuator = {self.actuator!r}: not an actuator of the "
+                             f"{self.kind}; one of {', '.join(accepted)}{only}")
+        if self.actuator_params:
+            if self.actuator_name in BUILTIN_ACTUATORS:
+                raise ValueError(f"actuator_params = {self.actuator_params!r}: for a "
+                                 f"registered actuator; the "
+                                 f"{self.actuator_name!r} actuator takes plant.torque_limit"
+                                 " (and plant.hydraulic)")
+        if self.actuator_name not in BUILTIN_ACTUATORS:
+            if self.torque_limit is not None or self.hydraulic is not None:
+                raise ValueError(f"actuator = {self.actuator!r}: a registered actuator takes "
+                                 "its limits from plant.actuator_params, not torque_limit "
+                                 "or hydraulic")
+            self.actuator_model()  # its fields, validated now
+        if self.hydraulic is not None and self.actuator not in (None, "hydraulic"):
+            raise ValueError(f"actuator = {self.actuator!r}: plant.hydraulic is given, which "
+                             "needs actuator = 'hydraulic'")
+        return self
+
+    @property
+    def entry(self) -> PlantEntry:
+        """The plant's registry entry."""
+        return plant_entry(self.kind)
+
+    @property
+    def params_name(self) -> str:
+        """The parameter set's name, with the per-kind default."""
+        return self.params if self.params is not None else self.entry.default_params
+
+    @property
+    def actuator_name(self) -> str:
+        """The actuator, with the per-kind default."""
+        if self.actuator is not None:
+            return self.actuator
+        if self.hydraulic is not None:
+            return "hydraulic"
+        return self.entry.default_actuator
+
+    def actuator_model(self) -> Actuator | None:
+        """A registered (not built-in) actuator's model from ``actuator_params``, else None."""
+        name = self.actuator_name
+        if name in BUILTIN_ACTUATORS:
+            return None
+        model = ACTUATORS[name].model
+        try:
+            return model.model_validate(self.actuator_params)
+        except ValidationError as exc:
+            raise ValueError(format_validation_error(exc, prefix="plant.actuator_params",
+                                                     model=model)) from None
+
+    def parameter_set(self) -> ParamModel:
+        """The named parameter set with the overrides (validated)."""
+        return self.entry.parameter_set(self.params_name, self.overrides)
+
+
+class SegmentConfig(ParamModel):
+    """One road segment: ``surface`` applies from ``start`` (s or m) on."""
+
+    surface: str
+    start: float = Field(0.0, ge=0)
+
+
+class RoadConfig(ParamModel):
+    """The road profile; ``slip_ref`` fixes the reference, else it follows each peak."""
+
+    by: Literal["time", "distance"] = "time"
+    segments: list[SegmentConfig] = Field(min_length=1)
+    slip_ref: float | None = Field(None, gt=0, lt=1)
+    mu_scale: float = Field(1.0, gt=0, le=3, description="every surface's μ times this")
+
+    def profile(self) -> RoadProfile:
+        """The road profile (validates surfaces, starts and that each has a peak to track)."""
+        return RoadProfile(tuple(s.surface for s in self.segments),
+                           tuple(s.start for s in self.segments), self.by, self.slip_ref,
+                           self.mu_scale)
+
+
+class Scenario(ParamModel):
+    """A complete closed-loop run.
+
+    Build the objects with :mod:`abslab.workflows.scenarios` or run it with
+    :func:`abslab.run_scenario`.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    seed: int = Field(0, ge=0)
+    plant: PlantConfig = Field(default_factory=PlantConfig)
+    sensors: SensorModel = Field(default_factory=SensorModel)  # a union of SENSOR_MODELS
+    road: RoadConfig
+    initial: InitialConfig
+    sim: SimConfig = Field(default_factory=SimConfig)
+    controller: ControllerConfig
+
+    @field_validator("sensors", mode="before")
+    @classmethod
+    def _sensor_kind(cls, v: Any) -> Any:
+        kind = v.get("kind", "standard") if isinstance(v, dict) else None
+        if kind is not None and kind not in SENSOR_MODELS:
+            raise ValueError(f"sensors.kind = {kind!r}: unknown; one of "
+                             f"{', '.join(repr(k) for k in SENSOR_MODELS)}")
+        return v
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        if self.sim.v_stop >= self.initial.speed:
+            raise ValueError(
+                f"sim.v_stop = {self.sim.v_stop}: must be below initial.speed = "
+                f"{self.initial.speed}"
+            )
+        if self.sim.t_max < self.sim.Ts:
+            raise ValueError(f"sim.t_max = {self.sim.t_max}: must be at least sim.Ts")
+        return self
+
+
+def _sensor_union() -> Any:
+    """``[sensors]``: the sensor models registered now, told apart by ``kind``."""
+    models = list(SENSOR_MODELS.items())
+    if len(models) == 1:
+        return models[0][1]
+
+    def kind_of(v: Any) -> str:
+        return str(v.get("kind", "standard") if isinstance(v, dict) else v.kind)
+    return Annotated[Union[tuple(Annotated[m, Tag(k)] for k, m in models)],  # noqa: UP007
+                     Discriminator(kind_of)]
+
+
+def _refresh_schema() -> None:
+    """Make ``[controller]`` and ``[sensors]`` the unions of the kinds registered now.
+
+    Called on each change of either registry.
+    """
+    Scenario.model_fields["controller"] = FieldInfo.from_annotation(_controller_union())
+    Scenario.model_fields["sensors"] = FieldInfo.from_annotated_attribute(
+        _sensor_union(), Field(default_factory=SensorModel))
+    Scenario.model_rebuild(force=True)
+
+
+on_change(_refresh_schema)
+on_sensor_change(_refresh_schema)
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Validate a plain dict (e.g. parsed TOML) into a :class:`Scenario`.
+
+    Besides the schema this checks what needs the components: the parameter set and its
+    overrides, the road's surfaces and their peaks.
+    """
+    try:
+        sc = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, model=Scenario)) from None
+    sc.plant.parameter_set()
+    sc.road.profile()
+    return sc
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The plain data of a TOML file; a :class:`ConfigError` naming the file if unreadable."""
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"scenario file {p}: is a directory, not a TOML file")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"scenario file {p}: does not exist") from None
+    except OSError as exc:
+        raise ConfigError(f"scenario file {p}: cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"scenario file {p}: not a text (UTF-8) file: byte "
+                          f"{exc.object[exc.start]:#04x} at offset {exc.start}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario file {p}: not valid TOML: {exc}") from None
+
+
+def load_toml(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file."""
+    return scenario_from_dict(read_toml(path))
+
+
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating tables as needed.
+
+    List items are addressed by index: ``road.segments[1].start`` (the item must exist).
+    Errors name ``key``: a :class:`ConfigError`.
+    """
+    parts = _INDEX.sub(r".\1", key).split(".")
+    if not all(p.strip() for p in parts):
+        raise ConfigError(f"{key!r}: the key must be a dotted field name, e.g. sim.t_max")
+    cur: Any = data
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(cur, list):
+            if not p.isdigit():
+                raise ConfigError(f"{key}: '{parts[i - 1]}' is a list; give an index, e.g. "
+                                  f"{'.'.join(parts[:i])}[0]")
+            idx = int(p)
+            if idx >= len(cur):
+                raise ConfigError(f"{key}: index {idx} is beyond the {len(cur)} items")
+            if last:
+                cur[idx] = value
+            else:
+                cur = cur[idx]
+        elif isinstance(cur, dict) and not p.isdigit():
+            if last:
+                cur[p] = value
+            else:
+                cur = cur.setdefault(p, [] if parts[i + 1].isdigit() else {})
+        else:
+            raise ConfigError(f"{key}: '{parts[i - 1] if i else p}' is not a table")

@@ -1,0 +1,119 @@
+"""Named built-in scenarios, and the builders that turn a scenario into a run.
+
+A :class:`~abslab.workflows.config.Scenario` becomes plant, road, sensors and controller objects,
+then one :func:`~abslab.core.loop.simulate` call.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from abslab.core.controllers import Controller
+from abslab.core.controllers.registry import build_controller as _build_from_config
+from abslab.core.loop import simulate
+from abslab.core.plants import Plant
+from abslab.core.result import Result
+from abslab.core.roads import RoadProfile
+from abslab.core.sensors import SensorModel
+from abslab.core.stepping import Stepper
+from abslab.errors import ConfigError
+from abslab.workflows.config import Scenario, load_toml, scenario_from_dict
+
+
+def _files() -> dict[str, Any]:
+    d = resources.files("abslab") / "data" / "scenarios"
+    return {p.name.removesuffix(".toml"): p for p in d.iterdir() if p.name.endswith(".toml")}
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(_files())
+
+
+def builtin_toml(name: str) -> str:
+    """The TOML text of a built-in scenario."""
+    files = _files()
+    if name not in files:
+        raise ConfigError(
+            f"scenario = {name!r}: not a built-in scenario nor a file; built-ins: "
+            f"{', '.join(sorted(files))}; standard tests: see 'abslab scenarios'"
+        )
+    return str(files[name].read_text())
+
+
+def builtin_dict(name: str) -> dict[str, Any]:
+    """A built-in scenario (or standard test, with its PID preset) as a plain dict."""
+    from abslab.workflows.standard import standard_tests
+
+    tests = standard_tests()
+    if name in tests and name not in _files():
+        return tests[name]
+    return tomllib.loads(builtin_toml(name))
+
+
+def get_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a scenario TOML file by path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.exists():
+            raise ConfigError(f"scenario file {p} does not exist")
+        return load_toml(p)
+    return scenario_from_dict(builtin_dict(str(name_or_path)))
+
+
+def build_plant(sc: Scenario) -> Plant:
+    """The plant object of a scenario."""
+    pc = sc.plant
+    prm = pc.parameter_set()
+    act: Any = pc.actuator_model() or pc.actuator_name
+    if act == "hydraulic" and pc.hydraulic is not None:
+        act = (pc.hydraulic if pc.torque_limit is None
+               else pc.hydraulic.model_copy(update={"limit": pc.torque_limit}))
+    plant: Plant = pc.entry.build(prm, act, pc.torque_limit)
+    return plant
+
+
+def build_sensors(sc: Scenario) -> SensorModel:
+    """The sensor model of a scenario."""
+    return sc.sensors
+
+
+def build_road(sc: Scenario) -> RoadProfile:
+    """The road profile of a scenario."""
+    return sc.road.profile()
+
+
+def build_controller(sc: Scenario, plant: Plant | None = None) -> Controller:
+    """The controller object of a scenario (``plant`` for model-based controllers)."""
+    return _build_from_config(sc.controller, plant if plant is not None else build_plant(sc))
+
+
+def build_stepper(sc: Scenario) -> Stepper:
+    """The scenario's plant, road and sensors, stepped from outside (its controller unused)."""
+    s, init = sc.sim, sc.initial
+    return Stepper(build_plant(sc), build_road(sc), sensors=build_sensors(sc), speed=init.speed,
+                   slip0=init.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max,
+                   v_stop=s.v_stop, seed=sc.seed)
+
+
+def run_scenario(sc: Scenario, *, seed: int | None = None, trace: bool = True) -> Result:
+    """Simulate a scenario; ``seed`` overrides the scenario's own.
+
+    ``trace=False`` keeps only the metrics accumulated during the run (no per-sample memory).
+    """
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ConfigError(f"seed = {seed!r}: must be an integer >= 0")
+    s = sc.sim
+    plant = build_plant(sc)
+    run_seed = sc.seed if seed is None else seed
+    config = sc.model_dump(mode="json") | {"seed": run_seed}  # the manifest: the seed used
+    return simulate(
+        plant, build_road(sc), build_controller(sc, plant), sensors=build_sensors(sc),
+        speed=sc.initial.speed,
+        slip0=sc.initial.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max, v_stop=s.v_stop,
+        seed=run_seed, config=config,
+        trace=trace,
+    )

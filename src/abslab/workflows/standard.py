@@ -1,0 +1,110 @@
+"""The standard braking tests as named scenarios, and controller presets for each plant.
+
+Tests (on the quarter car, hydraulic brake, ideal sensors), each with the "no ABS" reference
+in the controller matrix (``none``: full brake torque, the wheel locks):
+
+- ``stop-20-<surface>`` and ``stop-100-<surface>``: straight-line stops from 20 m/s and from
+  100 km/h on each of :data:`SURFACES`;
+- ``mujump-high-low``: dry asphalt for the first 20 m, then rough ice; ``mujump-low-high``:
+  rough ice for the first 20 m, then dry asphalt; both from 100 km/h, switching by travelled
+  distance as a test track does.
+
+Controller presets: the gains of each controller for each plant, defined in each controller's
+module.  The rig's are the paper scenario's; the quarter car's were chosen by a small grid on
+the dry-asphalt 100 km/h and compact-snow 20 m/s stops (docs/standard-tests.md).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from abslab.core.controllers.registry import presets
+from abslab.core.plants.registry import plant_entry
+from abslab.workflows.config import Scenario, scenario_from_dict
+
+SURFACES = ("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice")
+V100 = 100 / 3.6
+
+#: Controller presets of the built-in plant kinds: name -> controller table, from each
+#: registered controller's entry (:mod:`abslab.core.controllers.registry`), as at import;
+#: :func:`plant_presets` is live and covers every registered plant.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    kind: presets(kind) for kind in ("quarter_car", "inteco")
+}
+
+
+def plant_presets(plant_kind: str) -> dict[str, dict[str, Any]]:
+    """Every controller preset for a plant kind, from the registries as they are now.
+
+    A plant may borrow another kind's presets
+    (:attr:`~abslab.core.plants.registry.PlantEntry.presets_from`).
+    """
+    return presets(plant_entry(plant_kind).preset_kind)
+
+
+def _base(name: str, description: str, speed: float, segments: list[dict[str, Any]],
+          by: str) -> dict[str, Any]:
+    return {
+        "name": name, "description": description, "seed": 0,
+        "plant": {"kind": "quarter_car", "actuator": "hydraulic"},
+        "road": {"by": by, "segments": segments},
+        "initial": {"speed": speed, "slip": 0.0},
+        "sim": {"Ts": 5e-4, "substeps": 4, "t_max": 60.0, "v_stop": 0.5},
+        "controller": copy.deepcopy(PRESETS["quarter_car"]["pid"]),
+    }
+
+
+def standard_tests() -> dict[str, dict[str, Any]]:
+    """The standard tests as scenario dicts (controller: the PID preset; compare swaps it)."""
+    tests: dict[str, dict[str, Any]] = {}
+    for surf in SURFACES:
+        for label, v in (("20", 20.0), ("100", V100)):
+            unit = "m/s" if label == "20" else "km/h"
+            name = f"stop-{label}-{surf}"
+            tests[name] = _base(name, f"straight-line stop from {label} {unit} on {surf}", v,
+                                [{"surface": surf, "start": 0.0}], "time")
+    tests["mujump-high-low"] = _base(
+        "mujump-high-low", "μ-jump high -> low: dry asphalt for 20 m, then rough ice, "
+        "from 100 km/h", V100, [{"surface": "dry-asphalt", "start": 0.0},
+                                {"surface": "rough-ice", "start": 20.0}], "distance")
+    tests["mujump-low-high"] = _base(
+        "mujump-low-high", "μ-jump low -> high: rough ice for 20 m, then dry asphalt, "
+        "from 100 km/h", V100, [{"surface": "rough-ice", "start": 0.0},
+                                {"surface": "dry-asphalt", "start": 20.0}], "distance")
+    return tests
+
+
+def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
+    """A copy of a scenario dict, on ``plant_kind`` if given and different.
+
+    Each plant kind takes the road with its entry's ``standard_plant`` table: the rig with
+    torque input (limit 300 N m) on the Simulink parameter set, the quarter car with its
+    hydraulic brake.
+    """
+    d = copy.deepcopy(test)
+    d.setdefault("plant", {})
+    current = d["plant"].get("kind", "inteco")
+    d["plant"].setdefault("kind", current)
+    if plant_kind is not None and plant_kind != current:
+        d["plant"] = copy.deepcopy(plant_entry(plant_kind).standard_plant) or {
+            "kind": plant_kind}
+    return d
+
+
+def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None
+                    ) -> Scenario:
+    """A test (scenario dict) with a preset controller, as a validated scenario.
+
+    ``plant_kind`` replaces the plant (``"inteco"`` runs the same road on the rig with torque
+    input and the rig's own presets).
+    """
+    d = on_plant(test, plant_kind)
+    tables = plant_presets(d["plant"]["kind"])
+    if controller not in tables:
+        raise ValueError(
+            f"controller = {controller!r}: no preset; known: {', '.join(tables)}"
+        )
+    d["controller"] = copy.deepcopy(tables[controller])
+    d["name"] = f"{d['name']}/{controller}"
+    return scenario_from_dict(d)

@@ -1,0 +1,392 @@
+"""Equal-budget tuning, then a comparison on held-out tests.
+
+Every controller's gains are tuned by Optuna with the same number of evaluations.
+
+``abslab tune`` (or :func:`tune`):
+
+1. For each controller, an Optuna study (seeded TPE, or CMA-ES) over the gains of
+   :data:`SPACES`, starting from the controller's preset (its first trial), with exactly
+   ``trials`` evaluations.  An evaluation runs the controller on every training test, on the
+   quarter car with its hydraulic brake and :data:`REALISTIC_SENSORS`, through the
+   distributed engine (:mod:`abslab.workflows.engine`), ``batch`` trials at a time.
+2. The objective (lower is better), averaged over the training tests:
+
+   J = w_distance · d / d_ideal + w_iae · IAE + w_lockup · t_lock + w_chatter · chatter
+
+   with d_ideal = the stopping distance at the road's peak friction throughout
+   (:func:`ideal_stop_distance`), t_lock the time with slip above 0.9 [s], and chatter the
+   command's full-scale swings per second.  A run that does not stop scores
+   :data:`FAILED_SCORE`.  Defaults: w_distance 1, w_iae 0, w_lockup 1, w_chatter 0.01.
+3. The tuned gains are written as presets (``tuned.toml``, one table per controller, named
+   ``<controller>_tuned``), and every tuned controller, beside its untuned preset, is run on
+   the held-out tests (other surfaces and speeds, a μ-jump the training did not see) on
+   perturbed cars (mass and road grip drawn per run), as a study; the table says which wins.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import pandas as pd
+from pydantic import Field
+
+from abslab.core.controllers.registry import tuning_spaces
+from abslab.core.params import ParamModel
+from abslab.core.result import atomic_write, prepare_output_dir, strict_json
+from abslab.core.sensors import SensorModel
+from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
+from abslab.workflows.engine import Engine, Run, run_key
+from abslab.workflows.study import (
+    Factor,
+    StudyConfig,
+    add_derived,
+    chatter,
+    expand,
+    summarise,
+    torque_scale,
+)
+
+G = 9.81
+#: The score of a run that did not stop (failed, or truncated at t_max).
+FAILED_SCORE = 10.0
+#: Sensors of the tuning and held-out runs: a 48-tooth tone wheel read by edge timing (as
+#: production ABS, docs/study.md), wheel-speed noise 0.3 rad/s (about 0.09 m/s at the rim),
+#: vehicle-speed noise 0.05 m/s, one sample (0.5 ms) of delay.
+REALISTIC_SENSORS = SensorModel(teeth=48, wheel_noise=0.3, vehicle_noise=0.05, delay=1)
+#: Training tests: a high-μ and a low-μ stop, a wet one, and the high-to-low μ-jump.
+DEFAULT_TRAIN = ("stop-100-dry-asphalt", "stop-20-compact-snow", "stop-100-mf-wet-tarmac",
+                 "mujump-high-low")
+#: Held-out tests: other surfaces and speeds, and the low-to-high μ-jump.
+DEFAULT_HOLDOUT = ("stop-20-dry-asphalt", "stop-100-compact-snow", "stop-20-rough-ice",
+                   "stop-20-mf-wet-tarmac", "mujump-low-high")
+
+#: The gains each built-in kind is tuned over (each registry entry's ``tuning``, as at import;
+#: :func:`~abslab.core.controllers.registry.tuning_spaces` is live).
+SPACES: dict[str, dict[str, tuple[float, float, bool]]] = tuning_spaces()
+
+
+class TuneConfig(ParamModel):
+    """What ``abslab tune`` does (see the module docstring for each choice)."""
+
+    error_prefix: ClassVar[str] = "tune"
+    seed: int = Field(0, ge=0)
+    controllers: list[str] = Field(default_factory=lambda: ["pid", "neurofuzzy", "smc",
+                                                            "bang_bang"], min_length=1)
+    trials: int = Field(40, ge=2, le=100_000, description="evaluations per controller")
+    sampler: Literal["tpe", "cmaes"] = "tpe"
+    batch: int = Field(8, ge=1, le=1000, description="trials evaluated at once")
+    train: list[str] = Field(default_factory=lambda: list(DEFAULT_TRAIN), min_length=1)
+    holdout: list[str] = Field(default_factory=lambda: list(DEFAULT_HOLDOUT), min_length=1)
+    holdout_draws: int = Field(20, ge=1, le=100_000,
+                               description="perturbed cars per held-out test")
+    sensors: SensorModel = REALISTIC_SENSORS
+    w_distance: float = Field(1.0, ge=0)
+    w_iae: float = Field(0.0, ge=0)
+    w_lockup: float = Field(1.0, ge=0)
+    w_chatter: float = Field(0.01, ge=0)
+
+
+def ideal_stop_distance(sc: Scenario) -> float:
+    """Stopping distance [m] at each segment's peak friction μ* throughout, without drag.
+
+    Segments by distance are followed (v² falls by 2 g μ*_i over each); on a road by time the
+    first segment's μ* is used.
+    """
+    prof = sc.road.profile()
+    mus = [s.curve.peak[1] for s in prof.surfaces]
+    v2 = sc.initial.speed ** 2
+    if prof.by == "time" or len(mus) == 1:
+        return v2 / (2 * G * mus[0])
+    dist = 0.0
+    starts = [*prof.starts[1:], math.inf]
+    for mu, (s0, s1) in zip(mus, zip(prof.starts, starts, strict=True), strict=True):
+        need = v2 / (2 * G * mu)
+        if need <= s1 - s0:
+            return dist + need
+        v2 -= 2 * G * mu * (s1 - s0)
+        dist += s1 - s0
+    return dist  # pragma: no cover - the last segment is unbounded
+
+
+def score(row: dict[str, Any], ideal: float, cfg: TuneConfig, scale: float) -> float:
+    """The objective J of one run (see the module docstring).
+
+    ``scale`` is the brake's full scale (:func:`abslab.workflows.study.torque_scale`).
+    """
+    if row.get("status") != "terminated":
+        return FAILED_SCORE
+    iae = float(row["iae"])
+    j = (cfg.w_distance * float(row["stop_distance"]) / ideal + cfg.w_iae * iae
+         + cfg.w_lockup * float(row["lockup_time"])
+         + cfg.w_chatter * chatter(float(row["command_tv_per_s"]), scale))
+    return j if math.isfinite(j) else FAILED_SCORE
+
+
+def _standard_test(name: str, field: str) -> dict[str, Any]:
+    """The standard test ``name`` (a copy); a :class:`ConfigError` naming ``field`` else."""
+    from abslab.workflows.standard import standard_tests
+
+    tests = standard_tests()
+    if name not in tests:
+        from abslab.errors import ConfigError
+
+        raise ConfigError(f"tune.{field}: {name!r} is not a standard test; known: "
+                          f"{', '.join(tests)}")
+    return copy.deepcopy(tests[name])
+
+
+def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
+    d = _standard_test(name, "train")
+    d["sensors"] = cfg.sensors.model_dump()
+    return d
+
+
+def _controller_table(kind_or_preset: str, params: dict[str, float]) -> dict[str, Any]:
+    from abslab.workflows.standard import PRESETS
+
+    table = copy.deepcopy(PRESETS["quarter_car"][kind_or_preset])
+    for f, v in params.items():
+        set_dotted(table, f, v)
+    return table
+
+
+def _preset_params(name: str, space: dict[str, tuple[float, float, bool]]) -> dict[str, float]:
+    """The preset's values of the tuned gains (clipped into the space), Optuna's first trial."""
+    from abslab.core.controllers.registry import CONTROLLERS
+    from abslab.workflows.standard import PRESETS
+
+    table = PRESETS["quarter_car"][name]
+    ctrl = CONTROLLERS[table["kind"]].config.model_validate(table).model_dump()
+    out = {}
+    for f, (lo, hi, _) in space.items():
+        v: Any = ctrl
+        for p in f.split("."):
+            v = v[p]
+        out[f] = min(max(float(v), lo), hi)
+    return out
+
+
+def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
+         scheduler: str | None = None, workers: int | None = None, progress: bool = True,
+         say: Callable[[str], None] | None = print) -> dict[str, Any]:
+    """Tune every controller with the same budget, then compare them on held-out tests.
+
+    Writes ``tuned.toml``, ``trials.csv``, ``tuning.md`` and the held-out study (``holdout/``,
+    with ``summary.md`` and box plots) into ``out``.  Returns the tuned gains, the best
+    training objectives and the held-out table.
+    """
+    import optuna
+
+    cfg = cfg or TuneConfig()
+    say = say or (lambda _s: None)
+    spaces = tuning_spaces()
+    for c in cfg.controllers:
+        if c not in spaces:
+            from abslab.errors import ConfigError
+
+            raise ConfigError(f"tune.controllers: {c!r} has no tuning space; tunable: "
+                              f"{', '.join(spaces)}")
+    d = prepare_output_dir(out)
+    train = [_test_dict(t, cfg) for t in cfg.train]
+    train_sc = [scenario_from_dict(t) for t in train]
+    ideal = [ideal_stop_distance(sc) for sc in train_sc]
+    scale = [torque_scale(sc) for sc in train_sc]
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    trials_log: list[dict[str, Any]] = []
+    tuned: dict[str, dict[str, Any]] = {}
+    best: dict[str, dict[str, float]] = {}
+    t0 = time.perf_counter()
+    with Engine(scheduler, workers) as eng:
+        for ctrl in cfg.controllers:
+            space = spaces[ctrl]
+            sampler: Any = (optuna.samplers.TPESampler(seed=cfg.seed) if cfg.sampler == "tpe"
+                            else optuna.samplers.CmaEsSampler(seed=cfg.seed))
+            study = optuna.create_study(direction="minimize", sampler=sampler)
+            study.enqueue_trial(_preset_params(ctrl, space))
+            done = 0
+            while done < cfg.trials:
+                n = min(cfg.batch, cfg.trials - done)
+                trials = [study.ask() for _ in range(n)]
+                runs: list[Run] = []
+                per_trial: list[list[str]] = []
+                for tr in trials:
+                    params = {f: tr.suggest_float(f, lo, hi, log=log)
+                              for f, (lo, hi, log) in space.items()}
+                    keys = []
+                    for test in train:
+                        sd = copy.deepcopy(test)
+                        sd["controller"] = _controller_table(ctrl, params)
+                        sd["name"] = f"{sd['name']}/{ctrl}/trial{tr.number}"
+                        sc = scenario_from_dict(sd)
+                        runs.append(Run(sc, run_key(sc), {}))
+                        keys.append(runs[-1].key)
+                    per_trial.append(keys)
+                rows, _ = eng.run(runs, None, progress=False)
+                by_key = {r["key"]: r for r in rows}
+                for tr, keys in zip(trials, per_trial, strict=True):
+                    # a repeated key (the same gains twice) ran once: its row serves both
+                    js = [score(by_key[k], ideal[i], cfg, scale[i]) if k in by_key
+                          else FAILED_SCORE for i, k in enumerate(keys)]
+                    value = sum(js) / len(js)
+                    study.tell(tr, value)
+                    trials_log.append({"controller": ctrl, "trial": tr.number,
+                                       "objective": value, **tr.params,
+                                       **{f"J[{t}]": j for t, j in zip(cfg.train, js,
+                                                                      strict=True)}})
+                done += n
+            first = study.trials[0].value
+            best[ctrl] = {"preset": float(first if first is not None else math.nan),
+                          "tuned": float(study.best_value)}
+            tuned[f"{ctrl}_tuned"] = _controller_table(ctrl, dict(study.best_params))
+            say(f"tuned {ctrl:<11} {cfg.trials} trials: objective {best[ctrl]['preset']:.4f} "
+                f"(preset) -> {best[ctrl]['tuned']:.4f} ({time.perf_counter() - t0:.0f} s)")
+        toml = _presets_toml(tuned, cfg)
+        atomic_write(d / "tuned.toml", lambda tmp: tmp.write_text(toml))
+        log = pd.DataFrame(trials_log)
+        atomic_write(d / "trials.csv", lambda tmp: log.to_csv(tmp, index=False))
+        # held out: every tuned controller beside its preset, on perturbed cars
+        holdout = _holdout_study(cfg, d / "tuned.toml")
+        hruns = expand(holdout)
+        hdir = prepare_output_dir(d / "holdout")
+        eng.run(hruns, hdir / "rows", progress=progress)
+    from abslab.workflows.engine import read_dataset
+
+    df = read_dataset(hdir / "rows")
+    df = df.set_index("key").loc[list(dict.fromkeys(r.key for r in hruns))].reset_index()
+    df = add_derived(df, hruns)
+    ideal_h = {r.key: ideal_stop_distance(r.scenario) for r in hruns}
+    df["J"] = [score({str(k): v for k, v in row.items()}, ideal_h[str(row["key"])], cfg,
+                     float(row["torque_scale"])) for row in df.to_dict(orient="records")]
+    df["d_over_ideal"] = df["stop_distance"] / df["key"].map(ideal_h)
+    atomic_write(hdir / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
+    summarise(df, holdout, hdir)
+    table = _holdout_table(df)
+    pairs = [(a, b) for a, b in (("neurofuzzy_tuned", "pid_tuned"), ("neurofuzzy", "pid"))
+             if {a, b} <= set(df["controller"])]
+    paired = pd.DataFrame([paired_difference(df, a, b) for a, b in pairs])
+    md = _report(cfg, best, tuned, table, paired)
+    atomic_write(d / "tuning.md", lambda tmp: tmp.write_text(md))
+    summary = {"best": best, "tuned": tuned, "holdout": table.to_dict(orient="records"),
+               "paired": paired.to_dict(orient="records")}
+    text = strict_json(summary, indent=2)
+    atomic_write(d / "tuning.json", lambda tmp: tmp.write_text(text))
+    say(md)
+    return summary
+
+
+def _presets_toml(tuned: dict[str, dict[str, Any]], cfg: TuneConfig) -> str:
+    lines = [f"# controller presets tuned by abslab tune (seed {cfg.seed}, {cfg.trials} "
+             f"trials each, {cfg.sampler}); use with presets = \"tuned.toml\" in a study", ""]
+    for name, table in tuned.items():
+        lines += _table_lines(name, table)
+    return "\n".join(lines) + "\n"
+
+
+def _table_lines(name: str, table: dict[str, Any]) -> list[str]:
+    flat = {k: v for k, v in table.items() if not isinstance(v, dict)}
+    out = [f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in flat.items()] + [""]
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out += _table_lines(f"{name}.{k}", v)
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
+
+
+def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
+    bases = [t for t in cfg.holdout if _standard_test(t, "holdout")]
+    controllers = [c for ctrl in cfg.controllers for c in (ctrl, f"{ctrl}_tuned")]
+    return StudyConfig(
+        name="holdout", seed=cfg.seed + 1, draws=cfg.holdout_draws, sampling="lhs",
+        description="tuned controllers beside their presets on held-out tests, perturbed cars",
+        bases=bases, controllers=controllers, presets=str(presets),
+        factors=[Factor(field="plant.overrides.m", dist="uniform", low=380.0, high=560.0),
+                 Factor(field="road.mu_scale", dist="truncnormal", mean=1.0, std=0.1,
+                        low=0.8, high=1.2),
+                 ],
+        fixed={"sensors": cfg.sensors.model_dump()},
+    )
+
+
+def paired_difference(df: pd.DataFrame, a: str, b: str) -> dict[str, Any]:
+    """Controller ``a`` against ``b`` on the same held-out cars (the draws are common).
+
+    The relative stopping-distance difference (d_a − d_b)/d_b per test and car: its mean
+    with a 95 % interval (normal approximation), and the share of cars on which ``a`` stops
+    shorter.
+    """
+    key = ["base", "draw"]
+    da = df[df["controller"] == a].set_index(key)["stop_distance"]
+    db = df[df["controller"] == b].set_index(key)["stop_distance"]
+    rel = ((da - db) / db).dropna()
+    n = len(rel)
+    half = 1.96 * float(rel.std(ddof=1)) / math.sqrt(n) if n > 1 else math.nan
+    return {"a": a, "b": b, "cars": n, "mean_rel_diff": float(rel.mean()),
+            "ci95_low": float(rel.mean()) - half, "ci95_high": float(rel.mean()) + half,
+            "a_shorter_share": float((rel < 0).mean()) if n else math.nan}
+
+
+def _holdout_table(df: pd.DataFrame) -> pd.DataFrame:
+    g = df.groupby("controller", sort=False)
+    table = pd.DataFrame({
+        "runs": g.size(),
+        "J_mean": g["J"].mean(),
+        "d_over_ideal_mean": g["d_over_ideal"].mean(),
+        "d_over_ideal_p95": g["d_over_ideal"].quantile(0.95),
+        "lockup_time_mean": g["lockup_time"].mean(),
+        "chatter_mean": g["chatter"].mean(),
+        "not_stopped": g["status"].apply(lambda s: int((s != "terminated").sum())),
+    }).reset_index()
+    return table.sort_values("J_mean").reset_index(drop=True)
+
+
+def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
+            tuned: dict[str, dict[str, Any]], table: pd.DataFrame,
+            paired: pd.DataFrame) -> str:
+    lines = ["# Equal-budget tuning", "",
+             f"{cfg.trials} evaluations per controller ({cfg.sampler}, seed {cfg.seed}), each "
+             f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on the quarter car "
+             "with its hydraulic brake and noisy, delayed sensors.", "",
+             "| controller | objective, preset | objective, tuned |", "|---|---|---|"]
+    lines += [f"| {c} | {b['preset']:.4f} | {b['tuned']:.4f} |" for c, b in best.items()]
+    lines += ["", f"Held out: {', '.join(cfg.holdout)}, {cfg.holdout_draws} perturbed cars "
+              "each (quarter mass 380-560 kg, road grip ×0.8-1.2).", "",
+              "| controller | runs | J mean | d/d_ideal mean | d/d_ideal p95 | lock-up [s] | "
+              "chatter [1/s] | not stopped |", "|---|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(f"| {r['controller']} | {r['runs']} | {r['J_mean']:.4f} | "
+                     f"{r['d_over_ideal_mean']:.4f} | {r['d_over_ideal_p95']:.4f} | "
+                     f"{r['lockup_time_mean']:.4f} | {r['chatter_mean']:.2f} | "
+                     f"{r['not_stopped']} |")
+    if len(paired):
+        lines += ["", "Paired on the same held-out cars, stopping distance of a relative to b:",
+                  "", "| a | b | cars | mean (d_a − d_b)/d_b | 95 % interval | a shorter on |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {r['a']} | {r['b']} | {r['cars']} | {100 * r['mean_rel_diff']:+.2f} % | "
+                  f"[{100 * r['ci95_low']:+.2f}, {100 * r['ci95_high']:+.2f}] % | "
+                  f"{100 * r['a_shorter_share']:.0f} % of cars |" for _, r in paired.iterrows()]
+    lines += ["", "Tuned gains (tuned.toml):", ""]
+    lines += [f"- {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in _flat(t).items()
+                                     if isinstance(v, float)) for n, t in tuned.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _flat(t: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in t.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
