@@ -343,7 +343,7 @@ def bench_memory(n: int) -> dict[str, Any]:
         f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
         "from bench_closed_loop import _variants;"
         "from abslab.workflows.batch import simulate_batch;"
-        f"scs = _variants({n}); br = simulate_batch(scs, mode='metrics');"
+        f"scs = _variants({n}); br = simulate_batch(scs, trace=False);"
         "me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
         "ch = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss;"
         "print(len(br.rows), br.n_failed, me, ch)"

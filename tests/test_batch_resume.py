@@ -1,22 +1,25 @@
 """Batch and compare keep every row once (issue 9, items 3 and 13).
 
-Any input gives a row, rows are strict JSON, a rerun resumes by key, torn lines are dropped,
-workers die with their parent.
+Any input gives a row, rows are kept in the Parquet row store, a rerun resumes by key, a damaged
+part file is moved aside and its runs run again, workers die with their parent.
 """
 
-import json
+import math
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import pytest
 
+from abslab.core.provenance import SOURCE_FINGERPRINT
 from abslab.errors import ConfigError
-from abslab.workflows.batch import read_rows, scenario_key, simulate_batch
+from abslab.workflows.batch import run_batch, scenario_key, simulate_batch
 from abslab.workflows.config import scenario_from_dict, set_dotted
 from abslab.workflows.scenarios import builtin_dict
+from abslab.workflows.store import RowStore
 from proc_tools import alive as proc_alive
 from proc_tools import children_of
 
@@ -58,67 +61,102 @@ def test_the_key_is_the_content_of_the_validated_scenario():
     assert scenario_key(a, "metrics") != scenario_key(a, "full")
 
 
-def test_rows_are_strict_json_and_a_rerun_resumes_without_duplicates(tmp_path):
-    sink = tmp_path / "rows.jsonl"
+def test_rows_are_plain_and_a_rerun_resumes_from_the_store_without_duplicates(tmp_path):
+    store = RowStore(tmp_path / "rows")
     # a NaN metric: the failed run's stop time and a bad row
     items = [short(), short(t_max=0.06), 42]
-    first = simulate_batch(items, workers=1, jsonl=sink)
-    text = sink.read_text()
-    assert "NaN" not in text and "Infinity" not in text
-    for line in text.splitlines():
-        json.loads(line, parse_constant=lambda c: pytest.fail(f"non-strict token {c}"))
-    assert first.resumed == 0 and len(text.splitlines()) == 3
+    first = run_batch(items, workers=1, store=store.folder)
+    assert len(store.parts()) == 3  # one part file per finished chunk (here one run each)
+    stored = store.rows()
+    assert len(stored) == 3 and first.resumed == 0
+    for row in stored.values():  # NaN and inf are stored as nulls
+        assert not any(isinstance(v, float) and not math.isfinite(v) for v in row.values())
+        assert row["source_fingerprint"] == SOURCE_FINGERPRINT
     # same items plus one new one, and a duplicate: only the new one runs
-    again = simulate_batch([*items, short(t_max=0.07), short(t_max=0.07)], workers=1,
-                           jsonl=sink)
+    again = run_batch([*items, short(t_max=0.07), short(t_max=0.07)], workers=1,
+                      store=store.folder)
     assert again.resumed == 3
-    keys = [json.loads(x)["key"] for x in sink.read_text().splitlines()]
-    assert len(keys) == 4 == len(set(keys))
+    assert len(store.keys()) == 4 == len(store.read()) == len(store.parts())
     assert [r["index"] for r in again.rows] == [0, 1, 2, 3, 4]
     assert again.rows[3]["key"] == again.rows[4]["key"]
+    # a resumed row is the row the first batch returned (as the store holds it), value for value
     for a, b in zip(first.rows, again.rows[:3], strict=True):
-        assert {k: v for k, v in a.items() if k != "iae"} == {
-            k: v for k, v in b.items() if k != "iae"} or a["status"] == "error"
+        assert a == b
+    # the row table: the batch's DataFrame and the store's have the same rows and columns
+    df = again.to_dataframe()
+    assert set(store.read()["key"]) == set(df["key"])
+    assert set(store.read().columns) == set(df.columns)
 
 
-def test_a_torn_last_line_is_dropped_with_a_warning_and_its_row_run_again(tmp_path):
-    sink = tmp_path / "rows.jsonl"
+def test_a_damaged_part_file_is_moved_aside_with_a_warning_and_its_runs_run_again(tmp_path):
+    store = RowStore(tmp_path / "rows")
     items = [short(), short(t_max=0.06)]
-    simulate_batch(items, workers=1, jsonl=sink)
-    lines = sink.read_text().splitlines()
-    sink.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # killed mid-write
-    with pytest.warns(RuntimeWarning, match=r"rows\.jsonl:2: torn last line"):
-        br = simulate_batch(items, workers=1, jsonl=sink)
+    run_batch(items, workers=1, store=store.folder)
+    part = store.parts()[1]
+    part.write_bytes(part.read_bytes()[:40])  # a bit of rot, or a copy cut short
+    with pytest.warns(RuntimeWarning, match=r"part-\w+\.parquet: not a readable part file"):
+        br = run_batch(items, workers=1, store=store.folder)
     assert br.resumed == 1
-    rows = [json.loads(x) for x in sink.read_text().splitlines()]
-    assert len(rows) == 2 and len({r["key"] for r in rows}) == 2
+    assert (part.parent / (part.name + ".damaged")).exists()
+    assert len(store.keys()) == 2  # and no warning any more: the damaged file is aside
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert run_batch(items, workers=1, store=store.folder).resumed == 2
 
 
-def test_lines_that_are_not_rows_are_skipped_with_a_warning(tmp_path):
-    sink = tmp_path / "rows.jsonl"
-    sink.write_text('[1, 2, 3]\n{"name": "old row without key"}\nnot json\n')
-    with pytest.warns(RuntimeWarning) as rec:
-        rows = read_rows(sink)
-    msgs = [str(w.message) for w in rec]
-    assert rows == {}
-    assert any("rows.jsonl:1: a JSON list" in m for m in msgs)
-    assert any("rows.jsonl:2: a JSON object without a 'key'" in m for m in msgs)
-    assert any("rows.jsonl:3: torn last line" in m for m in msgs)
+def test_the_metrics_only_switch_is_trace_and_the_old_names_are_handled(tmp_path):
+    items = [short()]
+    with pytest.warns(DeprecationWarning, match="trace=False"):
+        old = run_batch(items, workers=1, mode="metrics")
+    assert old.rows == run_batch(items, workers=1, trace=False).rows
+    with pytest.raises(ConfigError, match="disagree"):
+        run_batch(items, workers=1, mode="full", trace=False)
+    with pytest.raises(ConfigError, match=r"^jsonl = .*store=FOLDER"):
+        run_batch(items, workers=1, jsonl=tmp_path / "rows.jsonl")
+    with pytest.raises(ConfigError, match="executor = 'spark'"):
+        run_batch(items, executor="spark")
 
 
-def test_compare_resumes_after_a_torn_cells_file(tmp_path):
+class CountingExecutor:
+    """An executor of one's own: runs the tasks here, in reverse, and counts them."""
+
+    def __init__(self):
+        self.workers, self.tasks, self.entered = 3, 0, False
+
+    def __enter__(self):
+        self.entered = True
+        return self
+
+    def __exit__(self, *exc):
+        self.entered = False
+
+    def map_unordered(self, fn, tasks):
+        assert self.entered
+        for t in reversed(tasks):
+            self.tasks += 1
+            yield fn(t)
+
+
+def test_any_executor_with_the_interface_runs_a_batch(tmp_path):
+    items = [short(t_max=0.02 + 0.01 * i) for i in range(6)]
+    ex = CountingExecutor()
+    mine = run_batch(items, executor=ex, chunksize=2, store=tmp_path / "rows")
+    assert ex.tasks == 3 and not ex.entered
+    assert mine.rows == run_batch(items, workers=1).rows  # in input order, the same rows
+    assert ex.tasks == 3  # the second batch ran on its own executor
+
+
+def test_compare_resumes_from_its_store(tmp_path):
     from abslab.workflows.compare import compare
 
     kw = {"tests": ["stop-20-dry-asphalt"], "controllers": ["none", "pid"], "workers": 1,
           "progress": False}
     compare(tmp_path, **kw)
-    cells = tmp_path / "cells.jsonl"
-    lines = cells.read_text().splitlines()
-    cells.write_text(lines[0] + "\n" + lines[1][:40])
-    with pytest.warns(RuntimeWarning, match="cells.jsonl:2: torn last line"):
-        df = compare(tmp_path, **kw)
-    assert len(df) == 2
-    assert len(cells.read_text().splitlines()) == 2
+    store = RowStore(tmp_path / "cells")
+    assert len(store.keys()) == 2
+    store.parts()[0].unlink()  # a lost part: its cell runs again, the other is resumed
+    df = compare(tmp_path, **kw)
+    assert len(df) == 2 and len(store.keys()) == 2
 
 
 @pytest.mark.slow  # a subprocess that compiles and is killed
@@ -129,6 +167,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
         from abslab.workflows.batch import simulate_batch
         from abslab.workflows.config import set_dotted
         from abslab.workflows.scenarios import builtin_dict
+from abslab.workflows.store import RowStore
         items = []
         for i in range(40):   # distinct runs (equal ones would run once)
             d = builtin_dict("paper")

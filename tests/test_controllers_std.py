@@ -12,6 +12,7 @@ from abslab.core.learning import COUNTER_NAMES, LearningLaw, rates
 from abslab.workflows.compare import compare
 from abslab.workflows.scenarios import run_scenario
 from abslab.workflows.standard import PRESETS, standard_tests, with_controller
+from abslab.workflows.store import RowStore
 
 
 @pytest.mark.parametrize("plant", sorted(PRESETS))
@@ -85,7 +86,7 @@ def test_compare_writes_the_matrix_and_resumes(tmp_path, capsys):
     tests = ["stop-20-dry-asphalt", "mujump-low-high"]
     df = compare(tmp_path, tests=tests, controllers=["none", "pid"], workers=1, progress=False)
     assert len(df) == 4 and set(df["controller"]) == {"none", "pid"}
-    for f in ("table.csv", "table.md", "cells.jsonl", "stop_distance.png"):
+    for f in ("table.csv", "table.md", "cells", "stop_distance.png"):
         assert (tmp_path / f).exists(), f
     md = (tmp_path / "table.md").read_text()
     assert "| stop-20-dry-asphalt |" in md and "Stopping distance" in md
@@ -93,15 +94,16 @@ def test_compare_writes_the_matrix_and_resumes(tmp_path, capsys):
     pid = df[(df["test"] == "stop-20-dry-asphalt") & (df["controller"] == "pid")].iloc[0]
     assert none["lockup_time"] > 1.0 and pid["lockup_time"] == 0.0
     assert pid["stop_distance"] < none["stop_distance"]
-    lines = (tmp_path / "cells.jsonl").read_text().splitlines()
-    assert len(lines) == 4
+    store = RowStore(tmp_path / "cells")
+    assert len(store.keys()) == 4
+    parts = store.parts()
     # a second run finds every cell done and runs nothing new
     compare(tmp_path, tests=tests, controllers=["none", "pid"], workers=1, progress=False)
-    assert len((tmp_path / "cells.jsonl").read_text().splitlines()) == 4
+    assert store.parts() == parts
     # a wider matrix runs only the missing cells
     compare(tmp_path, tests=tests, controllers=["none", "pid", "smc"], workers=1,
             progress=False)
-    rows = [json.loads(x) for x in (tmp_path / "cells.jsonl").read_text().splitlines()]
+    rows = list(store.rows().values())
     assert len(rows) == 6 and sum(r["controller"] == "smc" for r in rows) == 2
     assert cli.main(["compare", "--out", str(tmp_path), "--tests", *tests, "--controllers",
                      "pid", "--workers", "1", "--no-progress"]) == 0

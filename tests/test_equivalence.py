@@ -1,6 +1,5 @@
 """One scenario through every path: compiled loop, Python loop, batch, uncompiled source."""
 
-import json
 import os
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from abslab.workflows.scenarios import (
     get_scenario,
     run_scenario,
 )
+from abslab.workflows.store import RowStore
 
 
 class Wrapped(Controller):
@@ -86,7 +86,7 @@ def test_batch_equals_single_runs_bit_for_bit():
     bad = builtin_dict("paper")
     set_dotted(bad, "plant.overrides", {"J2": -1.0})
     scs.insert(2, bad)
-    br = simulate_batch(scs, mode="full", workers=2, chunksize=1)
+    br = simulate_batch(scs, trace=True, workers=2, chunksize=1)
     assert len(br.rows) == len(scs) and [r["index"] for r in br.rows] == list(range(len(scs)))
     assert br.rows[2]["status"] == "error" and "plant.overrides.J2 = -1.0" in br.rows[2]["reason"]
     assert br.results[2] is None and br.n_failed == 1
@@ -104,14 +104,13 @@ def test_batch_equals_single_runs_bit_for_bit():
             float(np.abs(single["slip_ref"] - single["slip"]).sum() * 5e-4), rel=1e-12)
 
 
-def test_batch_metrics_mode_decimation_and_jsonl(tmp_path):
+def test_batch_metrics_mode_decimation_and_store(tmp_path):
     scs = mixed_batch()[:3]
-    out = tmp_path / "rows.jsonl"
-    br = simulate_batch(scs, workers=1, jsonl=out)
+    br = simulate_batch(scs, workers=1, store=tmp_path / "rows")
     assert br.results == [] and len(br.rows) == 3
-    lines = [json.loads(x) for x in out.read_text().splitlines()]
-    assert [x["index"] for x in lines] == [0, 1, 2]
-    full = simulate_batch(scs[:1], mode="full", decimate=10, workers=1)
+    stored = RowStore(tmp_path / "rows").rows()
+    assert [stored[r["key"]]["name"] for r in br.rows] == [r["name"] for r in br.rows]
+    full = simulate_batch(scs[:1], trace=True, decimate=10, workers=1)
     single = run_scenario(get_scenario("paper"))
     assert np.array_equal(full.results[0]["slip"], single["slip"][::10])
     with pytest.raises(ValueError, match="decimate"):

@@ -85,6 +85,6 @@ def test_batch_uses_the_metrics_mode_by_default():
         assert row["status"] == m["status"]
         assert row["iae"] == pytest.approx(m["iae"], rel=1e-12)
         assert row["command_tv"] == pytest.approx(m["command_tv"], rel=1e-12, abs=1e-12)
-        assert "t_h" not in row  # learning metrics need traces: mode="full"
-    full = simulate_batch(scs[:1], workers=1, mode="full")
+        assert "t_h" not in row  # learning metrics need traces: trace=True
+    full = simulate_batch(scs[:1], workers=1, trace=True)
     assert math.isfinite(full.rows[0]["t_h"])

@@ -21,6 +21,7 @@ import abslab
 from abslab.core import provenance
 from abslab.workflows.batch import scenario_key
 from abslab.workflows.scenarios import get_scenario
+from abslab.workflows.store import RowStore
 
 PKG = Path(abslab.__file__).resolve().parent
 MAGIC_RETURN = "return float(d * math.sin(c * math.atan(z - e * (z - math.atan(z)))))"
@@ -84,7 +85,7 @@ from abslab.workflows.scenarios import get_scenario
 curve = get_surface("dry-asphalt").curve
 qc = QuarterCar()
 lam, mu, fn, ft = qc.forces(qc.initial_state(20.0, 0.1), curve)
-res = simulate_batch(["paper-quarter-car-pid"], workers=1, jsonl=sys.argv[1])
+res = simulate_batch(["paper-quarter-car-pid"], workers=1, store=sys.argv[1])
 print(json.dumps({"fp": provenance.SOURCE_FINGERPRINT, "mu_loop": mu,
                   "mu_python": float(curve.mu(0.1)), "key": res.rows[0]["key"],
                   "stop": res.rows[0]["stop_distance"]}))
@@ -104,14 +105,14 @@ def _probe(pkg_parent: Path, cache: Path, rows: Path) -> dict[str, object]:
 def test_an_edit_anywhere_recompiles_and_recomputes(tmp_path: Path) -> None:
     parent = tmp_path / "src"
     shutil.copytree(PKG, parent / "abslab", ignore=shutil.ignore_patterns("__pycache__"))
-    cache, rows = tmp_path / "cache", tmp_path / "rows.jsonl"
+    cache, rows = tmp_path / "cache", tmp_path / "rows"
     before = _probe(parent, cache, rows)
     assert before["fp"] == provenance.SOURCE_FINGERPRINT
     assert before["mu_loop"] == pytest.approx(before["mu_python"], rel=1e-12)
     # the same code again: the cache and the batch rows are reused (one row in the file)
     again = _probe(parent, cache, rows)
     assert again == before
-    assert len(rows.read_text().splitlines()) == 1
+    assert len(RowStore(rows).keys()) == 1
 
     friction = parent / "abslab" / "core" / "friction.py"
     text = friction.read_text()
@@ -125,7 +126,7 @@ def test_an_edit_anywhere_recompiles_and_recomputes(tmp_path: Path) -> None:
     # the resumed batch did not reuse the old row: a new key, a new (shorter) stop
     assert after["key"] != before["key"]
     assert float(after["stop"]) < float(before["stop"])
-    assert len(rows.read_text().splitlines()) == 2
+    assert len(RowStore(rows).keys()) == 2
     assert sorted(p.name for p in (cache / "numba").iterdir()) == sorted(
         [str(before["fp"]), str(after["fp"])])
 

@@ -56,6 +56,10 @@ def test_study_rows_equal_the_batch_bit_for_bit(tmp_path):
     for col in METRICS:
         a, b = df[col].tolist(), br[col].tolist()
         assert a == b, col  # exactly equal, NaN included as None/NaN alike
+    # the same study on the local process pool (the one executor interface): the same rows
+    loc = run_study(st, tmp_path / "local", workers=2, executor="local", progress=False)
+    for col in [*METRICS, "key", "f:plant.overrides.m"]:
+        assert loc[col].tolist() == df[col].tolist(), col
     for f in ("summary.md", "summary.csv", "sensitivity.csv", "box_stop_distance.png",
               "runs.parquet", "study.json"):
         assert (tmp_path / "s" / f).exists(), f

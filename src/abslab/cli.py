@@ -217,7 +217,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from abslab.workflows.compare import compare
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
-                 workers=args.workers, progress=not args.no_progress)
+                 workers=args.workers, progress=not args.no_progress, executor=args.executor)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     if args.html:
@@ -237,10 +237,19 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _needs_study_extra() -> None:
+def _executor_option(s: argparse.ArgumentParser, default: str) -> None:
+    from abslab.workflows.executors import EXECUTORS
+
+    s.add_argument("--executor", choices=EXECUTORS, default=default,
+                   help="where the runs execute: a local process pool, or a Dask cluster "
+                        f"(abslab[study]) (default {default})")
+
+
+def _needs_study_extra(args: argparse.Namespace, *, optuna: bool = False) -> None:
     import importlib.util
 
-    missing = [m for m in ("distributed", "optuna") if importlib.util.find_spec(m) is None]
+    needs = (["distributed"] if args.executor == "dask" else []) + (["optuna"] if optuna else [])
+    missing = [m for m in needs if importlib.util.find_spec(m) is None]
     if missing:
         raise AbslabError(f"this command needs {' and '.join(missing)}: pip install "
                           "'abslab[study]'")
@@ -261,7 +270,7 @@ def _env_draws() -> int | None:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Run a study file on the distributed engine and write its dataset and summaries."""
-    _needs_study_extra()
+    _needs_study_extra(args)
     _check_html(args)
     from abslab.core.result import safe_filename
     from abslab.workflows.study import load_study, run_study
@@ -274,7 +283,7 @@ def cmd_study(args: argparse.Namespace) -> int:
               file=sys.stderr)
     out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
     df = run_study(st, out, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, executor=args.executor)
     bad = int((~df["status"].isin(["terminated", "truncated"])).sum())
     print((out / "summary.md").read_text().split("### lockup_time")[0])
     print(f"{len(df)} runs ({bad} did not complete); wrote rows/, runs.parquet, summary.md, "
@@ -288,7 +297,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune every controller with the same budget, then compare them on held-out tests."""
-    _needs_study_extra()
+    _needs_study_extra(args, optuna=True)
     from abslab.workflows.tune import TuneConfig, tune
 
     fields: dict[str, Any] = {"seed": args.seed, "trials": args.trials,
@@ -300,7 +309,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.holdout:
         fields["holdout"] = args.holdout
     tune(TuneConfig(**fields), args.out, scheduler=args.scheduler, workers=args.workers,
-         progress=not args.no_progress)
+         progress=not args.no_progress, executor=args.executor)
     print(f"wrote tuned.toml, trials.csv, tuning.md and holdout/ to {args.out}/")
     return 0
 
@@ -358,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run every controller on every standard braking test "
                                    "(straight stops from 20 m/s and 100 km/h on each surface, "
                                    "μ-jumps), on all cores, and write table.csv, table.md and "
-                                   "plots. Finished cells are kept in cells.jsonl: an "
+                                   "plots. Finished cells are kept in the Parquet store cells/: an "
                                    "interrupted run resumes where it stopped.")
     s.add_argument("--plant", choices=plant_kinds(), default="quarter_car",
                    help="plant to run the tests on (default quarter_car)")
@@ -370,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
+    _executor_option(s, "local")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "compare.html")
     s.set_defaults(func=cmd_compare)
@@ -383,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output directory (default studies/NAME)")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="use this Dask scheduler (tcp://host:8786) instead of a local cluster")
+    _executor_option(s, "dask")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local cluster worker processes, >= 1 (default: all cores)")
     s.add_argument("--chunk", type=_positive_int, default=None,
@@ -412,6 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--holdout-draws", type=_positive_int, default=20,
                    help="perturbed cars per held-out test (default 20)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")
+    _executor_option(s, "dask")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local cluster worker processes (default: all cores)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

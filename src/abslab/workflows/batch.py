@@ -1,36 +1,31 @@
-"""Many closed-loop runs in parallel: ``simulate_batch(scenarios, ...)``.
+"""Many closed-loop runs in parallel: ``run_batch(scenarios, ...)``.
 
-Each scenario runs in a worker process through exactly the compiled loop a single run uses,
-so a batch row equals the single run bit for bit.
+Each scenario runs in a worker (:mod:`abslab.workflows.executors`: a local process pool by
+default, or a Dask cluster) through exactly the compiled loop a single run uses, so a batch
+row equals the single run bit for bit.
 
 Nothing is lost and nothing is counted twice:
 
 - Every input item, of any type, gives a row.  One that is not a valid scenario, or whose
   run raises, gives ``status = "error"`` and its reason; a run that fails gives ``"failed"``;
   the others still finish.
-- Each row carries ``key``, a content hash of the validated scenario (with the mode and
-  metrics function), so two inputs that describe the same run have the same key.
-- With ``jsonl=PATH`` each finished row is appended at once, as strict JSON (NaN and inf
-  become ``null``).  Running the batch again on the same file resumes it: rows whose key is
-  already there are taken from the file, not re-run, so each key is in the file once.  A torn
-  last line (a run killed while writing) is dropped with a warning naming the file and line,
-  and that row is run again.
+- Each row carries ``key``, a content hash of the validated scenario, of the code that runs
+  it and of what the row holds (traces or not, the metrics function), so two inputs that
+  describe the same run have the same key.
+- With ``store=FOLDER`` each finished chunk of rows is written at once as one part file of
+  the Parquet store every workflow uses (:mod:`abslab.workflows.store`).  Running the batch
+  again on the same store resumes it: rows whose key is already there are taken from it, not
+  re-run, so each key is in the store once.
 - An interrupted batch (Ctrl-C) returns the rows finished so far; worker processes exit when
   the parent process dies, even by SIGKILL.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
-import os
-import sys
-import threading
-import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -38,13 +33,16 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
+from abslab._version import __version__
 from abslab.core.controllers import CONTROLLERS
 from abslab.core.metrics import braking_metrics
 from abslab.core.provenance import SOURCE_FINGERPRINT
 from abslab.core.result import Result, short_repr, strict_json
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
+from abslab.workflows.executors import Executor, ExecutorName, make_executor
 from abslab.workflows.progress import progress as progress_bar
+from abslab.workflows.store import RowStore
 
 Mode = Literal["metrics", "full"]
 ScenarioLike = Scenario | dict[str, Any] | str
@@ -58,15 +56,16 @@ class BatchResult:
     ----------
     rows
         One dict per scenario: ``index``, ``name``, ``key``, ``status`` (``terminated``,
-        ``truncated``, ``failed`` or ``error``), ``reason`` and the flattened metrics, as
-        the JSON-lines file holds them: a metric that is undefined (NaN) is ``None``.
+        ``truncated``, ``failed`` or ``error``), ``reason``, the flattened metrics,
+        ``abslab_version`` and ``source_fingerprint``, as the store holds them: a metric that
+        is undefined (NaN) is ``None``.
     results
-        In ``"full"`` mode the (decimated) :class:`Result` of each run, ``None`` for errors
-        and for rows resumed from the JSON-lines file.
+        With ``trace=True`` the (decimated) :class:`Result` of each run, ``None`` for errors
+        and for rows resumed from the store.
     interrupted
         Whether the batch was interrupted; ``rows`` then holds the finished ones only.
     resumed
-        How many rows were taken from the JSON-lines file instead of being run.
+        How many rows were taken from the store instead of being run.
     """
 
     rows: list[dict[str, Any]]
@@ -75,7 +74,7 @@ class BatchResult:
     resumed: int = 0
 
     def to_dataframe(self) -> pd.DataFrame:
-        """The rows as a DataFrame indexed by scenario index."""
+        """The row table: the rows as a DataFrame indexed by scenario index."""
         return pd.DataFrame(self.rows).set_index("index").sort_index()
 
     @property
@@ -173,172 +172,71 @@ def scenario_key(sc: Scenario, salt: str = "") -> str:
                  + "|code " + SOURCE_FINGERPRINT + user_code)
 
 
-def run_one(index: int, item: _Item, mode: Mode = "metrics", decimate: int = 1,
+#: What every row says about the code that produced it.
+CODE_COLUMNS = {"abslab_version": __version__, "source_fingerprint": SOURCE_FINGERPRINT}
+
+
+def run_one(index: int, item: _Item, trace: bool = False, decimate: int = 1,
             metrics_fn: MetricsFn | None = None) -> tuple[dict[str, Any], Result | None]:
-    """Run one item of a batch; never raises for a bad scenario or a failing run."""
+    """Run one item of a batch; never raises for a bad scenario or a failing run.
+
+    Returns its row and, with ``trace``, its (decimated) result.
+    """
     from abslab.workflows.scenarios import run_scenario
 
     base = {"index": index, "name": item.name, "key": item.key}
     if item.scenario is None:
-        return {**base, "status": "error", "reason": item.error}, None
+        return {**base, "status": "error", "reason": item.error, **CODE_COLUMNS}, None
     sc = item.scenario
     try:
-        res = run_scenario(sc, trace=mode == "full" or metrics_fn is not None)
+        res = run_scenario(sc, trace=trace or metrics_fn is not None)
     except Exception as exc:  # a batch row records any failure of its scenario
-        return {**base, "status": "error", "reason": f"{type(exc).__name__}: {exc}"}, None
+        return {**base, "status": "error", "reason": f"{type(exc).__name__}: {exc}",
+                **CODE_COLUMNS}, None
     try:
         metrics = (metrics_fn or _flat_metrics)(res, sc)
     except Exception as exc:  # a metric that cannot be computed must not lose the run
         metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
-    row = {**base, "status": res.status, "reason": res.reason, **metrics}
-    return row, (_decimate(res, decimate) if mode == "full" else None)
-
-
-def _run_chunk(chunk: list[tuple[int, _Item]], mode: Mode, decimate: int,
-               metrics_fn: MetricsFn | None) -> list[tuple[dict[str, Any], Result | None]]:
-    return [run_one(i, s, mode, decimate, metrics_fn) for i, s in chunk]
-
-
-def exit_when_gone(pid: int, *, parent: bool = False) -> None:
-    """Make this process exit as soon as process ``pid`` is gone (even after a SIGKILL).
-
-    A daemon thread checks twice a second.  With ``parent=True`` (``pid`` is this process's
-    parent) the check is that the parent is unchanged, and on Linux the kernel also sends
-    SIGKILL at the parent's death (``PR_SET_PDEATHSIG``).
-    """
-    if parent and sys.platform.startswith("linux"):
-        with contextlib.suppress(Exception):
-            import ctypes
-            import signal
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
-
-    def alive() -> bool:
-        if parent:
-            return os.getppid() == pid
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:  # pragma: no cover - alive, another user's
-            pass
-        return True
-
-    if not alive():  # gone before the watch started
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if not alive():
-                os._exit(1)
-
-    threading.Thread(target=watch, name="abslab-watch", daemon=True).start()
-
-
-def _worker_init(parent: int) -> None:
-    exit_when_gone(parent, parent=True)
-    _warm_up()
-
-
-def _warm_up() -> None:
-    # load the compiled loop from the on-disk cache once per worker, not inside the first task
-    from abslab.workflows.scenarios import get_scenario, run_scenario
-
-    sc = get_scenario("paper")
-    run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.01})}))
+    row = {**base, "status": res.status, "reason": res.reason, **metrics, **CODE_COLUMNS}
+    return row, (_decimate(res, decimate) if trace else None)
 
 
 Done = list[tuple[dict[str, Any], Result | None]]
+_Task = tuple[list[tuple[int, _Item]], bool, int, "MetricsFn | None"]
 
 
-def _run_chunks(chunks: list[list[tuple[int, _Item]]], workers: int, mode: Mode,
-                decimate: int, metrics_fn: MetricsFn | None,
-                take: Callable[[Done], None], tick: Callable[[int], None]) -> None:
-    """Run the chunks here (one worker or chunk) or on a process pool; ``take`` each as done."""
-    if workers == 1 or len(chunks) <= 1:
-        for c in chunks:
-            done = _run_chunk(c, mode, decimate, metrics_fn)
-            take(done)
-            tick(len(done))
-        return
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                             initargs=(os.getpid(),)) as pool:
-        pending: set[Future[Done]] = {
-            pool.submit(_run_chunk, c, mode, decimate, metrics_fn) for c in chunks}
-        try:
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    done = fut.result()
-                    take(done)
-                    tick(len(done))
-        except KeyboardInterrupt:
-            for fut in pending:
-                fut.cancel()
-            raise
+def _run_task(task: _Task) -> Done:
+    """One executor task of a batch: a chunk of items, run in order."""
+    chunk, trace, decimate, metrics_fn = task
+    return [run_one(i, s, trace, decimate, metrics_fn) for i, s in chunk]
 
 
-def read_rows(path: str | Path) -> dict[str, dict[str, Any]]:
-    """The rows of a batch's JSON-lines file by key, for resuming.
-
-    A torn last line (no newline at its end, or not valid JSON: a run killed while writing)
-    is cut off the file, with a warning naming the file and line, so that the row is run
-    again and appended cleanly.  Any other line that is not a JSON object with a ``key`` is
-    skipped with a warning.  A key seen twice keeps its first row.
-    """
-    p = Path(path)
-    if not p.exists():
-        return {}
-    if p.is_dir():
-        raise IsADirectoryError(21, "is a directory, not a JSON-lines file", str(p))
-    data = p.read_bytes()
-    lines = data.split(b"\n")
-    if lines and not lines[-1]:
-        lines.pop()  # the file ends with a newline, as it should
-    last = max((no for no, raw in enumerate(lines) if raw.strip()), default=-1)
-    rows: dict[str, dict[str, Any]] = {}
-    offset = 0
-    for no, raw in enumerate(lines):
-        start, offset = offset, offset + len(raw) + 1
-        if not raw.strip():
-            continue
-        try:
-            row = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            reason = exc.msg if isinstance(exc, json.JSONDecodeError) else "not UTF-8"
-            if no == last:  # the writer was killed in the middle of this line
-                warnings.warn(f"{p}:{no + 1}: torn last line ({reason}) dropped; its row is "
-                              "run again", RuntimeWarning, stacklevel=2)
-                with open(p, "r+b") as f:
-                    f.truncate(start)
-                break
-            warnings.warn(f"{p}:{no + 1}: not valid JSON ({reason}); line skipped",
-                          RuntimeWarning, stacklevel=2)
-            continue
-        if no == len(lines) - 1 and not data.endswith(b"\n"):  # complete but unterminated
-            with open(p, "ab") as f:
-                f.write(b"\n")
-        if not isinstance(row, dict) or not isinstance(row.get("key"), str):
-            what = "a JSON object" if isinstance(row, dict) else f"a JSON {type(row).__name__}"
-            warnings.warn(f"{p}:{no + 1}: {what} without a 'key' (not a batch row, or written "
-                          "by an older abslab); line skipped", RuntimeWarning, stacklevel=2)
-            continue
-        rows.setdefault(row["key"], row)
-    return rows
+def _trace_switch(trace: bool | None, mode: str | None) -> bool:
+    """``trace``, or the former ``mode`` switch (``"metrics"``/``"full"``) with a warning."""
+    if mode is None:
+        return bool(trace)
+    if mode not in ("metrics", "full"):
+        raise ConfigError(f"mode = {mode!r}: must be 'metrics' or 'full' (or give trace=)")
+    if trace is not None and trace != (mode == "full"):
+        raise ConfigError(f"mode = {mode!r} and trace = {trace!r} disagree: give trace only")
+    warnings.warn("run_batch(mode=...) is now run_batch(trace=...): mode='metrics' is "
+                  "trace=False, mode='full' is trace=True", DeprecationWarning, stacklevel=3)
+    return mode == "full"
 
 
 def run_batch(
     scenarios: Sequence[object],
     *,
-    mode: Mode = "metrics",
+    trace: bool | None = None,
     decimate: int = 1,
     workers: int | None = None,
+    executor: ExecutorName | Executor = "local",
     chunksize: int | None = None,
     progress: bool = False,
-    jsonl: str | Path | None = None,
+    store: str | Path | RowStore | None = None,
     metrics_fn: MetricsFn | None = None,
+    mode: Mode | None = None,
+    jsonl: object = None,
 ) -> BatchResult:
     """Run many scenarios in parallel over all cores.
 
@@ -348,46 +246,63 @@ def run_batch(
         :class:`Scenario` objects, plain dicts (validated per row) or built-in names; they may
         differ in plant parameters, roads, initial speeds, gains and controllers.  Any other
         item gives an ``error`` row.
-    mode
-        ``"metrics"``: only the metrics of each run come back (memory O(N)), accumulated by
-        the compiled loop while it runs, without per-sample traces (so the learning metrics
-        of the neuro-fuzzy scheme, which need traces, are left out);
-        ``"full"``: also every signal, decimated by ``decimate``, and the learning metrics.
+    trace
+        The metrics-only switch, named as in :func:`~abslab.core.loop.simulate` and
+        :func:`~abslab.workflows.scenarios.run_scenario`.  ``False`` (default): only the
+        metrics of each run come back (memory O(N)), accumulated by the compiled loop while it
+        runs, without per-sample traces (so the learning metrics of the neuro-fuzzy scheme,
+        which need traces, are left out); ``True``: also every signal, decimated by
+        ``decimate``, and the learning metrics.
     decimate
-        Keep every ``decimate``-th sample of the traces in ``"full"`` mode (≥ 1).
+        Keep every ``decimate``-th sample of the traces with ``trace=True`` (≥ 1).
     workers
         Worker processes (≥ 1); default all cores.  1 runs everything in this process.
+    executor
+        Where the runs execute: ``"local"`` (a process pool), ``"dask"`` (a local Dask
+        cluster; ``abslab[study]``), or an :class:`~abslab.workflows.executors.Executor`.
     chunksize
         Scenarios per task (≥ 1); default about N / (8 × workers).
     progress
         Show a progress bar on stderr.
-    jsonl
-        Append each finished row, as it arrives, to this JSON-lines file; rows already in
-        it (same key) are resumed from it instead of being run again.
+    store
+        A folder (or :class:`~abslab.workflows.store.RowStore`): each finished chunk of rows
+        is written to it at once, and rows already in it (same key) are resumed from it
+        instead of being run again.
     metrics_fn
         ``f(result, scenario) -> dict`` for each row (a module-level function, so that worker
         processes can receive it; runs with traces); default: slip errors, stop time and
-        distance, lock-up, command total variation, and in ``"full"`` mode learning.
+        distance, lock-up, command total variation, and with ``trace=True`` learning.
+    mode
+        The former name of the switch: ``"metrics"`` is ``trace=False``, ``"full"`` is
+        ``trace=True`` (deprecated).
+    jsonl
+        Removed: the rows are kept in the Parquet ``store``.
 
     Returns
     -------
     BatchResult
         Rows in input order; after Ctrl-C, the rows finished so far, ``interrupted = True``.
     """
+    if jsonl is not None:
+        raise ConfigError(f"jsonl = {short_repr(jsonl)}: the batch keeps its rows in a Parquet "
+                          "store now: give store=FOLDER (abslab.workflows.store)")
+    with_trace = _trace_switch(trace, mode)
     if isinstance(decimate, bool) or not isinstance(decimate, int) or decimate < 1:
         raise ConfigError(f"decimate = {decimate!r}: must be an integer >= 1")
-    if mode not in ("metrics", "full"):
-        raise ConfigError(f"mode = {mode!r}: must be 'metrics' or 'full'")
-    for what, v in (("workers", workers), ("chunksize", chunksize)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-            raise ConfigError(f"{what} = {v!r}: must be an integer >= 1 (or None: automatic)")
+    if chunksize is not None and (isinstance(chunksize, bool) or not isinstance(chunksize, int)
+                                  or chunksize < 1):
+        raise ConfigError(f"chunksize = {chunksize!r}: must be an integer >= 1 (or None: "
+                          "automatic)")
     if isinstance(scenarios, str | dict | Scenario):
         raise ConfigError("scenarios: give a list of scenarios (a single one in a list)")
-    salt = f"{mode}|{decimate}|" + (
+    ex = make_executor(executor, workers=workers)
+    salt = f"{'full' if with_trace else 'metrics'}|{decimate}|" + (
         "" if metrics_fn is None else f"{metrics_fn.__module__}.{metrics_fn.__qualname__}")
     items = [_prepare(raw, salt) for raw in scenarios]
-    workers = workers or os.cpu_count() or 1
-    done_rows = read_rows(jsonl) if jsonl is not None else {}
+    rs = store if isinstance(store, RowStore) or store is None else RowStore(store)
+    if rs is not None:
+        rs.prepare()
+    done_rows = rs.rows() if rs is not None else {}
     rows: dict[int, dict[str, Any]] = {}
     results: dict[int, Result | None] = {}
     first_of: dict[str, int] = {}  # key -> index of its first item (the one that runs)
@@ -401,29 +316,28 @@ def run_batch(
         elif it.key not in first_of:
             first_of[it.key] = i
             todo.append((i, it))
-    chunk = chunksize or max(1, len(todo) // (8 * workers))
-    chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
-    sink = open(jsonl, "a") if jsonl is not None else None  # closed in the finally below
 
     def take(done: Iterable[tuple[dict[str, Any], Result | None]]) -> None:
-        for row, res in done:
-            line = strict_json(row)
-            # the row as the file holds it (NaN as None), so resumed and new rows are alike
-            rows[row["index"]] = json.loads(line)
+        done = list(done)
+        plain = [{k: v for k, v in row.items() if k != "index"} for row, _ in done]
+        # the rows as the store holds them (NaN as None), so resumed and new rows are alike
+        stored = rs.write(plain) if rs is not None else [json.loads(strict_json(r))
+                                                          for r in plain]
+        for (row, res), kept in zip(done, stored, strict=True):
+            rows[row["index"]] = kept | {"index": row["index"]}
             results[row["index"]] = res
-            if sink is not None:
-                sink.write(line + "\n")
-                sink.flush()
 
     interrupted = False
     try:
-        with progress_bar(len(todo), progress) as tick:
-            _run_chunks(chunks, workers, mode, decimate, metrics_fn, take, tick)
+        with ex, progress_bar(len(todo), progress) as tick:
+            chunk = chunksize or max(1, len(todo) // (8 * ex.workers))
+            tasks: list[_Task] = [(todo[i:i + chunk], with_trace, decimate, metrics_fn)
+                                  for i in range(0, len(todo), chunk)]
+            for done in ex.map_unordered(_run_task, tasks):
+                take(done)
+                tick(len(done))
     except KeyboardInterrupt:
         interrupted = True
-    finally:
-        if sink is not None:
-            sink.close()
     # an item whose key an earlier item of this batch ran gets that row
     for i, it in enumerate(items):
         j = first_of.get(it.key)
@@ -433,7 +347,7 @@ def run_batch(
     order = sorted(rows)
     return BatchResult(
         rows=[rows[i] for i in order],
-        results=[results[i] for i in order] if mode == "full" else [],
+        results=[results[i] for i in order] if with_trace else [],
         interrupted=interrupted, resumed=resumed,
     )
 

@@ -23,8 +23,9 @@ from abslab.core.metrics import standard_test_metrics
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import Result, atomic_write, prepare_output_dir
 from abslab.core.roads import get_surface
-from abslab.workflows.batch import simulate_batch
+from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
+from abslab.workflows.executors import Executor, ExecutorName
 from abslab.workflows.standard import standard_tests, with_controller
 
 DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
@@ -101,8 +102,13 @@ def compare(
     controllers: Sequence[str] | None = None,
     workers: int | None = None,
     progress: bool = True,
+    executor: ExecutorName | Executor = "local",
 ) -> pd.DataFrame:
-    """Run the matrix, resuming from ``out/cells.jsonl``, and write the tables and plots."""
+    """Run the matrix, resuming from the store ``out/cells/``, and write the tables and plots.
+
+    The cells run on ``executor`` (``"local"``: a process pool of ``workers``; ``"dask"``: a
+    local Dask cluster).
+    """
     if plant not in plant_kinds():
         raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
     all_tests = standard_tests()
@@ -112,15 +118,15 @@ def compare(
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
     controllers = list(controllers or DEFAULT_CONTROLLERS)
     d = prepare_output_dir(out)
-    cells_file = d / "cells.jsonl"
+    cells_store = d / "cells"
     cells = [with_controller(all_tests[t], c, plant) for t in tests for c in controllers]
-    # finished cells are in cells.jsonl, keyed by their scenario's content hash: the batch
-    # runs only the missing ones, and appends each new one at once (a killed run keeps it)
-    br = simulate_batch(cells, workers=workers, progress=progress, metrics_fn=cell_metrics,
-                        jsonl=cells_file)
+    # finished cells are in the store, keyed by their scenario's content hash and the code:
+    # the batch runs only the missing ones, and writes each finished chunk at once
+    br = run_batch(cells, workers=workers, executor=executor, progress=progress,
+                   metrics_fn=cell_metrics, store=cells_store)
     if br.interrupted:
         raise KeyboardInterrupt(f"interrupted; {len(br.rows) - br.resumed} new cells kept in "
-                                f"{cells_file}")
+                                f"{cells_store}/")
     done = {row["name"]: row | {"plant": row.get("plant", plant)} for row in br.rows}
     wanted = {f"{t}/{c}" for t in tests for c in controllers}
     df = pd.DataFrame([r for n, r in done.items() if n in wanted])

@@ -59,6 +59,7 @@ from abslab.core.result import atomic_write, prepare_output_dir, safe_filename, 
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import Scenario, read_toml, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, read_dataset, run_key
+from abslab.workflows.executors import Executor, ExecutorName
 
 Scalar = float | int | str | bool
 #: The metrics every summary reports (metrics-only rows; docs/study.md says what each is).
@@ -433,8 +434,13 @@ def default_out(st: StudyConfig) -> Path:
 
 def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
               scheduler: str | None = None, workers: int | None = None,
-              chunk: int | None = None, progress: bool = True) -> pd.DataFrame:
+              chunk: int | None = None, progress: bool = True,
+              executor: ExecutorName | Executor = "dask") -> pd.DataFrame:
     """Run a study (a :class:`StudyConfig` or a study file) and write its results.
+
+    The runs go to ``executor``: ``"dask"`` (a local Dask cluster, or ``scheduler``'s),
+    ``"local"`` (a process pool, no Dask needed) or an
+    :class:`~abslab.workflows.executors.Executor`.
 
     ``out`` (default ``studies/NAME``) gets ``rows/`` (the Parquet dataset, one part file per
     finished chunk), ``runs.parquet`` (this study's rows), ``summary.md``, ``summary.csv``,
@@ -448,7 +454,7 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     # validate every run while the cluster starts (a bad study still fails before any run)
     with ThreadPoolExecutor(1) as pool:
         planned = pool.submit(expand, st)
-        with Engine(scheduler, workers) as eng:
+        with Engine(scheduler, workers, executor=executor) as eng:
             runs = planned.result()
             eng.run(runs, d / "rows", chunk=chunk, progress=progress)
     df = read_dataset(d / "rows")

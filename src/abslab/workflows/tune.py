@@ -41,6 +41,7 @@ from abslab.core.result import atomic_write, prepare_output_dir, strict_json
 from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, run_key
+from abslab.workflows.executors import Executor, ExecutorName
 from abslab.workflows.study import (
     Factor,
     StudyConfig,
@@ -173,12 +174,14 @@ def _preset_params(name: str, space: dict[str, tuple[float, float, bool]]) -> di
 
 def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
          scheduler: str | None = None, workers: int | None = None, progress: bool = True,
-         say: Callable[[str], None] | None = print) -> dict[str, Any]:
+         say: Callable[[str], None] | None = print,
+         executor: ExecutorName | Executor = "dask") -> dict[str, Any]:
     """Tune every controller with the same budget, then compare them on held-out tests.
 
-    Writes ``tuned.toml``, ``trials.csv``, ``tuning.md`` and the held-out study (``holdout/``,
-    with ``summary.md`` and box plots) into ``out``.  Returns the tuned gains, the best
-    training objectives and the held-out table.
+    The runs go to ``executor`` (``"dask"``: a local Dask cluster, or ``scheduler``'s;
+    ``"local"``: a process pool).  Writes ``tuned.toml``, ``trials.csv``, ``tuning.md`` and
+    the held-out study (``holdout/``, with ``summary.md`` and box plots) into ``out``.
+    Returns the tuned gains, the best training objectives and the held-out table.
     """
     import optuna
 
@@ -201,7 +204,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
     tuned: dict[str, dict[str, Any]] = {}
     best: dict[str, dict[str, float]] = {}
     t0 = time.perf_counter()
-    with Engine(scheduler, workers) as eng:
+    with Engine(scheduler, workers, executor=executor) as eng:
         for ctrl in cfg.controllers:
             space = spaces[ctrl]
             sampler: Any = (optuna.samplers.TPESampler(seed=cfg.seed) if cfg.sampler == "tpe"
@@ -226,7 +229,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
                         runs.append(Run(sc, run_key(sc), {}))
                         keys.append(runs[-1].key)
                     per_trial.append(keys)
-                rows, _ = eng.run(runs, None, progress=False)
+                rows = eng.run(runs, None, progress=False).rows
                 by_key = {r["key"]: r for r in rows}
                 for tr, keys in zip(trials, per_trial, strict=True):
                     # a repeated key (the same gains twice) ran once: its row serves both

@@ -1,0 +1,260 @@
+"""Where runs are executed: one interface over a local process pool and a Dask cluster.
+
+An :class:`Executor` maps a module-level function over a list of tasks (chunks of runs) and
+yields each result as it finishes, in any order; it is a context manager that starts and
+stops its workers.  Batches, comparisons, studies and tuning all take one:
+
+- :class:`LocalExecutor` (``"local"``): this process for one worker, else a
+  ``concurrent.futures`` process pool whose workers load the compiled core before their first
+  task and exit when this process dies, even by SIGKILL;
+- :class:`DaskExecutor` (``"dask"``, needs ``abslab[study]``): a ``dask.distributed``
+  ``LocalCluster`` of single-threaded worker processes sized to the machine, started and
+  closed here, or an existing cluster (``scheduler="tcp://host:8786"``).  A worker plugin
+  loads the compiled core once per worker; the client writes the compile cache first, so
+  local workers only load it.
+
+Ctrl-C while results are awaited cancels the pending tasks and raises
+:class:`KeyboardInterrupt`; the results already yielded are the caller's to keep.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Literal, Protocol, TypeVar
+
+from abslab.errors import ConfigError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+ExecutorName = Literal["local", "dask"]
+EXECUTORS: tuple[ExecutorName, ...] = ("local", "dask")
+
+
+class Executor(Protocol):
+    """Runs tasks on workers; ``workers`` is how many run at once."""
+
+    workers: int
+
+    def __enter__(self) -> Executor: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+    def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
+        """``fn(task)`` for every task, each result as it finishes."""
+        ...
+
+
+def _check_workers(workers: object) -> int | None:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ConfigError(f"workers = {workers!r}: must be an integer >= 1 (or None: all cores)")
+    return workers
+
+
+def exit_when_gone(pid: int, *, parent: bool = False) -> None:
+    """Make this process exit as soon as process ``pid`` is gone (even after a SIGKILL).
+
+    A daemon thread checks twice a second.  With ``parent=True`` (``pid`` is this process's
+    parent) the check is that the parent is unchanged, and on Linux the kernel also sends
+    SIGKILL at the parent's death (``PR_SET_PDEATHSIG``).
+    """
+    if parent and sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+
+    def alive() -> bool:
+        if parent:
+            return os.getppid() == pid
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - alive, another user's
+            pass
+        return True
+
+    if not alive():  # gone before the watch started
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if not alive():
+                os._exit(1)
+
+    threading.Thread(target=watch, name="abslab-watch", daemon=True).start()
+
+
+def warm_up() -> None:
+    """Load the compiled loop (from the on-disk cache) once, not inside the first task."""
+    from abslab.workflows.scenarios import get_scenario, run_scenario
+
+    sc = get_scenario("paper")
+    run_scenario(sc.model_copy(update={"sim": sc.sim.model_copy(update={"t_max": 0.01})}))
+
+
+def _worker_init(parent: int) -> None:
+    exit_when_gone(parent, parent=True)
+    warm_up()
+
+
+class LocalExecutor:
+    """A local process pool, or this process for one worker.
+
+    Parameters
+    ----------
+    workers
+        Worker processes (≥ 1); default all cores.  1 runs every task in this process.
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = _check_workers(workers) or os.cpu_count() or 1
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __repr__(self) -> str:
+        return f"LocalExecutor(workers={self.workers})"
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
+        """Each task's result as it finishes (in order, in this process, for one worker)."""
+        if self.workers == 1 or len(tasks) <= 1:
+            for t in tasks:
+                yield fn(t)
+            return
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init,
+                                             initargs=(os.getpid(),))
+        pending: set[Future[R]] = {self._pool.submit(fn, t) for t in tasks}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    yield fut.result()
+        finally:  # Ctrl-C, an error, or the caller stopped early: nothing is left running
+            for fut in pending:
+                fut.cancel()
+
+
+class DaskExecutor:
+    """A ``dask.distributed`` cluster: a local one started here, or ``scheduler``'s.
+
+    Parameters
+    ----------
+    scheduler
+        Address of a running scheduler (``tcp://host:8786``); ``None`` starts a
+        ``LocalCluster`` of ``workers`` single-threaded processes and closes it at the end.
+    workers
+        Worker processes of the local cluster; default all cores.
+    """
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
+        self.scheduler = scheduler
+        self.workers = _check_workers(workers) or os.cpu_count() or 1
+        self.client: Any = None
+        self._cluster: Any = None
+
+    def __repr__(self) -> str:
+        where = self.scheduler or f"a local cluster of {self.workers}"
+        return f"DaskExecutor({where})"
+
+    def __enter__(self) -> DaskExecutor:
+        try:
+            dist: Any = importlib.import_module("distributed")
+        except ImportError:
+            raise ConfigError("executor = 'dask': needs dask.distributed; install it with "
+                              "pip install 'abslab[study]', or use executor = 'local'") from None
+        warm_up()  # write the compile cache once, here, before any worker loads it
+        if self.scheduler is None:
+            # ":0": the scheduler's HTTP endpoints on a free port, so that a second cluster
+            # (or a scheduler already on 8787) does not collide
+            self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                              processes=True, dashboard_address=":0",
+                                              silence_logs=40)
+            self.client = dist.Client(self._cluster)
+            watch: int | None = os.getpid()
+        else:
+            try:
+                self.client = dist.Client(self.scheduler, timeout=20)
+            except OSError as exc:
+                raise ConfigError(f"scheduler = {self.scheduler!r}: cannot connect: "
+                                  f"{exc}") from None
+            watch = None
+        plugin = _warm_up_plugin(watch)
+        self.client.register_plugin(plugin, name=plugin.name)
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+
+    def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
+        """Each task's result as it finishes; Ctrl-C cancels the pending tasks."""
+        if self.client is None:
+            raise RuntimeError("DaskExecutor: use it as a context manager (with ... as ex:)")
+        as_completed: Any = importlib.import_module("distributed").as_completed
+        futures = self.client.map(fn, list(tasks), pure=False)
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            self.client.cancel(futures)
+
+
+def _warm_up_plugin(watch_pid: int | None) -> Any:
+    """A Dask worker plugin: load the core before the worker takes tasks.
+
+    With ``watch_pid`` (the client that started a local cluster) the worker also exits once
+    that process is gone, so a killed client leaves no workers behind.
+    """
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class WarmUp(WorkerPlugin):
+        name = "abslab-warm-up"
+
+        def __init__(self, pid: int | None) -> None:
+            self.watch_pid = pid
+
+        def setup(self, worker: Any) -> None:
+            warm_up()
+            if self.watch_pid is not None:
+                exit_when_gone(self.watch_pid)
+
+    return WarmUp(watch_pid)
+
+
+def make_executor(executor: ExecutorName | Executor = "local", *, workers: int | None = None,
+                  scheduler: str | None = None) -> Executor:
+    """An executor by name (``"local"`` or ``"dask"``), or the one given."""
+    if not isinstance(executor, str):
+        return executor
+    if executor == "local":
+        if scheduler is not None:
+            raise ConfigError(f"scheduler = {scheduler!r}: only the 'dask' executor takes a "
+                              "scheduler")
+        return LocalExecutor(workers)
+    if executor == "dask":
+        return DaskExecutor(scheduler, workers)
+    raise ConfigError(f"executor = {executor!r}: must be one of {', '.join(EXECUTORS)}")

@@ -1,0 +1,148 @@
+"""The one store of finished runs: a Parquet dataset of part files, one row per key.
+
+Batches, comparisons, studies and tuning all keep their rows here (``RowStore(folder)``):
+
+- **Part files.**  Every finished chunk of runs is one file ``part-<hash>.parquet`` (the hash
+  of its keys), written to a temporary name and renamed, so a part file is complete or
+  absent; a killed job leaves no half-written rows.
+- **Keys.**  Every row carries ``key``, the content hash of its validated scenario and of
+  the code that ran it (:func:`abslab.workflows.batch.scenario_key`).  A job skips the keys
+  already in its store, so resuming after Ctrl-C or a kill leaves every key exactly once.
+- **Rows as the store holds them.**  :meth:`RowStore.write` returns the rows as they read
+  back (a NaN metric is ``None``, a column that another row of the part has is ``None`` in
+  the rows that lack it), so a resumed row and a fresh one are alike.
+- **A damaged part file** (not Parquet, or without a ``key`` column) is moved aside to
+  ``<name>.damaged`` with a warning naming it, and its runs are run again.
+
+The row table is a ``pandas.DataFrame`` with one row per key (:meth:`RowStore.read`); every
+workflow returns its rows in that shape.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import warnings
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from abslab.core.result import atomic_write, prepare_output_dir
+
+#: The name pattern of a store's part files.
+PART_GLOB = "part-*.parquet"
+
+
+def _plain(v: Any) -> Any:
+    """A value as a row holds it: NaN and inf floats as ``None``, containers element-wise."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if hasattr(v, "item") and not isinstance(v, str | bytes):  # a numpy scalar
+        return _plain(v.item())
+    return v
+
+
+def _column(pa: Any, values: list[Any]) -> Any:
+    """One column; values of mixed kinds (a number here, a text there) are kept as JSON text."""
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return pa.array([None if v is None else json.dumps(v) for v in values])
+
+
+class RowStore:
+    """A folder of Parquet part files holding finished runs, one row per key.
+
+    Parameters
+    ----------
+    folder
+        The dataset folder; made when the first part is written.
+    """
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+
+    def __repr__(self) -> str:
+        return f"RowStore({str(self.folder)!r})"
+
+    def prepare(self) -> RowStore:
+        """Make the folder now (an :class:`OSError` naming it if it cannot be used)."""
+        prepare_output_dir(self.folder)
+        return self
+
+    def parts(self) -> list[Path]:
+        """The part files, in name order."""
+        if not self.folder.is_dir():
+            return []
+        return sorted(self.folder.glob(PART_GLOB))
+
+    def _tables(self, columns: Sequence[str] | None = None) -> Iterable[Any]:
+        import pyarrow.parquet as pq
+
+        for part in self.parts():
+            try:
+                table = pq.read_table(part, columns=list(columns) if columns else None)
+                if "key" not in table.column_names:
+                    raise ValueError("no 'key' column")
+            except Exception as exc:  # a damaged part: kept aside, its runs are run again
+                aside = part.with_name(part.name + ".damaged")
+                with contextlib.suppress(OSError):
+                    os.replace(part, aside)
+                warnings.warn(f"{part}: not a readable part file ({type(exc).__name__}: "
+                              f"{exc}); moved aside to {aside.name}, its runs are run again",
+                              RuntimeWarning, stacklevel=3)
+                continue
+            yield table
+
+    def keys(self) -> set[str]:
+        """The keys of the finished runs."""
+        keys: set[str] = set()
+        for t in self._tables(["key"]):
+            keys.update(t.column("key").to_pylist())
+        return keys
+
+    def rows(self) -> dict[str, dict[str, Any]]:
+        """Every finished row by key (a key in two parts keeps the row of the first)."""
+        out: dict[str, dict[str, Any]] = {}
+        for t in self._tables():
+            for row in t.to_pylist():
+                out.setdefault(row["key"], _plain(row))
+        return out
+
+    def read(self) -> pd.DataFrame:
+        """The row table: every finished row, one per key, in part-file order."""
+        frames = [t.to_pandas() for t in self._tables()]
+        frames = [f for f in frames if len(f)]
+        if not frames:
+            return pd.DataFrame()
+        df = pd.concat(frames, ignore_index=True)
+        out: pd.DataFrame = df.drop_duplicates("key", keep="first").reset_index(drop=True)
+        return out
+
+    def write(self, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Write one part file of ``rows`` (each with a ``key``); returns them as stored."""
+        import pyarrow as pa
+
+        plain = [_plain(r) for r in rows]
+        if not plain:
+            return []
+        prepare_output_dir(self.folder)
+        keys = sorted(str(r["key"]) for r in plain)
+        name = hashlib.sha256("|".join(keys).encode()).hexdigest()[:16]
+        import pyarrow.parquet as pq
+
+        names = list(dict.fromkeys(k for r in plain for k in r))  # every row's columns
+        table = pa.table({n: _column(pa, [r.get(n) for r in plain]) for n in names})
+
+        atomic_write(self.folder / f"part-{name}.parquet",
+                     lambda tmp: pq.write_table(table, tmp))
+        return [_plain(r) for r in table.to_pylist()]
