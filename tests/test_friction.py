@@ -137,11 +137,14 @@ _FORMULAS = {
 
 @pytest.mark.parametrize("name", sorted(SURFACES))
 def test_every_curve_kind_through_the_compiled_path_matches_its_formula(name):
+    from abslab.core.friction import CURVES
     from abslab.core.kinds import CurveKind
     from abslab.core.plants import QuarterCar
 
     curve = SURFACES[name].curve
     assert {type(s.curve).__name__ for s in SURFACES.values()} == set(_FORMULAS)
+    # every built-in curve kind has its independent formula here
+    assert {e.model.__name__ for e in CURVES.values() if e.builtin} == set(_FORMULAS)
     assert len({s.curve.kind for s in SURFACES.values()}) == len(CurveKind)
     lam = np.linspace(0.0, 1.0, 201)
     exact = _FORMULAS[type(curve).__name__](curve, lam)
@@ -153,3 +156,115 @@ def test_every_curve_kind_through_the_compiled_path_matches_its_formula(name):
         _, mu, _, _ = qc.forces(x, curve)
         assert mu == pytest.approx(float(_FORMULAS[type(curve).__name__](curve, lam0)),
                                    rel=1e-9)
+
+
+@pytest.fixture
+def toy_curve():
+    """The toy curve and its surface, registered as its module does, removed afterwards."""
+    import importlib
+    import sys
+
+    from abslab.core.friction import unregister_curve
+    from abslab.core.roads import unregister_surface
+
+    mod = importlib.import_module("toy_curve")
+    try:
+        yield mod
+    finally:
+        unregister_surface(mod.SURFACE.name)
+        unregister_curve(mod.RationalCurve)
+        sys.modules.pop("toy_curve", None)
+
+
+def test_a_registered_curve_runs_through_the_compiled_loop_like_a_built_in_one(toy_curve):
+    from abslab.core.friction import CURVES, USER_CURVE_KIND_BASE, curve_entry
+    from abslab.core.plants import QuarterCar
+    from abslab.workflows.batch import scenario_key
+    from abslab.workflows.config import scenario_from_dict, set_dotted
+    from abslab.workflows.scenarios import builtin_dict, run_scenario
+
+    RationalCurve = toy_curve.RationalCurve
+
+    curve = toy_curve.SURFACE.curve
+    assert toy_curve.KIND >= USER_CURVE_KIND_BASE and RationalCurve.kind == toy_curve.KIND
+    assert curve_entry(toy_curve.KIND).model is RationalCurve
+    assert not CURVES[toy_curve.KIND].builtin
+    lam = np.linspace(0.0, 1.0, 201)
+    k, lp = curve.k, curve.lp
+    exact = k * lam / (1 + (lam / lp) ** 2)
+    assert np.allclose(curve.mu(lam), exact, rtol=1e-13, atol=1e-15)
+    assert np.allclose(curve.dmu(lam), k * (1 - (lam / lp) ** 2) / (1 + (lam / lp) ** 2) ** 2,
+                       rtol=1e-12, atol=1e-14)
+    lam_star, mu_star = curve.peak  # the analytic peak
+    assert lam_star == pytest.approx(lp, abs=1e-8) and mu_star == pytest.approx(k * lp / 2)
+    # inside the plant's compiled forces, and a whole closed-loop run from a scenario file's
+    # dict, mixing it with a built-in curve on one road
+    _, mu, _, _ = QuarterCar().forces(QuarterCar().initial_state(20.0, 0.2), curve)
+    assert mu == pytest.approx(k * 0.2 / (1 + (0.2 / lp) ** 2), rel=1e-9)
+    d = builtin_dict("stop-20-dry-asphalt")
+    set_dotted(d, "road.segments", [{"surface": "toy-sharp-ice", "start": 0.0},
+                                    {"surface": "dry-asphalt", "start": 0.5}])
+    set_dotted(d, "sim.t_max", 1.0)
+    sc = scenario_from_dict(d)
+    res = run_scenario(sc)
+    assert res.status in ("terminated", "truncated")
+    seg = np.asarray(res["surface"])
+    on_toy = seg == 0
+    assert on_toy.sum() > 100 and (~on_toy).sum() > 100
+    slip, mu_rec = np.asarray(res["slip"])[on_toy], np.asarray(res["mu"])[on_toy]
+    assert np.allclose(mu_rec, k * slip / (1 + (slip / lp) ** 2), rtol=1e-9, atol=1e-12)
+    # the reference follows the registered curve's own peak
+    assert np.allclose(np.asarray(res["slip_ref"])[on_toy], lam_star)
+    # a run key covers the registered curve: changing its parameters changes the key
+    key = scenario_key(sc)
+    from abslab.core.roads import SURFACES, Surface
+
+    old = SURFACES["toy-sharp-ice"]
+    SURFACES["toy-sharp-ice"] = Surface(old.name, RationalCurve(k=10.0, lp=0.07), old.source)
+    try:
+        assert scenario_key(sc) != key
+    finally:
+        SURFACES["toy-sharp-ice"] = old
+
+
+def test_curve_registration_refuses_what_it_cannot_run():
+    from typing import ClassVar
+
+    from abslab.core.friction import (
+        FrictionCurve,
+        MagicFormula,
+        register_curve,
+        unregister_curve,
+    )
+    from abslab.core.roads import Surface, register_surface, unregister_surface
+
+    class NoFields(FrictionCurve):
+        fields: ClassVar[tuple[str, ...]] = ()
+        amplitude_fields: ClassVar[tuple[str, ...]] = ()
+
+    with pytest.raises(ValueError, match=r"NoFields.fields = \(\): 1 to 6"):
+        register_curve(NoFields, lambda cp, lam: lam, lambda cp, lam: 1.0)
+    with pytest.raises(ValueError, match="registered already"):
+        register_curve(MagicFormula, lambda cp, lam: lam, lambda cp, lam: 1.0)
+    with pytest.raises(TypeError, match="not a FrictionCurve subclass"):
+        register_curve(dict, lambda cp, lam: lam, lambda cp, lam: 1.0)
+    with pytest.raises(ValueError, match="built in"):
+        unregister_curve(MagicFormula)
+    with pytest.raises(ValueError, match="exists already"):
+        register_surface(Surface("dry-asphalt", MagicFormula(B=1, C=1, D=1, E=0), "x"))
+    with pytest.raises(ValueError, match="built in"):
+        unregister_surface("dry-asphalt")
+
+    class Linear(FrictionCurve):
+        fields: ClassVar[tuple[str, ...]] = ("a",)
+        amplitude_fields: ClassVar[tuple[str, ...]] = ("a",)
+        a: float = 1.0
+
+    kind = register_curve(Linear, lambda cp, lam: cp[0] * lam, lambda cp, lam: cp[0])
+    try:
+        assert Linear(a=2.0).mu(0.25) == 0.5 and Linear(a=2.0).dmu(0.3) == 2.0
+    finally:
+        unregister_curve(Linear)
+    # once removed, its kind is unknown: NaN in the compiled path, not another curve
+    assert math.isnan(Linear(a=2.0).mu(0.25)) and kind not in __import__(
+        "abslab.core.friction", fromlist=["CURVES"]).CURVES

@@ -12,7 +12,7 @@ from typing import Any, ClassVar, NamedTuple
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, mu_scalar
+from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.core.plants import PlantEntry, slip_and_sign
 from abslab.core.plants.actuators import ActuatorKernel, Hydraulic
@@ -48,7 +48,7 @@ class BlockPlantKernel(NamedTuple):                 # 3. the plant's own kernel 
 @jit_inline                                          # 4. the compiled functions
 def block_forces(p, curve: CurveKernel, w, v, torque):
     lam, sig = slip_and_sign(v, p.r * max(w, 0.0))
-    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    mu = sig * mu_of(curve, lam)
     fz = p.m * G
     fx = mu * fz
     return lam, mu, fz, fx, w <= 0.0 and p.r * fx <= torque

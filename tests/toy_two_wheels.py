@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, curve_kernel, mu_scalar
+from abslab.core.friction import CurveKernel, curve_kernel, mu_of
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.core.plants import PlantEntry, slip_and_sign
 from abslab.core.plants.actuators import ActuatorKernel, actuator_deriv
@@ -57,7 +57,7 @@ class PairPlantKernel(NamedTuple):
 def wheel_forces(p, curve: CurveKernel, w, v, torque):
     """One wheel's slip, μ, load, friction force and locked flag."""
     lam, sig = slip_and_sign(v, p.r * max(w, 0.0))
-    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    mu = sig * mu_of(curve, lam)
     fz = 0.5 * p.m * G
     fx = mu * fz
     return lam, mu, fz, fx, w <= 0.0 and p.r * fx <= torque

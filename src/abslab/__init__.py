@@ -18,7 +18,7 @@ from abslab.core.controllers import (
     SlidingMode,
     SlipControlScheme,
 )
-from abslab.core.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.core.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve, register_curve
 from abslab.core.learning import LearningLaw
 from abslab.core.loop import simulate
 from abslab.core.metrics import (
@@ -39,7 +39,14 @@ from abslab.core.plants import (
     RigDCMotor,
 )
 from abslab.core.result import Result
-from abslab.core.roads import PAPER_SURFACES, SURFACES, RoadProfile, Surface, get_surface
+from abslab.core.roads import (
+    PAPER_SURFACES,
+    SURFACES,
+    RoadProfile,
+    Surface,
+    get_surface,
+    register_surface,
+)
 from abslab.core.sensors import SensorModel
 from abslab.errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
 from abslab.workflows.batch import BatchResult, run_batch, simulate_batch
@@ -91,6 +98,8 @@ __all__ = [
     "get_surface",
     "learning_metrics",
     "load_toml",
+    "register_curve",
+    "register_surface",
     "run_batch",
     "run_scenario",
     "scenario_from_dict",

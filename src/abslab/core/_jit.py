@@ -43,6 +43,11 @@ _OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"
 _njit: Any = numba.njit  # the options are passed as a dict, which numba's stubs cannot check
 
 
+def jit_options(*, cache: bool = True) -> dict[str, Any]:
+    """The compile options of :func:`jit`, for compiling by other means (``numba.cfunc``)."""
+    return {"cache": cache, "error_model": _OPTIONS["error_model"]}
+
+
 def jit(f: F) -> F:
     """Compile ``f`` with numba in nopython mode, cached on disk."""
     return cast(F, _njit(**_OPTIONS)(f))

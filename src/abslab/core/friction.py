@@ -2,27 +2,39 @@
 
 Each curve is a frozen parameter object with vectorized :meth:`FrictionCurve.mu` and
 :meth:`FrictionCurve.dmu` (the slope dμ/dλ) and a numerically located peak
-:attr:`FrictionCurve.peak`.  The formulas themselves are compiled scalar functions
-(:func:`mu_scalar`, :func:`dmu_scalar`) selected by a :class:`~abslab.core.kinds.CurveKind` and a
-flat parameter vector whose layout each curve names once (:data:`RIG_FIELDS`,
-:data:`BURCKHARDT_FIELDS`, :data:`MAGIC_FIELDS`), so
-that the closed-loop simulator, the plots and the batch runner evaluate the very same code.
+:attr:`FrictionCurve.peak`.  The formulas themselves are compiled scalar functions selected by
+the curve's kind and a flat parameter vector whose layout each curve names once
+(:data:`RIG_FIELDS`, :data:`BURCKHARDT_FIELDS`, :data:`MAGIC_FIELDS`), so that the closed-loop
+simulator, the plots and the batch runner evaluate the very same code.
+
+Every curve kind is an entry of :data:`CURVES` (its model, its compiled μ and dμ/dλ).  The
+built-in kinds (:class:`~abslab.core.kinds.CurveKind`) are dispatched statically by
+:func:`mu_scalar` and :func:`dmu_scalar`, inlined into the cached loop.  A curve registered at
+run time (:func:`register_curve`, kinds from :data:`USER_CURVE_KIND_BASE` on) is reached
+through one compiled dispatch function that every :class:`CurveKernel` carries as a
+first-class function value: its type never changes, so the cached loop runs registered curves
+too, and a road may mix built-in and registered curves.
 
 The slip argument is the braking slip λ ∈ [0, 1]; values outside are clipped to that interval.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import minimize_scalar
 
-from abslab.core._jit import jit, jit_inline
+from abslab.core._jit import jit, jit_inline, jit_options
 from abslab.core.kinds import CurveKind
 from abslab.errors import NoInteriorPeakError
 
@@ -44,34 +56,71 @@ N_CURVE_PARAMS = max(len(RIG_FIELDS), len(BURCKHARDT_FIELDS), len(MAGIC_FIELDS))
 FloatOrArray = float | NDArray[np.float64]
 
 
+#: The first kind number of the curves registered at run time; below it, the built-in ones.
+USER_CURVE_KIND_BASE = 16
+#: The numba signature of a registered curve's μ(λ) and dμ/dλ: ``f(params, lam) -> float``.
+CURVE_FN_SIGNATURE = "float64(UniTuple(float64, 6), float64)"
+#: The numba signature of the dispatch of registered curves: ``f(kind, params, lam, slope)``.
+DISPATCH_SIGNATURE = "float64(int64, UniTuple(float64, 6), float64, boolean)"
+
+CurveParams = tuple[float, float, float, float, float, float]
+
+
+def _no_curve(kind: int, cp: CurveParams, lam: float, slope: bool) -> float:
+    return math.nan  # no registered curve has this kind: the run fails, never as another
+
+
+#: The dispatch while no curve is registered: every registered kind is unknown (NaN).
+NO_REGISTERED_CURVES: Any = numba.cfunc(DISPATCH_SIGNATURE, **jit_options())(_no_curve)
+
+
 class CurveKernel(NamedTuple):
     """A friction curve as the compiled core takes it.
 
     Attributes
     ----------
     kind
-        A :class:`~abslab.core.kinds.CurveKind` (as int).
+        The curve's kind: a :class:`~abslab.core.kinds.CurveKind` (as int), or a kind of
+        :func:`register_curve` (from :data:`USER_CURVE_KIND_BASE` on).
     params
         The curve's parameters, a tuple of :data:`N_CURVE_PARAMS` floats (layout
         :data:`RIG_FIELDS`, :data:`BURCKHARDT_FIELDS` or :data:`MAGIC_FIELDS`); a tuple rather
         than an array, so that the compiled loop can switch curves without allocating.
+    registered
+        The compiled dispatch of the registered curves (:func:`registered_dispatch`), called
+        for a kind from :data:`USER_CURVE_KIND_BASE` on.
     """
 
     kind: int
     params: tuple[float, float, float, float, float, float]
+    registered: Any
 
 
 @jit_inline
-def curve_kernel(kind: int, params: NDArray[np.float64]) -> CurveKernel:
+def curve_kernel(kind: int, params: NDArray[np.float64], registered: Any) -> CurveKernel:
     """The curve of ``kind`` with the parameter vector ``params`` as a :class:`CurveKernel`."""
     return CurveKernel(kind, (params[0], params[1], params[2], params[3], params[4],
-                              params[5]))
+                              params[5]), registered)
 
 
 if N_CURVE_PARAMS != 6:  # pragma: no cover - curve_kernel spells out six parameters
     raise RuntimeError("curve_kernel must list N_CURVE_PARAMS parameters")
 
-CurveParams = tuple[float, float, float, float, float, float]
+
+@jit_inline
+def mu_of(curve: CurveKernel, lam: float) -> float:
+    """μ(λ) of a curve as the compiled core holds it (built-in or registered kind)."""
+    if curve.kind < USER_CURVE_KIND_BASE:
+        return mu_scalar(curve.kind, curve.params, lam)
+    return float(curve.registered(curve.kind, curve.params, min(max(lam, 0.0), 1.0), False))
+
+
+@jit_inline
+def dmu_of(curve: CurveKernel, lam: float) -> float:
+    """dμ/dλ of a curve as the compiled core holds it (built-in or registered kind)."""
+    if curve.kind < USER_CURVE_KIND_BASE:
+        return dmu_scalar(curve.kind, curve.params, lam)
+    return float(curve.registered(curve.kind, curve.params, min(max(lam, 0.0), 1.0), True))
 
 
 @jit_inline
@@ -126,12 +175,12 @@ def dmu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
 
 
 @jit
-def _map_curve(kind: int, cp: CurveParams, lam: NDArray[np.float64],
+def _map_curve(curve: CurveKernel, lam: NDArray[np.float64],
                slope: bool) -> NDArray[np.float64]:
     out = np.empty(lam.size)
     flat = lam.ravel()
     for i in range(flat.size):
-        out[i] = dmu_scalar(kind, cp, flat[i]) if slope else mu_scalar(kind, cp, flat[i])
+        out[i] = dmu_of(curve, flat[i]) if slope else mu_of(curve, flat[i])
     return out
 
 
@@ -143,21 +192,17 @@ def _as_params(cp: ArrayLike) -> CurveParams:
 
 
 def curve_mu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
-    """Vectorized :func:`mu_scalar`: a float for a scalar, an array of the same shape else."""
-    cp = _as_params(cp)
+    """Vectorized μ(λ) of a curve kind: a float for a scalar, an array of the same shape else."""
+    curve = CurveKernel(int(kind), _as_params(cp), registered_dispatch())
     a = np.asarray(lam, dtype=float)
-    if a.ndim == 0:
-        return float(mu_scalar(kind, cp, float(a)))
-    return _map_curve(kind, cp, a, False).reshape(a.shape)
+    return _map_curve(curve, a.reshape(-1), False).reshape(a.shape)[()]
 
 
 def curve_dmu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
-    """Vectorized :func:`dmu_scalar`."""
-    cp = _as_params(cp)
+    """Vectorized dμ/dλ of a curve kind."""
+    curve = CurveKernel(int(kind), _as_params(cp), registered_dispatch())
     a = np.asarray(lam, dtype=float)
-    if a.ndim == 0:
-        return float(dmu_scalar(kind, cp, float(a)))
-    return _map_curve(kind, cp, a, True).reshape(a.shape)
+    return _map_curve(curve, a.reshape(-1), True).reshape(a.shape)[()]
 
 
 class FrictionCurve(BaseModel):
@@ -165,7 +210,9 @@ class FrictionCurve(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    kind: ClassVar[CurveKind]
+    #: The curve's kind: a :class:`~abslab.core.kinds.CurveKind`, or the one
+    #: :func:`register_curve` gave it.
+    kind: ClassVar[int]
     fields: ClassVar[tuple[str, ...]]
     #: The parameters μ is proportional to (:meth:`scaled` multiplies them).
     amplitude_fields: ClassVar[tuple[str, ...]]
@@ -190,7 +237,7 @@ class FrictionCurve(BaseModel):
 
     def kernel(self) -> CurveKernel:
         """The curve for the compiled core."""
-        return CurveKernel(int(self.kind), _as_params(self.params))
+        return CurveKernel(int(self.kind), _as_params(self.params), registered_dispatch())
 
     def scaled(self, factor: float) -> FrictionCurve:
         """The curve with μ multiplied by ``factor`` (> 0).
@@ -254,7 +301,7 @@ class RigCurve(FrictionCurve):
     Source: Inteco "ABS — Laboratory Antilock Braking System, User's Manual", section 5.2.5.
     """
 
-    kind: ClassVar[CurveKind] = CurveKind.RIG
+    kind: ClassVar[int] = CurveKind.RIG
     fields: ClassVar[tuple[str, ...]] = RIG_FIELDS
     amplitude_fields: ClassVar[tuple[str, ...]] = ("w1", "w2", "w3", "w4")
     w1: float = Field(-0.04240011450454, description="linear coefficient [-]")
@@ -273,7 +320,7 @@ class Burckhardt(FrictionCurve):
     Source: Burckhardt (1993); Kiencke and Nielsen, *Automotive Control Systems*.
     """
 
-    kind: ClassVar[CurveKind] = CurveKind.BURCKHARDT
+    kind: ClassVar[int] = CurveKind.BURCKHARDT
     fields: ClassVar[tuple[str, ...]] = BURCKHARDT_FIELDS
     amplitude_fields: ClassVar[tuple[str, ...]] = ("c1", "c3")
     c1: float = Field(gt=0, description="saturation level [-]")
@@ -289,7 +336,7 @@ class MagicFormula(FrictionCurve):
     Tire-Road Interaction (Magic Formula) block.
     """
 
-    kind: ClassVar[CurveKind] = CurveKind.MAGIC
+    kind: ClassVar[int] = CurveKind.MAGIC
     fields: ClassVar[tuple[str, ...]] = MAGIC_FIELDS
     amplitude_fields: ClassVar[tuple[str, ...]] = ("D",)
     B: float = Field(gt=0, description="stiffness factor [-]")
@@ -297,3 +344,171 @@ class MagicFormula(FrictionCurve):
     D: float = Field(gt=0, description="peak value [-]")
     E: float = Field(le=1, description="curvature factor [-]")
 
+
+# --- the registry of curve kinds ---------------------------------------------------------
+
+CurveFunction = Callable[[CurveParams, float], float]
+
+
+@dataclass(frozen=True)
+class CurveEntry:
+    """A curve kind: its model, and its μ(λ) and dμ/dλ as plain functions.
+
+    ``mu`` and ``dmu`` take the :data:`N_CURVE_PARAMS` parameters (in the order of the model's
+    ``fields``, zero-padded) and the slip λ, already clipped to [0, 1]; numba compiles them.
+    A built-in entry (``builtin``) is dispatched statically by :func:`mu_scalar`.
+    """
+
+    kind: int
+    model: type[FrictionCurve]
+    mu: CurveFunction
+    dmu: CurveFunction
+    builtin: bool = False
+
+    @property
+    def code_fingerprint(self) -> str:
+        """A hash of the source of ``mu`` and ``dmu`` (empty for a built-in: the package's)."""
+        if self.builtin:
+            return ""
+        h = hashlib.sha256()
+        for f in (self.mu, self.dmu):
+            fn = getattr(f, "py_func", f)
+            try:
+                h.update(inspect.getsource(fn).encode())
+            except (OSError, TypeError):  # no source (built in a REPL): the code object
+                h.update(fn.__code__.co_code)
+        return h.hexdigest()[:16]
+
+
+@jit_inline
+def _rig_mu(cp: CurveParams, lam: float) -> float:
+    return mu_scalar(CurveKind.RIG, cp, lam)
+
+
+@jit_inline
+def _rig_dmu(cp: CurveParams, lam: float) -> float:
+    return dmu_scalar(CurveKind.RIG, cp, lam)
+
+
+@jit_inline
+def _burckhardt_mu(cp: CurveParams, lam: float) -> float:
+    return mu_scalar(CurveKind.BURCKHARDT, cp, lam)
+
+
+@jit_inline
+def _burckhardt_dmu(cp: CurveParams, lam: float) -> float:
+    return dmu_scalar(CurveKind.BURCKHARDT, cp, lam)
+
+
+@jit_inline
+def _magic_mu(cp: CurveParams, lam: float) -> float:
+    return mu_scalar(CurveKind.MAGIC, cp, lam)
+
+
+@jit_inline
+def _magic_dmu(cp: CurveParams, lam: float) -> float:
+    return dmu_scalar(CurveKind.MAGIC, cp, lam)
+
+
+#: Every curve kind by its number: the built-in ones, then those of :func:`register_curve`.
+CURVES: dict[int, CurveEntry] = {
+    int(CurveKind.RIG): CurveEntry(int(CurveKind.RIG), RigCurve, _rig_mu, _rig_dmu, True),
+    int(CurveKind.BURCKHARDT): CurveEntry(int(CurveKind.BURCKHARDT), Burckhardt,
+                                          _burckhardt_mu, _burckhardt_dmu, True),
+    int(CurveKind.MAGIC): CurveEntry(int(CurveKind.MAGIC), MagicFormula, _magic_mu, _magic_dmu,
+                                     True),
+}
+if {int(k) for k in CurveKind} != set(CURVES):  # pragma: no cover - one entry per kind
+    raise RuntimeError("every CurveKind needs its CURVES entry")
+
+_DISPATCH: list[Any] = [NO_REGISTERED_CURVES]
+
+
+def registered_dispatch() -> Any:
+    """The compiled dispatch of the registered curves, as every new :class:`CurveKernel` gets it.
+
+    ``f(kind, params, lam, slope)``: the registered kind's μ(λ), or dμ/dλ with ``slope``;
+    NaN for a kind that is not registered.  Rebuilt (compiled in this process, never cached
+    on disk) each time a curve is registered or removed.
+    """
+    return _DISPATCH[0]
+
+
+def _compiled(f: CurveFunction) -> Any:
+    return f if hasattr(f, "py_func") else numba.njit(**jit_options(cache=False))(f)
+
+
+def _rebuild_dispatch() -> None:
+    user = [e for e in CURVES.values() if not e.builtin]
+    if not user:
+        _DISPATCH[0] = NO_REGISTERED_CURVES
+        return
+    # one branch per registered kind, over the compiled functions: kinds are the registry's
+    # own integers, the functions are passed by name in the namespace (no user text here)
+    ns: dict[str, Any] = {"math": math}
+    lines = ["def dispatch(kind, cp, lam, slope):"]
+    for e in user:
+        ns[f"mu_{e.kind}"], ns[f"dmu_{e.kind}"] = _compiled(e.mu), _compiled(e.dmu)
+        lines += [f"    if kind == {e.kind}:",
+                  f"        return dmu_{e.kind}(cp, lam) if slope else mu_{e.kind}(cp, lam)"]
+    lines.append("    return math.nan")
+    exec(compile("\n".join(lines), "<abslab registered curves>", "exec"), ns)
+    _DISPATCH[0] = numba.cfunc(DISPATCH_SIGNATURE, **jit_options(cache=False))(ns["dispatch"])
+
+
+def register_curve(model: type[FrictionCurve], mu: CurveFunction, dmu: CurveFunction) -> int:
+    """Add a curve kind: its model (a :class:`FrictionCurve` subclass) and its μ and dμ/dλ.
+
+    ``mu(params, lam)`` and ``dmu(params, lam)`` are plain functions numba can compile (or
+    already jitted ones): ``params`` is the tuple of :data:`N_CURVE_PARAMS` floats in the order
+    of ``model.fields``, ``lam`` the slip clipped to [0, 1].  Sets and returns ``model.kind``.
+    Named surfaces that use the curve are added with
+    :func:`abslab.core.roads.register_surface`; from then on scenario files, batches and
+    studies can use them (worker processes must import the module that registers them).
+    """
+    if not (isinstance(model, type) and issubclass(model, FrictionCurve)):
+        raise TypeError(f"register_curve: {model!r} is not a FrictionCurve subclass")
+    if any(e.model is model for e in CURVES.values()):
+        raise ValueError(f"curve {model.__name__} is registered already")
+    fields = tuple(getattr(model, "fields", ()))
+    if not 1 <= len(fields) <= N_CURVE_PARAMS or not set(fields) <= set(model.model_fields):
+        raise ValueError(f"curve {model.__name__}.fields = {fields!r}: 1 to {N_CURVE_PARAMS} "
+                         "names of its parameter fields")
+    amp = tuple(getattr(model, "amplitude_fields", ()))
+    if not amp or not set(amp) <= set(fields):
+        raise ValueError(f"curve {model.__name__}.amplitude_fields = {amp!r}: the fields μ is "
+                         "proportional to, a non-empty subset of its fields")
+    for what, f in (("mu", mu), ("dmu", dmu)):
+        if not callable(f):
+            raise TypeError(f"register_curve: {what} = {f!r} is not a function")
+    kind = max(max(CURVES) + 1, USER_CURVE_KIND_BASE)
+    model.kind = kind
+    CURVES[kind] = CurveEntry(kind, model, mu, dmu)
+    try:
+        _rebuild_dispatch()
+    except Exception:
+        del CURVES[kind]
+        _rebuild_dispatch()
+        raise
+    return kind
+
+
+def unregister_curve(model: type[FrictionCurve]) -> None:
+    """Remove a curve registered with :func:`register_curve` (built-in ones stay)."""
+    for kind, e in list(CURVES.items()):
+        if e.model is model:
+            if e.builtin:
+                raise ValueError(f"curve {model.__name__} is built in; it cannot be removed")
+            del CURVES[kind]
+            _rebuild_dispatch()
+            return
+    raise KeyError(f"curve {model.__name__} is not registered")
+
+
+def curve_entry(kind: int) -> CurveEntry:
+    """The entry of a curve kind; a ``KeyError`` naming the known kinds if none."""
+    try:
+        return CURVES[int(kind)]
+    except KeyError:
+        known = ", ".join(f"{k} ({e.model.__name__})" for k, e in CURVES.items())
+        raise KeyError(f"curve kind {kind}: not registered; known: {known}") from None

@@ -17,7 +17,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import N_CURVE_PARAMS, Burckhardt, FrictionCurve, MagicFormula, RigCurve
+from abslab.core.friction import (
+    N_CURVE_PARAMS,
+    Burckhardt,
+    FrictionCurve,
+    MagicFormula,
+    RigCurve,
+    curve_entry,
+    registered_dispatch,
+)
 from abslab.errors import ConfigError, NoInteriorPeakError
 
 _SIMSCAPE = "MathWorks Simscape, Tire-Road Interaction (Magic Formula) block, typical values"
@@ -73,6 +81,45 @@ for _alias, _target in PAPER_SURFACES.items():
     SURFACES[_alias] = Surface(_alias, _t.curve, _t.source, f"the paper's '{_alias}' = {_target}")
 
 
+#: The surfaces abslab ships; :func:`register_surface` adds others beside them.
+BUILTIN_SURFACES = frozenset(SURFACES)
+
+
+def register_surface(surface: Surface) -> None:
+    """Add a named surface (its curve of any registered kind); scenario files can then use it.
+
+    A name that is taken, built in or registered, is refused.
+    """
+    if not isinstance(surface, Surface) or not isinstance(surface.curve, FrictionCurve):
+        raise TypeError(f"register_surface: {surface!r} is not a Surface with a FrictionCurve")
+    if not surface.name or surface.name in SURFACES:
+        raise ValueError(f"surface {surface.name!r} exists already (or has no name)")
+    curve_entry(type(surface.curve).kind)  # a curve of a kind nobody registered: refused
+    SURFACES[surface.name] = surface
+
+
+def unregister_surface(name: str) -> None:
+    """Remove a surface added with :func:`register_surface` (built-in ones stay)."""
+    if name in BUILTIN_SURFACES:
+        raise ValueError(f"surface {name!r} is built in; it cannot be removed")
+    if name not in SURFACES:
+        raise KeyError(f"surface {name!r} is not registered")
+    del SURFACES[name]
+
+
+def surface_fingerprint(name: str) -> str:
+    """What a run on surface ``name`` depends on beyond abslab's sources ("" if built in).
+
+    A registered surface: its curve's parameters and the source of its kind's functions, so a
+    resumed job recomputes rows after either changes.
+    """
+    if name in BUILTIN_SURFACES:
+        return ""
+    s = get_surface(name)
+    entry = curve_entry(type(s.curve).kind)
+    return f"{type(s.curve).__name__}{s.curve.model_dump_json()}{entry.code_fingerprint}"
+
+
 def get_surface(name: str) -> Surface:
     """Return the named surface, or raise :class:`ConfigError` listing the known names."""
     try:
@@ -100,6 +147,9 @@ class RoadKernel(NamedTuple):
         Each segment's reference slip.
     mu_slope
         Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`).
+    registered_curves
+        The compiled dispatch of the registered curve kinds
+        (:func:`~abslab.core.friction.registered_dispatch`).
     """
 
     starts: NDArray[np.float64]
@@ -108,6 +158,7 @@ class RoadKernel(NamedTuple):
     curve_params: NDArray[np.float64]
     slip_ref: NDArray[np.float64]
     mu_slope: NDArray[np.float64]
+    registered_curves: Any
 
 
 @jit_inline
@@ -213,4 +264,5 @@ class RoadProfile:
             np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
             np.asarray(self.references, dtype=float),
             np.array([s.curve.max_slope for s in surf], dtype=float),
+            registered_dispatch(),
         )

@@ -38,6 +38,7 @@ from abslab.core.controllers import CONTROLLERS
 from abslab.core.metrics import braking_metrics
 from abslab.core.provenance import SOURCE_FINGERPRINT
 from abslab.core.result import Result, short_repr, strict_json
+from abslab.core.roads import surface_fingerprint
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
 from abslab.workflows.executors import Executor, ExecutorName, make_executor
@@ -163,11 +164,13 @@ def scenario_key(sc: Scenario, salt: str = "") -> str:
     Equal for two scenarios that describe the same run, whatever their source (a name, a
     dict with defaults left out, a :class:`Scenario`); different once abslab's sources
     change (:data:`~abslab.core.provenance.SOURCE_FINGERPRINT`), or the code of a user's
-    controller does (its entry's ``code_fingerprint``), so a resumed job recomputes rows
-    that older code produced.
+    controller does (its entry's ``code_fingerprint``), or a registered surface's curve or
+    its code (:func:`~abslab.core.roads.surface_fingerprint`), so a resumed job recomputes
+    rows that older code produced.
     """
     entry = CONTROLLERS.get(sc.controller.kind)  # type: ignore[attr-defined]
     user_code = entry.code_fingerprint(sc.controller) if entry and entry.code_fingerprint else ""
+    user_code += "".join(surface_fingerprint(s.surface) for s in sc.road.segments)
     return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt
                  + "|code " + SOURCE_FINGERPRINT + user_code)
 

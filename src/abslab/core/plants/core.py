@@ -316,7 +316,7 @@ def _state_energy(plant: Any, x: Any) -> Any:
 def one_wheel_advance(plant: PlantKernel, road: RoadKernel, seg: int, x: Array, ua: Array,
                       ts: float, substeps: int, out: Array) -> tuple[bool, bool]:
     """:func:`advance_plant` of a one-wheel plant: :func:`plant_advance` on the segment's curve."""
-    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
+    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg], road.registered_curves)
     adv = plant_advance(plant, curve, x, ua[0], ts, substeps, road.mu_slope[seg])
     out[0, _F.SLIP], out[0, _F.MU], out[0, _F.FN], out[0, _F.FT] = (adv.slip, adv.mu, adv.fn,
                                                                     adv.ft)

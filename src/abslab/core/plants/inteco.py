@@ -34,7 +34,7 @@ from typing import ClassVar, NamedTuple
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, mu_scalar
+from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.params import ParamModel, kernel_struct, named_set
 from abslab.core.plants.actuators import ActuatorKernel
 from abslab.core.plants.kernel import PlantFunctions, register_plant_kernel
@@ -151,7 +151,7 @@ def rig_forces(rig: RigKernel, curve: CurveKernel, w1: float, w2: float,
     sgn(ω1) flip inside the integration stages.
     """
     lam, sig = slip_and_sign(rig.r2 * w2, rig.r1 * max(w1, 0.0))
-    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    mu = sig * mu_of(curve, lam)
     floor = 0.05 * rig.L * rig.sin_phi
     den = max(rig.L * (rig.sin_phi - mu * rig.cos_phi), floor)
     if w1 <= 0.0:

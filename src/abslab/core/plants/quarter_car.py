@@ -25,7 +25,7 @@ from typing import ClassVar, NamedTuple
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, mu_scalar
+from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.params import ParamModel, kernel_struct, named_set
 from abslab.core.plants.actuators import ActuatorKernel
 from abslab.core.plants.inteco import slip_and_sign
@@ -82,7 +82,7 @@ def qc_forces(car: CarKernel, curve: CurveKernel, w: float, v: float,
               torque: float) -> tuple[float, float, float, float, bool]:
     """Slip, signed μ, Fz [N], Fx = μ Fz [N] and whether the brake holds the wheel locked."""
     lam, sig = slip_and_sign(v, car.r * max(w, 0.0))
-    mu = sig * mu_scalar(curve.kind, curve.params, lam)
+    mu = sig * mu_of(curve, lam)
     vp = max(v, 0.0)
     resist = car.k_aero * vp * vp + (car.C_rr * car.m * car.g if vp > 0.0 else 0.0)
     fz = (car.m * car.g + car.chi * resist) / max(1.0 - car.chi * mu, 0.1)
