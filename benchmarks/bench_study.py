@@ -43,7 +43,7 @@ def paper_study(n: int) -> dict[str, object]:
 
 
 def worker_rss_mb(eng: Engine) -> float:
-    out = eng.client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    out = eng.executor.client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
     return sum(out.values()) / 1024
 
 
@@ -72,7 +72,7 @@ def main() -> None:
 
         with Engine(workers=workers) as eng:
             t0 = time.perf_counter()
-            new, _ = eng.run(runs, Path(tmp) / "b", progress=False)
+            new = eng.run(runs, Path(tmp) / "b", progress=False).rows
             t_runs = time.perf_counter() - t0
             assert len(new) == n
             rss_workers = worker_rss_mb(eng)

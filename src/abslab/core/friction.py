@@ -11,9 +11,11 @@ Every curve kind is an entry of :data:`CURVES` (its model, its compiled μ and d
 built-in kinds (:class:`~abslab.core.kinds.CurveKind`) are dispatched statically by
 :func:`mu_scalar` and :func:`dmu_scalar`, inlined into the cached loop.  A curve registered at
 run time (:func:`register_curve`, kinds from :data:`USER_CURVE_KIND_BASE` on) is reached
-through one compiled dispatch function that every :class:`CurveKernel` carries as a
-first-class function value: its type never changes, so the cached loop runs registered curves
-too, and a road may mix built-in and registered curves.
+through one compiled dispatch function whose machine address every :class:`CurveKernel`
+carries as an integer (:func:`dispatch_at` turns it back into a callable function value inside
+compiled code): its type never changes, so the cached loop runs registered curves too, a road
+may mix built-in and registered curves, and a call from Python into compiled code unboxes one
+integer, not a function object.
 
 The slip argument is the braking slip λ ∈ [0, 1]; values outside are clipped to that interval.
 """
@@ -26,10 +28,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, cast
 
 import numba
 import numpy as np
+from numba.core import cgutils as _cgutils
+from numba.core import types as _nbt
+from numba.extending import intrinsic, overload
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import minimize_scalar
@@ -72,6 +77,42 @@ def _no_curve(kind: int, cp: CurveParams, lam: float, slope: bool) -> float:
 
 #: The dispatch while no curve is registered: every registered kind is unknown (NaN).
 NO_REGISTERED_CURVES: Any = numba.cfunc(DISPATCH_SIGNATURE, **jit_options())(_no_curve)
+#: Every dispatch made in this process, by address (kept alive: a kernel may hold any of them).
+_DISPATCHES: dict[int, Any] = {int(NO_REGISTERED_CURVES.address): NO_REGISTERED_CURVES}
+cgutils: Any = _cgutils  # numba's code-generation helpers and types carry no annotations
+nbt: Any = _nbt
+_DISPATCH_TYPE = nbt.FunctionType(nbt.float64(nbt.int64, nbt.UniTuple(nbt.float64, 6),
+                                              nbt.float64, nbt.boolean))
+
+
+def dispatch_at(address: int) -> Any:
+    """The dispatch of registered curves at ``address`` (a callable; in compiled code too)."""
+    return _DISPATCHES[address]
+
+
+def _dispatch_value_typer(typingctx: Any, address: Any) -> Any:
+    """A first-class function value calling the C function at ``address`` (no Python object)."""
+    if not isinstance(address, nbt.Integer):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn = cgutils.create_struct_proxy(_DISPATCH_TYPE)(context, builder)
+        voidptr = context.get_value_type(nbt.voidptr)
+        fn.c_addr = builder.inttoptr(args[0], voidptr)  # the cfunc's C entry point
+        fn.py_addr = cgutils.get_null_value(voidptr)
+        fn.jit_addr = cgutils.get_null_value(voidptr)
+        return fn._getvalue()
+    return _DISPATCH_TYPE(address), codegen
+
+
+_dispatch_value: Any = intrinsic(_dispatch_value_typer)
+
+
+@overload(dispatch_at, inline="always")
+def _dispatch_at(address: Any) -> Any:
+    def impl(address: Any) -> Any:  # pragma: no cover
+        return _dispatch_value(address)
+    return impl
 
 
 class CurveKernel(NamedTuple):
@@ -87,17 +128,17 @@ class CurveKernel(NamedTuple):
         :data:`RIG_FIELDS`, :data:`BURCKHARDT_FIELDS` or :data:`MAGIC_FIELDS`); a tuple rather
         than an array, so that the compiled loop can switch curves without allocating.
     registered
-        The compiled dispatch of the registered curves (:func:`registered_dispatch`), called
-        for a kind from :data:`USER_CURVE_KIND_BASE` on.
+        The address of the compiled dispatch of the registered curves
+        (:func:`registered_dispatch`), called for a kind from :data:`USER_CURVE_KIND_BASE` on.
     """
 
     kind: int
     params: tuple[float, float, float, float, float, float]
-    registered: Any
+    registered: int
 
 
 @jit_inline
-def curve_kernel(kind: int, params: NDArray[np.float64], registered: Any) -> CurveKernel:
+def curve_kernel(kind: int, params: NDArray[np.float64], registered: int) -> CurveKernel:
     """The curve of ``kind`` with the parameter vector ``params`` as a :class:`CurveKernel`."""
     return CurveKernel(kind, (params[0], params[1], params[2], params[3], params[4],
                               params[5]), registered)
@@ -112,7 +153,8 @@ def mu_of(curve: CurveKernel, lam: float) -> float:
     """μ(λ) of a curve as the compiled core holds it (built-in or registered kind)."""
     if curve.kind < USER_CURVE_KIND_BASE:
         return mu_scalar(curve.kind, curve.params, lam)
-    return float(curve.registered(curve.kind, curve.params, min(max(lam, 0.0), 1.0), False))
+    f = dispatch_at(curve.registered)
+    return float(f(curve.kind, curve.params, min(max(lam, 0.0), 1.0), False))
 
 
 @jit_inline
@@ -120,7 +162,8 @@ def dmu_of(curve: CurveKernel, lam: float) -> float:
     """dμ/dλ of a curve as the compiled core holds it (built-in or registered kind)."""
     if curve.kind < USER_CURVE_KIND_BASE:
         return dmu_scalar(curve.kind, curve.params, lam)
-    return float(curve.registered(curve.kind, curve.params, min(max(lam, 0.0), 1.0), True))
+    f = dispatch_at(curve.registered)
+    return float(f(curve.kind, curve.params, min(max(lam, 0.0), 1.0), True))
 
 
 @jit_inline
@@ -424,14 +467,15 @@ if {int(k) for k in CurveKind} != set(CURVES):  # pragma: no cover - one entry p
 _DISPATCH: list[Any] = [NO_REGISTERED_CURVES]
 
 
-def registered_dispatch() -> Any:
-    """The compiled dispatch of the registered curves, as every new :class:`CurveKernel` gets it.
+def registered_dispatch() -> int:
+    """The address of the compiled dispatch of the registered curves, as kernels carry it.
 
-    ``f(kind, params, lam, slope)``: the registered kind's μ(λ), or dμ/dλ with ``slope``;
-    NaN for a kind that is not registered.  Rebuilt (compiled in this process, never cached
-    on disk) each time a curve is registered or removed.
+    The function at the address, ``f(kind, params, lam, slope)`` (:func:`dispatch_at`), gives
+    the registered kind's μ(λ), or dμ/dλ with ``slope``; NaN for a kind that is not
+    registered.  Rebuilt (compiled in this process, never cached on disk) each time a curve is
+    registered or removed.
     """
-    return _DISPATCH[0]
+    return int(_DISPATCH[0].address)
 
 
 def _compiled(f: CurveFunction) -> Any:
@@ -453,7 +497,9 @@ def _rebuild_dispatch() -> None:
                   f"        return dmu_{e.kind}(cp, lam) if slope else mu_{e.kind}(cp, lam)"]
     lines.append("    return math.nan")
     exec(compile("\n".join(lines), "<abslab registered curves>", "exec"), ns)
-    _DISPATCH[0] = numba.cfunc(DISPATCH_SIGNATURE, **jit_options(cache=False))(ns["dispatch"])
+    made = numba.cfunc(DISPATCH_SIGNATURE, **jit_options(cache=False))(ns["dispatch"])
+    _DISPATCHES[int(cast(int, made.address))] = made
+    _DISPATCH[0] = made
 
 
 def register_curve(model: type[FrictionCurve], mu: CurveFunction, dmu: CurveFunction) -> int:

@@ -148,7 +148,7 @@ class RoadKernel(NamedTuple):
     mu_slope
         Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`).
     registered_curves
-        The compiled dispatch of the registered curve kinds
+        The address of the compiled dispatch of the registered curve kinds
         (:func:`~abslab.core.friction.registered_dispatch`).
     """
 
@@ -158,7 +158,7 @@ class RoadKernel(NamedTuple):
     curve_params: NDArray[np.float64]
     slip_ref: NDArray[np.float64]
     mu_slope: NDArray[np.float64]
-    registered_curves: Any
+    registered_curves: int
 
 
 @jit_inline
