@@ -218,6 +218,16 @@ def dmu_scalar(kind: int, cp: CurveParams, lam: float) -> float:
 
 
 @jit
+def _map_builtin(kind: int, cp: CurveParams, lam: NDArray[np.float64],
+                 slope: bool) -> NDArray[np.float64]:
+    out = np.empty(lam.size)
+    flat = lam.ravel()
+    for i in range(flat.size):
+        out[i] = dmu_scalar(kind, cp, flat[i]) if slope else mu_scalar(kind, cp, flat[i])
+    return out
+
+
+@jit
 def _map_curve(curve: CurveKernel, lam: NDArray[np.float64],
                slope: bool) -> NDArray[np.float64]:
     out = np.empty(lam.size)
@@ -225,6 +235,19 @@ def _map_curve(curve: CurveKernel, lam: NDArray[np.float64],
     for i in range(flat.size):
         out[i] = dmu_of(curve, flat[i]) if slope else mu_of(curve, flat[i])
     return out
+
+
+def _evaluate(kind: int, cp: ArrayLike, lam: ArrayLike, slope: bool) -> FloatOrArray:
+    params = _as_params(cp)
+    a = np.asarray(lam, dtype=float)
+    if kind < USER_CURVE_KIND_BASE:  # the built-in kinds: plain arguments, cheap to call
+        if a.ndim == 0:
+            f = dmu_scalar if slope else mu_scalar
+            return float(f(int(kind), params, float(a)))
+        return _map_builtin(int(kind), params, a, slope).reshape(a.shape)
+    curve = CurveKernel(int(kind), params, registered_dispatch())
+    out = _map_curve(curve, a.reshape(-1), slope).reshape(a.shape)
+    return float(out) if a.ndim == 0 else out
 
 
 def _as_params(cp: ArrayLike) -> CurveParams:
@@ -236,16 +259,12 @@ def _as_params(cp: ArrayLike) -> CurveParams:
 
 def curve_mu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
     """Vectorized μ(λ) of a curve kind: a float for a scalar, an array of the same shape else."""
-    curve = CurveKernel(int(kind), _as_params(cp), registered_dispatch())
-    a = np.asarray(lam, dtype=float)
-    return _map_curve(curve, a.reshape(-1), False).reshape(a.shape)[()]
+    return _evaluate(kind, cp, lam, False)
 
 
 def curve_dmu(kind: int, cp: ArrayLike, lam: ArrayLike) -> FloatOrArray:
     """Vectorized dμ/dλ of a curve kind."""
-    curve = CurveKernel(int(kind), _as_params(cp), registered_dispatch())
-    a = np.asarray(lam, dtype=float)
-    return _map_curve(curve, a.reshape(-1), True).reshape(a.shape)[()]
+    return _evaluate(kind, cp, lam, True)
 
 
 class FrictionCurve(BaseModel):
