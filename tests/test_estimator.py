@@ -74,7 +74,9 @@ def test_its_settings_are_validated():
         scenario_from_dict(d)
 
 
-PEAKED = [n for n, s in SURFACES.items() if n != "burckhardt-ice"]
+# the named surfaces with a peak the estimator can represent (λ* above its default slip_min)
+PEAKED = [n for n, s in SURFACES.items()
+          if n != "burckhardt-ice" and s.curve.peak[0] > PeakEstimator().slip_min]
 
 
 @pytest.mark.parametrize("surface", PEAKED)
@@ -91,6 +93,16 @@ def test_from_a_constant_slip_the_slope_method_finds_each_named_surfaces_peak(su
     assert abs(err.mean()) < 0.01 and np.abs(err).max() < 0.04, (surface, err.mean())
     if surface != "mf-wet-tarmac":
         assert run.settle <= 2.0, (surface, run.settle)
+
+
+def test_a_peak_below_the_smallest_estimate_is_held_at_that_bound():
+    # the realistic set's peaked ice has λ* = 0.022, below the default slip_min = 0.04: the
+    # slope method ends at the bound, 0.018 above λ* (issue 19 item 4 is to remove this)
+    curve = get_surface("ice-peaked").curve
+    est = PeakEstimator(method="slope", tau_filter=0.005)
+    assert curve.peak[0] < est.slip_min
+    run = idealised_loop(curve, est, seconds=3.0)
+    assert np.allclose(run.peak_slip_hat[-2000:], est.slip_min)
 
 
 def test_the_idealised_loop_can_fail():

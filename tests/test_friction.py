@@ -268,3 +268,41 @@ def test_curve_registration_refuses_what_it_cannot_run():
     # once removed, its kind is unknown: NaN in the compiled path, not another curve
     assert math.isnan(Linear(a=2.0).mu(0.25)) and kind not in __import__(
         "abslab.core.friction", fromlist=["CURVES"]).CURVES
+
+
+def test_the_realistic_surface_set_makes_locking_cost_grip():
+    from abslab.core.roads import SURFACE_SETS
+
+    paper, realistic = SURFACE_SETS["paper"][0], SURFACE_SETS["realistic"][0]
+    ratio = {n: float(get_surface(n).curve.mu(1.0)) / get_surface(n).curve.peak[1]
+             for n in (*paper, *realistic)}
+    # the paper's curves are flat-topped: a locked wheel keeps 91 % or more of the peak on
+    # three of four; every realistic curve loses a third or more when locked
+    assert sum(ratio[n] > 0.9 for n in paper) >= 3
+    assert all(ratio[n] <= 0.69 for n in realistic), ratio
+    # the peaked ice: Burckhardt's closed-form peak, at a few per cent of slip
+    ice = get_surface("ice-peaked").curve
+    closed = math.log(ice.c1 * ice.c2 / ice.c3) / ice.c2
+    assert ice.peak[0] == pytest.approx(closed, abs=1e-7) == pytest.approx(0.0221, abs=1e-4)
+    assert ratio["ice-peaked"] == pytest.approx(0.656, abs=1e-3)
+    # the sharp magic-formula curves: the peaks and locked-wheel shares their entries state
+    for name, lam_star, share in (("mf-dry-sharp", 0.082, 0.65), ("mf-ice-sharp", 0.033, 0.27)):
+        assert get_surface(name).curve.peak[0] == pytest.approx(lam_star, abs=1e-3)
+        assert ratio[name] == pytest.approx(share, abs=0.01)
+    # and the realistic set's peaks are lower than the paper's, surface for surface
+    assert max(get_surface(n).curve.peak[0] for n in realistic) < 0.18
+    assert SURFACE_SETS["realistic"][1] == ("burckhardt-dry-asphalt", "ice-peaked")
+
+
+def test_the_standard_tests_of_each_set():
+    from abslab.errors import ConfigError
+    from abslab.workflows.standard import standard_tests
+
+    paper, realistic, every = (standard_tests(), standard_tests("realistic"),
+                               standard_tests(None))
+    assert len(paper) == 10 and len(realistic) == 14 and len(every) == 24
+    assert "mujump-high-low" in paper and "mujump-high-low-realistic" in realistic
+    assert realistic["mujump-low-high-realistic"]["road"]["segments"][0]["surface"] == (
+        "ice-peaked")
+    with pytest.raises(ConfigError, match="surfaces = 'wet': must be one of paper, realistic"):
+        standard_tests("wet")

@@ -13,6 +13,7 @@ from typing import Any, NoReturn
 from abslab._version import __version__
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
+from abslab.core.roads import SURFACE_SETS
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
 
@@ -165,9 +166,11 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         print(f"{n:<20} {sc.description}")
     from abslab.workflows.standard import standard_tests
 
-    print("\nstandard braking tests (quarter car; run with 'abslab compare'):")
-    for n, t in standard_tests().items():
-        print(f"  {n:<26} {t['description']}")
+    for surfaces in SURFACE_SETS:
+        print(f"\nstandard braking tests, {surfaces} surfaces (quarter car; run with 'abslab "
+              f"compare --surfaces {surfaces}'):")
+        for n, t in standard_tests(surfaces).items():
+            print(f"  {n:<34} {t['description']}")
     return 0
 
 
@@ -217,7 +220,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from abslab.workflows.compare import compare
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
-                 workers=args.workers, progress=not args.no_progress, executor=args.executor)
+                 workers=args.workers, progress=not args.no_progress, executor=args.executor,
+                 surfaces=args.surfaces)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     if args.html:
@@ -379,6 +383,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
+    s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both"], default="paper",
+                   help="the surface set of the default tests: the paper's flat-topped "
+                        "curves, the realistic set (measured Burckhardt and sharp-peaked "
+                        "curves), or both (default paper)")
     _executor_option(s, "local")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "compare.html")

@@ -30,6 +30,10 @@ from abslab.errors import ConfigError, NoInteriorPeakError
 
 _SIMSCAPE = "MathWorks Simscape, Tire-Road Interaction (Magic Formula) block, typical values"
 _BURCKHARDT = "Burckhardt (1993), table in Kiencke & Nielsen, Automotive Control Systems"
+_PEAKED_ICE = ("Burckhardt's ice (c1, c2) with a post-peak fall c3 chosen by abslab so that "
+               "mu(1)/mu* = 0.66, the ratio of Burckhardt's measured snow and asphalt curves")
+_SHARP_MF = ("magic formula chosen by abslab: a sharp peak at low slip with mu(1)/mu* as on "
+             "Burckhardt's measured curves (docs/standard-tests.md, 'Surface sets')")
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,13 @@ SURFACES: dict[str, Surface] = {
         Surface("mf-wet-tarmac", _mf(12, 2.3, 0.82, 1.0), _SIMSCAPE),
         Surface("mf-snow", _mf(5, 2.0, 0.3, 1.0), _SIMSCAPE),
         Surface("mf-ice", _mf(4, 2.0, 0.1, 1.0), _SIMSCAPE),
+        # the realistic set's own curves (choices, documented in docs/standard-tests.md)
+        Surface("ice-peaked", _b(0.05, 306.39, 0.0175), _PEAKED_ICE,
+                "ice with a peak at 2.2 % slip and a locked wheel at 66 % of it"),
+        Surface("mf-dry-sharp", _mf(20, 1.9, 1.0, 0.9), _SHARP_MF,
+                "dry road, peak at 8.2 % slip, locked wheel at 65 % of the peak"),
+        Surface("mf-ice-sharp", _mf(40, 1.9, 0.1, 0.6), _SHARP_MF,
+                "ice, peak at 3.3 % slip, locked wheel at 27 % of the peak"),
     ]
 }
 
@@ -118,6 +129,19 @@ def surface_fingerprint(name: str) -> str:
     s = get_surface(name)
     entry = curve_entry(type(s.curve).kind)
     return f"{type(s.curve).__name__}{s.curve.model_dump_json()}{entry.code_fingerprint}"
+
+
+#: Named sets of surfaces for the standard tests: the paper's (flat-topped curves on which a
+#: locked wheel loses little) and a realistic one (measured Burckhardt curves, and curves with
+#: sharp peaks at low slip, on which locking costs a third or more of the grip).  Each set:
+#: its stop surfaces, high to low grip, then the (high, low) pair of its μ-jumps.
+SURFACE_SETS: dict[str, tuple[tuple[str, ...], tuple[str, str]]] = {
+    "paper": (("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice"),
+              ("dry-asphalt", "rough-ice")),
+    "realistic": (("burckhardt-dry-asphalt", "mf-dry-sharp", "burckhardt-wet-asphalt",
+                   "burckhardt-snow", "ice-peaked", "mf-ice-sharp"),
+                  ("burckhardt-dry-asphalt", "ice-peaked")),
+}
 
 
 def get_surface(name: str) -> Surface:

@@ -22,7 +22,7 @@ import pandas as pd
 from abslab.core.metrics import standard_test_metrics
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import Result, atomic_write, prepare_output_dir
-from abslab.core.roads import get_surface
+from abslab.core.roads import SURFACE_SETS, get_surface
 from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName
@@ -103,16 +103,22 @@ def compare(
     workers: int | None = None,
     progress: bool = True,
     executor: ExecutorName | Executor = "local",
+    surfaces: str = "paper",
 ) -> pd.DataFrame:
     """Run the matrix, resuming from the store ``out/cells/``, and write the tables and plots.
 
-    The cells run on ``executor`` (``"local"``: a process pool of ``workers``; ``"dask"``: a
-    local Dask cluster).
+    ``tests`` default to every standard test of the surface set ``surfaces`` (``"paper"``,
+    ``"realistic"``, or ``"both"``; :data:`abslab.core.roads.SURFACE_SETS`); any standard test
+    of any set may be named.  The cells run on ``executor`` (``"local"``: a process pool of
+    ``workers``; ``"dask"``: a local Dask cluster).
     """
     if plant not in plant_kinds():
         raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
-    all_tests = standard_tests()
-    tests = list(tests or all_tests)
+    if surfaces not in (*SURFACE_SETS, "both"):
+        raise ValueError(f"surfaces = {surfaces!r}: must be one of "
+                         f"{', '.join((*SURFACE_SETS, 'both'))}")
+    all_tests = standard_tests(None)
+    tests = list(tests or standard_tests(None if surfaces == "both" else surfaces))
     for t in tests:
         if t not in all_tests:
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")

@@ -48,7 +48,7 @@ def builtin_dict(name: str) -> dict[str, Any]:
     """A built-in scenario (or standard test, with its PID preset) as a plain dict."""
     from abslab.workflows.standard import standard_tests
 
-    tests = standard_tests()
+    tests = standard_tests(None)
     if name in tests and name not in _files():
         return tests[name]
     return tomllib.loads(builtin_toml(name))

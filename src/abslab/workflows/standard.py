@@ -4,10 +4,15 @@ Tests (on the quarter car, hydraulic brake, ideal sensors), each with the "no AB
 in the controller matrix (``none``: full brake torque, the wheel locks):
 
 - ``stop-20-<surface>`` and ``stop-100-<surface>``: straight-line stops from 20 m/s and from
-  100 km/h on each of :data:`SURFACES`;
+  100 km/h on each surface of a set;
 - ``mujump-high-low``: dry asphalt for the first 20 m, then rough ice; ``mujump-low-high``:
   rough ice for the first 20 m, then dry asphalt; both from 100 km/h, switching by travelled
   distance as a test track does.
+
+Two surface sets (:data:`abslab.core.roads.SURFACE_SETS`): ``paper`` (the tests above, on the
+paper's flat-topped curves) and ``realistic`` (measured Burckhardt curves and sharp-peaked
+ones; its μ-jumps are ``mujump-high-low-realistic`` and ``mujump-low-high-realistic``, on its
+dry asphalt and peaked ice).
 
 Controller presets: the gains of each controller for each plant, defined in each controller's
 module.  The rig's are the paper scenario's; the quarter car's were chosen by a small grid on
@@ -21,9 +26,12 @@ from typing import Any
 
 from abslab.core.controllers.registry import presets
 from abslab.core.plants.registry import plant_entry
+from abslab.core.roads import SURFACE_SETS
+from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
 
-SURFACES = ("dry-asphalt", "mf-wet-tarmac", "compact-snow", "rough-ice")
+#: The paper set's stop surfaces.
+SURFACES = SURFACE_SETS["paper"][0]
 V100 = 100 / 3.6
 
 #: Controller presets of the built-in plant kinds: name -> controller table, from each
@@ -55,23 +63,30 @@ def _base(name: str, description: str, speed: float, segments: list[dict[str, An
     }
 
 
-def standard_tests() -> dict[str, dict[str, Any]]:
-    """The standard tests as scenario dicts (controller: the PID preset; compare swaps it)."""
+def standard_tests(surfaces: str | None = "paper") -> dict[str, dict[str, Any]]:
+    """The standard tests of a surface set as scenario dicts (``None``: every set).
+
+    The controller is the PID preset; compare swaps it.
+    """
+    if surfaces is None:
+        return {n: t for s in SURFACE_SETS for n, t in standard_tests(s).items()}
+    if surfaces not in SURFACE_SETS:
+        raise ConfigError(f"surfaces = {surfaces!r}: must be one of {', '.join(SURFACE_SETS)}")
+    stops, (high, low) = SURFACE_SETS[surfaces]
+    suffix = "" if surfaces == "paper" else f"-{surfaces}"
     tests: dict[str, dict[str, Any]] = {}
-    for surf in SURFACES:
+    for surf in stops:
         for label, v in (("20", 20.0), ("100", V100)):
             unit = "m/s" if label == "20" else "km/h"
             name = f"stop-{label}-{surf}"
             tests[name] = _base(name, f"straight-line stop from {label} {unit} on {surf}", v,
                                 [{"surface": surf, "start": 0.0}], "time")
-    tests["mujump-high-low"] = _base(
-        "mujump-high-low", "μ-jump high -> low: dry asphalt for 20 m, then rough ice, "
-        "from 100 km/h", V100, [{"surface": "dry-asphalt", "start": 0.0},
-                                {"surface": "rough-ice", "start": 20.0}], "distance")
-    tests["mujump-low-high"] = _base(
-        "mujump-low-high", "μ-jump low -> high: rough ice for 20 m, then dry asphalt, "
-        "from 100 km/h", V100, [{"surface": "rough-ice", "start": 0.0},
-                                {"surface": "dry-asphalt", "start": 20.0}], "distance")
+    for a, b, label in ((high, low, "high-low"), (low, high, "low-high")):
+        name = f"mujump-{label}{suffix}"
+        tests[name] = _base(
+            name, f"μ-jump {label.replace('-', ' -> ')}: {a} for 20 m, then {b}, "
+            "from 100 km/h", V100, [{"surface": a, "start": 0.0},
+                                    {"surface": b, "start": 20.0}], "distance")
     return tests
 
 

@@ -132,7 +132,7 @@ def _standard_test(name: str, field: str) -> dict[str, Any]:
     """The standard test ``name`` (a copy); a :class:`ConfigError` naming ``field`` else."""
     from abslab.workflows.standard import standard_tests
 
-    tests = standard_tests()
+    tests = standard_tests(None)
     if name not in tests:
         from abslab.errors import ConfigError
 
