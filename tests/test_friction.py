@@ -260,6 +260,10 @@ def test_curve_registration_refuses_what_it_cannot_run():
         amplitude_fields: ClassVar[tuple[str, ...]] = ("a",)
         a: float = 1.0
 
+    # functions numba cannot compile for (params, lam) -> float: refused, nothing registered
+    with pytest.raises(Exception, match=r"(?i)typing|unknown|invalid|cannot"):
+        register_curve(Linear, lambda cp, lam: cp.no_such_field * lam, lambda cp, lam: 1.0)
+    assert "kind" not in Linear.__dict__
     kind = register_curve(Linear, lambda cp, lam: cp[0] * lam, lambda cp, lam: cp[0])
     try:
         assert Linear(a=2.0).mu(0.25) == 0.5 and Linear(a=2.0).dmu(0.3) == 2.0

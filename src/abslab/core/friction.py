@@ -130,6 +130,8 @@ class CurveKernel(NamedTuple):
     registered
         The address of the compiled dispatch of the registered curves
         (:func:`registered_dispatch`), called for a kind from :data:`USER_CURVE_KIND_BASE` on.
+        An address of this process: a kernel is made where it runs (as every run does), and
+        is never sent to another process.
     """
 
     kind: int
@@ -498,7 +500,10 @@ def registered_dispatch() -> int:
 
 
 def _compiled(f: CurveFunction) -> Any:
-    return f if hasattr(f, "py_func") else numba.njit(**jit_options(cache=False))(f)
+    """``f`` compiled for :data:`CURVE_FN_SIGNATURE` now, so that a bad one fails here."""
+    if hasattr(f, "py_func"):
+        return f
+    return numba.njit(CURVE_FN_SIGNATURE, **jit_options(cache=False))(f)
 
 
 def _rebuild_dispatch() -> None:
@@ -547,12 +552,17 @@ def register_curve(model: type[FrictionCurve], mu: CurveFunction, dmu: CurveFunc
         if not callable(f):
             raise TypeError(f"register_curve: {what} = {f!r} is not a function")
     kind = max(max(CURVES) + 1, USER_CURVE_KIND_BASE)
+    before = model.__dict__.get("kind")
     model.kind = kind
     CURVES[kind] = CurveEntry(kind, model, mu, dmu)
     try:
         _rebuild_dispatch()
-    except Exception:
+    except Exception:  # functions numba cannot compile: nothing is registered
         del CURVES[kind]
+        if before is None:
+            del model.kind
+        else:
+            model.kind = before
         _rebuild_dispatch()
         raise
     return kind
