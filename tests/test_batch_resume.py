@@ -167,7 +167,6 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
         from abslab.workflows.batch import simulate_batch
         from abslab.workflows.config import set_dotted
         from abslab.workflows.scenarios import builtin_dict
-from abslab.workflows.store import RowStore
         items = []
         for i in range(40):   # distinct runs (equal ones would run once)
             d = builtin_dict("paper")

@@ -17,11 +17,12 @@ import numpy as np
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, curve_kernel, mu_of
+from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.core.plants import PlantEntry, slip_and_sign
 from abslab.core.plants.actuators import ActuatorKernel, actuator_deriv
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
+from abslab.core.roads import segment_curve
 from toy_plant import Block, block_hold, block_radius, block_sensed, block_speed
 
 G = 9.81
@@ -100,7 +101,7 @@ def pair_deriv(plant, curve, ua, w0, w1, v, t0, t1):
 @jit_inline
 def pair_advance(plant, road, seg, x, ua, ts, substeps, out):
     """Classical RK4 over the whole state, ``substeps`` steps, clipped at zero after each."""
-    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg])
+    curve = segment_curve(road, seg)
     h = ts / substeps
     w0, v, t0, s, a0, av, w1, t1, a1 = (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7],
                                         x[8])

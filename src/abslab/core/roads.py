@@ -20,10 +20,12 @@ from abslab.core._jit import jit_inline
 from abslab.core.friction import (
     N_CURVE_PARAMS,
     Burckhardt,
+    CurveKernel,
     FrictionCurve,
     MagicFormula,
     RigCurve,
     curve_entry,
+    curve_kernel,
     registered_dispatch,
 )
 from abslab.errors import ConfigError, NoInteriorPeakError
@@ -183,6 +185,12 @@ class RoadKernel(NamedTuple):
     slip_ref: NDArray[np.float64]
     mu_slope: NDArray[np.float64]
     registered_curves: int
+
+
+@jit_inline
+def segment_curve(road: RoadKernel, seg: int) -> CurveKernel:
+    """The friction curve of road segment ``seg``, as a plant's forces take it."""
+    return curve_kernel(road.curve_kind[seg], road.curve_params[seg], road.registered_curves)
 
 
 @jit_inline

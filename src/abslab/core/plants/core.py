@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel
 
 from abslab.core._jit import jit_inline
-from abslab.core.friction import CurveKernel, FrictionCurve, curve_kernel
+from abslab.core.friction import CurveKernel, FrictionCurve
 from abslab.core.kinds import slots
 from abslab.core.plants.actuators import (
     Actuator,
@@ -50,7 +50,7 @@ from abslab.core.plants.kernel import (
 )
 from abslab.core.plants.quarter_car import QUARTER_CAR_SETS, CarPlantKernel, QuarterCarParams
 from abslab.core.plants.registry import PlantEntry, register_plant
-from abslab.core.roads import RoadKernel
+from abslab.core.roads import RoadKernel, segment_curve
 from abslab.errors import ConfigError
 
 #: Index constants of the plant state vector (same layout for every plant).
@@ -316,7 +316,7 @@ def _state_energy(plant: Any, x: Any) -> Any:
 def one_wheel_advance(plant: PlantKernel, road: RoadKernel, seg: int, x: Array, ua: Array,
                       ts: float, substeps: int, out: Array) -> tuple[bool, bool]:
     """:func:`advance_plant` of a one-wheel plant: :func:`plant_advance` on the segment's curve."""
-    curve = curve_kernel(road.curve_kind[seg], road.curve_params[seg], road.registered_curves)
+    curve = segment_curve(road, seg)
     adv = plant_advance(plant, curve, x, ua[0], ts, substeps, road.mu_slope[seg])
     out[0, _F.SLIP], out[0, _F.MU], out[0, _F.FN], out[0, _F.FT] = (adv.slip, adv.mu, adv.fn,
                                                                     adv.ft)
