@@ -420,19 +420,24 @@ class CurveEntry:
 
     ``mu`` and ``dmu`` take the :data:`N_CURVE_PARAMS` parameters (in the order of the model's
     ``fields``, zero-padded) and the slip λ, already clipped to [0, 1]; numba compiles them.
-    A built-in entry (``builtin``) is dispatched statically by :func:`mu_scalar`.
+    A built-in kind has none: :func:`mu_scalar` and :func:`dmu_scalar` dispatch it by its
+    number, inlined into the cached loop.
     """
 
     kind: int
     model: type[FrictionCurve]
-    mu: CurveFunction
-    dmu: CurveFunction
-    builtin: bool = False
+    mu: CurveFunction | None = None
+    dmu: CurveFunction | None = None
+
+    @property
+    def builtin(self) -> bool:
+        """Whether the kind ships with abslab (dispatched by :func:`mu_scalar`)."""
+        return self.mu is None
 
     @property
     def code_fingerprint(self) -> str:
         """A hash of the source of ``mu`` and ``dmu`` (empty for a built-in: the package's)."""
-        if self.builtin:
+        if self.mu is None or self.dmu is None:
             return ""
         h = hashlib.sha256()
         for f in (self.mu, self.dmu):
@@ -444,43 +449,11 @@ class CurveEntry:
         return h.hexdigest()[:16]
 
 
-@jit_inline
-def _rig_mu(cp: CurveParams, lam: float) -> float:
-    return mu_scalar(CurveKind.RIG, cp, lam)
-
-
-@jit_inline
-def _rig_dmu(cp: CurveParams, lam: float) -> float:
-    return dmu_scalar(CurveKind.RIG, cp, lam)
-
-
-@jit_inline
-def _burckhardt_mu(cp: CurveParams, lam: float) -> float:
-    return mu_scalar(CurveKind.BURCKHARDT, cp, lam)
-
-
-@jit_inline
-def _burckhardt_dmu(cp: CurveParams, lam: float) -> float:
-    return dmu_scalar(CurveKind.BURCKHARDT, cp, lam)
-
-
-@jit_inline
-def _magic_mu(cp: CurveParams, lam: float) -> float:
-    return mu_scalar(CurveKind.MAGIC, cp, lam)
-
-
-@jit_inline
-def _magic_dmu(cp: CurveParams, lam: float) -> float:
-    return dmu_scalar(CurveKind.MAGIC, cp, lam)
-
-
 #: Every curve kind by its number: the built-in ones, then those of :func:`register_curve`.
 CURVES: dict[int, CurveEntry] = {
-    int(CurveKind.RIG): CurveEntry(int(CurveKind.RIG), RigCurve, _rig_mu, _rig_dmu, True),
-    int(CurveKind.BURCKHARDT): CurveEntry(int(CurveKind.BURCKHARDT), Burckhardt,
-                                          _burckhardt_mu, _burckhardt_dmu, True),
-    int(CurveKind.MAGIC): CurveEntry(int(CurveKind.MAGIC), MagicFormula, _magic_mu, _magic_dmu,
-                                     True),
+    int(k): CurveEntry(int(k), m)
+    for k, m in ((CurveKind.RIG, RigCurve), (CurveKind.BURCKHARDT, Burckhardt),
+                 (CurveKind.MAGIC, MagicFormula))
 }
 if {int(k) for k in CurveKind} != set(CURVES):  # pragma: no cover - one entry per kind
     raise RuntimeError("every CurveKind needs its CURVES entry")
@@ -507,7 +480,8 @@ def _compiled(f: CurveFunction) -> Any:
 
 
 def _rebuild_dispatch() -> None:
-    user = [e for e in CURVES.values() if not e.builtin]
+    user = [(e.kind, e.mu, e.dmu) for e in CURVES.values()
+            if e.mu is not None and e.dmu is not None]
     if not user:
         _DISPATCH[0] = NO_REGISTERED_CURVES
         return
@@ -515,10 +489,10 @@ def _rebuild_dispatch() -> None:
     # own integers, the functions are passed by name in the namespace (no user text here)
     ns: dict[str, Any] = {"math": math}
     lines = ["def dispatch(kind, cp, lam, slope):"]
-    for e in user:
-        ns[f"mu_{e.kind}"], ns[f"dmu_{e.kind}"] = _compiled(e.mu), _compiled(e.dmu)
-        lines += [f"    if kind == {e.kind}:",
-                  f"        return dmu_{e.kind}(cp, lam) if slope else mu_{e.kind}(cp, lam)"]
+    for kind, mu, dmu in user:
+        ns[f"mu_{kind}"], ns[f"dmu_{kind}"] = _compiled(mu), _compiled(dmu)
+        lines += [f"    if kind == {kind}:",
+                  f"        return dmu_{kind}(cp, lam) if slope else mu_{kind}(cp, lam)"]
     lines.append("    return math.nan")
     exec(compile("\n".join(lines), "<abslab registered curves>", "exec"), ns)
     made = numba.cfunc(DISPATCH_SIGNATURE, **jit_options(cache=False))(ns["dispatch"])
