@@ -102,6 +102,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             data["controller"] = copy.deepcopy(tables[preset])
         else:
             data["controller"] = {"kind": args.controller}
+    if args.sensing:
+        from abslab.workflows.standard import on_sensing
+
+        data = on_sensing(data, args.sensing)
     for item in args.set or []:
         if "=" not in item:
             raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")
@@ -221,7 +225,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
                  workers=args.workers, progress=not args.no_progress, executor=args.executor,
-                 surfaces=args.surfaces)
+                 surfaces=args.surfaces, sensing=args.sensing)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     if args.html:
@@ -280,6 +284,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     from abslab.workflows.study import load_study, run_study
 
     st = load_study(args.study)
+    if args.sensing:
+        st = type(st).model_validate(st.model_dump() | {"sensing": args.sensing})
     draws = args.draws if args.draws is not None else _env_draws()
     if draws is not None and draws != st.draws:
         st = type(st).model_validate(st.model_dump() | {"draws": draws})
@@ -312,10 +318,24 @@ def cmd_tune(args: argparse.Namespace) -> int:
         fields["train"] = args.train
     if args.holdout:
         fields["holdout"] = args.holdout
+    if args.sensing:
+        from abslab.core.sensors import SensorModel
+
+        fields["sensors"] = SensorModel(preset=args.sensing)
     tune(TuneConfig(**fields), args.out, scheduler=args.scheduler, workers=args.workers,
          progress=not args.no_progress, executor=args.executor)
     print(f"wrote tuned.toml, trials.csv, tuning.md and holdout/ to {args.out}/")
     return 0
+
+
+def _sensing_option(s: argparse.ArgumentParser, default: str) -> None:
+    from abslab.core.sensors import SENSING_PRESETS
+
+    s.add_argument("--sensing", choices=list(SENSING_PRESETS), default=None,
+                   help="sensing preset: ideal (the paper's), realistic (tone wheel, noise, "
+                        "delay, a ground-speed sensor) or production (what a car has: no "
+                        "ground-speed sensor, an accelerometer, the fused reference speed; "
+                        f"docs/production.md); default: {default}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -339,6 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--controller", choices=controller_kinds(),
                    help="replace the scenario's controller by this kind with the plant's "
                         "preset gains (constant: full brake, the 'no ABS' reference)")
+    _sensing_option(s, "the scenario's own")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set sim.t_max=2 "
                         "--set controller.kp=2 (repeatable; TOML values)")
@@ -387,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the surface set of the default tests: the paper's flat-topped "
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
                         "curves), or both (default paper)")
+    _sensing_option(s, "ideal, the tests' own")
     _executor_option(s, "local")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "compare.html")
@@ -398,6 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "or --scheduler. Finished runs are kept in a Parquet "
                                    "dataset; running it again resumes.")
     s.add_argument("study", help="study TOML file")
+    _sensing_option(s, "the study file's")
     s.add_argument("--out", help="output directory (default studies/NAME)")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="use this Dask scheduler (tcp://host:8786) instead of a local cluster")
@@ -428,6 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_nonnegative_int, default=0)
     s.add_argument("--train", nargs="+", metavar="TEST", help="training tests")
     s.add_argument("--holdout", nargs="+", metavar="TEST", help="held-out tests")
+    _sensing_option(s, "realistic: tone wheel, noise, delay, a ground-speed sensor")
     s.add_argument("--holdout-draws", type=_positive_int, default=20,
                    help="perturbed cars per held-out test (default 20)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")

@@ -14,9 +14,20 @@
   [m/s], drawn from the run's seeded generator.
 - Delay: the controller sees the measurement ``delay`` samples late.
 - Vehicle speed: ``"measured"`` (the rig's road-wheel encoder; a ground-speed sensor on the
-  quarter car) or ``"estimated"``: v̂_k = max(r ω_meas, v̂_{k−1} − a_max Ts), the classic
-  reference speed from the wheel with a deceleration bound (exact until the wheel slips,
-  an under-estimate while it does), stated in the result as ``v_meas``.
+  quarter car), ``"estimated"``: v̂_k = max(r ω_meas, v̂_{k−1} − a_max Ts), the classic
+  reference speed from the wheel with a fixed deceleration bound (exact until the wheel
+  slips, an under-estimate while it does), or ``"fused"``: the reference speed of a
+  production ECU from the wheel speed and a longitudinal accelerometer
+  (:func:`fused_speed`).  Either estimate is the result's ``v_meas``; the true speed stays
+  ``v_car``.
+- Accelerometer (used by ``"fused"``): it reads a_x + g sin(grade) + offset + noise, with
+  a_x the car's true acceleration over the last sample (the backward difference of the true
+  speed) and the road ``grade`` (rise over run) felt only by the sensor: the plant is flat,
+  so the grade is the reading's error term, as an unmodelled slope is to the ECU.
+- Presets (``preset``): ``"ideal"`` (the paper's), ``"realistic"`` (tone wheel, noise, one
+  sample of delay, a ground-speed sensor) and ``"production"`` (what a car has: the same tone
+  wheel, no ground-speed sensor, the accelerometer and the fused reference speed;
+  :data:`SENSING_PRESETS`).  Fields given beside a preset override its values.
 
 Sensor models are plug-ins, as controllers and plants are: :class:`SensorModel` is the
 ``"standard"`` kind.  Another kind is a subclass with its own ``kind`` literal, kernel type
@@ -34,13 +45,13 @@ from typing import Any, ClassVar, Literal, NamedTuple
 import numpy as np
 from numba.extending import overload
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from abslab.core._jit import TypeRegistry, jit_inline
 from abslab.core.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, kernel_struct
-from abslab.core.plants.core import StateSlot, wheel_slots
+from abslab.core.plants.core import StateSlot, state_speed, wheel_slots
 from abslab.core.plants.kernel import PlantKernel, sensed_vehicle_speed, wheel_radius
 
 Array = NDArray[np.float64]
@@ -49,9 +60,32 @@ Array = NDArray[np.float64]
 #: speed estimate, and whether a first sample has been taken.
 SensorSlot = slots("SensorSlot", ("prev_wheel_count", "prev_y_count", "speed_estimate",
                                   "started", "prev_wheel_angle", "last_edge_t",
-                                  "prev_edge_t", "edges", "tone_speed"))
+                                  "prev_edge_t", "edges", "tone_speed", "prev_true_speed",
+                                  "bias_estimate", "filtered_error", "accel_meas"))
 _S = SensorSlot
 _X = StateSlot
+
+#: The vehicle-speed source (``SensorKernel.speed_mode``): a sensor, the wheel with a fixed
+#: deceleration bound, or the wheel fused with the accelerometer.
+SPEED_MEASURED, SPEED_ENVELOPE, SPEED_FUSED = 0, 1, 2
+_SPEED_MODES = {"measured": SPEED_MEASURED, "estimated": SPEED_ENVELOPE, "fused": SPEED_FUSED}
+#: Standard gravity [m/s²], for the accelerometer's grade term.
+GRAVITY = 9.81
+
+#: The named sensing presets (``[sensors] preset``): the fields each sets.  ``production`` is
+#: what a car's ABS ECU has (docs/production.md): a 48-tooth tone wheel (Toyota, Hyundai
+#: service manuals) with edge timing, 0.3 rad/s of noise and one sample of delay; no
+#: ground-speed sensor; a longitudinal accelerometer with 0.05 m/s² of noise, an offset of
+#: 0.05 m/s² (a MEMS sensor after the ECU's temperature compensation) and a 2 % grade the
+#: plant does not have (the error an unmodelled slope makes), of which the ECU learnt 90 %
+#: while the car cruised before the stop (0.025 m/s² left); the fused reference speed.
+SENSING_PRESETS: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    "realistic": {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1},
+    "production": {"teeth": 48, "wheel_noise": 0.3, "delay": 1, "vehicle_speed": "fused",
+                   "accel_noise": 0.05, "accel_offset": 0.05, "grade": 0.02,
+                   "accel_calibration": 0.9},
+}
 
 
 class SensorModel(ParamModel):
@@ -69,34 +103,84 @@ class SensorModel(ParamModel):
     wheel_noise: float = Field(0.0, ge=0, description="wheel-speed noise std [rad/s]")
     vehicle_noise: float = Field(0.0, ge=0, description="vehicle-speed noise std [m/s]")
     delay: int = Field(0, ge=0, le=1000, description="measurement delay [samples]")
-    vehicle_speed: Literal["measured", "estimated"] = Field(
-        "measured", description="vehicle speed from a sensor, or estimated from the wheel")
-    max_decel: float = Field(12.0, gt=0,
+    preset: Literal["ideal", "realistic", "production"] | None = Field(
+        None, description="a named sensing preset (SENSING_PRESETS); fields given beside it "
+                          "override its values")
+    vehicle_speed: Literal["measured", "estimated", "fused"] = Field(
+        "measured", description="vehicle speed from a sensor, estimated from the wheel with a "
+                                "fixed deceleration bound, or fused from the wheel and the "
+                                "accelerometer")
+    max_decel: float = Field(12.0, gt=0, le=100,
                              description="deceleration bound of the speed estimate [m/s^2]")
+    accel_noise: float = Field(0.0, ge=0, le=10,
+                               description="accelerometer noise std [m/s^2]")
+    accel_offset: float = Field(0.0, ge=-5, le=5, description="accelerometer offset [m/s^2]")
+    grade: float = Field(0.0, ge=-0.3, le=0.3,
+                         description="road grade the accelerometer feels (rise/run) [-]")
+    accel_calibration: float = Field(
+        0.0, ge=0, le=1, description="fraction of the accelerometer's constant error (offset "
+                                     "and grade) the ECU learnt while the car cruised before "
+                                     "the stop: the fused estimate's initial bias [-]")
+    fusion_gain: float = Field(
+        10.0, gt=0, le=1000, description="fused estimate: rate of its pull towards a "
+                                         "free-rolling wheel [1/s]")
+    fusion_pull_up: float = Field(
+        0.02, gt=0, le=10, description="fused estimate: time constant of the pull-up to a "
+                                       "wheel faster than the estimate [s]")
+    fusion_trust_slip: float = Field(
+        0.01, ge=0, le=0.2, description="fused estimate: the wheel is trusted as free rolling "
+                                        "when it is within this slip of the estimate [-]")
+    fusion_filter: float = Field(
+        0.01, gt=0, le=1, description="fused estimate: time constant of the low-pass on the "
+                                      "wheel/estimate difference [s]")
     reference: Literal["oracle", "estimated"] = Field(
         "oracle", description="the controller's reference slip: the road's peak (oracle) or "
                               "the online estimator's (abslab.core.estimator)")
     estimator: PeakEstimator = Field(default_factory=PeakEstimator)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("preset") in SENSING_PRESETS:
+            return SENSING_PRESETS[data["preset"]] | data
+        return data
+
     @property
     def ideal(self) -> bool:
         """Whether the controller sees the true speeds at once."""
-        return self == SensorModel()
+        return self.model_copy(update={"preset": None}) == SensorModel()
 
     @property
     def noisy(self) -> bool:
         """Whether random numbers are needed."""
-        return self.wheel_noise > 0 or self.vehicle_noise > 0
+        return self.wheel_noise > 0 or self.vehicle_noise > 0 or self.accel_noise > 0
+
+    @property
+    def accel_error(self) -> float:
+        """The accelerometer's constant error [m/s²]: offset + g sin(atan(grade))."""
+        return self.accel_offset + GRAVITY * math.sin(math.atan(self.grade))
+
+    @property
+    def noise_columns(self) -> int:
+        """Noise draws per sample: wheel and vehicle, and the accelerometer's when it is noisy.
+
+        Without accelerometer noise the stream is the one of every earlier version.
+        """
+        return 3 if self.accel_noise > 0 else 2
 
     def kernel(self, nominal: dict[str, float] | None = None) -> Any:
         """The sensor model for the compiled core (a :class:`SensorKernel` for this kind).
 
         ``nominal``: the plant's nominal J, r, d and Fz, which the estimator is told.
         """
-        return kernel_struct(SensorKernel, self,
-                             omit=("kind", "vehicle_speed", "reference", "estimator"),
-                             estimate_speed=self.vehicle_speed == "estimated",
-                             est=self.estimator_kernel(nominal))
+        return kernel_struct(
+            SensorKernel, self,
+            omit=("kind", "preset", "vehicle_speed", "reference", "estimator", "accel_offset",
+                  "grade", "accel_calibration"),
+            speed_mode=_SPEED_MODES[self.vehicle_speed],
+            accel_error=self.accel_error,
+            initial_bias=self.accel_calibration * self.accel_error,
+            est=self.estimator_kernel(nominal))
 
     def estimator_kernel(self, nominal: dict[str, float] | None = None
                          ) -> EstimatorKernel | NoEstimator:
@@ -116,7 +200,8 @@ class SensorModel(ParamModel):
         """
         n = int(n_wheels)
         buf = SensorBuffers(np.zeros((n, len(SensorSlot))), np.zeros((n, self.delay + 1, 2)),
-                            np.zeros((n, n_samples if self.noisy else 1, 2)),
+                            np.zeros((n, n_samples if self.noisy else 1,
+                                      self.noise_columns)),
                             np.stack([new_state() for _ in range(n)]))
         self.draw_noise(buf, rng)
         return buf
@@ -139,10 +224,17 @@ class SensorKernel(NamedTuple):
     wheel_noise: float
     vehicle_noise: float
     delay: int
-    estimate_speed: bool
+    speed_mode: int
     max_decel: float
     teeth: float
     timer: float
+    accel_noise: float
+    accel_error: float
+    initial_bias: float
+    fusion_gain: float
+    fusion_pull_up: float
+    fusion_trust_slip: float
+    fusion_filter: float
     est: EstimatorKernel | NoEstimator
 
 
@@ -158,8 +250,9 @@ class SensorBuffers(NamedTuple):
     est
         Channels × the peak-slip estimator's state (:data:`abslab.core.estimator.EstimatorSlot`).
     noise
-        Channels × rows × 2 standard normal draws, row ``k mod rows`` for sample ``k`` (one
-        block of samples; one row of zeros without noise).
+        Channels × rows × 2 (3 with accelerometer noise) standard normal draws, row
+        ``k mod rows`` for sample ``k`` (one block of samples; one row of zeros without
+        noise).
     """
 
     state: Array
@@ -201,6 +294,63 @@ def tone_wheel_speed(sensors: SensorKernel, st: Array, angle: float, w: float, t
 
 
 @jit_inline
+def fused_speed(sensors: SensorKernel, st: Array, v_wheel: float, a_meas: float,
+                ts: float) -> float:
+    """The reference speed [m/s] from the wheel's rim speed ``v_wheel`` and the accelerometer.
+
+    A complementary filter of the wheel speed and the accelerometer (the fusion of ECU
+    reference-speed estimators: U. Kiencke, L. Nielsen, *Automotive Control Systems*,
+    Springer 2005; with the wheel-speed envelope of the Bosch Automotive Handbook), run once
+    per sample with the estimate v̂ as its state:
+
+    1. predict: v̂ ← v̂ + clip(a_meas − b̂, −a_max, 0) Ts, with b̂ the accelerometer bias the
+       ECU learnt before the stop (``accel_calibration``; a braking car does not speed up,
+       nor slow faster than ``max_decel``);
+    2. the difference e = v_wheel − v̂, low-passed (``fusion_filter``) against the tone wheel's
+       noise;
+    3. a wheel faster than the estimate (e > 0): a braked wheel never runs faster than the car,
+       so v̂ is pulled up to it (``fusion_pull_up``); a wheel within ``fusion_trust_slip`` of
+       it rolls freely and is trusted: v̂ follows it at ``fusion_gain``; a wheel further below
+       slips and says nothing of the car: v̂ dead-reckons on the accelerometer alone.
+
+    The bias is not adapted during the stop: the braked wheel cannot tell a bias from slip
+    (adapting it in the free-rolling band, as the brake came on, learnt the slip build-up as
+    bias and drove the estimate low by 1.6 m/s on the 20 m/s sharp-ice stop, which the
+    controller then took for low slip).  With one wheel, a controller that holds the slip
+    constant gives the filter nothing to re-anchor on, and the bias left at the start
+    integrates into the estimate (docs/production.md); a rule-based ABS, which lets the
+    wheel spin up every cycle, re-anchors it each time.
+    """
+    if st[_S.STARTED] < 0.5:
+        st[_S.SPEED_ESTIMATE], st[_S.FILTERED_ERROR] = v_wheel, 0.0
+        st[_S.BIAS_ESTIMATE] = sensors.initial_bias
+        return v_wheel
+    v = st[_S.SPEED_ESTIMATE]
+    v += min(max(a_meas - st[_S.BIAS_ESTIMATE], -sensors.max_decel), 0.0) * ts
+    ef = st[_S.FILTERED_ERROR]
+    ef += (v_wheel - v - ef) * min(ts / sensors.fusion_filter, 1.0)
+    if ef > 0.0:  # the wheel runs faster than the estimate: the estimate is low
+        v += ef * min(ts / sensors.fusion_pull_up, 1.0)
+        ef = 0.0
+    elif ef > -sensors.fusion_trust_slip * v:  # free rolling: trust the wheel
+        v += sensors.fusion_gain * ef * ts
+    v = max(v, 0.0)
+    st[_S.SPEED_ESTIMATE], st[_S.FILTERED_ERROR] = v, ef
+    return float(v)
+
+
+@jit_inline
+def accelerometer(sensors: SensorKernel, st: Array, v_true: float, noise: float,
+                  ts: float) -> float:
+    """The accelerometer's reading [m/s²]: the true a_x over the last sample, plus its errors."""
+    a = (v_true - st[_S.PREV_TRUE_SPEED]) / ts if st[_S.STARTED] > 0.5 else 0.0
+    st[_S.PREV_TRUE_SPEED] = v_true
+    a_m = a + sensors.accel_error + sensors.accel_noise * noise
+    st[_S.ACCEL_MEAS] = a_m
+    return a_m
+
+
+@jit_inline
 def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
                    k: int, x: Array, ts: float) -> tuple[float, float]:
     """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
@@ -231,10 +381,14 @@ def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers
     # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
     # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
     v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * noise[row, 1]
-    if sensors.estimate_speed:
+    if sensors.speed_mode == SPEED_ENVELOPE:
         if st[_S.STARTED] > 0.5:
             v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
         st[_S.SPEED_ESTIMATE] = v_m
+    elif sensors.speed_mode == SPEED_FUSED:
+        a_noise = noise[row, 2] if sensors.accel_noise > 0.0 else 0.0
+        a_m = accelerometer(sensors, st, state_speed(plant, x), a_noise, ts)
+        v_m = fused_speed(sensors, st, wheel_radius(plant) * w_m, a_m, ts)
     st[_S.STARTED] = 1.0
     d = sensors.delay
     if d == 0:

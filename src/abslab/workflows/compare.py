@@ -23,6 +23,7 @@ from abslab.core.metrics import standard_test_metrics
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import Result, atomic_write, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS, get_surface
+from abslab.core.sensors import SENSING_PRESETS
 from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName
@@ -104,12 +105,15 @@ def compare(
     progress: bool = True,
     executor: ExecutorName | Executor = "local",
     surfaces: str = "paper",
+    sensing: str | None = None,
 ) -> pd.DataFrame:
     """Run the matrix, resuming from the store ``out/cells/``, and write the tables and plots.
 
     ``tests`` default to every standard test of the surface set ``surfaces`` (``"paper"``,
     ``"realistic"``, or ``"both"``; :data:`abslab.core.roads.SURFACE_SETS`); any standard test
-    of any set may be named.  The cells run on ``executor`` (``"local"``: a process pool of
+    of any set may be named.  ``sensing`` runs every cell with that sensing preset
+    (``"production"``: no ground-speed sensor; :data:`abslab.core.sensors.SENSING_PRESETS`);
+    ``None``: the tests' own (ideal).  The cells run on ``executor`` (``"local"``: a process pool of
     ``workers``; ``"dask"``: a local Dask cluster).
     """
     if plant not in plant_kinds():
@@ -117,6 +121,8 @@ def compare(
     if surfaces not in (*SURFACE_SETS, "both"):
         raise ValueError(f"surfaces = {surfaces!r}: must be one of "
                          f"{', '.join((*SURFACE_SETS, 'both'))}")
+    if sensing is not None and sensing not in SENSING_PRESETS:
+        raise ValueError(f"sensing = {sensing!r}: must be one of {', '.join(SENSING_PRESETS)}")
     all_tests = standard_tests(None)
     tests = list(tests or standard_tests(None if surfaces == "both" else surfaces))
     for t in tests:
@@ -125,7 +131,8 @@ def compare(
     controllers = list(controllers or DEFAULT_CONTROLLERS)
     d = prepare_output_dir(out)
     cells_store = d / "cells"
-    cells = [with_controller(all_tests[t], c, plant) for t in tests for c in controllers]
+    cells = [with_controller(all_tests[t], c, plant, sensing) for t in tests
+             for c in controllers]
     # finished cells are in the store, keyed by their scenario's content hash and the code:
     # the batch runs only the missing ones, and writes each finished chunk at once
     br = run_batch(cells, workers=workers, executor=executor, progress=progress,
@@ -138,7 +145,8 @@ def compare(
     df = pd.DataFrame([r for n, r in done.items() if n in wanted])
     atomic_write(d / "table.csv", lambda tmp: df.to_csv(tmp, index=False))
     md = [f"# abslab compare: {plant}", "",
-          f"{len(tests)} tests × {len(controllers)} controllers; every metric in table.csv.", "",
+          f"{len(tests)} tests × {len(controllers)} controllers, {sensing or 'ideal'} sensing; "
+          "every metric in table.csv.", "",
           matrix_markdown(df, "stop_distance", "Stopping distance [m]", 1), "",
           matrix_markdown(df, "rmse", "Slip RMSE", 3), "",
           matrix_markdown(df, "lockup_time", "Wheel lock-up time (slip > 0.9) [s]", 2), "",

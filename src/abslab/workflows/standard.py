@@ -27,6 +27,7 @@ from typing import Any
 from abslab.core.controllers.registry import presets
 from abslab.core.plants.registry import plant_entry
 from abslab.core.roads import SURFACE_SETS
+from abslab.core.sensors import SENSING_PRESETS
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
 
@@ -107,14 +108,35 @@ def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
     return d
 
 
-def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None
-                    ) -> Scenario:
+#: The ``[sensors]`` fields a sensing preset does not replace: the controller's reference
+#: slip (oracle or estimated) and the estimator's settings are choices of their own.
+KEPT_BY_SENSING = ("kind", "reference", "estimator")
+
+
+def on_sensing(test: dict[str, Any], sensing: str | None) -> dict[str, Any]:
+    """A copy of a scenario dict with the sensing preset ``sensing`` (``None``: as it is).
+
+    The scenario's own sensing fields give way to the preset's
+    (:data:`abslab.core.sensors.SENSING_PRESETS`); its reference and estimator stay.
+    """
+    d = copy.deepcopy(test)
+    if sensing is None:
+        return d
+    if sensing not in SENSING_PRESETS:
+        raise ConfigError(f"sensing = {sensing!r}: must be one of {', '.join(SENSING_PRESETS)}")
+    old = d.get("sensors") or {}
+    d["sensors"] = {k: v for k, v in old.items() if k in KEPT_BY_SENSING} | {"preset": sensing}
+    return d
+
+
+def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None,
+                    sensing: str | None = None) -> Scenario:
     """A test (scenario dict) with a preset controller, as a validated scenario.
 
     ``plant_kind`` replaces the plant (``"inteco"`` runs the same road on the rig with torque
-    input and the rig's own presets).
+    input and the rig's own presets); ``sensing`` sets a sensing preset (:func:`on_sensing`).
     """
-    d = on_plant(test, plant_kind)
+    d = on_sensing(on_plant(test, plant_kind), sensing)
     tables = plant_presets(d["plant"]["kind"])
     if controller not in tables:
         raise ValueError(

@@ -132,6 +132,9 @@ class StudyConfig(ParamModel):
     controllers: list[str] = Field(default_factory=list)
     plant: str | None = Field(
         None, description="run the bases on this plant kind (presets of that plant)")
+    sensing: Literal["ideal", "realistic", "production"] | None = Field(
+        None, description="run the bases with this sensing preset (SENSING_PRESETS); None: "
+                          "their own")
     presets: str | None = Field(None, description="TOML file of extra (tuned) presets")
     fixed: dict[str, Scalar | dict[str, Any] | list[Any]] = Field(
         default_factory=dict, description="dotted field -> value, set in every run")
@@ -213,7 +216,7 @@ def expand(st: StudyConfig) -> list[Run]:
     Raises :class:`ConfigError` naming the factors, their values and the field for the first
     run that is not a valid scenario.
     """
-    from abslab.workflows.standard import on_plant
+    from abslab.workflows.standard import on_plant, on_sensing
 
     grid_f = [f for f in st.factors if f.values is not None]
     dist_f = [f for f in st.factors if f.dist is not None]
@@ -233,10 +236,10 @@ def expand(st: StudyConfig) -> list[Run]:
                 if ctrl not in tables:
                     raise ConfigError(f"study.controllers: {ctrl!r} is no preset for {kind}; "
                                       f"known: {', '.join(tables)}")
-                d0 = on_plant(base, st.plant)
+                d0 = on_sensing(on_plant(base, st.plant), st.sensing)
                 d0["controller"] = copy.deepcopy(tables[ctrl])
             else:
-                d0 = on_plant(base, st.plant)
+                d0 = on_sensing(on_plant(base, st.plant), st.sensing)
             d0["name"] = str(base.get("name", Path(base_name).stem))
             for field, value in st.fixed.items():
                 try:
