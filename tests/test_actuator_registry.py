@@ -19,6 +19,7 @@ from abslab.core.plants.actuators import (
     Actuator,
     ActuatorEntry,
     ActuatorFunctions,
+    DriveSlot,
     actuator_functions,
     register_actuator,
     register_actuator_kernel,
@@ -35,8 +36,8 @@ class LagKernel(NamedTuple):
 
 
 @jit_inline
-def lag_deriv(act, u, torque):
-    return (u - torque) / act.tau
+def lag_deriv(act, drive, torque):
+    return (drive[DriveSlot.COMMAND] - torque) / act.tau
 
 
 register_actuator_kernel(LagKernel, ActuatorFunctions(lag_deriv, direct=False))
@@ -107,7 +108,7 @@ def test_a_named_actuator_is_validated_by_name_and_field(lag_by_name):
     for plant, message in (
         ({"kind": "quarter_car", "actuator": "valve"},
          r"plant.actuator = 'valve': not an actuator of the quarter_car; one of torque, "
-         r"hydraulic, toy_lag"),
+         r"hydraulic, valves, toy_lag"),
         ({"kind": "quarter_car", "actuator": "toy_lag", "actuator_params": {"tau": -1.0}},
          r"plant.actuator_params.tau = -1.0: .*greater than 0"),
         ({"kind": "quarter_car", "actuator": "toy_lag", "torque_limit": 100.0},

@@ -15,8 +15,10 @@ from abslab.workflows.standard import PRESETS, standard_tests, with_controller
 from abslab.workflows.store import RowStore
 
 
-@pytest.mark.parametrize("plant", sorted(PRESETS))
-@pytest.mark.parametrize("ctrl", sorted(PRESETS["quarter_car"]))
+# every preset of every plant (the rule-based ABS has none for the rig: it needs the car's
+# valve modulator)
+@pytest.mark.parametrize(("plant", "ctrl"), [(p, c) for p in sorted(PRESETS)
+                                             for c in sorted(PRESETS[p])])
 def test_every_controller_on_every_plant_without_nan(plant, ctrl):
     sc = with_controller(standard_tests()["mujump-low-high"], ctrl, plant)
     d = sc.model_dump()

@@ -54,10 +54,11 @@ def test_builtin_registry_is_complete():
     from abslab.core.controllers import CONTROLLERS
     from abslab.workflows.standard import PRESETS
 
-    assert list(CONTROLLERS)[:7] == ["constant", "relay", "bang_bang", "smc", "pid",
-                                     "neurofuzzy", "python"]
+    assert list(CONTROLLERS)[:8] == ["constant", "relay", "bang_bang", "smc", "pid",
+                                     "neurofuzzy", "rule_based", "python"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
-                                            "neurofuzzy", "nf_smooth", "nf_gradient"]
+                                            "neurofuzzy", "nf_smooth", "nf_gradient",
+                                            "rule_based"]
 
 
 @pytest.mark.slow  # cold-compile subprocesses

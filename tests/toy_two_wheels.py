@@ -85,7 +85,7 @@ def pair_energy(p, x):
 
 
 @jit_inline
-def pair_deriv(plant, curve, ua, w0, w1, v, t0, t1):
+def pair_deriv(plant, curve, drive, w0, w1, v, t0, t1):
     """(ω0', ω1', v', T0', T1') and both wheels' (slip, μ, Fz, Fx) at this state."""
     p = plant.params
     lam0, mu0, fz0, fx0, stuck0 = wheel_forces(p, curve, w0, v, t0)
@@ -93,28 +93,28 @@ def pair_deriv(plant, curve, ua, w0, w1, v, t0, t1):
     dw0 = 0.0 if stuck0 else (p.r * fx0 - t0) / p.J
     dw1 = 0.0 if stuck1 else (p.r * fx1 - t1) / p.J
     dv = -(fx0 + fx1) / p.m if v > 0.0 else 0.0
-    dt0 = actuator_deriv(plant.actuator, ua[0], t0)
-    dt1 = actuator_deriv(plant.actuator, ua[1], t1)
+    dt0 = actuator_deriv(plant.actuator, drive[0], t0)
+    dt1 = actuator_deriv(plant.actuator, drive[1], t1)
     return (dw0, dw1, dv, dt0, dt1), (lam0, mu0, fz0, fx0), (lam1, mu1, fz1, fx1)
 
 
 @jit_inline
-def pair_advance(plant, road, seg, x, ua, ts, substeps, out):
+def pair_advance(plant, road, seg, x, drive, ts, substeps, out):
     """Classical RK4 over the whole state, ``substeps`` steps, clipped at zero after each."""
     curve = segment_curve(road, seg)
     h = ts / substeps
     w0, v, t0, s, a0, av, w1, t1, a1 = (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7],
                                         x[8])
     for sub in range(substeps):
-        k1, f0, f1 = pair_deriv(plant, curve, ua, w0, w1, v, t0, t1)
+        k1, f0, f1 = pair_deriv(plant, curve, drive, w0, w1, v, t0, t1)
         if sub == 0:
             out[0, 0], out[0, 1], out[0, 2], out[0, 3] = f0
             out[1, 0], out[1, 1], out[1, 2], out[1, 3] = f1
-        k2, _, _ = pair_deriv(plant, curve, ua, w0 + 0.5 * h * k1[0], w1 + 0.5 * h * k1[1],
+        k2, _, _ = pair_deriv(plant, curve, drive, w0 + 0.5 * h * k1[0], w1 + 0.5 * h * k1[1],
                               v + 0.5 * h * k1[2], t0 + 0.5 * h * k1[3], t1 + 0.5 * h * k1[4])
-        k3, _, _ = pair_deriv(plant, curve, ua, w0 + 0.5 * h * k2[0], w1 + 0.5 * h * k2[1],
+        k3, _, _ = pair_deriv(plant, curve, drive, w0 + 0.5 * h * k2[0], w1 + 0.5 * h * k2[1],
                               v + 0.5 * h * k2[2], t0 + 0.5 * h * k2[3], t1 + 0.5 * h * k2[4])
-        k4, _, _ = pair_deriv(plant, curve, ua, w0 + h * k3[0], w1 + h * k3[1], v + h * k3[2],
+        k4, _, _ = pair_deriv(plant, curve, drive, w0 + h * k3[0], w1 + h * k3[1], v + h * k3[2],
                               t0 + h * k3[3], t1 + h * k3[4])
         # the angles and the distance integrate the stage speeds with the same weights
         iw0 = w0 + 2 * (w0 + 0.5 * h * k1[0]) + 2 * (w0 + 0.5 * h * k2[0]) + (w0 + h * k3[0])

@@ -37,6 +37,7 @@ from abslab.core.plants import (
     QuarterCar,
     QuarterCarParams,
     RigDCMotor,
+    Valves,
 )
 from abslab.core.result import Result
 from abslab.core.roads import (
@@ -91,6 +92,7 @@ __all__ = [
     "SlidingMode",
     "SlipControlScheme",
     "Surface",
+    "Valves",
     "__version__",
     "braking_metrics",
     "builtin_names",

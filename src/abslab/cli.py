@@ -225,7 +225,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     df = compare(args.out, plant=args.plant, tests=args.tests, controllers=args.controllers,
                  workers=args.workers, progress=not args.no_progress, executor=args.executor,
-                 surfaces=args.surfaces, sensing=args.sensing)
+                 surfaces=args.surfaces, sensing=args.sensing, actuator=args.actuator)
     print((Path(args.out) / "table.md").read_text().split("### Slip RMSE")[0])
     print(f"{len(df)} cells; wrote table.csv, table.md and plots to {args.out}/")
     if args.html:
@@ -409,6 +409,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
                         "curves), or both (default paper)")
     _sensing_option(s, "ideal, the tests' own")
+    s.add_argument("--actuator", choices=["hydraulic", "torque", "valves"], default=None,
+                   help="the brake of every cell: the lagged hydraulic (brake-by-wire), the "
+                        "ideal torque, or the valve modulator of production ABS (torque "
+                        "commands through its valve driver); default: the tests' own "
+                        "(hydraulic). The rule-based ABS always runs on the valves")
     _executor_option(s, "local")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "compare.html")

@@ -28,6 +28,7 @@ class ActuatorKind(IntEnum):
     IDEAL = 0
     DC_MOTOR = 1
     HYDRAULIC = 2
+    VALVES = 3
 
 
 class CurveKind(IntEnum):

@@ -48,9 +48,9 @@ from abslab.core.controllers.base import (
 )
 from abslab.core.estimator import EstimatorSlot, reference_slip
 from abslab.core.kinds import RunStatus, slots
-from abslab.core.metrics import ACC_FIELDS, LOCKUP_SLIP, REVERSAL_TOL
+from abslab.core.metrics import ACC_FIELDS, LOCK_SPEED, LOCKUP_SLIP, REVERSAL_TOL
 from abslab.core.params import ParamModel
-from abslab.core.plants.actuators import actuator_direct
+from abslab.core.plants.actuators import DriveSlot, actuator_direct, actuator_hold
 from abslab.core.plants.core import (
     ForceSlot,
     Plant,
@@ -88,7 +88,7 @@ Array = NDArray[np.float64]
 PLANT_SIGNALS = (
     "t", "omega_wheel", "y", "torque", "distance", "v_car", "v_wheel", "slip", "slip_ref",
     "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
-    "slip_meas", "mu_hat", "peak_slip_hat",
+    "slip_meas", "mu_hat", "peak_slip_hat", "valve",
 )
 #: The signals of the body, recorded once per sample, and those of each wheel channel.  A
 #: plant with several wheels names the latter ``<signal>.<wheel>`` (``slip.fl``); with one,
@@ -210,8 +210,10 @@ class Trace(NamedTuple):
     acc
         Channels × segments × :data:`AccSlot`, the accumulated metrics.
     prev
-        Per channel: the applied command of the previous sample (NaN before the first), and
-        the direction of the command's last move (+1, −1; 0 before the first).
+        Per channel (:data:`PrevSlot`): the applied command of the previous sample (NaN
+        before the first), the direction of the command's last move (+1, −1; 0 before the
+        first), the samples the wheel has been locked in a row with the car above
+        :data:`~abslab.core.metrics.LOCK_SPEED`, and the actuator's previous discrete state.
     """
 
     record: bool
@@ -219,6 +221,11 @@ class Trace(NamedTuple):
     ctrl: Array
     acc: Array
     prev: Array
+
+
+#: The columns of :attr:`Trace.prev`.
+PrevSlot = slots("PrevSlot", ("command", "direction", "lock_run", "discrete"))
+_PV = PrevSlot
 
 
 @jit_inline
@@ -266,6 +273,10 @@ class Sample(NamedTuple):
         The controllers' commands (written by the driver before :func:`finish_sample`).
     ua
         The applied commands (clipped to the command range).
+    drive
+        Channels × :data:`~abslab.core.plants.actuators.DriveSlot`: each channel's drive row,
+        the applied command and what its actuator made of it (the valves' state and
+        pressures), carried from sample to sample.
     forces
         Channels × :data:`~abslab.core.plants.core.ForceSlot`: slip, μ and forces at the
         sample's start (written by the plant's advance).
@@ -274,6 +285,7 @@ class Sample(NamedTuple):
     meas: Array
     u: Array
     ua: Array
+    drive: Array
     forces: Array
 
 
@@ -281,7 +293,7 @@ def new_sample(n_wheels: int = 1) -> Sample:
     """A zeroed :class:`Sample` for ``n_wheels`` channels."""
     n = int(n_wheels)
     return Sample(np.zeros((n, len(SampleSlot))), np.zeros(n), np.zeros(n),
-                  np.zeros((n, len(ForceSlot))))
+                  np.zeros((n, len(DriveSlot))), np.zeros((n, len(ForceSlot))))
 
 
 @jit_inline
@@ -372,6 +384,7 @@ def record_start(trace: Trace, k: int, plant: PlantKernel, x: Array, sample: Sam
         rows[row, wheel_column(c, _W.SLIP_REF)] = meas[_M.SLIP_REF]
         rows[row, wheel_column(c, _W.MU_HAT)] = meas[_M.MU_HAT]
         rows[row, wheel_column(c, _W.PEAK_SLIP_HAT)] = meas[_M.PEAK_SLIP_HAT]
+        rows[row, wheel_column(c, _W.VALVE)] = sample.drive[c, DriveSlot.DISCRETE]
 
 
 @jit_inline
@@ -386,29 +399,43 @@ def record_forces(trace: Trace, k: int, c: int, forces: Array) -> None:
 
 
 @jit_inline
-def accumulate(trace: Trace, c: int, seg: int, k: int, error: float, slip: float, ua: float,
+def accumulate(trace: Trace, c: int, seg: int, k: int, sample: Sample, speed: float,
                span: float) -> None:
     """Add channel ``c``'s sample ``k`` to its segment ``seg``'s accumulators (:data:`AccSlot`).
 
-    ``error`` is the reference minus the slip, ``ua`` the applied command, ``span`` the
-    command range's width (for what counts as a reversal).
+    From ``sample``: the error (reference minus slip), the slip, the applied command and
+    the actuator's discrete state; ``speed`` is the car's true speed at the sample's start,
+    ``span`` the command range's width (for what counts as a reversal).
     """
     acc = trace.acc[c]
     prev = trace.prev[c]
+    slip = sample.forces[c, _F.SLIP]
+    error = sample.meas[c, _M.SLIP_REF] - slip
+    ua = sample.ua[c]
+    discrete = sample.drive[c, DriveSlot.DISCRETE]
     acc[seg, _A.SAMPLES] += 1.0
     acc[seg, _A.ABS_ERROR] += abs(error)
     acc[seg, _A.SQ_ERROR] += error * error
+    run = 0.0
     if slip > LOCKUP_SLIP:
         acc[seg, _A.LOCKUP_SAMPLES] += 1.0
+        if speed > LOCK_SPEED:
+            acc[seg, _A.LOCK_FAST_SAMPLES] += 1.0
+            run = prev[_PV.LOCK_RUN] + 1.0
+    prev[_PV.LOCK_RUN] = run
+    acc[seg, _A.LONGEST_LOCK_FAST] = max(acc[seg, _A.LONGEST_LOCK_FAST], run)
     if k > 0:
-        du = ua - prev[0]
+        du = ua - prev[_PV.COMMAND]
         acc[seg, _A.COMMAND_TV] += abs(du)
         if abs(du) > (REVERSAL_TOL * span if math.isfinite(span) else 0.0):
             move = 1.0 if du > 0.0 else -1.0
-            if prev[1] != 0.0 and move != prev[1]:
+            if prev[_PV.DIRECTION] != 0.0 and move != prev[_PV.DIRECTION]:
                 acc[seg, _A.REVERSALS] += 1.0
-            prev[1] = move
-    prev[0] = ua
+            prev[_PV.DIRECTION] = move
+        if discrete != prev[_PV.DISCRETE]:
+            acc[seg, _A.SWITCHES] += 1.0
+    prev[_PV.COMMAND] = ua
+    prev[_PV.DISCRETE] = discrete
 
 
 @kernel
@@ -429,23 +456,26 @@ def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) 
         if not math.isfinite(sample.u[c]):
             return _BAD_COMMAND
     direct = actuator_direct(plant.actuator)  # the command is the torque at once
+    t = k * timing.Ts
     for c in range(n):
         ua = min(max(sample.u[c], plant.u_min), plant.u_max)
         sample.ua[c] = ua
+        i_t = wheel_slots(plant, c)[1]
         if direct:
-            x[wheel_slots(plant, c)[1]] = ua
+            x[i_t] = ua
+        # the actuator's sample: the command, then what it makes of it (the valves' state)
+        sample.drive[c, DriveSlot.COMMAND] = ua
+        actuator_hold(plant.actuator, sample.drive[c], t, x[i_t], timing.Ts)
     seg = int(sample.meas[0, _M.SEGMENT])
     record_start(trace, k, plant, x, sample, timing.Ts)
     energy0 = state_energy(plant, x)
-    y_rev, w_rev = advance_plant(plant, road, seg, x, sample.ua, timing.Ts, timing.substeps,
-                                 sample.forces)
+    speed0 = state_speed(plant, x)
+    y_rev, w_rev = advance_plant(plant, road, seg, x, sample.drive, timing.Ts,
+                                 timing.substeps, sample.forces)
     span = plant.u_max - plant.u_min
     for c in range(n):
-        forces = sample.forces[c]
-        record_forces(trace, k, c, forces)
-        slip = forces[_F.SLIP]
-        accumulate(trace, c, seg, k, sample.meas[c, _M.SLIP_REF] - slip, slip, sample.ua[c],
-                   span)
+        record_forces(trace, k, c, sample.forces[c])
+        accumulate(trace, c, seg, k, sample, speed0, span)
     # plausibility: no energy source while braking, no reversal within an RK4 step
     if state_energy(plant, x) > energy0 * (1.0 + ENERGY_RTOL) + 1e-12:
         return _ENERGY_GAIN
@@ -858,8 +888,8 @@ def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int,
               n_wheels: int = 1) -> Trace:
     """A zeroed :class:`Trace`: ``rows`` rows, ``n_ctrl`` controller columns (≥ 1) per channel."""
     n = int(n_wheels)
-    prev = np.zeros((n, 2))
-    prev[:, 0] = math.nan
+    prev = np.zeros((n, len(PrevSlot)))
+    prev[:, PrevSlot.COMMAND] = math.nan
     return Trace(record, np.zeros((rows, N_BODY + n * _N_WHEEL)),
                  np.zeros((n, rows, max(n_ctrl, 1))),
                  np.zeros((n, n_segments, len(AccSlot))), prev)
@@ -877,7 +907,9 @@ def accumulated_metrics(acc: Array, wheel_names: Sequence[str] = ("",)) -> dict[
 
     if acc.shape[0] == 1:
         return {"segments": segments(acc[0])}
-    return {"segments": segments(acc.sum(axis=0)),
+    total = acc.sum(axis=0)
+    total[:, AccSlot.LONGEST_LOCK_FAST] = acc[:, :, AccSlot.LONGEST_LOCK_FAST].max(axis=0)
+    return {"segments": segments(total),
             "wheels": {w: {"segments": segments(acc[c])} for c, w in enumerate(wheel_names)}}
 
 

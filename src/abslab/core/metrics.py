@@ -16,10 +16,18 @@ from abslab.core.result import Result
 
 #: Slip above which the wheel counts as locked (the compiled loop's accumulator uses it too).
 LOCKUP_SLIP = 0.9
+#: The car speed [m/s] above which a lock counts for the production targets (issue 19: no
+#: lock longer than 0.1 s above 5 m/s): below it every ABS lets the wheel lock, as
+#: production ABS switches off near standstill.
+LOCK_SPEED = 5.0
 #: What the compiled loop accumulates per road segment while it runs: samples, Σ|e|, Σe²,
-#: samples with slip above :data:`LOCKUP_SLIP`, and Σ|Δu| of the applied command (each Δ
-#: counted in its later sample's segment).  :func:`braking_metrics` turns them into metrics.
-ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv", "reversals")
+#: samples with slip above :data:`LOCKUP_SLIP` (all, and those with the car above
+#: :data:`LOCK_SPEED`), the longest run of such fast locked samples that reached the segment,
+#: Σ|Δu| of the applied command, its direction reversals, and the changes of the actuator's
+#: discrete state (a valve modulator's build / hold / dump; each Δ counted in its later
+#: sample's segment).  :func:`braking_metrics` turns them into metrics.
+ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv", "reversals",
+              "lock_fast_samples", "longest_lock_fast", "switches")
 #: A change of the applied command counts as a move (for direction reversals) when it is
 #: larger than this share of the plant's command range: rounding and a held command are no
 #: movement.  The one definition of a reversal, used by the compiled loop's accumulators
@@ -139,20 +147,26 @@ def _phase_name(res: Result, k: int) -> str:
 
 def _summed(segments: list[dict[str, float]]) -> dict[str, float]:
     """The :data:`ACC_FIELDS` sums of several segments added up."""
-    return {key: sum(s[key] for s in segments) for key in ACC_FIELDS}
+    out = {key: sum(s[key] for s in segments) for key in ACC_FIELDS}
+    out["longest_lock_fast"] = max((s["longest_lock_fast"] for s in segments), default=0.0)
+    return out
 
 
 def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
     """Metrics from one set of :data:`ACC_FIELDS` sums."""
     n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
     lock, tv, rev = acc["lockup_samples"], acc["command_tv"], acc["reversals"]
+    fast, longest, sw = acc["lock_fast_samples"], acc["longest_lock_fast"], acc["switches"]
     if n == 0:
         return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0,
-                "lockup_time": 0.0, "command_tv": 0.0, "command_tv_per_s": 0.0,
-                "reversals_per_s": 0.0, "dominant_hz": math.nan}
+                "lockup_time": 0.0, "lockup_time_fast": 0.0, "longest_lock_s": 0.0,
+                "command_tv": 0.0, "command_tv_per_s": 0.0, "reversals_per_s": 0.0,
+                "switches_per_s": 0.0, "dominant_hz": math.nan}
     return {"iae": abs_e * dt, "ise": sq_e * dt, "rmse": math.sqrt(sq_e / n),
-            "duration": n * dt, "lockup_time": lock * dt, "command_tv": tv,
+            "duration": n * dt, "lockup_time": lock * dt, "lockup_time_fast": fast * dt,
+            "longest_lock_s": longest * dt, "command_tv": tv,
             "command_tv_per_s": tv / (n * dt), "reversals_per_s": rev / (n * dt),
+            "switches_per_s": sw / (n * dt),
             "dominant_hz": math.nan}  # a spectrum needs the traces
 
 
@@ -179,6 +193,7 @@ def braking_metrics(res: Result) -> dict[str, Any]:
     if res.has_traces and wheels is None:
         out.update(tracking_errors(res))
         out["lockup_time"] = lockup_time(res)
+        out.update(_extra_traced(res))
         out["command_tv"] = command_total_variation(res)
         out.update(chattering(res))
         seg = res["surface"].astype(int)
@@ -187,6 +202,7 @@ def braking_metrics(res: Result) -> dict[str, Any]:
             phases[_phase_name(res, int(k))] = {
                 **tracking_errors(res, m),
                 "lockup_time": lockup_time(res, mask=m),
+                **_extra_traced(res, m),
                 "command_tv": command_total_variation(res, m),
                 **chattering(res, m),
             }
@@ -329,10 +345,64 @@ def mfdd(res: Result) -> float:
 
 
 def lockup_time(res: Result, threshold: float = LOCKUP_SLIP,
-                mask: NDArray[np.bool_] | None = None) -> float:
-    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up), over ``mask``."""
-    slip = res["slip"] if mask is None else res["slip"][mask]
-    return float(np.count_nonzero(slip > threshold) * _dt(res))
+                mask: NDArray[np.bool_] | None = None, *, above: float = 0.0) -> float:
+    """Time [s] during which the slip exceeded ``threshold`` (wheel lock-up), over ``mask``.
+
+    ``above``: count only samples with the car faster than this [m/s] (the production
+    target counts locks above :data:`LOCK_SPEED`).
+    """
+    locked = (res["slip"] > threshold) & (res["v_car"] > above)
+    if mask is not None:
+        locked = locked[mask]
+    return float(np.count_nonzero(locked) * _dt(res))
+
+
+def lock_runs(res: Result, threshold: float = LOCKUP_SLIP, *,
+              above: float = LOCK_SPEED) -> NDArray[np.int64]:
+    """Per sample: how many samples in a row, up to it, the wheel has been locked fast.
+
+    Locked: slip above ``threshold`` with the car above ``above`` [m/s]; 0 where not.
+    """
+    locked = (res["slip"] > threshold) & (res["v_car"] > above)
+    idx = np.arange(locked.size)
+    last_free = np.maximum.accumulate(np.where(locked, -1, idx)) if locked.size else idx
+    return np.where(locked, idx - last_free, 0).astype(np.int64)
+
+
+def longest_lock(res: Result, threshold: float = LOCKUP_SLIP, *,
+                 above: float = LOCK_SPEED, mask: NDArray[np.bool_] | None = None) -> float:
+    """The longest uninterrupted lock [s] (slip above ``threshold``, car above ``above``).
+
+    With ``mask``: the longest that reached the masked samples (a lock that began before
+    counts whole), as the compiled loop's per-segment accumulator has it.
+    """
+    runs = lock_runs(res, threshold, above=above)
+    if mask is not None:
+        runs = runs[mask]
+    return float(runs.max() * _dt(res)) if runs.size else 0.0
+
+
+def actuator_switches(res: Result, mask: NDArray[np.bool_] | None = None) -> int:
+    """Changes of the actuator's discrete state (the valves' build / hold / dump duty).
+
+    Each change counts in its later sample (and that sample's ``mask``); always 0 for a
+    continuous actuator, whose ``valve`` signal is 0 (and for a run saved before the signal
+    was recorded).
+    """
+    if "valve" not in res.signals:
+        return 0
+    v = res["valve"]
+    changed = np.concatenate(([False], v[1:] != v[:-1]))
+    return int(np.count_nonzero(changed if mask is None else changed[mask]))
+
+
+def _extra_traced(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[str, float]:
+    n = int(res["slip"].size if mask is None else np.count_nonzero(mask))
+    duration = n * _dt(res)
+    return {"lockup_time_fast": lockup_time(res, mask=mask, above=LOCK_SPEED),
+            "longest_lock_s": longest_lock(res, mask=mask),
+            "switches_per_s": actuator_switches(res, mask) / duration if duration > 0
+            else 0.0}
 
 
 def slip_spread(res: Result) -> float:

@@ -24,6 +24,7 @@ from abslab.core.loop import (
     BLOCK,
     RUNNING,
     SAMPLE_FIELDS,
+    PrevSlot,
     Sample,
     SampleSlot,
     Timing,
@@ -177,7 +178,9 @@ class Stepper:
         self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels)
         self.x = self.plant.initial_state(self.initial.speed, self.initial.slip)
         self.trace.acc[:] = 0.0
-        self.trace.prev[:] = (math.nan, 0.0)
+        self.trace.prev[:] = 0.0
+        self.trace.prev[:, PrevSlot.COMMAND] = math.nan
+        self._sample.drive[:] = 0.0  # the actuator's own state starts afresh
         self.trace.plant[:] = 0.0
         self.measurements[:] = 0.0
         self.k = 0

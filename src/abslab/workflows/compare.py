@@ -27,10 +27,12 @@ from abslab.core.sensors import SENSING_PRESETS
 from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName
-from abslab.workflows.standard import standard_tests, with_controller
+from abslab.workflows.standard import plant_presets, standard_tests, with_controller
 
+#: The default matrix's controllers, those with a preset for the plant; the rule-based ABS
+#: runs on the valve modulator it needs (the others on the test's brake, or ``actuator``).
 DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
-                       "nf_gradient")
+                       "nf_gradient", "rule_based")
 
 
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
@@ -106,6 +108,7 @@ def compare(
     executor: ExecutorName | Executor = "local",
     surfaces: str = "paper",
     sensing: str | None = None,
+    actuator: str | None = None,
 ) -> pd.DataFrame:
     """Run the matrix, resuming from the store ``out/cells/``, and write the tables and plots.
 
@@ -113,8 +116,10 @@ def compare(
     ``"realistic"``, or ``"both"``; :data:`abslab.core.roads.SURFACE_SETS`); any standard test
     of any set may be named.  ``sensing`` runs every cell with that sensing preset
     (``"production"``: no ground-speed sensor; :data:`abslab.core.sensors.SENSING_PRESETS`);
-    ``None``: the tests' own (ideal).  The cells run on ``executor`` (``"local"``: a process pool of
-    ``workers``; ``"dask"``: a local Dask cluster).
+    ``None``: the tests' own (ideal).  ``actuator`` puts every controller on that brake
+    (``"valves"``: the valve modulator, torque commands through its valve driver); the
+    rule-based ABS always runs on the valves, in valve mode.  The cells run on ``executor``
+    (``"local"``: a process pool of ``workers``; ``"dask"``: a local Dask cluster).
     """
     if plant not in plant_kinds():
         raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
@@ -128,10 +133,11 @@ def compare(
     for t in tests:
         if t not in all_tests:
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
-    controllers = list(controllers or DEFAULT_CONTROLLERS)
+    known = plant_presets(plant)
+    controllers = list(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
     d = prepare_output_dir(out)
     cells_store = d / "cells"
-    cells = [with_controller(all_tests[t], c, plant, sensing) for t in tests
+    cells = [with_controller(all_tests[t], c, plant, sensing, actuator) for t in tests
              for c in controllers]
     # finished cells are in the store, keyed by their scenario's content hash and the code:
     # the batch runs only the missing ones, and writes each finished chunk at once
@@ -145,14 +151,17 @@ def compare(
     df = pd.DataFrame([r for n, r in done.items() if n in wanted])
     atomic_write(d / "table.csv", lambda tmp: df.to_csv(tmp, index=False))
     md = [f"# abslab compare: {plant}", "",
-          f"{len(tests)} tests × {len(controllers)} controllers, {sensing or 'ideal'} sensing; "
-          "every metric in table.csv.", "",
+          f"{len(tests)} tests × {len(controllers)} controllers, {sensing or 'ideal'} sensing, "
+          f"{actuator or 'the tests’ own'} brake (the rule-based ABS on the valves); every "
+          "metric in table.csv.", "",
           matrix_markdown(df, "stop_distance", "Stopping distance [m]", 1), "",
           matrix_markdown(df, "rmse", "Slip RMSE", 3), "",
           matrix_markdown(df, "lockup_time", "Wheel lock-up time (slip > 0.9) [s]", 2), "",
+          matrix_markdown(df, "longest_lock_s", "Longest lock above 5 m/s [s]", 2), "",
           matrix_markdown(df, "epsilon", "Adhesion utilisation ε (UN R13-H, one corner)", 2), "",
           matrix_markdown(df, "mfdd", "Mean fully developed deceleration [m/s²]", 2), "",
-          matrix_markdown(df, "cycles_per_s", "Brake-command cycles per second", 0), ""]
+          matrix_markdown(df, "cycles_per_s", "Brake-command cycles per second", 0), "",
+          matrix_markdown(df, "switches_per_s", "Valve state changes per second", 0), ""]
     if "fmvss135_pass" in df and df["fmvss135_pass"].notna().any():
         md += [matrix_markdown(df, "fmvss135_pass", "FMVSS 135: ≤ 70 m from 100 km/h "
                                "(dry, μ* ≥ 0.9)"), ""]

@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from abslab.core.controllers.registry import presets
+from abslab.core.controllers.registry import CONTROLLERS, presets
 from abslab.core.plants.registry import plant_entry
 from abslab.core.roads import SURFACE_SETS
 from abslab.core.sensors import SENSING_PRESETS
@@ -129,12 +129,42 @@ def on_sensing(test: dict[str, Any], sensing: str | None) -> dict[str, Any]:
     return d
 
 
+def on_actuator(d: dict[str, Any], controller: dict[str, Any],
+                actuator: str | None) -> dict[str, Any]:
+    """The scenario dict ``d`` with the actuator its ``controller`` table needs, or ``actuator``.
+
+    A kind whose registry entry names ``plant`` fields (the rule-based ABS: the valve
+    modulator commanded by valve state) gets them; otherwise ``actuator = "valves"`` puts a
+    torque-commanding controller on the valve modulator through the ECU's valve driver
+    (``actuator_params.command = "torque"``).  ``None``: the scenario's own.
+    """
+    d = copy.deepcopy(d)
+    need = CONTROLLERS[controller["kind"]].plant if controller.get("kind") in CONTROLLERS \
+        else None
+    if need is not None:
+        d["plant"] = {k: v for k, v in d["plant"].items()
+                      if k not in ("actuator", "actuator_params", "torque_limit",
+                                   "hydraulic")} | copy.deepcopy(need)
+    elif actuator == "valves":
+        d["plant"] = {k: v for k, v in d["plant"].items()
+                      if k not in ("actuator", "actuator_params", "torque_limit",
+                                   "hydraulic")} | {"actuator": "valves",
+                                                     "actuator_params": {"command": "torque"}}
+    elif actuator is not None:
+        d["plant"] = {k: v for k, v in d["plant"].items()
+                      if k not in ("actuator", "actuator_params", "hydraulic")} | {
+                          "actuator": actuator}
+    return d
+
+
 def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None,
-                    sensing: str | None = None) -> Scenario:
+                    sensing: str | None = None, actuator: str | None = None) -> Scenario:
     """A test (scenario dict) with a preset controller, as a validated scenario.
 
     ``plant_kind`` replaces the plant (``"inteco"`` runs the same road on the rig with torque
-    input and the rig's own presets); ``sensing`` sets a sensing preset (:func:`on_sensing`).
+    input and the rig's own presets); ``sensing`` sets a sensing preset (:func:`on_sensing`);
+    ``actuator`` the brake (:func:`on_actuator`; a kind that needs the valve modulator gets it
+    whatever is given).
     """
     d = on_sensing(on_plant(test, plant_kind), sensing)
     tables = plant_presets(d["plant"]["kind"])
@@ -143,5 +173,6 @@ def with_controller(test: dict[str, Any], controller: str, plant_kind: str | Non
             f"controller = {controller!r}: no preset; known: {', '.join(tables)}"
         )
     d["controller"] = copy.deepcopy(tables[controller])
+    d = on_actuator(d, d["controller"], actuator)
     d["name"] = f"{d['name']}/{controller}"
     return scenario_from_dict(d)

@@ -24,7 +24,8 @@ from abslab.core.controllers.registry import (
 
 #: The built-in controller modules, in the order of ``abslab compare``'s columns; ``user``
 #: is ``kind = "python"``, a user's Python controller named in the scenario.
-BUILTIN_MODULES = ("constant", "relay", "bang_bang", "smc", "scheme", "user")
+BUILTIN_MODULES = ("constant", "relay", "bang_bang", "smc", "scheme", "rule_based",
+                   "user")
 for _name in BUILTIN_MODULES:
     import_module(f"abslab.core.controllers.{_name}")
 #: Plug-ins installed under the entry-point group ``abslab.core.controllers``.
@@ -34,6 +35,7 @@ from abslab.core.controllers.bang_bang import BangBang  # noqa: E402
 from abslab.core.controllers.constant import Constant  # noqa: E402
 from abslab.core.controllers.jitted import JitController  # noqa: E402
 from abslab.core.controllers.relay import Relay  # noqa: E402
+from abslab.core.controllers.rule_based import RuleBased  # noqa: E402
 from abslab.core.controllers.scheme import (  # noqa: E402
     PID,
     NetworkSpec,
@@ -56,6 +58,7 @@ __all__ = [
     "NetworkSpec",
     "NeuroFuzzy",
     "Relay",
+    "RuleBased",
     "SlidingMode",
     "SlipControlScheme",
     "StepContext",

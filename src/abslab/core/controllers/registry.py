@@ -56,6 +56,10 @@ class ControllerEntry:
         ``code_fingerprint(config) -> str``: a hash of code outside abslab that the run
         executes (a user's Python controller), added to run keys so that editing it
         recomputes resumed rows; None for code inside abslab (its own fingerprint covers it).
+    plant
+        ``[plant]`` fields the kind needs, which the standard tests and compare set for it
+        (the rule-based ABS commands valve states: the valve modulator in valve mode); None:
+        any plant.
     """
 
     kind: str
@@ -65,6 +69,7 @@ class ControllerEntry:
     tuning: dict[str, tuple[float, float, bool]] = field(default_factory=dict)
     metrics: Callable[[Result], dict[str, Any]] | None = None
     code_fingerprint: Callable[[Any], str] | None = None
+    plant: dict[str, Any] | None = None
 
 
 CONTROLLERS: dict[str, ControllerEntry] = {}

@@ -13,6 +13,7 @@ from abslab.core.plants.registry import (
     register_plant,
     unregister_plant,
 )
+from abslab.core.plants.valves import Valves
 
 __all__ = [
     "PARAMETER_SETS",
@@ -30,6 +31,7 @@ __all__ = [
     "QuarterCarParams",
     "RigDCMotor",
     "StateSlot",
+    "Valves",
     "plant_entry",
     "plant_kinds",
     "register_plant",

@@ -1,8 +1,16 @@
-"""Brake actuators, usable with either plant: ideal torque, the rig's DC motor, a hydraulic brake.
+"""Brake actuators: ideal torque, the rig's DC motor, a hydraulic brake, a valve modulator.
 
 The actuator owns the brake-torque state ``T = x[StateSlot.TORQUE]``.  Its input is the
 controller's held command ``u``: a torque [N m] for the ideal and hydraulic actuators, a PWM
-duty in [0, 1] for the rig's DC motor.
+duty in [0, 1] for the rig's DC motor, valve states (or a torque the ECU's valve driver
+turns into valve states) for the valve modulator (:mod:`abslab.core.plants.valves`).
+
+Each wheel channel has a **drive row** (:data:`DriveSlot`, in the loop's sample state): the
+applied command, the actuator's discrete state (a valve modulator's build / hold / dump; 0
+for a continuous actuator, whose switching is then never counted) and room for the
+actuator's own per-sample state (the master-cylinder and accumulator pressures of the
+valves).  An actuator with an ``hold`` function fills it once per sample, from the command,
+the time and the torque, before the plant is integrated; ``deriv`` reads it.
 
 - ``IdealTorque``: T = clip(u, 0, limit), applied at once (the paper's eq. (1)).
 - ``RigDCMotor``: T' = c31 (b(u) − T), b(u) = b1 u + b2 for u ≥ u0, else 0 (rig manual).
@@ -24,12 +32,23 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
+import numpy as np
 from numba.extending import overload
 from pydantic import Field
 
 from abslab.core._jit import TypeRegistry, jit_inline
-from abslab.core.kinds import ActuatorKind
+from abslab.core.kinds import ActuatorKind, slots
 from abslab.core.params import ParamModel, kernel_struct
+
+#: A wheel channel's drive row: the applied command, the actuator's discrete state (valves:
+#: the duty of the sample, +1 build, 0 hold, −1 dump; always 0 for continuous actuators),
+#: then the actuator's own slots (:data:`DRIVE_OWN` of them; the valves' are named in
+#: :mod:`abslab.core.plants.valves`).
+DriveSlot = slots("DriveSlot", ("command", "discrete", "own0", "own1", "own2", "own3",
+                                "own4", "own5"))
+#: How many slots of the drive row an actuator may use for its own state.
+DRIVE_OWN = len(DriveSlot) - 2
+_D = DriveSlot
 
 
 class IdealKernel(NamedTuple):
@@ -65,14 +84,21 @@ class ActuatorFunctions(NamedTuple):
     Attributes
     ----------
     deriv
-        ``(kernel, u, torque) -> dT/dt`` under the held command ``u``.
+        ``(kernel, drive, torque) -> dT/dt`` with ``drive`` the channel's drive row
+        (:data:`DriveSlot`; the held command is ``drive[DriveSlot.COMMAND]``).
     direct
         Whether the command is the brake torque at once (no actuator state): the loop then
         sets the torque to the applied command before integrating.
+    hold
+        ``(kernel, drive, t, torque, ts) -> None`` or ``None``: fills the drive row once per
+        sample at time ``t``, after the command is written and before the plant is
+        integrated over ``ts`` (the valves' pressures and valve states); ``None``: nothing
+        to fill.
     """
 
     deriv: Callable[..., Any]
     direct: bool
+    hold: Callable[..., Any] | None = None
 
 
 _ACTUATORS: TypeRegistry[ActuatorFunctions] = TypeRegistry(
@@ -92,18 +118,45 @@ def actuator_functions(kernel_type: type) -> ActuatorFunctions:
 _typed = _ACTUATORS.typed
 
 
-def actuator_deriv(act: Any, u: float, torque: float) -> float:
-    """dT/dt of the brake torque under the held command ``u`` (resolved by the kernel's type)."""
-    return float(actuator_functions(type(act)).deriv(act, u, torque))
+def actuator_deriv(act: Any, drive: Any, torque: float) -> float:
+    """dT/dt of the brake torque under the drive row ``drive`` (resolved by the kernel's type)."""
+    return float(actuator_functions(type(act)).deriv(act, drive, torque))
 
 
 @overload(actuator_deriv, inline="always")
-def _actuator_deriv(act: Any, u: Any, torque: Any) -> Any:
+def _actuator_deriv(act: Any, drive: Any, torque: Any) -> Any:
     f = _typed(act).deriv
 
-    def impl(act: Any, u: Any, torque: Any) -> Any:  # pragma: no cover
-        return f(act, u, torque)
+    def impl(act: Any, drive: Any, torque: Any) -> Any:  # pragma: no cover
+        return f(act, drive, torque)
     return impl
+
+
+def actuator_hold(act: Any, drive: Any, t: float, torque: float, ts: float) -> None:
+    """Fill the drive row for the sample at ``t`` (nothing for an actuator without ``hold``)."""
+    f = actuator_functions(type(act)).hold
+    if f is not None:
+        f(act, drive, t, torque, ts)
+
+
+@overload(actuator_hold, inline="always")
+def _actuator_hold(act: Any, drive: Any, t: Any, torque: Any, ts: Any) -> Any:
+    f = _typed(act).hold
+    if f is None:
+        def nothing(act: Any, drive: Any, t: Any, torque: Any, ts: Any) -> Any:  # pragma: no cover
+            return None
+        return nothing
+
+    def impl(act: Any, drive: Any, t: Any, torque: Any, ts: Any) -> Any:  # pragma: no cover
+        f(act, drive, t, torque, ts)
+    return impl
+
+
+def new_drive(u: float = 0.0, n: int | None = None) -> Any:
+    """A fresh drive row holding the command ``u`` (``n`` rows: a channels × slots array)."""
+    d = np.zeros(len(DriveSlot) if n is None else (n, len(DriveSlot)))
+    d[..., _D.COMMAND] = u
+    return d
 
 
 def actuator_direct(act: Any) -> bool:
@@ -121,22 +174,23 @@ def _actuator_direct(act: Any) -> Any:
 
 
 @jit_inline
-def ideal_deriv(act: IdealKernel, u: float, torque: float) -> float:
+def ideal_deriv(act: IdealKernel, drive: Any, torque: float) -> float:
     """No actuator state: the torque is set from the command each sample."""
     return 0.0
 
 
 @jit_inline
-def dc_motor_deriv(act: DCMotorKernel, u: float, torque: float) -> float:
+def dc_motor_deriv(act: DCMotorKernel, drive: Any, torque: float) -> float:
     """T' = c31 (b(u) − T), b(u) = b1 u + b2 for u ≥ u0, else 0."""
+    u = drive[_D.COMMAND]
     b = act.b1 * u + act.b2 if u >= act.u0 else 0.0
     return float(act.c31 * (b - torque))
 
 
 @jit_inline
-def hydraulic_deriv(act: HydraulicKernel, u: float, torque: float) -> float:
+def hydraulic_deriv(act: HydraulicKernel, drive: Any, torque: float) -> float:
     """T' = clip((clip(u, 0, limit) − T)/τ, −rate, rate)."""
-    target = min(max(u, 0.0), act.limit)
+    target = min(max(drive[_D.COMMAND], 0.0), act.limit)
     rate = act.rate_limit
     return float(min(max((target - torque) / act.time_constant, -rate), rate))
 
@@ -276,8 +330,9 @@ def register_actuator(entry: ActuatorEntry) -> ActuatorEntry:
 
 
 def unregister_actuator(name: str) -> ActuatorEntry:
-    """Remove a named actuator (not a built-in one)."""
-    if name in BUILTIN_ACTUATORS:
+    """Remove a named actuator (not one of abslab's own)."""
+    if name in BUILTIN_ACTUATORS or (
+            name in ACTUATORS and ACTUATORS[name].model.__module__.startswith("abslab.")):
         raise ValueError(f"the built-in actuator {name!r} cannot be removed")
     return ACTUATORS.pop(name)
 

@@ -34,6 +34,8 @@ from abslab.core.plants.actuators import (
     IdealTorque,
     RigDCMotor,
     actuator_deriv,
+    actuator_hold,
+    new_drive,
 )
 from abslab.core.plants.inteco import PARAMETER_SETS, IntecoParams, RigPlantKernel
 from abslab.core.plants.kernel import (
@@ -62,15 +64,15 @@ Array = NDArray[np.float64]
 
 
 @jit_inline
-def plant_deriv(plant: PlantKernel, curve: CurveKernel, u: float, w: float, y: float,
+def plant_deriv(plant: PlantKernel, curve: CurveKernel, drive: Array, w: float, y: float,
                 torque: float) -> tuple[float, float, float, float, float, float, float, float]:
-    """(ω', y', T', s') of the plant with its actuator under the held command ``u``.
+    """(ω', y', T', s') of the plant with its actuator under the held drive row ``drive``.
 
     Followed by the slip, signed μ, normal force and friction force at this state.
     """
     lam, mu, fn, ft, stuck = plant_forces(plant, curve, w, y, torque)
     dw, dy, ds = body_deriv(plant, w, y, torque, ft, stuck)
-    return dw, dy, actuator_deriv(plant.actuator, u, torque), ds, lam, mu, fn, ft
+    return dw, dy, actuator_deriv(plant.actuator, drive, torque), ds, lam, mu, fn, ft
 
 
 #: The stiffness step product h·k at which :func:`stable_substeps` adds RK4 sub-steps.  RK4
@@ -136,9 +138,12 @@ class Advance(NamedTuple):
 
 
 @jit_inline
-def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts: float,
+def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, drive: Array, ts: float,
                   substeps: int, mu_slope: float) -> Advance:
-    """Advance ``x`` in place over one sample ``ts`` with ``u`` held (zero-order hold).
+    """Advance ``x`` in place over one sample ``ts`` with the drive row held (zero-order hold).
+
+    ``drive`` is the channel's :data:`~abslab.core.plants.actuators.DriveSlot` row: the
+    command and what the actuator's ``hold`` made of it for this sample.
 
     Classical RK4 steps, ``substeps`` of them or more where the slip dynamics are stiff: the
     first stage's forces give :func:`stable_substeps` its normal force, with ``mu_slope``
@@ -169,7 +174,7 @@ def plant_advance(plant: PlantKernel, curve: CurveKernel, x: Array, u: float, ts
                 ws, ys, qs = w + 0.5 * h * kw, y + 0.5 * h * ky, tq + 0.5 * h * kq
             elif stage == 3:
                 ws, ys, qs = w + h * kw, y + h * ky, tq + h * kq
-            kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, u, ws, ys, qs)
+            kw, ky, kq, ks, lam, mu, fn, ft = plant_deriv(plant, curve, drive, ws, ys, qs)
             # for the lock check: the road's torque on the wheel at (or, before any stage
             # reaches it, nearest) standstill, and the most the brake held during the step
             if stage == 0 or ws <= 0.0:
@@ -313,27 +318,31 @@ def _state_energy(plant: Any, x: Any) -> Any:
 
 
 @jit_inline
-def one_wheel_advance(plant: PlantKernel, road: RoadKernel, seg: int, x: Array, ua: Array,
+def one_wheel_advance(plant: PlantKernel, road: RoadKernel, seg: int, x: Array, drive: Array,
                       ts: float, substeps: int, out: Array) -> tuple[bool, bool]:
     """:func:`advance_plant` of a one-wheel plant: :func:`plant_advance` on the segment's curve."""
     curve = segment_curve(road, seg)
-    adv = plant_advance(plant, curve, x, ua[0], ts, substeps, road.mu_slope[seg])
+    adv = plant_advance(plant, curve, x, drive[0], ts, substeps, road.mu_slope[seg])
     out[0, _F.SLIP], out[0, _F.MU], out[0, _F.FN], out[0, _F.FT] = (adv.slip, adv.mu, adv.fn,
                                                                     adv.ft)
     return adv.y_reversed, adv.w_reversed
 
 
-def advance_plant(plant: Any, road: RoadKernel, seg: int, x: Array, ua: Array, ts: float,
+def advance_plant(plant: Any, road: RoadKernel, seg: int, x: Array, drive: Array, ts: float,
                   substeps: int, out: Array) -> tuple[bool, bool]:
-    """Advance ``x`` over one sample on segment ``seg`` with the applied commands ``ua`` held.
+    """Advance ``x`` over one sample on segment ``seg`` with the drive rows ``drive`` held.
+
+    ``drive`` is channels × :data:`~abslab.core.plants.actuators.DriveSlot`: each channel's
+    applied command and what its actuator's ``hold`` made of it.
 
     Writes each channel's forces at the sample's start into ``out`` (:data:`ForceSlot`);
     returns the (y reversed, wheel reversed) flags of :class:`Advance`.
     """
     ch = _channels(plant)
     if ch is None:
-        return one_wheel_advance(plant, road, seg, x, ua, ts, substeps, out)
-    return ch.advance(plant, road, seg, x, ua, ts, substeps, out)  # type: ignore[no-any-return]
+        return one_wheel_advance(plant, road, seg, x, drive, ts, substeps, out)
+    return ch.advance(plant, road, seg, x, drive, ts, substeps,  # type: ignore[no-any-return]
+                      out)
 
 
 # Not inlined: the RK4 is compiled once, as this function, and called once per sample.  An
@@ -341,14 +350,14 @@ def advance_plant(plant: Any, road: RoadKernel, seg: int, x: Array, ua: Array, t
 # took the cold start of the wheel-channel loop from 15 s to 30 s (measured with numba's
 # compile events); the call costs nothing measurable beside the RK4's four stages.
 @overload(advance_plant)
-def _advance_plant(plant: Any, road: Any, seg: Any, x: Any, ua: Any, ts: Any, substeps: Any,
-                   out: Any) -> Any:
+def _advance_plant(plant: Any, road: Any, seg: Any, x: Any, drive: Any, ts: Any,
+                   substeps: Any, out: Any) -> Any:
     ch = typed_functions(plant).channels
     f = one_wheel_advance if ch is None else ch.advance
 
-    def impl(plant: Any, road: Any, seg: Any, x: Any, ua: Any, ts: Any, substeps: Any,
+    def impl(plant: Any, road: Any, seg: Any, x: Any, drive: Any, ts: Any, substeps: Any,
              out: Any) -> Any:  # pragma: no cover
-        return f(plant, road, seg, x, ua, ts, substeps, out)
+        return f(plant, road, seg, x, drive, ts, substeps, out)
     return impl
 
 
@@ -438,24 +447,42 @@ class Plant:
                 f"{type(self).__name__}.{what}: the one-wheel step API; a plant with "
                 f"{self.n_wheels} wheels is advanced by simulate() or stepping.Stepper")
 
-    def rhs(self, x: Array, u: float, curve: FrictionCurve) -> Array:
-        """(ω', y', T', s', θ_w', θ_y') at ``x`` under the command ``u`` (one-wheel plants)."""
+    def drive(self, u: float, x: Array, *, t: float = math.inf, ts: float = 5e-4,
+              drive: Array | None = None) -> Array:
+        """The drive row for command ``u`` at state ``x`` and time ``t`` (one-wheel plants).
+
+        The actuator's ``hold`` fills it as the loop does (``t = inf``: the driver's pedal
+        fully applied); pass the previous sample's ``drive`` to carry the actuator's own
+        state (a valve modulator's accumulator) from sample to sample.
+        """
+        row = new_drive(float(u)) if drive is None else drive
+        row[0] = float(u)
+        actuator_hold(self.kernel.actuator, row, float(t), float(x[_X.TORQUE]), float(ts))
+        return row
+
+    def rhs(self, x: Array, u: float, curve: FrictionCurve, *, t: float = math.inf) -> Array:
+        """(ω', y', T', s', θ_w', θ_y') at ``x`` under the command ``u`` (one-wheel plants).
+
+        ``t``: the time, for an actuator whose source follows it (the valves' pedal ramp).
+        """
         self._one_wheel("rhs")
-        d = plant_deriv(self.kernel, curve.kernel(), float(u), float(x[_X.WHEEL]),
+        d = plant_deriv(self.kernel, curve.kernel(), self.drive(u, x, t=t), float(x[_X.WHEEL]),
                         float(x[_X.Y]), float(x[_X.TORQUE]))
         return np.array([*d[:4], x[_X.WHEEL], x[_X.Y]])
 
     def advance(self, x: Array, u: float, curve: FrictionCurve, ts: float,
-                substeps: int, *, adaptive: bool = False) -> tuple[float, float, float, float]:
+                substeps: int, *, adaptive: bool = False, t: float = math.inf,
+                drive: Array | None = None) -> tuple[float, float, float, float]:
         """Advance over one sample with ``u`` held (see :func:`plant_advance`).
 
         ``adaptive``: add sub-steps where the slip dynamics are stiff, as the simulator does;
-        else exactly ``substeps``.  Returns slip, μ, normal and friction force at the
-        initial state.
+        else exactly ``substeps``.  ``t`` and ``drive`` as in :meth:`drive`.  Returns slip,
+        μ, normal and friction force at the initial state.
         """
         self._one_wheel("advance")
         slope = curve.max_slope if adaptive else 0.0
-        a = plant_advance(self.kernel, curve.kernel(), x, float(u), float(ts), int(substeps),
+        row = self.drive(u, x, t=t, ts=ts, drive=drive)
+        a = plant_advance(self.kernel, curve.kernel(), x, row, float(ts), int(substeps),
                           slope)
         return float(a[0]), float(a[1]), float(a[2]), float(a[3])
 

@@ -115,12 +115,15 @@ class WheelChannels(NamedTuple):
     energy
         ``(params, x) -> E`` [J]: the kinetic energy of state ``x`` (the plausibility check).
     advance
-        ``(plant, road, seg, x, ua, ts, substeps, out) -> (y_reversed, w_reversed)``: advance
-        ``x`` in place over one sample ``ts`` on road segment ``seg`` of the
-        :class:`~abslab.core.roads.RoadKernel` ``road`` with the applied commands ``ua`` (one per
-        channel) held, writing each channel's slip, signed μ, normal and friction force at
-        the sample's start into row ``c`` of ``out`` (:data:`abslab.core.plants.core.ForceSlot`);
-        the flags as in :class:`abslab.core.plants.core.Advance`.
+        ``(plant, road, seg, x, drive, ts, substeps, out) -> (y_reversed, w_reversed)``:
+        advance ``x`` in place over one sample ``ts`` on road segment ``seg`` of the
+        :class:`~abslab.core.roads.RoadKernel` ``road`` with the drive rows ``drive`` held
+        (one per channel, :data:`abslab.core.plants.actuators.DriveSlot`: the applied command
+        and the actuator's state; channel ``c``'s brake torque follows
+        ``actuator_deriv(plant.actuator, drive[c], torque)``), writing each channel's slip,
+        signed μ, normal and friction force at the sample's start into row ``c`` of ``out``
+        (:data:`abslab.core.plants.core.ForceSlot`); the flags as in
+        :class:`abslab.core.plants.core.Advance`.
     """
 
     n_wheels: Callable[..., Any]
