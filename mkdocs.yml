@@ -57,6 +57,8 @@ nav:
       - Guarantees on bad input: robustness.md
       - Chattering: chattering.md
       - The estimated reference: estimator_eval.md
+      - "Production ABS: sensing, valves, rule-based": production.md
+      - "Production ABS: the comparison": production-results.md
   - The paper: paper.md
   - Architecture: architecture.md
   - Examples:

@@ -25,6 +25,7 @@ import copy
 from typing import Any
 
 from abslab.core.controllers.registry import CONTROLLERS, presets
+from abslab.core.plants.actuators import accepted_actuators
 from abslab.core.plants.registry import plant_entry
 from abslab.core.roads import SURFACE_SETS
 from abslab.core.sensors import SENSING_PRESETS
@@ -47,9 +48,17 @@ def plant_presets(plant_kind: str) -> dict[str, dict[str, Any]]:
     """Every controller preset for a plant kind, from the registries as they are now.
 
     A plant may borrow another kind's presets
-    (:attr:`~abslab.core.plants.registry.PlantEntry.presets_from`).
+    (:attr:`~abslab.core.plants.registry.PlantEntry.presets_from`); a preset whose kind needs
+    an actuator the plant does not take (the rule-based ABS: the valves) is left out.
     """
-    return presets(plant_entry(plant_kind).preset_kind)
+    entry = plant_entry(plant_kind)
+    accepted = accepted_actuators(plant_kind, entry.actuators)
+
+    def fits(table: dict[str, Any]) -> bool:
+        kind = CONTROLLERS.get(table.get("kind", ""))
+        need = kind.plant if kind is not None else None
+        return need is None or need.get("actuator") in accepted
+    return {n: t for n, t in presets(entry.preset_kind).items() if fits(t)}
 
 
 def _base(name: str, description: str, speed: float, segments: list[dict[str, Any]],

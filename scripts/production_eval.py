@@ -1,0 +1,289 @@
+"""Does a controller beat what cars use, run the way a car would run it? (issue 19)
+
+Every controller × both surface sets × {ideal, production} sensing × {oracle, estimated}
+reference, on the quarter car with the valve modulator of production ABS: the rule-based ABS
+commands the valves; every other controller's torque command goes through the ECU's valve
+driver (docs/production.md).  Then the same on held-out roads that nothing was tuned on.
+
+Per cell: the stopping distance and its ratio to the ideal point mass braked at each
+segment's μ* (``ideal``), the longest lock above 5 m/s, valve state changes and command
+reversals per second, the mean slip above 5 m/s, the reference speed's largest error above
+5 m/s, and with the estimated reference how many surface visits (λ* ≤ 0.3) had λ̂* within
+0.03 of λ* from 0.5 s after entering to the visit's end.
+
+Usage:  python scripts/production_eval.py [--out docs/production.md] [--store DIR]
+        [--workers N]     (about 15 minutes on two cores; resumes from the store)
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from abslab.core.metrics import LOCK_SPEED, braking_metrics
+from abslab.core.result import Result
+from abslab.core.roads import get_surface
+from abslab.workflows.batch import run_batch
+from abslab.workflows.config import Scenario
+from abslab.workflows.standard import V100, standard_tests, with_controller
+
+CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
+               "nf_gradient", "rule_based")
+SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gradient")
+SENSING = ("ideal", "production")
+REFERENCES = ("oracle", "estimated")
+PEAK_TOL, PEAK_AFTER, PEAK_MAX = 0.03, 0.5, 0.3
+
+
+def _segments(*pairs: tuple[str, float]) -> list[dict[str, Any]]:
+    return [{"surface": s, "start": start} for s, start in pairs]
+
+
+def _heldout(name: str, description: str, speed: float, by: str,
+             segments: list[dict[str, Any]], slip_ref: float | None = None) -> dict[str, Any]:
+    base = copy.deepcopy(standard_tests()["stop-20-dry-asphalt"])
+    base.update(name=name, description=description)
+    base["initial"]["speed"] = speed
+    base["road"] = {"by": by, "segments": segments}
+    if slip_ref is not None:
+        base["road"]["slip_ref"] = slip_ref
+    return base
+
+
+#: Roads built for this evaluation and used for nothing else: surfaces no standard test has
+#: (concrete, wet cobblestone, ice without a peak), sequences by distance and by time.
+HELDOUT = {
+    "ho-wet-icepeak-concrete": _heldout(
+        "ho-wet-icepeak-concrete", "100 km/h: wet asphalt, peaked ice from 15 m, dry concrete "
+        "from 60 m", V100, "distance",
+        _segments(("burckhardt-wet-asphalt", 0.0), ("ice-peaked", 15.0),
+                  ("burckhardt-dry-concrete", 60.0))),
+    "ho-snow-sharpdry": _heldout(
+        "ho-snow-sharpdry", "20 m/s: snow, then sharp dry asphalt after 1.5 s", 20.0, "time",
+        _segments(("burckhardt-snow", 0.0), ("mf-dry-sharp", 1.5))),
+    "ho-wet-cobblestone": _heldout(
+        "ho-wet-cobblestone", "20 m/s on wet cobblestone", 20.0, "time",
+        _segments(("burckhardt-wet-cobblestone", 0.0))),
+    "ho-concrete-sharpice": _heldout(
+        "ho-concrete-sharpice", "100 km/h: dry concrete, sharp ice from 30 m", V100,
+        "distance", _segments(("burckhardt-dry-concrete", 0.0), ("mf-ice-sharp", 30.0))),
+    "ho-ice-nopeak": _heldout(
+        "ho-ice-nopeak", "20 m/s on Burckhardt ice, which has no interior peak (the oracle "
+        "reference is fixed at 0.05)", 20.0, "time",
+        _segments(("burckhardt-ice", 0.0)), slip_ref=0.05),
+}
+
+
+def _mu_star(surface: str) -> tuple[float, float]:
+    """(λ*, μ*) of a surface; for a curve without an interior peak, its largest μ on [0, 1]."""
+    curve = get_surface(surface).curve
+    try:
+        lam, mu = curve.peak
+        return float(lam), float(mu)
+    except ValueError:
+        grid = np.linspace(0.0, 1.0, 10_001)
+        mus = np.asarray(curve.mu(grid), dtype=float)
+        i = int(np.argmax(mus))
+        return float(grid[i]), float(mus[i])
+
+
+def ideal_distance(sc: Scenario) -> float:
+    """The ideal point mass braked at each segment's μ*, followed segment by segment (by
+    distance or by time)."""
+    mus = [_mu_star(s.surface)[1] for s in sc.road.segments]
+    starts = [s.start for s in sc.road.segments]
+    v2 = sc.initial.speed ** 2
+    if sc.road.by == "time":
+        v, dist = sc.initial.speed, 0.0
+        for mu, t0, t1 in zip(mus, starts, [*starts[1:], math.inf], strict=True):
+            a = 9.81 * mu
+            dt = min(t1 - t0, v / a)
+            dist += v * dt - 0.5 * a * dt * dt
+            v -= a * dt
+            if v <= 0.0:
+                break
+        return dist
+    dist = 0.0
+    for mu, s0, s1 in zip(mus, starts, [*starts[1:], math.inf], strict=True):
+        need = v2 / (2 * 9.81 * mu)
+        if need <= s1 - s0:
+            return dist + need
+        v2 -= 2 * 9.81 * mu * (s1 - s0)
+        dist += s1 - s0
+    return dist
+
+
+def peak_visits(res: Result, sc: Scenario) -> tuple[int, int]:
+    """(visits with λ* ≤ 0.3 above 5 m/s, those with λ̂* within 0.03 from 0.5 s on)."""
+    seg = res["surface"].astype(int)
+    fast = res["v_car"] > LOCK_SPEED
+    visits = converged = 0
+    for k in np.unique(seg):
+        lam_star = _mu_star(sc.road.segments[k].surface)[0]
+        idx = np.nonzero((seg == k) & fast)[0]
+        if lam_star > PEAK_MAX or idx.size == 0:
+            continue
+        t0 = res.t[np.nonzero(seg == k)[0][0]]
+        late = idx[res.t[idx] >= t0 + PEAK_AFTER]
+        if late.size == 0:
+            continue
+        visits += 1
+        converged += int(np.all(np.abs(res["peak_slip_hat"][late] - lam_star) <= PEAK_TOL))
+    return visits, converged
+
+
+def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
+    """One cell's row (a module-level function, for the worker processes)."""
+    m = braking_metrics(res)
+    test, _, ctrl = sc.name.partition("/")
+    fast = res["v_car"] > LOCK_SPEED
+    ideal = ideal_distance(sc)
+    estimated = sc.sensors.reference == "estimated"
+    visits, converged = peak_visits(res, sc) if estimated else (0, 0)
+    return {
+        "test": test, "controller": ctrl, "sensing": sc.sensors.preset or "ideal",
+        "reference": sc.sensors.reference, "status": res.status,
+        "stop_distance": m["stop_distance"], "ideal": ideal,
+        "ratio": m["stop_distance"] / ideal if res.terminated else math.nan,
+        "longest_lock_s": m["longest_lock_s"], "lockup_time_fast": m["lockup_time_fast"],
+        "switches_per_s": m["switches_per_s"], "reversals_per_s": m["reversals_per_s"],
+        "mean_slip": float(np.mean(res["slip"][fast])) if fast.any() else math.nan,
+        "v_err_max": float(np.max(np.abs(res["v_meas"][fast] - res["v_car"][fast])))
+        if fast.any() else math.nan,
+        "peak_visits": visits, "peak_converged": converged,
+    }
+
+
+def cells(tests: dict[str, dict[str, Any]]) -> list[Scenario]:
+    """Every controller on every test, each sensing and reference, on the valves."""
+    out = []
+    for name, test in tests.items():
+        for sensing in SENSING:
+            for ref in REFERENCES:
+                t = copy.deepcopy(test)
+                t["name"] = f"{name}~{sensing}~{ref}"
+                t.setdefault("sensors", {})["reference"] = ref
+                for c in CONTROLLERS:
+                    out.append(with_controller(t, c, None, sensing, "valves"))
+    return out
+
+
+def run(store: Path, workers: int | None) -> pd.DataFrame:
+    """The grid's rows, from the store where they are (it resumes)."""
+    std = standard_tests(None)
+    sets = {n: ("paper" if n in standard_tests("paper") else "realistic") for n in std}
+    grid = cells(std) + cells(HELDOUT)
+    br = run_batch(grid, workers=workers, progress=True, metrics_fn=cell_metrics, store=store)
+    df = pd.DataFrame(br.rows)
+    df["test"] = df["test"].str.split("~").str[0]
+    df["set"] = df["test"].map(lambda n: sets.get(n, "held-out"))
+    return df
+
+
+def _fmt(v: float, nd: int = 2) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
+
+
+def headline(df: pd.DataFrame) -> list[str]:
+    """Per controller and set, production sensing + estimated reference against the ideal."""
+    lines = ["| set | controller | ratio, ideal sensing + oracle (median / max) | ratio, "
+             "production + estimated (median / max) | longest lock > 5 m/s [s] | valve "
+             "changes / s | command reversals / s | λ̂* visits converged |",
+             "|---|---|---|---|---|---|---|---|"]
+    for st in ("paper", "realistic", "held-out"):
+        for c in CONTROLLERS:
+            a = df[(df.set == st) & (df.controller == c) & (df.sensing == "ideal")
+                   & (df.reference == "oracle")]
+            b = df[(df.set == st) & (df.controller == c) & (df.sensing == "production")
+                   & (df.reference == "estimated")]
+            if a.empty or b.empty:
+                continue
+            vis, conv = int(b.peak_visits.sum()), int(b.peak_converged.sum())
+            lines.append(
+                f"| {st} | {c} | {_fmt(a.ratio.median())} / {_fmt(a.ratio.max())} | "
+                f"{_fmt(b.ratio.median())} / {_fmt(b.ratio.max())} | "
+                f"{_fmt(b.longest_lock_s.max())} | {_fmt(b.switches_per_s.mean(), 0)} | "
+                f"{_fmt(b.reversals_per_s.mean(), 0)} | "
+                f"{f'{conv}/{vis}' if vis and c in SLIP_CONTROLLERS else '–'} |")
+    return lines
+
+
+def targets(df: pd.DataFrame) -> list[str]:
+    """The issue's targets, counted (production sensing, estimated reference, valves)."""
+    prod = df[(df.sensing == "production") & (df.reference == "estimated")]
+    ideal = df[(df.sensing == "ideal") & (df.reference == "oracle")].set_index(
+        ["test", "controller"])
+    lines = ["| controller | no lock > 0.1 s above 5 m/s (standard) | distance within 5 % of "
+             "ideal+oracle (standard) | within 10 % (held-out) | valve changes ≤ 50/s | "
+             "reversals ≤ 50/s |", "|---|---|---|---|---|---|"]
+    for c in (*SLIP_CONTROLLERS, "rule_based"):
+        p = prod[prod.controller == c]
+        std, ho = p[p.set != "held-out"], p[p.set == "held-out"]
+
+        def within(rows: pd.DataFrame, tol: float) -> str:
+            ok = sum(1 for _, r in rows.iterrows()
+                     if (r.test, c) in ideal.index and r.stop_distance
+                     <= (1 + tol) * ideal.loc[(r.test, c)].stop_distance)
+            return f"{ok}/{len(rows)}"
+        lines.append(
+            f"| {c} | {int((std.longest_lock_s <= 0.1).sum())}/{len(std)} | "
+            f"{within(std, 0.05)} | {within(ho, 0.10)} | "
+            f"{int((p.switches_per_s <= 50).sum())}/{len(p)} | "
+            f"{int((p.reversals_per_s <= 50).sum())}/{len(p)} |")
+    return lines
+
+
+def per_test(df: pd.DataFrame, sensing: str, ref: str) -> list[str]:
+    """Stopping distance [m] per test and controller."""
+    sub = df[(df.sensing == sensing) & (df.reference == ref)]
+    piv = sub.pivot_table(index="test", columns="controller", values="stop_distance",
+                          aggfunc="first")
+    order = [t for t in [*standard_tests(None), *HELDOUT] if t in piv.index]
+    cols = [c for c in CONTROLLERS if c in piv.columns]
+    lines = ["| test | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for t in order:
+        lines.append(f"| {t} | " + " | ".join(_fmt(piv.loc[t, c], 1) for c in cols) + " |")
+    return lines
+
+
+def main() -> None:  # noqa: D103
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/production-results.md")
+    ap.add_argument("--store", default="production-eval")
+    ap.add_argument("--workers", type=int, default=None)
+    a = ap.parse_args()
+    df = run(Path(a.store), a.workers)
+    Path(a.store, "table.csv").write_text(df.to_csv(index=False))
+    text = ["# Production ABS: the comparison (generated)", "",
+            "Generated by `python scripts/production_eval.py`; every cell's row is in "
+            f"`{a.store}/table.csv`. The choices behind it are in "
+            "[production.md](production.md).", "",
+            "Quarter car, valve modulator; ratios are stopping distance over the ideal point "
+            "mass braked at each segment's μ*. The held-out roads were built for this "
+            "evaluation and nothing was tuned on them.", "",
+            "## Headline", "", *headline(df), "",
+            "## The issue's targets (production sensing, estimated reference)", "",
+            *targets(df), "",
+            "## Stopping distance [m]: production sensing, estimated reference", "",
+            *per_test(df, "production", "estimated"), "",
+            "## Stopping distance [m]: production sensing, oracle reference", "",
+            *per_test(df, "production", "oracle"), "",
+            "## Stopping distance [m]: ideal sensing, oracle reference", "",
+            *per_test(df, "ideal", "oracle"), ""]
+    failed = df[~df.status.isin(["terminated"])]
+    if len(failed):
+        text += ["## Cells that did not stop", "",
+                 *[f"- {r.test} / {r.controller} / {r.sensing} / {r.reference}: {r.status}"
+                   for r in failed.itertuples()], ""]
+    Path(a.out).write_text("\n".join(text))
+    print(f"wrote {a.out} ({len(df)} cells)")
+
+
+if __name__ == "__main__":
+    main()
