@@ -1,4 +1,4 @@
-"""Does a controller beat what cars use, run the way a car would run it? (issue 19)
+"""Whether a controller beats what cars use, run the way a car would run it (issue 19).
 
 Every controller × both surface sets × {ideal, production} sensing × {oracle, estimated}
 reference, on the quarter car with the valve modulator of production ABS: the rule-based ABS
@@ -11,8 +11,8 @@ reversals per second, the mean slip above 5 m/s, the reference speed's largest e
 5 m/s, and with the estimated reference how many surface visits (λ* ≤ 0.3) had λ̂* within
 0.03 of λ* from 0.5 s after entering to the visit's end.
 
-Usage:  python scripts/production_eval.py [--out docs/production.md] [--store DIR]
-        [--workers N]     (about 15 minutes on two cores; resumes from the store)
+Usage:  python scripts/production_eval.py [--out docs/production-results.md]
+        [--store DIR] [--workers N]   (about 100 s on two cores; resumes from the store)
 """
 
 from __future__ import annotations
@@ -94,8 +94,10 @@ def _mu_star(surface: str) -> tuple[float, float]:
 
 
 def ideal_distance(sc: Scenario) -> float:
-    """The ideal point mass braked at each segment's μ*, followed segment by segment (by
-    distance or by time)."""
+    """The ideal point mass braked at each segment's μ*, segment by segment.
+
+    Segments by distance or by time are followed alike.
+    """
     mus = [_mu_star(s.surface)[1] for s in sc.road.segments]
     starts = [s.start for s in sc.road.segments]
     v2 = sc.initial.speed ** 2
@@ -226,7 +228,7 @@ def targets(df: pd.DataFrame) -> list[str]:
         p = prod[prod.controller == c]
         std, ho = p[p.set != "held-out"], p[p.set == "held-out"]
 
-        def within(rows: pd.DataFrame, tol: float) -> str:
+        def within(rows: pd.DataFrame, tol: float, c: str = c) -> str:
             ok = sum(1 for _, r in rows.iterrows()
                      if (r.test, c) in ideal.index and r.stop_distance
                      <= (1 + tol) * ideal.loc[(r.test, c)].stop_distance)
@@ -252,7 +254,8 @@ def per_test(df: pd.DataFrame, sensing: str, ref: str) -> list[str]:
     return lines
 
 
-def main() -> None:  # noqa: D103
+def main() -> None:
+    """Run the grid (resuming from the store) and write the tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/production-results.md")
     ap.add_argument("--store", default="production-eval")

@@ -20,6 +20,7 @@ from proc_tools import alive, descendants_of
 external.module("distributed")  # before the study modules, which import them
 external.module("optuna")
 
+from abslab.core.sensors import SensorModel  # noqa: E402
 from abslab.errors import ConfigError  # noqa: E402
 from abslab.workflows.batch import simulate_batch  # noqa: E402
 from abslab.workflows.engine import read_dataset  # noqa: E402
@@ -331,3 +332,19 @@ def test_seeded_tuning_reproduces_and_improves_on_the_presets(tmp_path):
     assert "smc_tuned" in (tmp_path / "a" / "tuned.toml").read_text()
     held = pd.read_parquet(tmp_path / "a" / "holdout" / "runs.parquet")
     assert set(held["controller"]) == {"smc", "smc_tuned", "bang_bang", "bang_bang_tuned"}
+
+
+def test_tuning_on_the_valves_runs_every_test_on_them_and_scores_switching():
+    from abslab.workflows.tune import TuneConfig, _holdout_study, _test_dict, score
+
+    cfg = TuneConfig(actuator="valves", w_switch=0.5, sensors=SensorModel(preset="production"))
+    d = _test_dict("stop-20-dry-asphalt", cfg)
+    assert d["plant"]["actuator"] == "valves"
+    assert d["plant"]["actuator_params"] == {"command": "torque"}
+    assert d["sensors"]["vehicle_speed"] == "fused"
+    study = _holdout_study(cfg, Path("presets.toml"))
+    assert study.fixed["plant.actuator"] == "valves"
+    row = {"status": "terminated", "stop_distance": 20.0, "iae": 0.0, "lockup_time": 0.0,
+           "command_tv_per_s": 0.0, "switches_per_s": 200.0}
+    # 200 changes per second at 0.5 per hundred: one more than the distance term alone
+    assert score(row, 20.0, cfg, 3000.0) == pytest.approx(2.0)

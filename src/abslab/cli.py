@@ -322,6 +322,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         from abslab.core.sensors import SensorModel
 
         fields["sensors"] = SensorModel(preset=args.sensing)
+    if args.actuator:
+        fields["actuator"] = args.actuator
+    if args.w_switch is not None:
+        fields["w_switch"] = args.w_switch
     tune(TuneConfig(**fields), args.out, scheduler=args.scheduler, workers=args.workers,
          progress=not args.no_progress, executor=args.executor)
     print(f"wrote tuned.toml, trials.csv, tuning.md and holdout/ to {args.out}/")
@@ -457,6 +461,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--train", nargs="+", metavar="TEST", help="training tests")
     s.add_argument("--holdout", nargs="+", metavar="TEST", help="held-out tests")
     _sensing_option(s, "realistic: tone wheel, noise, delay, a ground-speed sensor")
+    s.add_argument("--actuator", choices=["hydraulic", "valves"], default=None,
+                   help="the brake: the lagged hydraulic (default) or the valve modulator")
+    s.add_argument("--w-switch", type=float, default=None, metavar="W",
+                   help="objective weight of 100 valve changes per second (default 0)")
     s.add_argument("--holdout-draws", type=_positive_int, default=20,
                    help="perturbed cars per held-out test (default 20)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")

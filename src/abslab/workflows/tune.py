@@ -12,11 +12,14 @@ Every controller's gains are tuned by Optuna with the same number of evaluations
 2. The objective (lower is better), averaged over the training tests:
 
    J = w_distance · d / d_ideal + w_iae · IAE + w_lockup · t_lock + w_chatter · chatter
+       + w_switch · switches / 100
 
    with d_ideal = the stopping distance at the road's peak friction throughout
-   (:func:`ideal_stop_distance`), t_lock the time with slip above 0.9 [s], and chatter the
-   command's full-scale swings per second.  A run that does not stop scores
-   :data:`FAILED_SCORE`.  Defaults: w_distance 1, w_iae 0, w_lockup 1, w_chatter 0.01.
+   (:func:`ideal_stop_distance`), t_lock the time with slip above 0.9 [s], chatter the
+   command's full-scale swings per second and switches the valve state changes per second
+   (on the valve modulator, ``actuator = "valves"``; 0 on a continuous brake).  A run that
+   does not stop scores :data:`FAILED_SCORE`.  Defaults: w_distance 1, w_iae 0, w_lockup 1,
+   w_chatter 0.01, w_switch 0.
 3. The tuned gains are written as presets (``tuned.toml``, one table per controller, named
    ``<controller>_tuned``), and every tuned controller, beside its untuned preset, is run on
    the held-out tests (other surfaces and speeds, a μ-jump the training did not see) on
@@ -90,6 +93,11 @@ class TuneConfig(ParamModel):
     w_iae: float = Field(0.0, ge=0)
     w_lockup: float = Field(1.0, ge=0)
     w_chatter: float = Field(0.01, ge=0)
+    w_switch: float = Field(0.0, ge=0, description="weight of 100 valve changes per second")
+    actuator: Literal["hydraulic", "valves"] = Field(
+        "hydraulic", description="the brake of the tuning and held-out runs: the lagged "
+                                 "hydraulic, or the valve modulator (torque commands through "
+                                 "its valve driver)")
 
 
 def ideal_stop_distance(sc: Scenario) -> float:
@@ -124,7 +132,8 @@ def score(row: dict[str, Any], ideal: float, cfg: TuneConfig, scale: float) -> f
     iae = float(row["iae"])
     j = (cfg.w_distance * float(row["stop_distance"]) / ideal + cfg.w_iae * iae
          + cfg.w_lockup * float(row["lockup_time"])
-         + cfg.w_chatter * chatter(float(row["command_tv_per_s"]), scale))
+         + cfg.w_chatter * chatter(float(row["command_tv_per_s"]), scale)
+         + cfg.w_switch * float(row.get("switches_per_s", 0.0)) / 100.0)
     return j if math.isfinite(j) else FAILED_SCORE
 
 
@@ -144,7 +153,15 @@ def _standard_test(name: str, field: str) -> dict[str, Any]:
 def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
     d = _standard_test(name, "train")
     d["sensors"] = cfg.sensors.model_dump()
+    d["plant"] |= _actuator_fields(cfg)
     return d
+
+
+def _actuator_fields(cfg: TuneConfig) -> dict[str, Any]:
+    """The ``[plant]`` fields of the tuning brake."""
+    if cfg.actuator == "valves":
+        return {"actuator": "valves", "actuator_params": {"command": "torque"}}
+    return {"actuator": "hydraulic"}
 
 
 def _controller_table(kind_or_preset: str, params: dict[str, float]) -> dict[str, Any]:
@@ -318,7 +335,8 @@ def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
                  Factor(field="road.mu_scale", dist="truncnormal", mean=1.0, std=0.1,
                         low=0.8, high=1.2),
                  ],
-        fixed={"sensors": cfg.sensors.model_dump()},
+        fixed={"sensors": cfg.sensors.model_dump(),
+               **{f"plant.{k}": v for k, v in _actuator_fields(cfg).items()}},
     )
 
 
@@ -357,10 +375,16 @@ def _holdout_table(df: pd.DataFrame) -> pd.DataFrame:
 def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
             tuned: dict[str, dict[str, Any]], table: pd.DataFrame,
             paired: pd.DataFrame) -> str:
+    brake = ("the valve modulator (torque commands through its valve driver)"
+             if cfg.actuator == "valves" else "its hydraulic brake")
+    sensing = (f"{cfg.sensors.preset} sensing" if cfg.sensors.preset
+               else "noisy, delayed sensors")
     lines = ["# Equal-budget tuning", "",
              f"{cfg.trials} evaluations per controller ({cfg.sampler}, seed {cfg.seed}), each "
              f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on the quarter car "
-             "with its hydraulic brake and noisy, delayed sensors.", "",
+             f"with {brake} and {sensing} (objective weights: distance {cfg.w_distance}, "
+             f"IAE {cfg.w_iae}, lock-up {cfg.w_lockup}, chatter {cfg.w_chatter}, valve "
+             f"switching {cfg.w_switch}).", "",
              "| controller | objective, preset | objective, tuned |", "|---|---|---|"]
     lines += [f"| {c} | {b['preset']:.4f} | {b['tuned']:.4f} |" for c, b in best.items()]
     lines += ["", f"Held out: {', '.join(cfg.holdout)}, {cfg.holdout_draws} perturbed cars "
