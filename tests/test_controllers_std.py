@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from abslab import cli
@@ -110,6 +111,22 @@ def test_compare_writes_the_matrix_and_resumes(tmp_path, capsys):
     assert cli.main(["compare", "--out", str(tmp_path), "--tests", *tests, "--controllers",
                      "pid", "--workers", "1", "--no-progress"]) == 0
     assert "Stopping distance" in capsys.readouterr().out
+
+
+def test_compare_the_way_a_car_runs_it(tmp_path, capsys):
+    # production sensing and the valves for every cell; the rule-based ABS in valve mode
+    assert cli.main(["compare", "--out", str(tmp_path), "--tests", "stop-20-mf-dry-sharp",
+                     "--controllers", "pid", "rule_based", "--sensing", "production",
+                     "--actuator", "valves", "--workers", "1", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "production sensing, valves brake" in out
+    df = pd.read_csv(tmp_path / "table.csv").set_index("controller")
+    assert (df["switches_per_s"] > 0).all()  # both switch valves
+    assert (df["longest_lock_s"] == 0.0).all()
+    md = (tmp_path / "table.md").read_text()
+    assert "Longest lock above 5 m/s" in md and "Valve state changes per second" in md
+    with pytest.raises(ValueError, match="sensing = 'x'"):
+        compare(tmp_path / "bad", sensing="x")
 
 
 def test_quarter_car_config_validation():
