@@ -34,8 +34,9 @@ from abslab.workflows.config import Scenario
 from abslab.workflows.standard import V100, standard_tests, with_controller
 
 CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
-               "nf_gradient", "rule_based")
-SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gradient")
+               "nf_gradient", "pid_production", "neurofuzzy_production", "rule_based")
+SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gradient",
+                    "pid_production", "neurofuzzy_production")
 SENSING = ("ideal", "production")
 REFERENCES = ("oracle", "estimated")
 PEAK_TOL, PEAK_AFTER, PEAK_MAX = 0.03, 0.5, 0.3

@@ -57,7 +57,8 @@ def test_builtin_registry_is_complete():
     assert list(CONTROLLERS)[:8] == ["constant", "relay", "bang_bang", "smc", "pid",
                                      "neurofuzzy", "rule_based", "python"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
-                                            "neurofuzzy", "nf_smooth", "nf_gradient",
+                                            "pid_production", "neurofuzzy", "nf_smooth",
+                                            "nf_gradient", "neurofuzzy_production",
                                             "rule_based"]
 
 

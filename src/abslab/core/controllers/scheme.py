@@ -407,8 +407,21 @@ def _learning_row(res: Result) -> dict[str, Any]:
     return {k: lm.get(k, math.nan) for k in LEARNING_COLUMNS}
 
 
+#: Gains tuned for the way a car runs them (issue 19): ``abslab tune --sensing production
+#: --actuator valves --w-switch 0.05 --controllers pid neurofuzzy --trials 40 --train
+#: stop-100-burckhardt-dry-asphalt stop-20-mf-ice-sharp stop-20-burckhardt-snow
+#: mujump-high-low-realistic --holdout stop-20-mf-dry-sharp stop-100-burckhardt-wet-asphalt
+#: stop-20-ice-peaked mujump-low-high-realistic --holdout-draws 10`` (seed 0), 2026-12-16:
+#: on the held-out cars they trade 6-10 % of stopping distance against the presets for lock-up
+#: cut from 0.50-0.56 s to 0.02-0.08 s and command chatter from 173-251 to 4-6 full-scale
+#: swings per second; valve switching stays at 400-680 changes per second
+#: (docs/production.md).
+_PRODUCTION_PID = {"kp": 4.327, "kd": 0.002523, "k_out": 104.0, "k_int": 9293.0}
+_PRODUCTION_NF = {"kp": 5.615, "kd": 0.002439, "k_out": 14.99, "k_int": 28197.0}
+
 register(ControllerEntry("pid", PIDConfig, _build_pid, presets={
-    "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS}},
+    "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS},
+                    "pid_production": {"kind": "pid", **_PRODUCTION_PID}},
     "inteco": {"pid": {"kind": "pid"}},
 }, tuning=_PID_SPACE))
 # nf_smooth: the boundary layer sat(τc/φ) in place of sgn(τc) in the learning law (Slotine &
@@ -425,6 +438,8 @@ register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, tuning=_PID_
                       "network": {"learning": {"alpha": 10.0, "boundary_layer": 1.0}}},
         "nf_gradient": {"kind": "neurofuzzy", **_QC_GAINS,
                         "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
+        "neurofuzzy_production": {"kind": "neurofuzzy", **_PRODUCTION_NF,
+                                  "network": {"learning": {"alpha": 0.1425}}},
     },
     "inteco": {
         "neurofuzzy": {"kind": "neurofuzzy"},
