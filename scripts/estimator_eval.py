@@ -88,22 +88,23 @@ def idealised_section() -> list[str]:
              "(seen through the +15 % gain error), no noise; 3 s per surface "
              "(`abslab.core.estimator.idealised_loop`).  settle: time after which λ̂* stays within "
              f"{TOL} of λ* (target {SETTLE_TARGET} s); last 1 s: mean and largest error.", "",
-             "| surface | λ* | slope: settle [s] | slope: last 1 s | rls: settle [s] | "
-             "rls: last 1 s |", "|---|---|---|---|---|---|"]
-    met = {"slope": 0, "rls": 0}
+             "| surface | λ* | probe: settle [s] | probe: last 1 s | slope: settle [s] | "
+             "slope: last 1 s | rls: settle [s] | rls: last 1 s |",
+             "|---|---|---|---|---|---|---|---|"]
+    met = {"probe": 0, "slope": 0, "rls": 0}
     names = [n for n in SURFACES if n != "burckhardt-ice" and n not in PAPER_SURFACES]
     for n in names:
         curve = SURFACES[n].curve
         cells = []
-        for method in ("slope", "rls"):
+        for method in ("probe", "slope", "rls"):
             run = idealised_loop(curve, PeakEstimator(method=method, tau_filter=0.005), 3.0)
             err = run.peak_slip_hat[-2000:] - run.true_peak
             met[method] += run.settle <= SETTLE_TARGET
             cells += [f"{run.settle:.2f}", f"{err.mean():+.3f} / {np.abs(err).max():.3f}"]
         lines.append(f"| {n} | {curve.peak[0]:.3f} | " + " | ".join(cells) + " |")
-    lines += ["", f"Settled within {SETTLE_TARGET} s: slope {met['slope']} of {len(names)}, "
-              f"rls {met['rls']} of {len(names)}.  (The paper's three roads are aliases of "
-              "the mf- curves.)"]
+    lines += ["", f"Settled within {SETTLE_TARGET} s: probe {met['probe']} of {len(names)}, "
+              f"slope {met['slope']} of {len(names)}, rls {met['rls']} of {len(names)}.  (The "
+              "paper's three roads are aliases of the mf- curves.)"]
     return lines
 
 

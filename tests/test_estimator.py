@@ -15,10 +15,10 @@ from abslab.workflows.standard import PRESETS, standard_tests
 SENSORS = {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1}
 
 
-def scenario(test, controller="pid", reference="estimated", **road):
-    d = copy.deepcopy(standard_tests()[test])
+def scenario(test, controller="pid", reference="estimated", estimator=None, **road):
+    d = copy.deepcopy(standard_tests(None)[test])
     d["controller"] = copy.deepcopy(PRESETS["quarter_car"][controller])
-    d["sensors"] = SENSORS | {"reference": reference}
+    d["sensors"] = SENSORS | {"reference": reference, "estimator": estimator or {}}
     d["road"].update(road)
     return scenario_from_dict(d)
 
@@ -51,9 +51,10 @@ def test_on_a_road_it_never_saw_it_stops_close_to_the_oracle():
 
 @pytest.mark.parametrize(("test", "rises"), [("mujump-high-low", True),
                                              ("mujump-low-high", False)])
-def test_it_follows_a_mu_jump_in_both_directions(test, rises):
-    # dry asphalt λ* = 0.18, rough ice λ* = 0.39: the estimate moves the right way
-    r = run_scenario(scenario(test))
+def test_rls_follows_a_mu_jump_in_both_directions(test, rises):
+    # dry asphalt λ* = 0.18, rough ice λ* = 0.39: the rls estimate moves the right way (the
+    # probe method takes rough ice's flat top, beyond its cap, for a curve without a peak)
+    r = run_scenario(scenario(test, estimator={"method": "rls"}))
     seg, fast = r["surface"].astype(int), r["v_car"] > 5.0
     first = r["peak_slip_hat"][(seg == 0) & fast]
     second = r["peak_slip_hat"][(seg == 1) & fast]
@@ -76,7 +77,7 @@ def test_its_settings_are_validated():
 
 # the named surfaces with a peak the estimator can represent (λ* above its default slip_min)
 PEAKED = [n for n, s in SURFACES.items()
-          if n != "burckhardt-ice" and s.curve.peak[0] > PeakEstimator().slip_min]
+          if n != "burckhardt-ice" and s.curve.peak[0] > PeakEstimator(method="slope").lower]
 
 
 @pytest.mark.parametrize("surface", PEAKED)
@@ -100,12 +101,54 @@ def test_a_peak_below_the_smallest_estimate_is_held_at_that_bound():
     # slope method ends at the bound, 0.018 above λ* (issue 19 item 4 is to remove this)
     curve = get_surface("ice-peaked").curve
     est = PeakEstimator(method="slope", tau_filter=0.005)
-    assert curve.peak[0] < est.slip_min
+    assert curve.peak[0] < est.lower
     run = idealised_loop(curve, est, seconds=3.0)
-    assert np.allclose(run.peak_slip_hat[-2000:], est.slip_min)
+    assert np.allclose(run.peak_slip_hat[-2000:], est.lower)
+
+
+# the named curves with an interior peak at λ* ≤ 0.3 (the issue's target counts these)
+LOW_PEAKS = [n for n, s in SURFACES.items()
+             if n != "burckhardt-ice" and s.curve.peak[0] <= 0.3]
+
+
+def test_the_probe_method_finds_most_peaks_within_half_a_second():
+    est = PeakEstimator()
+    assert est.method == "probe" and est.lower == 0.01
+    hits = {}
+    for name in LOW_PEAKS:
+        run = idealised_loop(get_surface(name).curve, est, seconds=1.0)
+        hits[name] = abs(run.peak_slip_hat[1000] - run.true_peak) <= 0.03
+    # measured 9 of 12: peaked ice, Burckhardt snow and the rig's flat-topped curve are
+    # missed (the module docstring says why)
+    assert sum(hits.values()) >= 9, hits
+
+
+def test_without_an_interior_peak_the_probe_method_holds_its_safe_reference():
+    # Burckhardt ice has no interior peak (μ = 0.05 from 5 % slip on): λ̂* creeps up to the
+    # cap in about 3 s, then holds the documented no_peak_slip, never the clamp
+    est = PeakEstimator()
+    run = idealised_loop(get_surface("burckhardt-ice").curve, est, seconds=6.0)
+    assert np.isnan(run.true_peak)
+    assert np.all(run.peak_slip_hat[-4000:] == est.no_peak_slip)
+    assert run.peak_slip_hat.max() <= est.probe_cap
+
+
+def test_the_probe_method_follows_a_mu_jump_down_to_sharp_ice():
+    # Burckhardt dry asphalt (λ* 0.17) for 20 m, then sharp ice (λ* 0.033): the estimate
+    # comes down to within 0.03 of the ice's peak (on peaked ice, λ* 0.022, it does not:
+    # its tail is too flat; the module docstring)
+    r = run_scenario(scenario("mujump-high-low-realistic", segments=[
+        {"surface": "burckhardt-dry-asphalt", "start": 0.0},
+        {"surface": "mf-ice-sharp", "start": 20.0}]))
+    seg, fast = r["surface"].astype(int), r["v_car"] > 5.0
+    first = float(np.median(r["peak_slip_hat"][(seg == 0) & fast]))
+    second = r["peak_slip_hat"][(seg == 1) & fast]
+    late = float(np.median(second[len(second) // 2:]))
+    assert late < 0.5 * first and abs(late - 0.033) <= 0.03, (first, late)
 
 
 def test_the_idealised_loop_can_fail():
     # the default rls method does not find the flat-peaked ice curve's λ* = 0.39 from 0.1
-    run = idealised_loop(get_surface("rough-ice").curve, PeakEstimator(), seconds=2.0)
+    run = idealised_loop(get_surface("rough-ice").curve, PeakEstimator(method="rls"),
+                         seconds=2.0)
     assert run.settle == float("inf")

@@ -43,7 +43,7 @@ def distinct(model: type[BaseModel]) -> Any:
 PAIRS = [
     (LearningLaw, lambda m: m.kernel(), LawKernel, {"variant"}),
     (PeakEstimator, lambda m: m.kernel(1.1, 0.3, 0.01, 4000.0, True), EstimatorKernel,
-     {"on", "gain", "J", "r", "d", "fz", "slope_method"}),
+     {"on", "gain", "J", "r", "d", "fz", "slope_method", "probe_method", "slip_min"}),
     (SensorModel, lambda m: m.kernel(), SensorKernel,
      {"speed_mode", "accel_error", "initial_bias", "est"}),
     (IntecoParams, lambda m: m.kernel(), RigKernel, {"sin_phi", "cos_phi"}),

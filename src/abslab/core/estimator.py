@@ -7,13 +7,32 @@ estimator is never told the surface.  Its inputs are the *measured* wheel speed 
 known only through a gain with an error (``torque_gain_error``, default +15 %: pad friction
 is known to some tens of per cent).
 
-Method (recursive least squares with forgetting on a local friction model, after Kiencke and
-Nielsen, *Automotive Control Systems*, and the peak seeking of extremum-seeking ABS, Zhang
-and Ordóñez 2007):
+Friction from the wheel's dynamics, for every method: μ̂ = (J ω̇ + T̂ + d ω) / (r F̂z), with
+ω̇ from the measured wheel speed and T̂ = (1 + gain error) T, both through the same
+first-order low-pass (``tau_filter``), and F̂z the plant's nominal load.
 
-1. Friction from the wheel's dynamics: μ̂ = (J ω̇ + T̂ + d ω) / (r F̂z), with ω̇ from the
-   measured wheel speed and T̂ = (1 + gain error) T, both through the same first-order
-   low-pass (``tau_filter``), and F̂z the plant's nominal load.
+``method = "probe"`` (the default since issue 19; :func:`_probe_step`): perturb and observe,
+the discrete form of extremum-seeking ABS (Zhang and Ordóñez 2007). Each cycle of
+``probe_period`` (0.25 s) holds the reference at λ̂* (1 − 0.15) and then λ̂* (1 + 0.15);
+over the settled end of each half it averages μ̂ and the slip, and steps λ̂* by exp(1.5 e),
+e the curve's elasticity (Δμ/μ̄)/(Δλ/λ̄) between the two probes (clipped to ±1): positive
+below the peak, negative above it, zero at it, and unchanged by a scale error of μ̂. A curve
+still rising at ``probe_cap`` (0.35) has no interior peak within reach: the reference is
+then ``no_peak_slip`` (0.12), not the clamp, and stays there until a probe around it finds
+the curve falling (a peak below it, after a change of road). In the idealised loop below
+(from λ = 0.1, no noise, torque gain 15 % off) it is within 0.03 of λ* 0.5 s in on 9 of the
+12 named curves with λ* ≤ 0.3 (tested); it misses peaked ice (λ* = 0.022: the tail past the
+peak is nearly flat, so the elasticity there is −0.04 and the wheel-acceleration term of the
+torque-gain error outweighs it), Burckhardt snow (0.094 for 0.060) and the rig's flat-topped
+curve (its upper probe passes the cap: no_peak_slip, 0.12 for 0.187). The settled share of
+each half (``probe_settle`` 0.75) is long because μ̂ carries −g J ω̇ / (r F̂z) of the gain
+error g while the slip steps: after 40 % of a half the residue lifted λ̂* on ice towards
+0.2.
+
+``method = "rls"`` (the default before; recursive least squares with forgetting on a local
+friction model, after Kiencke and Nielsen, *Automotive Control Systems*):
+
+1. μ̂ as above.
 2. RLS with exponential forgetting (``forgetting`` per sample) of μ̂ ≈ θ0 + θ1 λ + θ2 λ² on
    the measured slip, updated while the car is faster than ``v_min`` and the slip is inside
    (0.005, 0.95).
@@ -31,17 +50,23 @@ takes up the torque-gain error's J ω̇ term), and λ̂* climbs the relative slo
 per second.  With the slip following its reference through a 10 ms lag and no noise it
 finds λ* on every named curve with a peak (:func:`idealised_loop`, tested; 0.02-1.6 s to
 settle, a ±0.04 limit cycle on wet tarmac); in the closed loop with the tone wheel, noise
-and delay its stopping distances are worse than the default's (PID: +1.6 to +24 % against
-the oracle, ice worst), so it is not the default.
+and delay its stopping distances are worse than rls's (PID: +1.6 to +24 % against the
+oracle, ice worst).
 
-Recorded per sample: ``mu_hat`` (μ̂ of step 1) and ``peak_slip_hat`` (λ̂*).
+Recorded per sample: ``mu_hat`` (μ̂) and ``peak_slip_hat`` (λ̂*).
 
-What it achieves, measured by ``scripts/estimator_eval.py`` (docs/estimator_eval.md): the
-stopping distance of most controllers within 3 % of the oracle's, but λ̂* itself is far
-from λ* much of the time: a local parabola is a poor model of these curves, and the
-closed loop's slip excites it little.  The defaults of ``tau_filter``, ``explore`` and
-``tau_ref`` come from a small sweep on the standard tests with PID (so those numbers are
-not independent of the choice); a test runs the estimator on a surface that sweep never saw.
+What they achieve, measured by ``scripts/estimator_eval.py`` (docs/estimator_eval.md, the
+paper's surfaces, hydraulic brake, realistic sensing) and ``scripts/production_eval.py``
+(docs/production-results.md, both sets, the valves, production sensing): rls keeps most
+stopping distances within 3 % of the oracle's on the paper's flat-topped curves (51 of 60
+cells) but loses up to 75 % on the realistic set's sharp low peaks (PID on sharp ice); probe
+costs 2-24 % on the flat-topped curves (23 of 60 cells within the target) and loses at most
+a few per cent on the sharp ones (PID on sharp ice −4 %), which is why it is the default.
+rls's ``tau_filter``, ``explore`` and ``tau_ref`` come from a small sweep on the standard
+tests with PID; probe's period, depth, settle share, gain and cap from a handful of runs of
+its idealised loop and of PID on ten stops of both sets (so neither set of numbers is
+independent of its choice); the held-out roads of the production comparison were used by
+neither.
 """
 
 from __future__ import annotations
@@ -68,7 +93,11 @@ EstimatorSlot = slots("EstimatorSlot", (
     "prev_w", "dw", "tq", "th0", "th1", "th2", "p00", "p01", "p02", "p10", "p11", "p12",
     "p20", "p21", "p22", "peak", "mu", "started",
     # the slope method: low-passed slip, means of the high-passed signals, covariances
-    "lam_f", "m_mu", "m_lam", "m_dw", "c11", "c12", "c22", "c1y", "c2y", "slope"))
+    "lam_f", "m_mu", "m_lam", "m_dw", "c11", "c12", "c22", "c1y", "c2y", "slope",
+    # the probe method: time in the cycle, and per half (low, high) the sums of μ̂ and the
+    # slip over its settled part and their count
+    "probe_t", "probe_mu_lo", "probe_lam_lo", "probe_n_lo", "probe_mu_hi", "probe_lam_hi",
+    "probe_n_hi", "probe_no_peak"))
 _E = EstimatorSlot
 
 
@@ -76,15 +105,20 @@ class PeakEstimator(ParamModel):
     """Parameters of the peak-slip estimator (see the module docstring)."""
 
     error_prefix: ClassVar[str] = "sensors.estimator"
-    method: Literal["rls", "slope"] = Field(
-        "rls", description="rls: vertex of a local parabola; slope: climb the measured slope")
+    method: Literal["probe", "rls", "slope"] = Field(
+        "probe", description="probe (default): step towards the peak by the curve's elasticity "
+                             "between two probe slips; rls: vertex of a local parabola; "
+                             "slope: climb the measured slope")
     torque_gain_error: float = Field(0.15, ge=-0.5, le=0.5,
                                      description="relative error of the ECU's torque gain")
     forgetting: float = Field(0.998, gt=0.9, le=1.0, description="RLS forgetting per sample")
     tau_filter: float = Field(0.03, gt=0, le=0.1,
                               description="low-pass of the wheel deceleration and torque [s]")
     initial_peak: float = Field(0.1, gt=0, lt=1, description="λ̂* before any data")
-    slip_min: float = Field(0.04, gt=0, lt=1, description="smallest λ̂*")
+    slip_min: float | None = Field(
+        None, gt=0, lt=1, description="smallest λ̂*; None: 0.01 for the probe method, 0.04 "
+                                      "for rls and slope (which must not follow their own "
+                                      "noise to zero)")
     slip_max: float = Field(0.45, gt=0, lt=1, description="largest λ̂*")
     explore: float = Field(1.0, ge=0, description="rise of λ̂* per second while no peak shows")
     tau_ref: float = Field(0.06, gt=0, description="time constant of λ̂* [s]")
@@ -95,12 +129,35 @@ class PeakEstimator(ParamModel):
                              description="slope method: window of its high-pass and means [s]")
     climb: float = Field(1.0, gt=0,
                          description="slope method: rise of λ̂* per unit relative slope [1/s]")
+    probe_period: float = Field(0.25, gt=0, le=5,
+                                description="probe method: period of the probe cycle [s]")
+    probe_depth: float = Field(0.15, gt=0, lt=1,
+                               description="probe method: the probes at λ̂* (1 ± depth) [-]")
+    probe_settle: float = Field(0.75, ge=0, lt=1,
+                                description="probe method: share of each half left to settle")
+    probe_gain: float = Field(1.5, gt=0, le=5,
+                              description="probe method: log-step of λ̂* per unit elasticity")
+    probe_cap: float = Field(0.35, gt=0, lt=1,
+                             description="probe method: a curve still rising at this slip has "
+                                         "no interior peak here [-]")
+    no_peak_slip: float = Field(0.12, gt=0, lt=1,
+                                description="probe method: the reference on a curve without "
+                                            "an interior peak [-]")
+
+    @property
+    def lower(self) -> float:
+        """The smallest λ̂*: ``slip_min``, or the method's default when it is None."""
+        if self.slip_min is not None:
+            return float(self.slip_min)
+        return 0.01 if self.method == "probe" else 0.04
 
     def kernel(self, J: float, r: float, d: float, fz: float, on: bool) -> EstimatorKernel:
         """The estimator for the compiled core, with the plant's nominal J, r, d and load."""
         return kernel_struct(EstimatorKernel, self, omit=("method", "torque_gain_error"),
+                             slip_min=self.lower,
                              on=on, gain=1.0 + self.torque_gain_error, J=J, r=r, d=d, fz=fz,
-                             slope_method=self.method == "slope")
+                             slope_method=self.method == "slope",
+                             probe_method=self.method == "probe")
 
 
 class EstimatorKernel(NamedTuple):
@@ -125,6 +182,13 @@ class EstimatorKernel(NamedTuple):
     slope_method: bool
     tau_slope: float
     climb: float
+    probe_method: bool
+    probe_period: float
+    probe_depth: float
+    probe_settle: float
+    probe_gain: float
+    probe_cap: float
+    no_peak_slip: float
 
 
 class NoEstimator(NamedTuple):
@@ -191,6 +255,8 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
         st[_E.M_DW] = 0.0
         for i in range(6):
             st[_E.C11 + i] = 0.0
+        for i in range(8):
+            st[_E.PROBE_T + i] = 0.0
         st[_E.STARTED] = 1.0
     a = ts / (est.tau_filter + ts)
     dw = (w_m - st[_E.PREV_W]) / ts
@@ -201,6 +267,8 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
     st[_E.MU] = mu
     if est.slope_method:
         return _slope_step(est, st, t, ts, lam_m, v_m, mu, a)
+    if est.probe_method:
+        return _probe_step(est, st, ts, lam_m, v_m, mu, a)
     target = st[_E.PEAK]
     if v_m > est.v_min and 0.005 < lam_m < 0.95:
         # RLS with forgetting on phi = (1, λ, λ²)
@@ -278,6 +346,63 @@ def _slope_step(est: EstimatorKernel, st: Array, t: float, ts: float, lam_m: flo
     return float(peak + est.dither * math.sin(2.0 * math.pi * est.dither_hz * t))
 
 
+@jit_inline
+def _probe_step(est: EstimatorKernel, st: Array, ts: float, lam_m: float, v_m: float,
+                mu: float, a: float) -> float:
+    """The probe method: perturb and observe, the peak found by its sign of slope.
+
+    Each cycle of ``probe_period`` holds the reference at λ̂* (1 − depth) for its first half
+    and λ̂* (1 + depth) for its second.  Over the settled part of each half (after
+    ``probe_settle`` of it) the estimator averages μ̂ and the slip (low-passed as μ̂ is), and
+    at the cycle's end steps λ̂* by exp(gain · e), e = (Δμ/μ̄) / (Δλ/λ̄) clipped to ±1: the
+    curve's elasticity between the two probes, zero at the peak, positive below it, negative
+    above.  A scale error of μ̂ (the torque gain's) leaves e unchanged.  The excitation is
+    the probes, not the braking transient; on a curve still rising at ``probe_cap`` the curve
+    has no interior peak within reach and the reference is ``no_peak_slip``, a documented
+    safe value, not the clamp.
+    """
+    st[_E.LAM_F] += a * (lam_m - st[_E.LAM_F])
+    period = est.probe_period
+    half = 0.5 * period
+    tc = st[_E.PROBE_T]
+    hi = tc >= half
+    settled = (tc - (half if hi else 0.0)) >= est.probe_settle * half
+    if settled and v_m > est.v_min and 0.005 < lam_m < 0.95:
+        if hi:
+            st[_E.PROBE_MU_HI] += mu
+            st[_E.PROBE_LAM_HI] += st[_E.LAM_F]
+            st[_E.PROBE_N_HI] += 1.0
+        else:
+            st[_E.PROBE_MU_LO] += mu
+            st[_E.PROBE_LAM_LO] += st[_E.LAM_F]
+            st[_E.PROBE_N_LO] += 1.0
+    tc += ts
+    if tc >= period - 1e-12:  # the cycle's end: step towards the peak
+        n_lo, n_hi = st[_E.PROBE_N_LO], st[_E.PROBE_N_HI]
+        if n_lo > 0.0 and n_hi > 0.0:
+            mu_lo, mu_hi = st[_E.PROBE_MU_LO] / n_lo, st[_E.PROBE_MU_HI] / n_hi
+            l_lo, l_hi = st[_E.PROBE_LAM_LO] / n_lo, st[_E.PROBE_LAM_HI] / n_hi
+            mu_bar, l_bar = 0.5 * (mu_lo + mu_hi), 0.5 * (l_lo + l_hi)
+            if l_hi - l_lo > 1e-4 and mu_bar > 1e-3:
+                e = ((mu_hi - mu_lo) / mu_bar) / ((l_hi - l_lo) / l_bar)
+                e = min(max(e, -1.0), 1.0)
+                peak = st[_E.PEAK] * math.exp(est.probe_gain * e)
+                if e > 0.0 and (st[_E.PROBE_NO_PEAK] > 0.5 or peak > est.probe_cap):
+                    # still rising past the cap: no interior peak; held until a probe at
+                    # the safe reference finds the curve falling (a peak below it)
+                    st[_E.PROBE_NO_PEAK] = 1.0
+                    peak = est.no_peak_slip
+                elif e <= 0.0:
+                    st[_E.PROBE_NO_PEAK] = 0.0
+                st[_E.PEAK] = min(max(peak, est.slip_min), est.slip_max)
+        for i in range(1, 7):
+            st[_E.PROBE_T + i] = 0.0
+        tc = 0.0
+    st[_E.PROBE_T] = tc
+    sign = 1.0 if tc >= half else -1.0
+    return float(st[_E.PEAK] * (1.0 + sign * est.probe_depth))
+
+
 class IdealisedRun(NamedTuple):
     """What :func:`idealised_loop` returns: λ̂* per sample and when it settled."""
 
@@ -311,7 +436,10 @@ def idealised_loop(curve: FrictionCurve, estimator: PeakEstimator, seconds: floa
         ref = estimate_reference(est, st, k * ts, ts, w, v, lam, torque)
         lam += ts / lag * (ref - lam)
         out[k] = st[_E.PEAK]
-    true = curve.peak[0]
+    try:
+        true = float(curve.peak[0])
+    except ValueError:  # no interior peak: nothing to settle on
+        return IdealisedRun(out, math.nan, math.nan)
     bad = np.nonzero(np.abs(out - true) >= tol)[0]
     settle = 0.0 if bad.size == 0 else (math.inf if bad[-1] == n - 1 else (bad[-1] + 1) * ts)
     return IdealisedRun(out, true, settle)
