@@ -61,7 +61,7 @@ Array = NDArray[np.float64]
 SensorSlot = slots("SensorSlot", ("prev_wheel_count", "prev_y_count", "speed_estimate",
                                   "started", "prev_wheel_angle", "last_edge_t",
                                   "prev_edge_t", "edges", "tone_speed", "prev_true_speed",
-                                  "bias_estimate", "filtered_error", "accel_meas"))
+                                  "bias_estimate", "filtered_error"))
 _S = SensorSlot
 _X = StateSlot
 
@@ -345,9 +345,7 @@ def accelerometer(sensors: SensorKernel, st: Array, v_true: float, noise: float,
     """The accelerometer's reading [m/s²]: the true a_x over the last sample, plus its errors."""
     a = (v_true - st[_S.PREV_TRUE_SPEED]) / ts if st[_S.STARTED] > 0.5 else 0.0
     st[_S.PREV_TRUE_SPEED] = v_true
-    a_m = a + sensors.accel_error + sensors.accel_noise * noise
-    st[_S.ACCEL_MEAS] = a_m
-    return a_m
+    return a + sensors.accel_error + sensors.accel_noise * noise
 
 
 @jit_inline

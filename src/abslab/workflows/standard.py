@@ -138,6 +138,11 @@ def on_sensing(test: dict[str, Any], sensing: str | None) -> dict[str, Any]:
     return d
 
 
+#: The ``[plant]`` fields of the valve modulator with a torque command through its valve
+#: driver: how ``actuator = "valves"`` runs a continuous controller.
+VALVE_DRIVER: dict[str, Any] = {"actuator": "valves", "actuator_params": {"command": "torque"}}
+
+
 def on_actuator(d: dict[str, Any], controller: dict[str, Any],
                 actuator: str | None) -> dict[str, Any]:
     """The scenario dict ``d`` with the actuator its ``controller`` table needs, or ``actuator``.
@@ -151,18 +156,18 @@ def on_actuator(d: dict[str, Any], controller: dict[str, Any],
     need = CONTROLLERS[controller["kind"]].plant if controller.get("kind") in CONTROLLERS \
         else None
     if need is not None:
-        d["plant"] = {k: v for k, v in d["plant"].items()
-                      if k not in ("actuator", "actuator_params", "torque_limit",
-                                   "hydraulic")} | copy.deepcopy(need)
+        fields = copy.deepcopy(need)
     elif actuator == "valves":
-        d["plant"] = {k: v for k, v in d["plant"].items()
-                      if k not in ("actuator", "actuator_params", "torque_limit",
-                                   "hydraulic")} | {"actuator": "valves",
-                                                     "actuator_params": {"command": "torque"}}
+        fields = copy.deepcopy(VALVE_DRIVER)
     elif actuator is not None:
-        d["plant"] = {k: v for k, v in d["plant"].items()
-                      if k not in ("actuator", "actuator_params", "hydraulic")} | {
-                          "actuator": actuator}
+        fields = {"actuator": actuator}
+    else:
+        return d
+    # the brake's own fields go with the brake they belong to (a torque limit stays with a
+    # brake that takes one)
+    drop = ("actuator", "actuator_params", "hydraulic") + (
+        ("torque_limit",) if fields.get("actuator") == "valves" else ())
+    d["plant"] = {k: v for k, v in d["plant"].items() if k not in drop} | fields
     return d
 
 

@@ -159,8 +159,10 @@ def _test_dict(name: str, cfg: TuneConfig) -> dict[str, Any]:
 
 def _actuator_fields(cfg: TuneConfig) -> dict[str, Any]:
     """The ``[plant]`` fields of the tuning brake."""
+    from abslab.workflows.standard import VALVE_DRIVER
+
     if cfg.actuator == "valves":
-        return {"actuator": "valves", "actuator_params": {"command": "torque"}}
+        return copy.deepcopy(VALVE_DRIVER)
     return {"actuator": "hydraulic"}
 
 
