@@ -54,9 +54,10 @@ def test_the_plant_kind_is_validated_against_the_live_registry(toy):
         scenario_from_dict(scenario({"kind": "constant", "value": 1.0}) | {
             "plant": {"kind": "toy_block", "overrides": {"m": -1.0}}})
     # its presets are the quarter car's (presets_from), under every built-in name, but for
-    # the rule-based ABS, which needs the valves the block does not take
+    # the rule-based ABS (both kinds), which needs the valves the block does not take
     assert plant_presets("toy_block") == {
-        n: t for n, t in plant_presets("quarter_car").items() if n != "rule_based"}
+        n: t for n, t in plant_presets("quarter_car").items()
+        if n not in ("rule_based", "five_phase")}
 
 
 def test_an_unknown_kind_is_refused_by_name():

@@ -54,12 +54,12 @@ def test_builtin_registry_is_complete():
     from abslab.core.controllers import CONTROLLERS
     from abslab.workflows.standard import PRESETS
 
-    assert list(CONTROLLERS)[:8] == ["constant", "relay", "bang_bang", "smc", "pid",
-                                     "neurofuzzy", "rule_based", "python"]
+    assert list(CONTROLLERS)[:9] == ["constant", "relay", "bang_bang", "smc", "pid",
+                                     "neurofuzzy", "rule_based", "five_phase", "python"]
     assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
                                             "pid_production", "neurofuzzy", "nf_smooth",
                                             "nf_gradient", "neurofuzzy_production",
-                                            "rule_based"]
+                                            "rule_based", "five_phase"]
 
 
 @pytest.mark.slow  # cold-compile subprocesses

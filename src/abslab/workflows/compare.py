@@ -30,9 +30,10 @@ from abslab.workflows.executors import Executor, ExecutorName
 from abslab.workflows.standard import plant_presets, standard_tests, with_controller
 
 #: The default matrix's controllers, those with a preset for the plant; the rule-based ABS
-#: runs on the valve modulator it needs (the others on the test's brake, or ``actuator``).
+#: (both kinds) runs on the valve modulator it needs (the others on the test's brake, or
+#: ``actuator``).
 DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
-                       "nf_gradient", "rule_based")
+                       "nf_gradient", "rule_based", "five_phase")
 
 
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from abslab.core.controllers.registry import (
 #: The built-in controller modules, in the order of ``abslab compare``'s columns; ``user``
 #: is ``kind = "python"``, a user's Python controller named in the scenario.
 BUILTIN_MODULES = ("constant", "relay", "bang_bang", "smc", "scheme", "rule_based",
-                   "user")
+                   "five_phase", "user")
 for _name in BUILTIN_MODULES:
     import_module(f"abslab.core.controllers.{_name}")
 #: Plug-ins installed under the entry-point group ``abslab.core.controllers``.
@@ -33,6 +33,7 @@ PLUGINS = load_plugins()
 
 from abslab.core.controllers.bang_bang import BangBang  # noqa: E402
 from abslab.core.controllers.constant import Constant  # noqa: E402
+from abslab.core.controllers.five_phase import FivePhase  # noqa: E402
 from abslab.core.controllers.jitted import JitController  # noqa: E402
 from abslab.core.controllers.relay import Relay  # noqa: E402
 from abslab.core.controllers.rule_based import RuleBased  # noqa: E402
@@ -53,6 +54,7 @@ __all__ = [
     "Constant",
     "Controller",
     "ControllerEntry",
+    "FivePhase",
     "JitController",
     "Measurement",
     "NetworkSpec",

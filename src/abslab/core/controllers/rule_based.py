@@ -39,12 +39,13 @@ The command is the valve duty, so it runs on ``plant.actuator = "valves"`` with
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Generic, Literal, NamedTuple, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
+from abslab.core._jit import jit_inline
 from abslab.core.controllers.base import CompiledController, Measurement, StepContext, register_step
 from abslab.core.controllers.registry import ControllerEntry, register
 from abslab.core.kinds import slots
@@ -60,10 +61,30 @@ INITIAL_BUILD, HOLD_DECEL, DUMP, HOLD_RECOVER, BUILD_A, HOLD_A, STEPPED = range(
 BUILD, HOLD, DUMP_CMD = 1.0, 0.0, -1.0
 
 
-class RuleBasedConfig(ParamModel):
-    """The Bosch-type phase cycle (thresholds on wheel acceleration and slip)."""
+class ValveCycleConfig(ParamModel):
+    """What every valve-commanding cycle's configuration has.
+
+    The kind, the stepped (slow) re-apply's pulses, the acceleration filter, the speed below
+    which the ABS is off, and the wheel radius.
+    """
 
     error_prefix: ClassVar[str] = "controller"
+    kind: str
+    pulse_build: float = Field(0.002, gt=0, le=0.1,
+                               description="stepped re-apply: build pulse [s]")
+    pulse_hold: float = Field(0.015, ge=0, le=0.5,
+                              description="stepped re-apply: hold between pulses [s]")
+    filter_hz: float = Field(20.0, gt=0, le=500,
+                             description="acceleration filter frequency [Hz]")
+    v_off: float = Field(2.0, ge=0, le=30,
+                         description="reference speed below which the ABS is off [m/s]")
+    radius: float | None = Field(None, gt=0, le=2,
+                                 description="wheel radius [m]; None: the plant's")
+
+
+class RuleBasedConfig(ValveCycleConfig):
+    """The Bosch-type phase cycle (thresholds on wheel acceleration and slip)."""
+
     kind: Literal["rule_based"]
     decel: float = Field(25.0, gt=0, le=200,
                          description="-a: wheel deceleration threshold [m/s^2]")
@@ -72,19 +93,9 @@ class RuleBasedConfig(ParamModel):
     accel_high: float = Field(40.0, gt=0, le=1000,
                               description="+A: high wheel acceleration threshold [m/s^2]")
     slip: float = Field(0.1, gt=0, lt=1, description="lambda1: slip threshold [-]")
-    pulse_build: float = Field(0.002, gt=0, le=0.1,
-                               description="stepped re-apply: build pulse [s]")
-    pulse_hold: float = Field(0.015, ge=0, le=0.5,
-                              description="stepped re-apply: hold between pulses [s]")
     hold_max: float = Field(0.05, gt=0, le=1,
                             description="recovery hold: longest wait for +a before the "
                                         "stepped re-apply [s]")
-    filter_hz: float = Field(20.0, gt=0, le=500,
-                             description="wheel-acceleration filter frequency [Hz]")
-    v_off: float = Field(2.0, ge=0, le=30,
-                         description="reference speed below which the ABS is off [m/s]")
-    radius: float | None = Field(None, gt=0, le=2,
-                                 description="wheel radius [m]; None: the plant's")
 
 
 class RuleBasedSpec(NamedTuple):
@@ -103,6 +114,33 @@ class RuleBasedSpec(NamedTuple):
     state: NDArray[np.float64]
 
 
+@jit_inline
+def filter_step(x_f: float, dx_f: float, x: float, omega_n: float,
+                ts: float) -> tuple[float, float]:
+    """One sample of a critically damped 2nd-order state-variable filter of ``x``.
+
+    x_f'' = ωn² (x − x_f) − 2 ωn x_f', by explicit Euler sub-steps no longer than 0.5/ωn;
+    returns the filtered value and its derivative.
+    """
+    h = min(ts, 0.5 / omega_n)
+    n_sub = math.ceil(ts / h)
+    h = ts / n_sub
+    for _ in range(n_sub):
+        dd = omega_n * omega_n * (x - x_f) - 2.0 * omega_n * dx_f
+        x_f += h * dx_f
+        dx_f += h * dd
+    return x_f, dx_f
+
+
+def check_valve_range(kind: str, command_range: tuple[float, float]) -> None:
+    """Refuse, in one line, a plant whose command is not the valve duty in [−1, 1]."""
+    if tuple(command_range) != (-1.0, 1.0):
+        raise ConfigError(
+            f"controller.kind = {kind!r} commands the valves (-1 dump, 0 hold, +1 "
+            f"build), but the plant's command range is {tuple(command_range)}: use "
+            "plant.actuator = 'valves' with plant.actuator_params.command = 'valves'")
+
+
 @register_step(RuleBasedSpec)
 def rule_based_step(spec: RuleBasedSpec, m: Measurement, ctx: StepContext,
                     sig: NDArray[np.float64], row: int) -> float:
@@ -112,15 +150,8 @@ def rule_based_step(spec: RuleBasedSpec, m: Measurement, ctx: StepContext,
     w = m.wheel_speed
     if st[_R.STARTED] < 0.5:
         st[_R.W_FILT], st[_R.DW_FILT], st[_R.STARTED] = w, 0.0, 1.0
-    # critically damped 2nd-order state-variable filter: w_f'' = ωn² (w − w_f) − 2 ωn w_f'
-    wn = spec.omega_n
-    h = min(ts, 0.5 / wn)
-    n_sub = math.ceil(ts / h)
-    h = ts / n_sub
-    for _ in range(n_sub):
-        dd = wn * wn * (w - st[_R.W_FILT]) - 2.0 * wn * st[_R.DW_FILT]
-        st[_R.W_FILT] += h * st[_R.DW_FILT]
-        st[_R.DW_FILT] += h * dd
+    st[_R.W_FILT], st[_R.DW_FILT] = filter_step(st[_R.W_FILT], st[_R.DW_FILT], w,
+                                                spec.omega_n, ts)
     a_w = spec.radius * st[_R.DW_FILT]
     lam = m.slip
     phase = int(st[_R.PHASE])
@@ -181,26 +212,45 @@ def rule_based_step(spec: RuleBasedSpec, m: Measurement, ctx: StepContext,
     return u
 
 
-class RuleBased(CompiledController):
-    """The Bosch-type rule-based ABS on the valve modulator (see the module docstring)."""
+ConfigT = TypeVar("ConfigT", bound=ValveCycleConfig)
 
-    name = "rule_based"
-    signal_names = ("phase", "wheel_accel")
-    step_fn = rule_based_step
 
-    def __init__(self, config: RuleBasedConfig | None = None, *, radius: float = 0.31,
+class ValveCycle(CompiledController, Generic[ConfigT]):
+    """Base of the rule-based cycles: valve commands, a config model, the plant's wheel radius.
+
+    A subclass sets :attr:`name`, :attr:`config_type`, :attr:`signal_names`,
+    :attr:`step_fn` and :meth:`make_spec`.
+    """
+
+    config_type: ClassVar[type[ValveCycleConfig]]
+    config: ConfigT
+
+    def __init__(self, config: ConfigT | None = None, *, radius: float = 0.31,
                  **fields: Any) -> None:
-        self.config = config or RuleBasedConfig(kind="rule_based", **fields)
+        self.config = config or cast(ConfigT, self.config_type(kind=self.name, **fields))
         self.radius = float(self.config.radius if self.config.radius is not None else radius)
 
     def reset(self, *, Ts: float, command_range: tuple[float, float],  # noqa: D102
               rng: np.random.Generator | None = None) -> None:
-        if tuple(command_range) != (-1.0, 1.0):
-            raise ConfigError(
-                f"controller.kind = 'rule_based' commands the valves (-1 dump, 0 hold, +1 "
-                f"build), but the plant's command range is {tuple(command_range)}: use "
-                "plant.actuator = 'valves' with plant.actuator_params.command = 'valves'")
+        check_valve_range(self.name, command_range)
         super().reset(Ts=Ts, command_range=command_range, rng=rng)
+
+    def describe(self) -> dict[str, object]:  # noqa: D102
+        return self.config.model_dump()
+
+    @classmethod
+    def build(cls, cfg: Any, plant: Any) -> ValveCycle[Any]:
+        """The registry's builder: this cycle for ``plant``'s wheel radius."""
+        return cls(cfg, radius=float(plant.r_wheel))
+
+
+class RuleBased(ValveCycle[RuleBasedConfig]):
+    """The Bosch-type rule-based ABS on the valve modulator (see the module docstring)."""
+
+    name = "rule_based"
+    config_type = RuleBasedConfig
+    signal_names = ("phase", "wheel_accel")
+    step_fn = rule_based_step
 
     def make_spec(self) -> RuleBasedSpec:  # noqa: D102
         c = self.config
@@ -208,18 +258,11 @@ class RuleBased(CompiledController):
                              c.pulse_hold, c.hold_max, 2.0 * math.pi * c.filter_hz, c.v_off,
                              self.radius, np.zeros(len(RuleSlot)))
 
-    def describe(self) -> dict[str, object]:  # noqa: D102
-        return self.config.model_dump()
-
-
-def _build(cfg: RuleBasedConfig, plant: Any) -> RuleBased:
-    return RuleBased(cfg, radius=float(plant.r_wheel))
-
 
 #: What the rule-based ABS needs of the plant: the valve modulator, commanded by valve state.
 VALVE_COMMANDS = {"actuator": "valves", "actuator_params": {"command": "valves"}}
 
-register(ControllerEntry("rule_based", RuleBasedConfig, _build, presets={
+register(ControllerEntry("rule_based", RuleBasedConfig, RuleBased.build, presets={
     "quarter_car": {"rule_based": {"kind": "rule_based"}},
 }, tuning={"decel": (5.0, 60.0, True), "accel": (1.0, 20.0, True),
            "slip": (0.03, 0.3, True), "pulse_hold": (0.002, 0.05, True)},
