@@ -59,6 +59,7 @@ nav:
       - The estimated reference: estimator_eval.md
       - "Production ABS: sensing, valves, rule-based": production.md
       - "Production ABS: the comparison": production-results.md
+      - "The car (two-track vehicle)": vehicle.md
   - The paper: paper.md
   - Architecture: architecture.md
   - Examples:

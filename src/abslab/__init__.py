@@ -38,6 +38,8 @@ from abslab.core.plants import (
     QuarterCarParams,
     RigDCMotor,
     Valves,
+    Vehicle,
+    VehicleParams,
 )
 from abslab.core.result import Result
 from abslab.core.roads import (
@@ -93,6 +95,8 @@ __all__ = [
     "SlipControlScheme",
     "Surface",
     "Valves",
+    "Vehicle",
+    "VehicleParams",
     "__version__",
     "braking_metrics",
     "builtin_names",

@@ -14,11 +14,13 @@ from abslab.core.plants.registry import (
     unregister_plant,
 )
 from abslab.core.plants.valves import Valves
+from abslab.core.plants.vehicle import VEHICLE_SETS, Vehicle, VehicleParams
 
 __all__ = [
     "PARAMETER_SETS",
     "PLANTS",
     "QUARTER_CAR_SETS",
+    "VEHICLE_SETS",
     "Actuator",
     "Hydraulic",
     "IdealTorque",
@@ -32,6 +34,8 @@ __all__ = [
     "RigDCMotor",
     "StateSlot",
     "Valves",
+    "Vehicle",
+    "VehicleParams",
     "plant_entry",
     "plant_kinds",
     "register_plant",

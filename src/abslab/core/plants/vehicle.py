@@ -1,0 +1,446 @@
+"""A two-track car: four braked wheels, load transfer and combined-slip tyre forces.
+
+Body frame x forward, y left, yaw rate r counter-clockwise; wheels fl, fr, rl, rr at
+(a, ±t_f/2) and (−b, ±t_r/2) from the centre of gravity; the front wheels steered by δ (held:
+the driver holds the steering wheel fixed).  Planar motion of the sprung body, no suspension
+states::
+
+    m (vx' − r vy) = Σ Fx_i − ½ ρ Cd A vx² − C_rr m g     (while vx > 0)
+    m (vy' + r vx) = Σ Fy_i
+    I_z r'         = Σ (x_i Fy_i − y_i Fx_i)
+    J ω_i'         = −R Fx_w,i − T_i
+    X' = vx cos ψ − vy sin ψ,  Y' = vx sin ψ + vy cos ψ,  ψ' = r
+
+**Tyre forces: combined slip by similarity** (Burckhardt, *Fahrwerktechnik:
+Radschlupf-Regelsysteme*, 1993; Kiencke and Nielsen, *Automotive Control Systems*, 2005, the
+tyre chapter).  In the wheel frame the hub moves at (u, w); the contact patch slides at
+v_s = (u − Rω, w).  With the lateral part weighted by κ, the axle's ratio of cornering to
+braking stiffness (``kappa_front``, ``kappa_rear``), v_κ = (u − Rω, κ w), the resultant slip is
+s = |v_κ| / max(|v|, Rω) (for κ = 1 and braking exactly Burckhardt's √(s_L² + s_S²) with
+s_L = (u − Rω)/|v| and s_S = sin α), the road's curve gives μ(s), and the force is
+F_w = −μ(s) Fz v_κ / |v_κ|.  Straight ahead (w = 0) it is the quarter car's μ(λ) Fz exactly, so
+the road's surfaces scale it as they do every plant; a locked wheel slides with μ(1) and has
+no cornering force to spare; the force never exceeds μ* Fz.  At small slip angles an axle's
+cornering stiffness is κ μ'(0) Fz: with the same κ front and rear, cornering stiffness would be
+proportional to load and the car neutral-steer; κ_f = 0.5 < κ_r = 0.75 (abslab's choice: a
+cornering stiffness about half to three quarters of the slip stiffness, as passenger-car tyres
+have; Pacejka, *Tyre and Vehicle Dynamics*) makes it understeer.
+
+**Normal loads: quasi-static load transfer with a first-order lag** (``tau_load``, for the
+pitch and roll of the body, and to break the algebraic loop forces → accelerations → loads):
+the lagged accelerations a_x, a_y give::
+
+    Fz_front = m (g b − a_x h)/L,  Fz_rear = m (g a + a_x h)/L,  L = a + b
+    each axle's left/right share: ½ Fz_axle ∓ m_axle a_y h / t_axle  (m_axle by the static split)
+
+with a_x = vx' − r vy, a_y = vy' + r vx.  In a steady deceleration the front axle carries
+m a h / L more than at rest (a test checks it).
+
+The default set is the BMW 320i of the CommonRoad vehicle models ("vehicle 2", Althoff and
+Würsching, 2020; ``commonroad-vehicle-models``, BSD licence): mass, CG position and height,
+tracks, yaw inertia, wheel radius and inertia.  Drag area and rolling resistance are not in
+that set: 0.68 m² and 0.010, as the quarter car's.
+
+State layout: the one-wheel layout's first six slots (ω_fl, vx, T_fl, s, θ_fl, the angle of vx),
+then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ and the two lagged accelerations
+(:data:`VehicleSlot`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from abslab.core._jit import jit_inline
+from abslab.core.friction import CurveKernel, mu_of
+from abslab.core.kinds import slots
+from abslab.core.params import ParamModel, named_set
+from abslab.core.plants.actuators import Actuator, ActuatorKernel, Hydraulic, actuator_deriv
+from abslab.core.plants.core import CAR_TORQUE_LIMIT, ActuatorName, Plant, make_actuator
+from abslab.core.plants.inteco import slip_and_sign
+from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
+from abslab.core.plants.registry import PlantEntry, register_plant
+from abslab.core.roads import segment_curve
+
+G = 9.81
+#: The wheels, in channel order.
+WHEELS = ("fl", "fr", "rl", "rr")
+#: Every state of the vehicle, by name.
+VehicleSlot = slots("VehicleSlot", (
+    "omega_fl", "vx", "torque_fl", "distance", "angle_fl", "angle_vx",
+    "omega_fr", "torque_fr", "angle_fr", "omega_rl", "torque_rl", "angle_rl",
+    "omega_rr", "torque_rr", "angle_rr", "vy", "yaw_rate", "x", "y", "heading", "ax", "ay"))
+_V = VehicleSlot
+N_STATES = len(VehicleSlot)
+#: Scratch rows of the RK4: the stage state, four stage derivatives, the start state.
+_STAGE, _K1, _START = 0, 1, 5
+#: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
+_V_EPS = 1e-6
+
+
+class VehicleKernel(NamedTuple):
+    """The vehicle's parameters as the compiled core takes them (SI), and its RK4 scratch."""
+
+    m: float
+    a: float
+    b: float
+    t_f: float
+    t_r: float
+    h: float
+    I_z: float
+    R: float
+    J: float
+    k_aero: float
+    C_rr: float
+    kappa_f: float
+    kappa_r: float
+    tau_load: float
+    steer: float
+    g: float
+    work: NDArray[np.float64]
+
+
+class VehicleParams(ParamModel):
+    """Two-track vehicle parameters (SI units); defaults: the CommonRoad BMW 320i."""
+
+    error_prefix: ClassVar[str] = "plant.params"
+    m: float = Field(1093.3, gt=0, le=50000, description="vehicle mass [kg]")
+    a: float = Field(1.156, gt=0, le=10, description="CG to front axle [m]")
+    b: float = Field(1.423, gt=0, le=10, description="CG to rear axle [m]")
+    t_f: float = Field(1.387, gt=0, le=5, description="front track [m]")
+    t_r: float = Field(1.364, gt=0, le=5, description="rear track [m]")
+    h: float = Field(0.575, ge=0, le=5, description="CG height [m]")
+    I_z: float = Field(1791.6, gt=0, description="yaw inertia [kg m^2]")
+    R: float = Field(0.344, gt=0, le=2, description="wheel rolling radius [m]")
+    J: float = Field(1.7, gt=0, le=100, description="inertia of each wheel [kg m^2]")
+    CdA: float = Field(0.68, ge=0, le=20, description="drag area Cd·A [m^2]")
+    rho: float = Field(1.225, gt=0, le=2, description="air density [kg/m^3]")
+    C_rr: float = Field(0.010, ge=0, le=0.2, description="rolling-resistance coefficient [-]")
+    kappa_f: float = Field(0.5, gt=0, le=3, description="front tyres: cornering over "
+                           "braking slip stiffness [-]")
+    kappa_r: float = Field(0.75, gt=0, le=3, description="rear tyres: cornering over "
+                           "braking slip stiffness [-]")
+    tau_load: float = Field(0.05, gt=0, le=2,
+                            description="lag of the load transfer (pitch and roll) [s]")
+    steer: float = Field(0.0, ge=-0.6, le=0.6,
+                         description="front-wheel steering angle, held [rad]")
+
+    def kernel(self) -> VehicleKernel:
+        """The parameters for the compiled core (with a fresh RK4 scratch)."""
+        return VehicleKernel(
+            float(self.m), float(self.a), float(self.b), float(self.t_f), float(self.t_r),
+            float(self.h), float(self.I_z), float(self.R), float(self.J),
+            0.5 * self.rho * self.CdA, float(self.C_rr), float(self.kappa_f), float(self.kappa_r),
+            float(self.tau_load), float(self.steer), G, np.zeros((6, N_STATES)))
+
+    @classmethod
+    def named(cls, name: str, **overrides: float) -> VehicleParams:
+        """A named parameter set (``"bmw-320i"``) with optional overrides."""
+        return named_set(VEHICLE_SETS, name, overrides, "vehicle")
+
+
+VEHICLE_SETS: dict[str, VehicleParams] = {"bmw-320i": VehicleParams()}
+
+
+@jit_inline
+def wheel_position(p: VehicleKernel, c: int) -> tuple[float, float]:
+    """(x, y) of wheel ``c`` from the CG [m]."""
+    xi = p.a if c < 2 else -p.b
+    track = p.t_f if c < 2 else p.t_r
+    yi = 0.5 * track if c % 2 == 0 else -0.5 * track
+    return xi, yi
+
+
+@jit_inline
+def wheel_loads(p: VehicleKernel, ax: float, ay: float,
+                c: int) -> float:
+    """Normal load [N] of wheel ``c`` under the (lagged) accelerations ``ax``, ``ay``."""
+    L = p.a + p.b
+    if c < 2:
+        axle = p.m * (p.g * p.b - ax * p.h) / L
+        share, track = p.b / L, p.t_f
+    else:
+        axle = p.m * (p.g * p.a + ax * p.h) / L
+        share, track = p.a / L, p.t_r
+    lateral = share * p.m * ay * p.h / track
+    fz = 0.5 * axle - lateral if c % 2 == 0 else 0.5 * axle + lateral
+    return max(fz, 0.0)
+
+
+@jit_inline
+def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: float,
+               fz: float, kappa: float) -> tuple[float, float, float, float]:
+    """(Fx_w, Fy_w, longitudinal slip, resultant slip) of one wheel in its own frame."""
+    rw = p.R * max(omega, 0.0)
+    vsx, vsy = u - rw, kappa * w
+    vs = math.sqrt(vsx * vsx + vsy * vsy)
+    lam, _ = slip_and_sign(u, rw)
+    if vs < _V_EPS:
+        return 0.0, 0.0, lam, 0.0
+    s = min(vs / max(math.sqrt(u * u + w * w), rw, _V_EPS), 1.0)
+    f = mu_of(curve, s) * fz / vs
+    return -f * vsx, -f * vsy, lam, s
+
+
+@jit_inline
+def vehicle_deriv(plant: VehiclePlantKernel, curve: CurveKernel, drive: NDArray[np.float64],
+                  x: NDArray[np.float64], dx: NDArray[np.float64],
+                  out: NDArray[np.float64], record: bool) -> None:
+    """The state derivative ``dx`` at ``x``; each wheel's forces into ``out`` if ``record``."""
+    p = plant.params
+    vx, vy, r = x[_V.VX], x[_V.VY], x[_V.YAW_RATE]
+    ax_l, ay_l = x[_V.AX], x[_V.AY]
+    cs, sn = math.cos(p.steer), math.sin(p.steer)
+    fx_sum = 0.0
+    fy_sum = 0.0
+    mz = 0.0
+    for c in range(4):
+        i_w, i_t, i_a = wheel_slots(p, c)
+        xi, yi = wheel_position(p, c)
+        hx, hy = vx - r * yi, vy + r * xi  # the hub's velocity in the body frame
+        ca, sa = (cs, sn) if c < 2 else (1.0, 0.0)
+        u, w = hx * ca + hy * sa, -hx * sa + hy * ca
+        fz = wheel_loads(p, ax_l, ay_l, c)
+        omega, torque = x[i_w], x[i_t]
+        fxw, fyw, lam, _ = tyre_force(p, curve, u, w, omega, fz,
+                                      p.kappa_f if c < 2 else p.kappa_r)
+        fxb, fyb = fxw * ca - fyw * sa, fxw * sa + fyw * ca
+        fx_sum += fxb
+        fy_sum += fyb
+        mz += xi * fyb - yi * fxb
+        stuck = omega <= 0.0 and -p.R * fxw <= torque
+        dx[i_w] = 0.0 if stuck else (-p.R * fxw - torque) / p.J
+        dx[i_t] = actuator_deriv(plant.actuator, drive[c], torque)
+        dx[i_a] = omega
+        if record:
+            out[c, 0] = lam
+            out[c, 1] = -fxw / fz if fz > 0.0 else 0.0
+            out[c, 2] = fz
+            out[c, 3] = -fxw
+    vp = max(vx, 0.0)
+    moving = vx > 0.0
+    resist = p.k_aero * vp * vp + (p.C_rr * p.m * p.g if moving else 0.0)
+    ax = (fx_sum - resist) / p.m if moving else 0.0
+    ay = fy_sum / p.m if moving else 0.0
+    dx[_V.VX] = ax + r * vy if moving else 0.0
+    dx[_V.VY] = ay - r * vx if moving else 0.0
+    dx[_V.YAW_RATE] = mz / p.I_z if moving else 0.0
+    psi = x[_V.HEADING]
+    dx[_V.X] = vx * math.cos(psi) - vy * math.sin(psi)
+    dx[_V.Y] = vx * math.sin(psi) + vy * math.cos(psi)
+    dx[_V.HEADING] = r
+    dx[_V.DISTANCE] = math.sqrt(vp * vp + vy * vy) if moving else 0.0
+    dx[_V.ANGLE_VX] = vx
+    dx[_V.AX] = (ax - ax_l) / p.tau_load
+    dx[_V.AY] = (ay - ay_l) / p.tau_load
+
+
+#: Where each wheel's speed, brake torque and angle are in the state.
+WHEEL_SLOTS = ((_V.OMEGA_FL, _V.TORQUE_FL, _V.ANGLE_FL), (_V.OMEGA_FR, _V.TORQUE_FR, _V.ANGLE_FR),
+               (_V.OMEGA_RL, _V.TORQUE_RL, _V.ANGLE_RL), (_V.OMEGA_RR, _V.TORQUE_RR, _V.ANGLE_RR))
+
+
+@jit_inline
+def wheel_slots(p: VehicleKernel, c: int) -> tuple[int, int, int]:
+    """Where wheel ``c``'s speed, brake torque and angle are in the state."""
+    return WHEEL_SLOTS[c]
+
+
+@jit_inline
+def vehicle_n_wheels(p: VehicleKernel) -> int:
+    """Four braked wheels."""
+    return 4
+
+
+@jit_inline
+def vehicle_speed(p: VehicleKernel, x: NDArray[np.float64]) -> float:
+    """The longitudinal speed vx [m/s] (the stop check)."""
+    return float(x[_V.VX])
+
+
+@jit_inline
+def vehicle_energy(p: VehicleKernel, x: NDArray[np.float64]) -> float:
+    """Kinetic energy [J]: translation, yaw and the four wheels."""
+    spin = (x[_V.OMEGA_FL] ** 2 + x[_V.OMEGA_FR] ** 2 + x[_V.OMEGA_RL] ** 2
+            + x[_V.OMEGA_RR] ** 2)
+    return float(0.5 * p.m * (x[_V.VX] ** 2 + x[_V.VY] ** 2)
+                 + 0.5 * p.I_z * x[_V.YAW_RATE] ** 2 + 0.5 * p.J * spin)
+
+
+@jit_inline
+def _clip(p: VehicleKernel, x: NDArray[np.float64]) -> None:
+    for c in range(4):
+        i_w, i_t, _ = wheel_slots(p, c)
+        x[i_w] = max(x[i_w], 0.0)
+        x[i_t] = max(x[i_t], 0.0)
+    x[_V.VX] = max(x[_V.VX], 0.0)
+
+
+@jit_inline
+def vehicle_advance(plant: VehiclePlantKernel, road: object, seg: int,
+                    x: NDArray[np.float64], drive: NDArray[np.float64], ts: float,
+                    substeps: int, out: NDArray[np.float64]) -> tuple[bool, bool]:
+    """Classical RK4 over the whole state, ``substeps`` steps, clipped after each."""
+    p = plant.params
+    curve = segment_curve(road, seg)  # type: ignore[arg-type]
+    wk = p.work
+    h = ts / substeps
+    n = x.size
+    for sub in range(substeps):
+        for i in range(n):
+            wk[_START, i] = x[i]
+        vehicle_deriv(plant, curve, drive, x, wk[_K1], out, sub == 0)
+        for stage in range(1, 4):
+            frac = 0.5 if stage < 3 else 1.0
+            for i in range(n):
+                wk[_STAGE, i] = wk[_START, i] + frac * h * wk[_K1 + stage - 1, i]
+            vehicle_deriv(plant, curve, drive, wk[_STAGE], wk[_K1 + stage], out, False)
+        for i in range(n):
+            x[i] = wk[_START, i] + h / 6.0 * (wk[_K1, i] + 2.0 * wk[_K1 + 1, i]
+                                              + 2.0 * wk[_K1 + 2, i] + wk[_K1 + 3, i])
+        _clip(p, x)
+    return False, False
+
+
+# The one-wheel functions: what the sensors and model-based controllers read, for the front
+# left wheel as a quarter car at its static load.
+
+@jit_inline
+def vehicle_forces(p: VehicleKernel, curve: CurveKernel, w: float, v: float,
+                   torque: float) -> tuple[float, float, float, float, bool]:
+    """The front-left wheel straight ahead at its static load."""
+    lam, sig = slip_and_sign(v, p.R * max(w, 0.0))
+    mu = sig * mu_of(curve, lam)
+    fz = wheel_loads(p, 0.0, 0.0, 0)
+    fx = mu * fz
+    return lam, mu, fz, fx, w <= 0.0 and p.R * fx <= torque
+
+
+@jit_inline
+def vehicle_wheel_deriv(p: VehicleKernel, w: float, v: float, torque: float, fx: float,
+                        stuck: bool) -> tuple[float, float, float]:
+    """(ω', v', s') of the front-left wheel on its share of the mass."""
+    share = wheel_loads(p, 0.0, 0.0, 0) / p.g
+    dv = -fx / share if v > 0.0 else 0.0
+    return (0.0 if stuck else (p.R * fx - torque) / p.J), dv, max(v, 0.0)
+
+
+@jit_inline
+def vehicle_car_speed(p: VehicleKernel, v: float) -> float:
+    """Vx is the state."""
+    return v
+
+
+@jit_inline
+def vehicle_wheel_radius(p: VehicleKernel) -> float:
+    """The rolling radius R [m]."""
+    return p.R
+
+
+@jit_inline
+def vehicle_inv_mass(p: VehicleKernel) -> float:
+    """R²/J + 1/m_wheel, the lightest wheel's share of the mass (the stiffest slip dynamics)."""
+    lightest = min(wheel_loads(p, 0.0, 0.0, 0), wheel_loads(p, 0.0, 0.0, 2)) / p.g
+    return p.R * p.R / p.J + 1.0 / lightest
+
+
+@jit_inline
+def vehicle_wheel_energy(p: VehicleKernel, w: float, v: float) -> float:
+    """Kinetic energy [J] of one wheel and the whole mass at speed v."""
+    return 0.5 * (p.J * w * w + p.m * v * v)
+
+
+@jit_inline
+def vehicle_hold(p: VehicleKernel) -> float:
+    """Nothing but the brake holds a wheel."""
+    return 0.0
+
+
+@jit_inline
+def vehicle_sensed(p: VehicleKernel, v_measured: float, v_true: float) -> float:
+    """A ground-speed sensor reads the true vx (noise is added after)."""
+    return v_true
+
+
+class VehiclePlantKernel(NamedTuple):
+    """The vehicle as the compiled core takes it (see ``plants.kernel.PlantKernel``)."""
+
+    params: VehicleKernel
+    actuator: ActuatorKernel
+    u_min: float
+    u_max: float
+
+
+register_plant_kernel(VehiclePlantKernel, PlantFunctions(
+    forces=vehicle_forces, deriv=vehicle_wheel_deriv, car_speed=vehicle_car_speed,
+    wheel_radius=vehicle_wheel_radius, inv_mass=vehicle_inv_mass,
+    kinetic_energy=vehicle_wheel_energy, hold_offset=vehicle_hold,
+    sensed_vehicle_speed=vehicle_sensed,
+    channels=WheelChannels(n_wheels=vehicle_n_wheels, slots=wheel_slots, speed=vehicle_speed,
+                           energy=vehicle_energy, advance=vehicle_advance)))
+
+
+class Vehicle(Plant):
+    """The two-track car (see :mod:`abslab.core.plants.vehicle`): four wheel channels.
+
+    Parameters
+    ----------
+    params
+        ``"bmw-320i"`` or a :class:`VehicleParams`.
+    actuator
+        ``"hydraulic"`` (default), ``"torque"``, ``"valves"`` or an actuator object: one per
+        wheel, each with its own state.
+    torque_limit
+        Torque limit [N m] of each wheel's actuator (default: 3,000 N m).
+    """
+
+    kernel_type = VehiclePlantKernel
+    name = "vehicle"
+    y_name = "vx"
+    wheel_names = WHEELS
+    params: VehicleParams
+
+    def __init__(self, params: VehicleParams | str = "bmw-320i", *,
+                 actuator: ActuatorName | Actuator = "hydraulic",
+                 torque_limit: float | None = None) -> None:
+        self.params = VehicleParams.named(params) if isinstance(params, str) else params
+        self.actuator = make_actuator(actuator, torque_limit, None, Hydraulic(),
+                                      CAR_TORQUE_LIMIT)
+
+    @property
+    def r_wheel(self) -> float:  # noqa: D102
+        return self.params.R
+
+    def y_of_speed(self, speed: float) -> float:  # noqa: D102
+        return speed
+
+    def static_load(self, wheel: int) -> float:
+        """Normal load [N] of wheel ``wheel`` (0-3: fl, fr, rl, rr) at rest."""
+        return float(wheel_loads(self.params.kernel(), 0.0, 0.0, int(wheel)))
+
+    def nominal_model(self) -> dict[str, float]:
+        """A front wheel as a quarter car: its share of the mass at rest."""
+        fz = self.static_load(0)
+        return {"J": self.params.J, "r": self.params.R, "m": fz / G, "Fz": fz}
+
+    def initial_state(self, speed: float, slip: float = 0.0) -> NDArray[np.float64]:
+        """Straight ahead at ``speed`` [m/s], every wheel at braking slip ``slip``."""
+        x = np.zeros(N_STATES)
+        x[_V.VX] = speed
+        k = self.params.kernel()
+        for c in range(4):
+            x[wheel_slots(k, c)[0]] = speed * (1.0 - slip) / self.params.R
+        return x
+
+
+register_plant(PlantEntry(
+    "vehicle", VehicleParams, dict(VEHICLE_SETS), "bmw-320i",
+    build=lambda prm, act, lim: Vehicle(prm, actuator=act, torque_limit=lim),
+    actuators=("torque", "hydraulic"), default_actuator="hydraulic",
+    standard_plant={"kind": "vehicle", "actuator": "hydraulic"}, presets_from="quarter_car",
+    n_wheels=4,
+    description="a two-track car: four braked wheels, load transfer, combined slip"))

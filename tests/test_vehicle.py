@@ -1,0 +1,100 @@
+"""The two-track vehicle against textbook results: locked stop, load transfer, steady yaw rate.
+
+Open loop (the plant's own RK4 over one sample, called directly, with fixed torques) and
+closed loop (four wheel channels through ``simulate``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from abslab.core.controllers import Constant
+from abslab.core.loop import simulate
+from abslab.core.plants import Vehicle, VehicleParams
+from abslab.core.plants.actuators import new_drive
+from abslab.core.plants.vehicle import VehicleSlot, vehicle_advance, wheel_slots
+from abslab.core.roads import RoadProfile
+from abslab.errors import ConfigError
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import run_scenario
+
+G = 9.81
+TS = 5e-4
+
+
+def open_loop(car, road, x, torques, t_end, substeps=4):
+    """Advance ``x`` in place with fixed brake torques (ideal actuator) for ``t_end`` s."""
+    k, rk = car.kernel, road.kernel()
+    drive = new_drive(0.0, 4)
+    for c in range(4):
+        drive[c, 0] = torques[c]
+        x[wheel_slots(k.params, c)[1]] = torques[c]
+    out = np.zeros((4, 4))
+    for _ in range(round(t_end / TS)):
+        vehicle_advance(k, rk, 0, x, drive, TS, substeps, out)
+    return out
+
+
+def test_four_locked_wheels_stop_as_the_point_mass_with_drag_and_rolling_resistance():
+    car = Vehicle(actuator="torque")
+    road = RoadProfile.constant("dry-asphalt")
+    res = simulate(car, road, Constant(3000.0), speed=25.0, t_max=10.0, v_stop=0.5)
+    mu1 = float(road.surfaces[0].curve.mu(1.0))
+    p = car.params
+    k = 0.5 * p.rho * p.CdA / p.m  # v' = -(mu1 g + C_rr g + k v²): solved in closed form
+    c = (mu1 + p.C_rr) * G
+    expect = np.log((c + k * 25.0 ** 2) / (c + k * 0.5 ** 2)) / (2 * k)
+    # the wheels lock within a few samples; the distance they roll before is the difference
+    assert res.stop_distance == pytest.approx(expect, rel=5e-3)
+    assert all((res[f"slip.{w}"][200:] > 0.999).all() for w in car.wheel_names)
+
+
+def test_the_load_transfer_in_a_steady_deceleration_is_m_a_h_over_l():
+    car = Vehicle(actuator="torque")
+    road = RoadProfile.constant("dry-asphalt")
+    x = car.initial_state(25.0)
+    p = car.params
+    out = open_loop(car, road, x, (500.0, 500.0, 300.0, 300.0), 1.0)
+    a = -x[VehicleSlot.AX]  # the lagged deceleration, settled after 20 time constants
+    L = p.a + p.b
+    front = out[0, 2] + out[1, 2]
+    assert a > 2.0
+    assert front == pytest.approx(p.m * G * p.b / L + p.m * a * p.h / L, rel=1e-3)
+    assert out[2, 2] + out[3, 2] == pytest.approx(p.m * G * p.a / L - p.m * a * p.h / L,
+                                                  rel=1e-3)
+    # straight ahead: no yaw, no side slip, left and right alike
+    assert abs(x[VehicleSlot.YAW_RATE]) < 1e-9 and abs(x[VehicleSlot.VY]) < 1e-9
+    assert out[0, 2] == pytest.approx(out[1, 2], rel=1e-12)
+
+
+def test_the_steady_yaw_rate_is_the_linear_single_track_models():
+    # small steer, no brake: r = v δ / (L + K v²), K = m_f/C_f − m_r/C_r, C = κ μ'(0) Fz
+    road = RoadProfile.constant("dry-asphalt")
+    slope = float(road.surfaces[0].curve.mu(1e-4)) / 1e-4
+    for v in (10.0, 20.0):
+        car = Vehicle(VehicleParams(steer=0.01, CdA=0.0, C_rr=0.0, h=0.0), actuator="torque")
+        p = car.params
+        x = car.initial_state(v)
+        open_loop(car, road, x, (0.0, 0.0, 0.0, 0.0), 4.0)
+        L = p.a + p.b
+        m_f, m_r = p.m * p.b / L, p.m * p.a / L
+        K = m_f / (p.kappa_f * slope * m_f * G) - m_r / (p.kappa_r * slope * m_r * G)
+        v_now = float(np.hypot(x[VehicleSlot.VX], x[VehicleSlot.VY]))
+        expect = v_now * p.steer / (L + K * v_now ** 2)
+        assert K > 0  # it understeers
+        assert x[VehicleSlot.YAW_RATE] == pytest.approx(expect, rel=0.02), v
+        assert x[VehicleSlot.HEADING] > 0 and x[VehicleSlot.Y] > 0  # steered left, went left
+
+
+def test_it_is_a_plant_kind_with_four_channels():
+    sc = scenario_from_dict({
+        "name": "v", "plant": {"kind": "vehicle", "actuator": "torque"},
+        "road": {"segments": [{"surface": "dry-asphalt"}]},
+        "controller": {"kind": "constant", "value": 0.0},
+        "initial": {"speed": 20.0}, "sim": {"t_max": 0.2}})
+    res = run_scenario(sc)
+    assert {f"slip.{w}" for w in ("fl", "fr", "rl", "rr")} <= set(res.signals)
+    assert res["v_car"][-1] < 20.0
+    with pytest.raises(ConfigError, match=r"plant.params.steer = 1.0"):
+        VehicleParams(steer=1.0)
