@@ -13,7 +13,7 @@ from abslab.core.controllers import Constant
 from abslab.core.loop import simulate
 from abslab.core.plants import Vehicle, VehicleParams
 from abslab.core.plants.actuators import new_drive
-from abslab.core.plants.vehicle import VehicleSlot, vehicle_advance, wheel_slots
+from abslab.core.plants.vehicle import VehicleSlot, vehicle_advance, vehicle_deriv, wheel_slots
 from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
 from abslab.workflows.config import scenario_from_dict
@@ -98,3 +98,27 @@ def test_it_is_a_plant_kind_with_four_channels():
     assert res["v_car"][-1] < 20.0
     with pytest.raises(ConfigError, match=r"plant.params.steer = 1.0"):
         VehicleParams(steer=1.0)
+
+
+def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
+    # combined slip: a sliding tyre's force opposes its velocity, at μ(1), whatever κ is
+    car = Vehicle(VehicleParams(CdA=0.0, C_rr=0.0), actuator="torque")
+    road = RoadProfile.constant("dry-asphalt")
+    curve = road.surfaces[0].curve
+    x = car.initial_state(20.0)
+    x[VehicleSlot.VY] = 3.0
+    drive = new_drive(3000.0, 4)
+    for c in range(4):
+        i_w, i_t, _ = wheel_slots(car.kernel.params, c)
+        x[i_w], x[i_t] = 0.0, 3000.0
+    dx, out = np.zeros_like(x), np.zeros((4, 4))
+    vehicle_deriv(car.kernel, curve.kernel(), drive, x, dx, out, True)
+    speed = float(np.hypot(20.0, 3.0))
+    mu1 = float(curve.mu(1.0))
+    assert dx[VehicleSlot.VX] == pytest.approx(-mu1 * G * 20.0 / speed, rel=1e-9)
+    assert dx[VehicleSlot.VY] == pytest.approx(-mu1 * G * 3.0 / speed, rel=1e-9)
+    # a rolling wheel at the same slip angle corners with κ: the front axle's softer
+    x = car.initial_state(20.0)
+    x[VehicleSlot.VY] = 0.2
+    vehicle_deriv(car.kernel, curve.kernel(), new_drive(0.0, 4), x, dx, out, True)
+    assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0  # rear pushes harder

@@ -14,17 +14,18 @@ states::
 **Tyre forces: combined slip by similarity** (Burckhardt, *Fahrwerktechnik:
 Radschlupf-Regelsysteme*, 1993; Kiencke and Nielsen, *Automotive Control Systems*, 2005, the
 tyre chapter).  In the wheel frame the hub moves at (u, w); the contact patch slides at
-v_s = (u − Rω, w).  With the lateral part weighted by κ, the axle's ratio of cornering to
-braking stiffness (``kappa_front``, ``kappa_rear``), v_κ = (u − Rω, κ w), the resultant slip is
+v_s = (u − Rω, w).  With the lateral part weighted by κ' = κ + (1 − κ) λ, where κ is the axle's
+ratio of cornering to braking stiffness (``kappa_f``, ``kappa_r``) and λ the longitudinal slip
+(κ' = κ rolling, 1 locked), v_κ = (u − Rω, κ' w), the resultant slip is
 s = |v_κ| / max(|v|, Rω) (for κ = 1 and braking exactly Burckhardt's √(s_L² + s_S²) with
 s_L = (u − Rω)/|v| and s_S = sin α), the road's curve gives μ(s), and the force is
 F_w = −μ(s) Fz v_κ / |v_κ|.  Straight ahead (w = 0) it is the quarter car's μ(λ) Fz exactly, so
-the road's surfaces scale it as they do every plant; a locked wheel slides with μ(1) and has
-no cornering force to spare; the force never exceeds μ* Fz.  At small slip angles an axle's
-cornering stiffness is κ μ'(0) Fz: with the same κ front and rear, cornering stiffness would be
-proportional to load and the car neutral-steer; κ_f = 0.5 < κ_r = 0.75 (abslab's choice: a
-cornering stiffness about half to three quarters of the slip stiffness, as passenger-car tyres
-have; Pacejka, *Tyre and Vehicle Dynamics*) makes it understeer.
+the road's surfaces scale it as they do every plant; a locked wheel slides with μ(1) against
+its velocity and has no cornering force to spare; the force never exceeds μ* Fz. At small slip
+angles an axle's cornering stiffness is κ μ'(0) Fz: with the same κ front and rear, cornering
+stiffness would be proportional to load and the car neutral-steer; κ_f = 0.5 < κ_r = 0.75
+(abslab's choice: a cornering stiffness about half to three quarters of the slip stiffness, as
+passenger-car tyres have; Pacejka, *Tyre and Vehicle Dynamics*) makes it understeer.
 
 **Normal loads: quasi-static load transfer with a first-order lag** (``tau_load``, for the
 pitch and roll of the body, and to break the algebraic loop forces → accelerations → loads):
@@ -176,9 +177,11 @@ def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: 
                fz: float, kappa: float) -> tuple[float, float, float, float]:
     """(Fx_w, Fy_w, longitudinal slip, resultant slip) of one wheel in its own frame."""
     rw = p.R * max(omega, 0.0)
-    vsx, vsy = u - rw, kappa * w
-    vs = math.sqrt(vsx * vsx + vsy * vsy)
     lam, _ = slip_and_sign(u, rw)
+    # the weight goes to 1 as the wheel locks: a sliding tyre's force opposes its velocity
+    k = kappa + (1.0 - kappa) * lam
+    vsx, vsy = u - rw, k * w
+    vs = math.sqrt(vsx * vsx + vsy * vsy)
     if vs < _V_EPS:
         return 0.0, 0.0, lam, 0.0
     s = min(vs / max(math.sqrt(u * u + w * w), rw, _V_EPS), 1.0)
