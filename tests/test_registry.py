@@ -50,6 +50,25 @@ def test_registry_refuses_a_kind_twice_and_names_unknown_kinds():
         build_controller(object(), QuarterCar())
 
 
+def test_registry_refuses_a_tuning_parameter_its_config_lacks():
+    import dataclasses
+
+    unregister("toy_p")
+    try:
+        for bad in ("no_such_gain", "gain.inner"):
+            entry = dataclasses.replace(toy.ENTRY, tuning={bad: (0.1, 1.0, True)})
+            with pytest.raises(ValueError, match=rf"tuning parameter '{bad}' is not a field"):
+                register(entry)
+        register(dataclasses.replace(toy.ENTRY, tuning={"gain": (0.1, 1.0, True)}))
+        unregister("toy_p")
+    finally:
+        register(toy.ENTRY)
+    # every built-in kind's search space names its own fields, nested ones included
+    from abslab.core.controllers import CONTROLLERS
+    assert "network.learning.alpha" in CONTROLLERS["neurofuzzy"].tuning
+    assert "reapply_max" in CONTROLLERS["five_phase"].tuning
+
+
 def test_builtin_registry_is_complete():
     from abslab.core.controllers import CONTROLLERS
     from abslab.workflows.standard import PRESETS

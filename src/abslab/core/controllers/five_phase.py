@@ -208,5 +208,5 @@ class FivePhase(ValveCycle[FivePhaseConfig]):
 register(ControllerEntry("five_phase", FivePhaseConfig, FivePhase.build, presets={
     "quarter_car": {"five_phase": {"kind": "five_phase"}},
 }, tuning={"decel": (3.0, 60.0, True), "accel": (0.5, 20.0, True),
-           "reapply": (0.1, 1.5, True), "pulse_hold": (0.002, 0.05, True)},
+           "reapply_max": (0.005, 0.1, True), "pulse_hold": (0.002, 0.05, True)},
     plant=VALVE_COMMANDS))

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, get_args
+
+from pydantic import BaseModel
 
 from abslab.core.controllers.base import Controller
 from abslab.core.params import ParamModel
@@ -95,9 +97,25 @@ def register(entry: ControllerEntry) -> ControllerEntry:
         raise ValueError(f"controller kind {entry.kind!r}: its config model "
                          f"{entry.config.__name__} needs the field kind: "
                          f"Literal[{entry.kind!r}]")
+    for path in entry.tuning:
+        _check_field_path(entry.kind, entry.config, path)
     CONTROLLERS[entry.kind] = entry
     _changed()
     return entry
+
+
+def _check_field_path(kind: str, model: type[BaseModel], path: str) -> None:
+    """Refuse a tuning name that is not a (dotted) field of the kind's config model."""
+    cur: Any = model
+    for name in path.split("."):
+        fields = getattr(cur, "model_fields", None)
+        if fields is None or name not in fields:
+            raise ValueError(f"controller kind {kind!r}: tuning parameter {path!r} is not a "
+                             f"field of {model.__name__}")
+        ann = fields[name].annotation
+        # a nested model (or an optional one) is walked into; anything else ends the path
+        cur = next((a for a in (ann, *get_args(ann))
+                    if isinstance(a, type) and issubclass(a, BaseModel)), None)
 
 
 def unregister(kind: str) -> ControllerEntry:
