@@ -60,6 +60,7 @@ nav:
       - "Production ABS: sensing, valves, rule-based": production.md
       - "Production ABS: the comparison": production-results.md
       - "The car (two-track vehicle)": vehicle.md
+      - "The car against CommonRoad": vehicle-validation.md
   - The paper: paper.md
   - Architecture: architecture.md
   - Examples:

@@ -73,7 +73,9 @@ def test_the_steady_yaw_rate_is_the_linear_single_track_models():
     road = RoadProfile.constant("dry-asphalt")
     slope = float(road.surfaces[0].curve.mu(1e-4)) / 1e-4
     for v in (10.0, 20.0):
-        car = Vehicle(VehicleParams(steer=0.01, CdA=0.0, C_rr=0.0, h=0.0), actuator="torque")
+        # a softer front than the default (one κ for both axles: neutral steer, K = 0)
+        car = Vehicle(VehicleParams(steer=0.01, CdA=0.0, C_rr=0.0, h=0.0, kappa_f=0.5,
+                                    kappa_r=0.75), actuator="torque")
         p = car.params
         x = car.initial_state(v)
         open_loop(car, road, x, (0.0, 0.0, 0.0, 0.0), 4.0)
@@ -102,7 +104,8 @@ def test_it_is_a_plant_kind_with_four_channels():
 
 def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
     # combined slip: a sliding tyre's force opposes its velocity, at μ(1), whatever κ is
-    car = Vehicle(VehicleParams(CdA=0.0, C_rr=0.0), actuator="torque")
+    car = Vehicle(VehicleParams(CdA=0.0, C_rr=0.0, kappa_f=0.5, kappa_r=0.75),
+                  actuator="torque")
     road = RoadProfile.constant("dry-asphalt")
     curve = road.surfaces[0].curve
     x = car.initial_state(20.0)
@@ -117,8 +120,9 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
     mu1 = float(curve.mu(1.0))
     assert dx[VehicleSlot.VX] == pytest.approx(-mu1 * G * 20.0 / speed, rel=1e-9)
     assert dx[VehicleSlot.VY] == pytest.approx(-mu1 * G * 3.0 / speed, rel=1e-9)
-    # a rolling wheel at the same slip angle corners with κ: the front axle's softer
+    # a rolling wheel at a slip angle corners with κ: with the front axle softer, the rear
+    # gives the restoring yaw moment
     x = car.initial_state(20.0)
     x[VehicleSlot.VY] = 0.2
     vehicle_deriv(car.kernel, curve.kernel(), new_drive(0.0, 4), x, dx, out, True)
-    assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0  # rear pushes harder
+    assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0

@@ -22,10 +22,11 @@ s_L = (u − Rω)/|v| and s_S = sin α), the road's curve gives μ(s), and the f
 F_w = −μ(s) Fz v_κ / |v_κ|.  Straight ahead (w = 0) it is the quarter car's μ(λ) Fz exactly, so
 the road's surfaces scale it as they do every plant; a locked wheel slides with μ(1) against
 its velocity and has no cornering force to spare; the force never exceeds μ* Fz. At small slip
-angles an axle's cornering stiffness is κ μ'(0) Fz: with the same κ front and rear, cornering
-stiffness would be proportional to load and the car neutral-steer; κ_f = 0.5 < κ_r = 0.75
-(abslab's choice: a cornering stiffness about half to three quarters of the slip stiffness, as
-passenger-car tyres have; Pacejka, *Tyre and Vehicle Dynamics*) makes it understeer.
+angles an axle's cornering stiffness is κ μ'(0) Fz.  The default κ = 0.983 on both axles is the
+CommonRoad tyre's own ratio (its p_Ky1 / p_Kx1 = 21.92 / 22.303): with one κ front and rear,
+cornering stiffness is proportional to load and the car neutral-steer, as the CommonRoad
+multi-body model with that tyre nearly is (its steady yaw rate at δ = 0.03 rad and 20 m/s is
+1 % above the kinematic v δ / L).  A softer front (κ_f < κ_r) makes it understeer.
 
 **Normal loads: quasi-static load transfer with a first-order lag** (``tau_load``, for the
 pitch and roll of the body, and to break the algebraic loop forces → accelerations → loads):
@@ -79,6 +80,9 @@ _V = VehicleSlot
 N_STATES = len(VehicleSlot)
 #: Scratch rows of the RK4: the stage state, four stage derivatives, the start state.
 _STAGE, _K1, _START = 0, 1, 5
+#: Cornering over braking slip stiffness of the CommonRoad tyre (parameters_tire.yaml:
+#: p_Ky1 / p_Kx1 = 21.92 / 22.303), the default of both axles.
+KAPPA_COMMONROAD = 21.92 / 22.303
 #: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
 _V_EPS = 1e-6
 
@@ -121,10 +125,10 @@ class VehicleParams(ParamModel):
     CdA: float = Field(0.68, ge=0, le=20, description="drag area Cd·A [m^2]")
     rho: float = Field(1.225, gt=0, le=2, description="air density [kg/m^3]")
     C_rr: float = Field(0.010, ge=0, le=0.2, description="rolling-resistance coefficient [-]")
-    kappa_f: float = Field(0.5, gt=0, le=3, description="front tyres: cornering over "
-                           "braking slip stiffness [-]")
-    kappa_r: float = Field(0.75, gt=0, le=3, description="rear tyres: cornering over "
-                           "braking slip stiffness [-]")
+    kappa_f: float = Field(KAPPA_COMMONROAD, gt=0, le=3,
+                           description="front tyres: cornering over braking slip stiffness [-]")
+    kappa_r: float = Field(KAPPA_COMMONROAD, gt=0, le=3,
+                           description="rear tyres: cornering over braking slip stiffness [-]")
     tau_load: float = Field(0.05, gt=0, le=2,
                             description="lag of the load transfer (pitch and roll) [s]")
     steer: float = Field(0.0, ge=-0.6, le=0.6,
