@@ -115,7 +115,7 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
         i_w, i_t, _ = wheel_slots(car.kernel.params, c)
         x[i_w], x[i_t] = 0.0, 3000.0
     dx, out = np.zeros_like(x), np.zeros((4, 4))
-    vehicle_deriv(car.kernel, curve.kernel(), drive, x, dx, out, True)
+    vehicle_deriv(car.kernel, curve.kernel(), curve.kernel(), drive, x, dx, out, True)
     speed = float(np.hypot(20.0, 3.0))
     mu1 = float(curve.mu(1.0))
     assert dx[VehicleSlot.VX] == pytest.approx(-mu1 * G * 20.0 / speed, rel=1e-9)
@@ -124,5 +124,48 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
     # gives the restoring yaw moment
     x = car.initial_state(20.0)
     x[VehicleSlot.VY] = 0.2
-    vehicle_deriv(car.kernel, curve.kernel(), new_drive(0.0, 4), x, dx, out, True)
+    vehicle_deriv(car.kernel, curve.kernel(), curve.kernel(), new_drive(0.0, 4), x, dx, out,
+                  True)
     assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0
+
+
+def test_split_mu_yaws_the_car_towards_the_high_mu_side():
+    # four locked wheels, dry asphalt under the left wheels, ice under the right: the yaw
+    # acceleration is the braking forces' moment, Σ −y_i Fx_i / I_z, at the static loads
+    car = Vehicle(VehicleParams(CdA=0.0, C_rr=0.0), actuator="torque")
+    dry, ice = (RoadProfile.constant(n).surfaces[0].curve for n in ("dry-asphalt", "mf-ice"))
+    x = car.initial_state(20.0)
+    for c in range(4):
+        i_w, i_t, _ = wheel_slots(car.kernel.params, c)
+        x[i_w], x[i_t] = 0.0, 3000.0
+    dx, out = np.zeros_like(x), np.zeros((4, 4))
+    vehicle_deriv(car.kernel, dry.kernel(), ice.kernel(), new_drive(3000.0, 4), x, dx, out,
+                  True)
+    p = car.params
+    dmu = float(dry.mu(1.0)) - float(ice.mu(1.0))
+    expect = (0.5 * p.t_f * dmu * car.static_load(0)
+              + 0.5 * p.t_r * dmu * car.static_load(2)) / p.I_z
+    assert dx[VehicleSlot.YAW_RATE] == pytest.approx(expect, rel=1e-9)
+    assert expect > 0  # towards the left, the high-μ side
+    assert out[0, 1] == pytest.approx(float(dry.mu(1.0))) and out[1, 1] == pytest.approx(
+        float(ice.mu(1.0)))
+
+
+def test_a_split_mu_road_from_a_scenario():
+    sc = scenario_from_dict({
+        "name": "split", "plant": {"kind": "vehicle", "actuator": "torque"},
+        "road": {"segments": [{"surface": "dry-asphalt", "right": "mf-ice"}]},
+        "controller": {"kind": "constant", "value": 0.0},
+        "initial": {"speed": 20.0}, "sim": {"t_max": 0.05}})
+    res = run_scenario(sc)
+    dry, ice = (RoadProfile.constant(n).references[0] for n in ("dry-asphalt", "mf-ice"))
+    # each wheel's oracle reference is its own side's peak slip
+    assert np.all(res["slip_ref.fl"] == dry) and np.all(res["slip_ref.rl"] == dry)
+    assert np.all(res["slip_ref.fr"] == ice) and np.all(res["slip_ref.rr"] == ice)
+    # a one-wheel plant on the same road runs on its left side
+    sc1 = scenario_from_dict(sc.model_dump() | {"plant": {"kind": "quarter_car"}})
+    assert np.all(run_scenario(sc1)["slip_ref"] == dry)
+    with pytest.raises(ConfigError, match=r"road: 2 right sides for 1 segments"):
+        RoadProfile(("dry-asphalt",), (0.0,), right=("mf-ice", None))
+    with pytest.raises(ConfigError, match=r"surface = 'nowhere': unknown surface"):
+        RoadProfile(("dry-asphalt",), (0.0,), right=("nowhere",))

@@ -59,6 +59,7 @@ from abslab.core.plants.core import (
     n_wheels,
     state_energy,
     state_speed,
+    wheel_side,
     wheel_slots,
 )
 from abslab.core.plants.inteco import slip_and_sign
@@ -69,7 +70,7 @@ from abslab.core.plants.kernel import (
     wheel_radius,
 )
 from abslab.core.result import Result, short_repr
-from abslab.core.roads import RoadKernel, RoadProfile, segment_index
+from abslab.core.roads import RoadKernel, RoadProfile, segment_index, segment_slip_ref
 from abslab.core.sensors import (
     SensorBuffers,
     SensorKernel,
@@ -327,7 +328,8 @@ def measure(world: World, buf: SensorBuffers, x: Array, k: int, seg: int, c: int
     # the controller is never told the road when the estimator is on: its reference
     est = buf.est[c]
     ref = reference_slip(sensors.est, est, k * timing.Ts, timing.Ts, w_m, v_m, lam_m,
-                         x[wheel_slots(plant, c)[1]], road.slip_ref[seg])
+                         x[wheel_slots(plant, c)[1]],
+                         segment_slip_ref(road, seg, wheel_side(plant, c)))
     meas[_M.WHEEL_SPEED], meas[_M.VEHICLE_SPEED], meas[_M.SLIP] = w_m, v_m, lam_m
     meas[_M.SLIP_REF], meas[_M.SEGMENT] = ref, float(seg)
     if sensors.est.on:

@@ -171,8 +171,12 @@ class RoadKernel(NamedTuple):
         Each segment's curve parameters (segments × :data:`~abslab.core.friction.N_CURVE_PARAMS`).
     slip_ref
         Each segment's reference slip.
+    right_kind, right_params, right_slip_ref
+        The same of the segment's right side (split μ: the wheels on the vehicle's right);
+        equal to the left side's where a segment has one surface.
     mu_slope
-        Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`).
+        Each segment's largest friction slope max |dμ/dλ| (:attr:`FrictionCurve.max_slope`),
+        of either side.
     registered_curves
         The address of the compiled dispatch of the registered curve kinds
         (:func:`~abslab.core.friction.registered_dispatch`).
@@ -183,14 +187,36 @@ class RoadKernel(NamedTuple):
     curve_kind: NDArray[np.int64]
     curve_params: NDArray[np.float64]
     slip_ref: NDArray[np.float64]
+    right_kind: NDArray[np.int64]
+    right_params: NDArray[np.float64]
+    right_slip_ref: NDArray[np.float64]
     mu_slope: NDArray[np.float64]
     registered_curves: int
 
 
+#: The sides of a road segment: a wheel channel is on one (split μ).
+LEFT, RIGHT = 0, 1
+
+
 @jit_inline
 def segment_curve(road: RoadKernel, seg: int) -> CurveKernel:
-    """The friction curve of road segment ``seg``, as a plant's forces take it."""
+    """The friction curve of road segment ``seg`` (its left side; one-wheel plants use it)."""
     return curve_kernel(road.curve_kind[seg], road.curve_params[seg], road.registered_curves)
+
+
+@jit_inline
+def segment_side_curve(road: RoadKernel, seg: int, side: int) -> CurveKernel:
+    """The friction curve of ``side`` (:data:`LEFT` or :data:`RIGHT`) of segment ``seg``."""
+    if side == RIGHT:
+        return curve_kernel(road.right_kind[seg], road.right_params[seg],
+                            road.registered_curves)
+    return curve_kernel(road.curve_kind[seg], road.curve_params[seg], road.registered_curves)
+
+
+@jit_inline
+def segment_slip_ref(road: RoadKernel, seg: int, side: int) -> float:
+    """The reference slip of ``side`` of segment ``seg``."""
+    return float(road.right_slip_ref[seg] if side == RIGHT else road.slip_ref[seg])
 
 
 @jit_inline
@@ -224,6 +250,10 @@ class RoadProfile:
         surface's peak slip λ*.
     mu_scale
         Every surface's μ multiplied by this (> 0); the peak slips are unchanged.
+    right
+        Split μ: the surface of each segment's right side (the wheels on the vehicle's
+        right), ``None`` where the segment has one surface; ``names`` are then the left
+        sides.  ``None``: no segment is split.  A one-wheel plant runs on the left side.
     """
 
     names: tuple[str, ...]
@@ -231,6 +261,7 @@ class RoadProfile:
     by: Literal["time", "distance"] = "time"
     slip_ref: float | None = None
     mu_scale: float = 1.0
+    right: tuple[str | None, ...] | None = None
 
     def __post_init__(self) -> None:
         if len(self.names) == 0 or len(self.names) != len(self.starts):
@@ -252,14 +283,19 @@ class RoadProfile:
             raise ConfigError(f"road.slip_ref = {self.slip_ref}: must lie in (0, 1)")
         if not (math.isfinite(self.mu_scale) and self.mu_scale > 0):
             raise ConfigError(f"road.mu_scale = {self.mu_scale}: must be a finite number > 0")
-        for k, n in enumerate(self.names):
+        if self.right is not None and len(self.right) != len(self.names):
+            raise ConfigError(f"road: {len(self.right)} right sides for {len(self.names)} "
+                              "segments; need one (or None) per segment")
+        sides = [(k, "surface", n) for k, n in enumerate(self.names)] + [
+            (k, "right", n) for k, n in enumerate(self.right or ()) if n is not None]
+        for k, field, n in sides:
             s = get_surface(n)
             if self.slip_ref is None:
                 try:
                     s.curve.peak  # noqa: B018 - computed here to fail early
                 except NoInteriorPeakError as exc:
                     raise NoInteriorPeakError(
-                        f"road.segments[{k}].surface = {n!r}: no peak slip to track ({exc}); "
+                        f"road.segments[{k}].{field} = {n!r}: no peak slip to track ({exc}); "
                         "give road.slip_ref explicitly") from None
 
     @classmethod
@@ -268,20 +304,37 @@ class RoadProfile:
         return cls((name,), (0.0,), "time", slip_ref)
 
     @property
-    def surfaces(self) -> tuple[Surface, ...]:
-        """The surfaces of the segments (their curves scaled by ``mu_scale``)."""
-        out = tuple(get_surface(n) for n in self.names)
+    def split(self) -> bool:
+        """Whether any segment has a right side of its own."""
+        return self.right is not None and any(n is not None for n in self.right)
+
+    def _scaled(self, names: tuple[str, ...]) -> tuple[Surface, ...]:
+        out = tuple(get_surface(n) for n in names)
         if self.mu_scale == 1.0:
             return out
         return tuple(Surface(s.name, s.curve.scaled(self.mu_scale), s.source,
                              f"{s.description} (μ × {self.mu_scale:g})") for s in out)
 
     @property
-    def references(self) -> tuple[float, ...]:
-        """The reference slip of each segment."""
+    def surfaces(self) -> tuple[Surface, ...]:
+        """The surfaces of the segments (their left sides; curves scaled by ``mu_scale``)."""
+        return self._scaled(self.names)
+
+    @property
+    def right_surfaces(self) -> tuple[Surface, ...]:
+        """The surfaces of the segments' right sides (the left one where not split)."""
+        right = self.right or (None,) * len(self.names)
+        return self._scaled(tuple(r or n for n, r in zip(self.names, right, strict=True)))
+
+    def _references(self, surfaces: tuple[Surface, ...]) -> tuple[float, ...]:
         if self.slip_ref is not None:
-            return tuple(self.slip_ref for _ in self.names)
-        return tuple(s.curve.peak[0] for s in self.surfaces)
+            return tuple(self.slip_ref for _ in surfaces)
+        return tuple(s.curve.peak[0] for s in surfaces)
+
+    @property
+    def references(self) -> tuple[float, ...]:
+        """The reference slip of each segment (its left side)."""
+        return self._references(self.surfaces)
 
     def segment_at(self, t: float, distance: float) -> int:
         """Index of the segment in force at time ``t`` [s] and travelled ``distance`` [m]."""
@@ -289,12 +342,19 @@ class RoadProfile:
 
     def kernel(self) -> RoadKernel:
         """The road for the compiled core."""
-        surf = self.surfaces
+        surf, right = self.surfaces, self.right_surfaces
+
+        def kinds(ss: tuple[Surface, ...]) -> NDArray[np.int64]:
+            return np.array([int(s.curve.kind) for s in ss], dtype=np.int64)
+
+        def params(ss: tuple[Surface, ...]) -> NDArray[np.float64]:
+            return np.array([s.curve.params for s in ss]).reshape(len(ss), N_CURVE_PARAMS)
+
         return RoadKernel(
             np.asarray(self.starts, dtype=float), self.by == "distance",
-            np.array([int(s.curve.kind) for s in surf], dtype=np.int64),
-            np.array([s.curve.params for s in surf]).reshape(len(surf), N_CURVE_PARAMS),
-            np.asarray(self.references, dtype=float),
-            np.array([s.curve.max_slope for s in surf], dtype=float),
+            kinds(surf), params(surf), np.asarray(self.references, dtype=float),
+            kinds(right), params(right), np.asarray(self._references(right), dtype=float),
+            np.array([max(s.curve.max_slope, r.curve.max_slope)
+                      for s, r in zip(surf, right, strict=True)], dtype=float),
             registered_dispatch(),
         )

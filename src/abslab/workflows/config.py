@@ -152,9 +152,14 @@ class PlantConfig(ParamModel):
 
 
 class SegmentConfig(ParamModel):
-    """One road segment: ``surface`` applies from ``start`` (s or m) on."""
+    """One road segment: ``surface`` applies from ``start`` (s or m) on.
+
+    With ``right``, the segment is split (split μ): ``surface`` is under the vehicle's left
+    wheels, ``right`` under its right ones.
+    """
 
     surface: str
+    right: str | None = Field(None, description="the right side's surface (split μ)")
     start: float = Field(0.0, ge=0)
 
 
@@ -168,9 +173,10 @@ class RoadConfig(ParamModel):
 
     def profile(self) -> RoadProfile:
         """The road profile (validates surfaces, starts and that each has a peak to track)."""
+        right = tuple(s.right for s in self.segments)
         return RoadProfile(tuple(s.surface for s in self.segments),
                            tuple(s.start for s in self.segments), self.by, self.slip_ref,
-                           self.mu_scale)
+                           self.mu_scale, right if any(r is not None for r in right) else None)
 
 
 class Scenario(ParamModel):

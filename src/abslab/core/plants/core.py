@@ -52,7 +52,7 @@ from abslab.core.plants.kernel import (
 )
 from abslab.core.plants.quarter_car import QUARTER_CAR_SETS, CarPlantKernel, QuarterCarParams
 from abslab.core.plants.registry import PlantEntry, register_plant
-from abslab.core.roads import RoadKernel, segment_curve
+from abslab.core.roads import LEFT, RoadKernel, segment_curve
 from abslab.errors import ConfigError
 
 #: Index constants of the plant state vector (same layout for every plant).
@@ -265,6 +265,28 @@ def _wheel_slots(plant: Any, c: Any) -> Any:
             return iw, it, ia
         return one
     f = ch.slots
+
+    def impl(plant: Any, c: Any) -> Any:  # pragma: no cover
+        return f(plant.params, c)
+    return impl
+
+
+def wheel_side(plant: Any, c: int) -> int:
+    """The road side channel ``c`` runs on (:data:`abslab.core.roads.LEFT` or ``RIGHT``)."""
+    ch = _channels(plant)
+    if ch is None or ch.side is None:
+        return LEFT
+    return int(ch.side(plant.params, c))
+
+
+@overload(wheel_side, inline="always")
+def _wheel_side(plant: Any, c: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None or ch.side is None:
+        def left(plant: Any, c: Any) -> Any:  # pragma: no cover
+            return LEFT
+        return left
+    f = ch.side
 
     def impl(plant: Any, c: Any) -> Any:  # pragma: no cover
         return f(plant.params, c)

@@ -124,6 +124,10 @@ class WheelChannels(NamedTuple):
         signed μ, normal and friction force at the sample's start into row ``c`` of ``out``
         (:data:`abslab.core.plants.core.ForceSlot`); the flags as in
         :class:`abslab.core.plants.core.Advance`.
+    side
+        ``(params, c) -> side``: the road side channel ``c`` runs on
+        (:data:`abslab.core.roads.LEFT` or ``RIGHT``; its oracle reference on a split-μ
+        segment is that side's); None: every channel on the left.
     """
 
     n_wheels: Callable[..., Any]
@@ -131,6 +135,7 @@ class WheelChannels(NamedTuple):
     speed: Callable[..., Any]
     energy: Callable[..., Any]
     advance: Callable[..., Any]
+    side: Callable[..., Any] | None = None
 
 
 _FUNCTIONS: TypeRegistry[PlantFunctions] = TypeRegistry(

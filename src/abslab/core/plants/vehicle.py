@@ -66,7 +66,7 @@ from abslab.core.plants.core import CAR_TORQUE_LIMIT, ActuatorName, Plant, make_
 from abslab.core.plants.inteco import slip_and_sign
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
 from abslab.core.plants.registry import PlantEntry, register_plant
-from abslab.core.roads import segment_curve
+from abslab.core.roads import LEFT, RIGHT, segment_side_curve
 
 G = 9.81
 #: The wheels, in channel order.
@@ -194,10 +194,13 @@ def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: 
 
 
 @jit_inline
-def vehicle_deriv(plant: VehiclePlantKernel, curve: CurveKernel, drive: NDArray[np.float64],
-                  x: NDArray[np.float64], dx: NDArray[np.float64],
-                  out: NDArray[np.float64], record: bool) -> None:
-    """The state derivative ``dx`` at ``x``; each wheel's forces into ``out`` if ``record``."""
+def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: CurveKernel,
+                  drive: NDArray[np.float64], x: NDArray[np.float64],
+                  dx: NDArray[np.float64], out: NDArray[np.float64], record: bool) -> None:
+    """The state derivative ``dx`` at ``x``; each wheel's forces into ``out`` if ``record``.
+
+    ``curve_l``, ``curve_r``: the road under the left and the right wheels.
+    """
     p = plant.params
     vx, vy, r = x[_V.VX], x[_V.VY], x[_V.YAW_RATE]
     ax_l, ay_l = x[_V.AX], x[_V.AY]
@@ -213,7 +216,7 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve: CurveKernel, drive: NDArray[
         u, w = hx * ca + hy * sa, -hx * sa + hy * ca
         fz = wheel_loads(p, ax_l, ay_l, c)
         omega, torque = x[i_w], x[i_t]
-        fxw, fyw, lam, _ = tyre_force(p, curve, u, w, omega, fz,
+        fxw, fyw, lam, _ = tyre_force(p, curve_l if c % 2 == 0 else curve_r, u, w, omega, fz,
                                       p.kappa_f if c < 2 else p.kappa_r)
         fxb, fyb = fxw * ca - fyw * sa, fxw * sa + fyw * ca
         fx_sum += fxb
@@ -258,6 +261,12 @@ def wheel_slots(p: VehicleKernel, c: int) -> tuple[int, int, int]:
 
 
 @jit_inline
+def vehicle_side(p: VehicleKernel, c: int) -> int:
+    """The road side of wheel ``c``: fl and rl on the left, fr and rr on the right."""
+    return LEFT if c % 2 == 0 else RIGHT
+
+
+@jit_inline
 def vehicle_n_wheels(p: VehicleKernel) -> int:
     """Four braked wheels."""
     return 4
@@ -293,19 +302,21 @@ def vehicle_advance(plant: VehiclePlantKernel, road: object, seg: int,
                     substeps: int, out: NDArray[np.float64]) -> tuple[bool, bool]:
     """Classical RK4 over the whole state, ``substeps`` steps, clipped after each."""
     p = plant.params
-    curve = segment_curve(road, seg)  # type: ignore[arg-type]
+    curve_l = segment_side_curve(road, seg, LEFT)  # type: ignore[arg-type]
+    curve_r = segment_side_curve(road, seg, RIGHT)  # type: ignore[arg-type]
     wk = p.work
     h = ts / substeps
     n = x.size
     for sub in range(substeps):
         for i in range(n):
             wk[_START, i] = x[i]
-        vehicle_deriv(plant, curve, drive, x, wk[_K1], out, sub == 0)
+        vehicle_deriv(plant, curve_l, curve_r, drive, x, wk[_K1], out, sub == 0)
         for stage in range(1, 4):
             frac = 0.5 if stage < 3 else 1.0
             for i in range(n):
                 wk[_STAGE, i] = wk[_START, i] + frac * h * wk[_K1 + stage - 1, i]
-            vehicle_deriv(plant, curve, drive, wk[_STAGE], wk[_K1 + stage], out, False)
+            vehicle_deriv(plant, curve_l, curve_r, drive, wk[_STAGE], wk[_K1 + stage], out,
+                          False)
         for i in range(n):
             x[i] = wk[_START, i] + h / 6.0 * (wk[_K1, i] + 2.0 * wk[_K1 + 1, i]
                                               + 2.0 * wk[_K1 + 2, i] + wk[_K1 + 3, i])
@@ -388,7 +399,8 @@ register_plant_kernel(VehiclePlantKernel, PlantFunctions(
     kinetic_energy=vehicle_wheel_energy, hold_offset=vehicle_hold,
     sensed_vehicle_speed=vehicle_sensed,
     channels=WheelChannels(n_wheels=vehicle_n_wheels, slots=wheel_slots, speed=vehicle_speed,
-                           energy=vehicle_energy, advance=vehicle_advance)))
+                           energy=vehicle_energy, advance=vehicle_advance,
+                           side=vehicle_side)))
 
 
 class Vehicle(Plant):
