@@ -23,6 +23,11 @@ in the same run.  Sections (each can be picked with --only NAME):
              from Python, a user's plain-Python PI named as kind = "python") and of the
              same PI as a jitted step function (JitController) over the compiled loop.
 - memory:    peak RSS of a 10,000-run metrics-only batch.
+- vehicle:   the two-track car: a sample against a quarter-car sample with the same
+             controller (PID, metrics-only, on every wheel), and the same open-loop stop
+             against the CommonRoad multi-body model integrated by SciPy (LSODA at the
+             tolerance of the validation, and its own RHS in a fixed-step RK4 at abslab's
+             step); needs ``commonroad-vehicle-models`` (the test extra).
 """
 
 from __future__ import annotations
@@ -359,10 +364,82 @@ def bench_memory(n: int) -> dict[str, Any]:
             "note": "bound_total = parent + cores x largest worker (ru_maxrss gives no sum)"}
 
 
+def bench_vehicle(repeats: int) -> dict[str, Any]:
+    """Cost per sample of the car against the quarter car, and against CommonRoad's model."""
+    from abslab.core.controllers import Constant
+    from abslab.core.plants import QuarterCar, Vehicle
+
+    out: dict[str, Any] = {}
+    pid = get_scenario("paper-quarter-car-pid")
+    road = RoadProfile.constant("dry-asphalt")
+    per_sample = {}
+    for name, plant in (("quarter_car", QuarterCar()), ("vehicle", Vehicle())):
+        ctrl = build_controller(pid, plant)
+        simulate(plant, road, ctrl, speed=30.0, t_max=0.05, trace=False)  # warm
+
+        def run(p: Any = plant, c: Any = ctrl) -> Any:
+            return simulate(p, road, c, speed=30.0, t_max=20.0, trace=False)
+        n = run().n_samples
+        dt = median_time(run, repeats)
+        per_sample[name] = dt / n
+        out[name] = {"samples": n, "seconds": dt, "us_per_sample": 1e6 * dt / n}
+    out["vehicle_over_quarter_car"] = per_sample["vehicle"] / per_sample["quarter_car"]
+
+    # the same open-loop straight-line stop (fixed torques, 2 s) on both models
+    import math as _m
+
+    from scipy.integrate import solve_ivp
+    from vehiclemodels.init_mb import init_mb
+    from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+    from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
+
+    p = parameters_vehicle2()
+    x0 = init_mb([0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0], p)
+    u = [0.0, -6.0]
+    tb = p.m * p.R_w * 6.0
+    torques = [0.5 * p.T_sb * tb] * 2 + [0.5 * (1 - p.T_sb) * tb] * 2
+    car = Vehicle(actuator="torque")
+    ctrls = [Constant(t) for t in torques]
+    simulate(car, road, ctrls, speed=20.0, t_max=0.05, trace=False)  # warm
+    ts, sub, t_end = 5e-4, 4, 2.0
+
+    def ours() -> Any:
+        return simulate(car, road, ctrls, speed=20.0, t_max=t_end, trace=False,
+                        v_stop=0.0, substeps=sub)
+
+    def lsoda() -> Any:
+        return solve_ivp(lambda t, x: vehicle_dynamics_mb(x, u, p), (0.0, t_end), x0,
+                         method="LSODA", rtol=1e-8, atol=1e-8)
+
+    def rk4() -> Any:
+        x = np.asarray(x0, dtype=float)
+        h = ts / sub
+
+        def f(y: Any) -> Any:
+            return np.asarray(vehicle_dynamics_mb(y, u, p))
+        for _ in range(_m.ceil(t_end / ts) * sub):
+            k1 = f(x)
+            k2 = f(x + 0.5 * h * k1)
+            k3 = f(x + 0.5 * h * k2)
+            k4 = f(x + h * k3)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+    t_ours = median_time(ours, repeats)
+    t_lsoda = median_time(lsoda, max(1, repeats // 2))
+    t_rk4 = median_time(rk4, 1)
+    out["open_loop_stop"] = {
+        "simulated_s": t_end, "abslab_s": t_ours, "commonroad_lsoda_s": t_lsoda,
+        "commonroad_rk4_same_step_s": t_rk4,
+        "lsoda_over_abslab": t_lsoda / t_ours, "rk4_over_abslab": t_rk4 / t_ours,
+    }
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", nargs="+", choices=["c", "loop", "batch", "nojit", "simpful",
-                                                  "step", "python", "reproduce", "memory"])
+                                                  "step", "python", "reproduce", "memory",
+                                                  "vehicle"])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke test")
     args = ap.parse_args()
     q = args.quick
@@ -376,6 +453,7 @@ def main() -> None:
         "python": lambda: bench_python(3 if q else 7),
         "reproduce": bench_reproduce,
         "memory": lambda: bench_memory(200 if q else 10_000),
+        "vehicle": lambda: bench_vehicle(3 if q else 7),
     }
     chosen = args.only or list(sections)
     report: dict[str, Any] = {

@@ -169,3 +169,37 @@ def test_a_split_mu_road_from_a_scenario():
         RoadProfile(("dry-asphalt",), (0.0,), right=("mf-ice", None))
     with pytest.raises(ConfigError, match=r"surface = 'nowhere': unknown surface"):
         RoadProfile(("dry-asphalt",), (0.0,), right=("nowhere",))
+
+
+def test_the_body_signals_are_recorded_as_the_state_goes():
+    from abslab.core.plants.vehicle import BODY_SIGNALS
+
+    # the recorded slots are consecutive (vehicle_body_slot counts from vy)
+    assert [VehicleSlot[n.upper()] for n in BODY_SIGNALS] == list(
+        range(VehicleSlot.VY, VehicleSlot.VY + len(BODY_SIGNALS)))
+    car = Vehicle(VehicleParams(steer=0.03), actuator="torque")
+    road = RoadProfile.constant("dry-asphalt")
+    res = simulate(car, road, Constant(0.0), speed=20.0, t_max=1.0, v_stop=0.5)
+    x = car.initial_state(20.0)
+    n = res.n_samples
+    open_loop(car, road, x, (0.0, 0.0, 0.0, 0.0), (n - 1) * TS)  # to the last row's start
+    for name in BODY_SIGNALS:
+        assert res[name][-1] == pytest.approx(x[VehicleSlot[name.upper()]], rel=1e-9,
+                                              abs=1e-12), name
+    assert res["yaw_rate"][-1] > 0.2 and res["y"][-1] > 0 and res["heading"][-1] > 0
+    # locked wheels on split μ yaw it towards the high-μ side, in the recorded signals
+    split = RoadProfile(("dry-asphalt",), (0.0,), right=("mf-ice",))
+    res = simulate(Vehicle(actuator="torque"), split, Constant(3000.0), speed=20.0,
+                   t_max=0.5)
+    assert res["yaw_rate"][-1] > 0.1 and res["heading"][-1] > 0
+
+
+def test_the_compiled_loop_and_the_python_loop_agree_bit_for_bit():
+    car = Vehicle(VehicleParams(steer=0.02), actuator="hydraulic")
+    road = RoadProfile(("dry-asphalt", "mf-snow"), (0.0, 0.4), right=("mf-ice", None))
+    kw = dict(speed=20.0, t_max=0.8)
+    a = simulate(car, road, Constant(1500.0), **kw)
+    b = simulate(car, road, Constant(1500.0), compiled=False, **kw)
+    assert a.n_samples == b.n_samples > 1000
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k]), k

@@ -56,6 +56,7 @@ from abslab.core.plants.core import (
     Plant,
     StateSlot,
     advance_plant,
+    body_slot,
     n_wheels,
     state_energy,
     state_speed,
@@ -371,7 +372,11 @@ def record_start(trace: Trace, k: int, plant: PlantKernel, x: Array, sample: Sam
     row = trace_row(trace, k)
     rows[row, _P.T], rows[row, _P.Y], rows[row, _P.DISTANCE] = k * ts, x[_X.Y], x[_X.DISTANCE]
     rows[row, _P.V_CAR] = state_speed(plant, x)
-    for c in range(n_wheels(plant)):
+    n = n_wheels(plant)
+    base = N_BODY + n * _N_WHEEL
+    for j in range(rows.shape[1] - base):  # the plant's own body signals, if it has any
+        rows[row, base + j] = x[body_slot(plant, j)]
+    for c in range(n):
         i_w, i_t, _ = wheel_slots(plant, c)
         meas = sample.meas[c]
         rows[row, wheel_column(c, _W.OMEGA_WHEEL)] = x[i_w]
@@ -708,7 +713,8 @@ def simulate(
     # any object with reset() and step() is a controller: signal names are optional
     ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]
     rows = block if trace else 1
-    out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch)
+    out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch,
+                    len(plant.body_signals))
     specs = compiled_specs(controllers) if compiled else None
     plant_k, road_k = plant.kernel, road.kernel()
     sens_k = sensor_model.kernel(estimator_nominal(plant))
@@ -838,6 +844,8 @@ def signal_columns(plant: Plant) -> dict[str, int]:
     for c, wheel in enumerate(plant.wheel_names):
         out.update({f"{n}.{wheel}": N_BODY + c * _N_WHEEL + j
                     for j, n in enumerate(WHEEL_SIGNALS)})
+    base = N_BODY + plant.n_wheels * _N_WHEEL
+    out.update({n: base + j for j, n in enumerate(plant.body_signals)})
     return out
 
 
@@ -887,12 +895,16 @@ def estimator_nominal(plant: Plant) -> dict[str, float]:
 
 
 def new_trace(record: bool, rows: int, n_ctrl: int, n_segments: int,
-              n_wheels: int = 1) -> Trace:
-    """A zeroed :class:`Trace`: ``rows`` rows, ``n_ctrl`` controller columns (≥ 1) per channel."""
+              n_wheels: int = 1, n_body: int = 0) -> Trace:
+    """A zeroed :class:`Trace`: ``rows`` rows, ``n_ctrl`` controller columns (≥ 1) per channel.
+
+    ``n_body``: the plant's own body signals (:attr:`Plant.body_signals`), recorded after the
+    wheels' columns.
+    """
     n = int(n_wheels)
     prev = np.zeros((n, len(PrevSlot)))
     prev[:, PrevSlot.COMMAND] = math.nan
-    return Trace(record, np.zeros((rows, N_BODY + n * _N_WHEEL)),
+    return Trace(record, np.zeros((rows, N_BODY + n * _N_WHEEL + int(n_body))),
                  np.zeros((n, rows, max(n_ctrl, 1))),
                  np.zeros((n, n_segments, len(AccSlot))), prev)
 

@@ -293,6 +293,28 @@ def _wheel_side(plant: Any, c: Any) -> Any:
     return impl
 
 
+def body_slot(plant: Any, j: int) -> int:
+    """The state slot of the plant's recorded body signal ``j`` (-1: the plant has none)."""
+    ch = _channels(plant)
+    if ch is None or ch.body_slot is None:
+        return -1
+    return int(ch.body_slot(plant.params, j))
+
+
+@overload(body_slot, inline="always")
+def _body_slot(plant: Any, j: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None or ch.body_slot is None:
+        def none(plant: Any, j: Any) -> Any:  # pragma: no cover
+            return -1
+        return none
+    f = ch.body_slot
+
+    def impl(plant: Any, j: Any) -> Any:  # pragma: no cover
+        return f(plant.params, j)
+    return impl
+
+
 def state_speed(plant: Any, x: Array) -> float:
     """The vehicle speed [m/s] of state ``x``."""
     ch = _channels(plant)
@@ -404,6 +426,9 @@ class Plant:
     #: plant with several registers :class:`~abslab.core.plants.kernel.WheelChannels` for its
     #: kernel type and gives its own :meth:`initial_state`.
     wheel_names: ClassVar[tuple[str, ...]] = ("wheel",)
+    #: State variables of the body recorded besides the common signals, by name (a plant
+    #: with wheel channels gives their slots with ``WheelChannels.body_slot``).
+    body_signals: ClassVar[tuple[str, ...]] = ()
     params: BaseModel
     actuator: Actuator
 

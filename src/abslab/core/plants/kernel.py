@@ -128,6 +128,10 @@ class WheelChannels(NamedTuple):
         ``(params, c) -> side``: the road side channel ``c`` runs on
         (:data:`abslab.core.roads.LEFT` or ``RIGHT``; its oracle reference on a split-μ
         segment is that side's); None: every channel on the left.
+    body_slot
+        ``(params, j) -> i``: the state slot of the plant's recorded body signal ``j`` (the
+        plant object's ``body_signals`` names them: the car's side speed, yaw rate, path);
+        None: the plant records none besides the common ones.
     """
 
     n_wheels: Callable[..., Any]
@@ -136,6 +140,7 @@ class WheelChannels(NamedTuple):
     energy: Callable[..., Any]
     advance: Callable[..., Any]
     side: Callable[..., Any] | None = None
+    body_slot: Callable[..., Any] | None = None
 
 
 _FUNCTIONS: TypeRegistry[PlantFunctions] = TypeRegistry(

@@ -266,6 +266,17 @@ def vehicle_side(p: VehicleKernel, c: int) -> int:
     return LEFT if c % 2 == 0 else RIGHT
 
 
+#: The body's state recorded in a run's signals, besides vx (``v_car``): consecutive slots.
+BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading")
+_FIRST_BODY_SLOT = int(_V.VY)
+
+
+@jit_inline
+def vehicle_body_slot(p: VehicleKernel, j: int) -> int:
+    """The state slot of body signal ``j`` of :data:`BODY_SIGNALS`."""
+    return _FIRST_BODY_SLOT + j
+
+
 @jit_inline
 def vehicle_n_wheels(p: VehicleKernel) -> int:
     """Four braked wheels."""
@@ -400,7 +411,7 @@ register_plant_kernel(VehiclePlantKernel, PlantFunctions(
     sensed_vehicle_speed=vehicle_sensed,
     channels=WheelChannels(n_wheels=vehicle_n_wheels, slots=wheel_slots, speed=vehicle_speed,
                            energy=vehicle_energy, advance=vehicle_advance,
-                           side=vehicle_side)))
+                           side=vehicle_side, body_slot=vehicle_body_slot)))
 
 
 class Vehicle(Plant):
@@ -421,6 +432,7 @@ class Vehicle(Plant):
     name = "vehicle"
     y_name = "vx"
     wheel_names = WHEELS
+    body_signals = BODY_SIGNALS
     params: VehicleParams
 
     def __init__(self, params: VehicleParams | str = "bmw-320i", *,
