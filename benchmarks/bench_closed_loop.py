@@ -26,8 +26,8 @@ in the same run.  Sections (each can be picked with --only NAME):
 - vehicle:   the two-track car: a sample against a quarter-car sample with the same
              controller (PID, metrics-only, on every wheel), and the same open-loop stop
              against the CommonRoad multi-body model integrated by SciPy (LSODA at the
-             tolerance of the validation, and its own RHS in a fixed-step RK4 at abslab's
-             step); needs ``commonroad-vehicle-models`` (the test extra).
+             tolerance of the validation, and RK45 held to abslab's RK4 step); needs
+             ``commonroad-vehicle-models`` (the test extra).
 """
 
 from __future__ import annotations
@@ -386,8 +386,6 @@ def bench_vehicle(repeats: int) -> dict[str, Any]:
     out["vehicle_over_quarter_car"] = per_sample["vehicle"] / per_sample["quarter_car"]
 
     # the same open-loop straight-line stop (fixed torques, 2 s) on both models
-    import math as _m
-
     from scipy.integrate import solve_ivp
     from vehiclemodels.init_mb import init_mb
     from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
@@ -405,32 +403,22 @@ def bench_vehicle(repeats: int) -> dict[str, Any]:
 
     def ours() -> Any:
         return simulate(car, road, ctrls, speed=20.0, t_max=t_end, trace=False,
-                        v_stop=0.0, substeps=sub)
+                        v_stop=0.01, substeps=sub)
 
     def lsoda() -> Any:
         return solve_ivp(lambda t, x: vehicle_dynamics_mb(x, u, p), (0.0, t_end), x0,
                          method="LSODA", rtol=1e-8, atol=1e-8)
 
-    def rk4() -> Any:
-        x = np.asarray(x0, dtype=float)
-        h = ts / sub
-
-        def f(y: Any) -> Any:
-            return np.asarray(vehicle_dynamics_mb(y, u, p))
-        for _ in range(_m.ceil(t_end / ts) * sub):
-            k1 = f(x)
-            k2 = f(x + 0.5 * h * k1)
-            k3 = f(x + 0.5 * h * k2)
-            k4 = f(x + h * k3)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x
+    def same_step() -> Any:  # SciPy's RK45 held to abslab's RK4 step
+        return solve_ivp(lambda t, x: vehicle_dynamics_mb(x, u, p), (0.0, t_end), x0,
+                         method="RK45", max_step=ts / sub, first_step=ts / sub)
     t_ours = median_time(ours, repeats)
     t_lsoda = median_time(lsoda, max(1, repeats // 2))
-    t_rk4 = median_time(rk4, 1)
+    t_same = median_time(same_step, 1)
     out["open_loop_stop"] = {
         "simulated_s": t_end, "abslab_s": t_ours, "commonroad_lsoda_s": t_lsoda,
-        "commonroad_rk4_same_step_s": t_rk4,
-        "lsoda_over_abslab": t_lsoda / t_ours, "rk4_over_abslab": t_rk4 / t_ours,
+        "commonroad_rk45_same_step_s": t_same,
+        "lsoda_over_abslab": t_lsoda / t_ours, "same_step_over_abslab": t_same / t_ours,
     }
     return out
 
