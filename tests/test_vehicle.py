@@ -203,3 +203,35 @@ def test_the_compiled_loop_and_the_python_loop_agree_bit_for_bit():
     assert a.n_samples == b.n_samples > 1000
     for k in a.signals:
         assert np.array_equal(a[k], b[k]), k
+
+
+def test_the_car_s_standard_test_row_has_its_worst_wheel_and_its_yaw():
+    from abslab.core.metrics import standard_test_metrics
+
+    car = Vehicle(actuator="torque")
+    locked = [Constant(3000.0)] * 4
+    straight = standard_test_metrics(simulate(car, RoadProfile.constant("dry-asphalt"),
+                                              locked, speed=20.0, t_max=5.0))
+    split = standard_test_metrics(simulate(
+        car, RoadProfile(("dry-asphalt",), (0.0,), right=("mf-ice",)), locked, speed=20.0,
+        t_max=30.0))
+    # straight ahead nothing yaws; on split μ the locked car spins towards the high-μ (left)
+    # side while it slides on along its direction of travel (locked tyres do not steer it)
+    assert straight["peak_yaw_rate"] < 1e-9 and abs(straight["heading_change"]) < 1e-9
+    assert split["heading_change"] > 0.5 and split["peak_yaw_rate"] > 0.1
+    assert abs(split["lateral_deviation"]) < 1.0 and straight["lateral_deviation"] == 0.0
+    # every wheel locked: the worst wheel's lock-up, and each wheel's own
+    assert straight["longest_lock_s"] == max(straight[f"longest_lock_s.{w}"]
+                                             for w in car.wheel_names) > 1.0
+    assert np.isnan(straight["epsilon"])
+
+
+def test_compare_runs_on_the_car(tmp_path):
+    from abslab.workflows.compare import compare
+
+    df = compare(tmp_path, plant="vehicle", tests=["stop-20-dry-asphalt"],
+                 controllers=["none", "pid"], progress=False)
+    rows = df.set_index("controller")
+    assert rows.loc["pid", "stop_distance"] < rows.loc["none", "stop_distance"]
+    assert rows.loc["pid", "longest_lock_s"] == 0.0 and rows.loc["none", "longest_lock_s"] > 1.0
+    assert (tmp_path / "table.md").read_text().startswith("# abslab compare: vehicle")

@@ -445,6 +445,33 @@ def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float
     return 0.566 / (t20 - t40) / float(mus[min(s40, len(mus) - 1)])
 
 
+#: What a run with several wheel channels reports per wheel as its worst wheel's.
+WORST_WHEEL = ("lockup_time", "lockup_time_fast", "longest_lock_s", "reversals_per_s",
+               "switches_per_s")
+
+
+def _wheel_channel_metrics(res: Result, wheels: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """A car's row: its worst wheel's lock-up and switching, and the body's yaw and path.
+
+    Each wheel's own figures are kept as ``<metric>.<wheel>``.  With the body signals
+    (``yaw_rate``, ``heading``, ``y``): the peak |yaw rate| [rad/s] above 5 m/s, and at the
+    end of the run the heading change [rad] and the lateral deviation [m] from the straight
+    line the car started on.
+    """
+    out: dict[str, Any] = {k: max(w[k] for w in wheels.values()) for k in WORST_WHEEL}
+    out["cycles_per_s"] = out["reversals_per_s"] / 2.0
+    out["slip_spread"] = math.nan  # a spread over four wheels' errors says little
+    for name, w in wheels.items():
+        out.update({f"{k}.{name}": w[k] for k in ("lockup_time", "longest_lock_s", "rmse")})
+    if res.has_traces and "yaw_rate" in res.signals:
+        fast = res["v_car"] > LOCK_SPEED
+        out["peak_yaw_rate"] = float(np.max(np.abs(res["yaw_rate"][fast]))) if fast.any() \
+            else 0.0
+        out["heading_change"] = float(res["heading"][-1]) if len(res.t) else math.nan
+        out["lateral_deviation"] = float(res["y"][-1]) if len(res.t) else math.nan
+    return out
+
+
 def fmvss135_limit(v0_kmh: float) -> float:
     """FMVSS 135's stopping-distance limit [m], S ≤ 0.10 V + 0.0060 V² (V in km/h).
 
@@ -465,14 +492,18 @@ def standard_test_metrics(res: Result,
     out = braking_metrics(res)
     out.pop("phases")
     v0_kmh = float(res["v_car"][0]) * 3.6 if len(res.t) else math.nan
-    out.update({
-        "v0_kmh": v0_kmh,
-        "mfdd": mfdd(res),
-        "lockup_time": lockup_time(res),
-        "slip_spread": slip_spread(res),
-        "cycles_per_s": command_cycles_per_s(res),
-        "epsilon": adhesion_utilisation(res, mu_peak) if mu_peak else math.nan,
-    })
+    out.update({"v0_kmh": v0_kmh, "mfdd": mfdd(res)})
+    wheels = out.pop("wheels", None)
+    if wheels is None:
+        out.update({
+            "lockup_time": lockup_time(res),
+            "slip_spread": slip_spread(res),
+            "cycles_per_s": command_cycles_per_s(res),
+            "epsilon": adhesion_utilisation(res, mu_peak) if mu_peak else math.nan,
+        })
+    else:
+        out.update(_wheel_channel_metrics(res, wheels))
+        out["epsilon"] = math.nan  # R13-H's ε is defined for one braked corner here
     mus = [] if mu_peak is None else (
         [float(mu_peak)] if isinstance(mu_peak, float | int) else [float(m) for m in mu_peak])
     applies = bool(mus) and min(mus) >= 0.9 and abs(v0_kmh - 100.0) < 1.0
