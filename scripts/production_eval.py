@@ -33,7 +33,7 @@ from abslab.core.result import Result
 from abslab.core.roads import get_surface
 from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
-from abslab.workflows.standard import V100, standard_tests, with_controller
+from abslab.workflows.standard import V100, quarter_car_tests, standard_tests, with_controller
 
 CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
                "nf_gradient", "pid_production", "neurofuzzy_production", "rule_based",
@@ -184,7 +184,7 @@ def cells(tests: dict[str, dict[str, Any]]) -> list[Scenario]:
 
 def run(store: Path, workers: int | None) -> pd.DataFrame:
     """The grid's rows, from the store where they are (it resumes)."""
-    std = standard_tests(None)
+    std = quarter_car_tests()
     sets = {n: ("paper" if n in standard_tests("paper") else "realistic") for n in std}
     grid = cells(std) + cells(HELDOUT)
     br = run_batch(grid, workers=workers, progress=True, metrics_fn=cell_metrics, store=store)
@@ -252,7 +252,7 @@ def per_test(df: pd.DataFrame, sensing: str, ref: str) -> list[str]:
     sub = df[(df.sensing == sensing) & (df.reference == ref)]
     piv = sub.pivot_table(index="test", columns="controller", values="stop_distance",
                           aggfunc="first")
-    order = [t for t in [*standard_tests(None), *HELDOUT] if t in piv.index]
+    order = [t for t in [*quarter_car_tests(), *HELDOUT] if t in piv.index]
     cols = [c for c in CONTROLLERS if c in piv.columns]
     lines = ["| test | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for t in order:

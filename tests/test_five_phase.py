@@ -16,7 +16,7 @@ from abslab.core.metrics import LOCK_SPEED, braking_metrics
 from abslab.core.roads import get_surface
 from abslab.errors import ConfigError
 from abslab.workflows.scenarios import run_scenario
-from abslab.workflows.standard import standard_tests, with_controller
+from abslab.workflows.standard import quarter_car_tests, standard_tests, with_controller
 
 
 def cycles_per_s(res):
@@ -77,7 +77,7 @@ def test_the_fast_reapply_adapts_to_the_grip():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(standard_tests(None)))
+@pytest.mark.parametrize("name", list(quarter_car_tests()))
 def test_no_lock_above_5_m_s_with_production_sensing(name):
     res = run_scenario(with_controller(standard_tests(None)[name], "five_phase", None,
                                        "production"), trace=False)

@@ -302,11 +302,12 @@ def test_the_standard_tests_of_each_set():
     from abslab.errors import ConfigError
     from abslab.workflows.standard import standard_tests
 
-    paper, realistic, every = (standard_tests(), standard_tests("realistic"),
-                               standard_tests(None))
-    assert len(paper) == 10 and len(realistic) == 14 and len(every) == 24
+    paper, realistic, car, every = (standard_tests(), standard_tests("realistic"),
+                                    standard_tests("car"), standard_tests(None))
+    assert len(paper) == 10 and len(realistic) == 14 and len(car) == 12
+    assert every == paper | realistic | car
     assert "mujump-high-low" in paper and "mujump-high-low-realistic" in realistic
     assert realistic["mujump-low-high-realistic"]["road"]["segments"][0]["surface"] == (
         "ice-peaked")
-    with pytest.raises(ConfigError, match="surfaces = 'wet': must be one of paper, realistic"):
+    with pytest.raises(ConfigError, match="surfaces = 'wet': must be one of paper, realistic, car"):
         standard_tests("wet")

@@ -21,7 +21,12 @@ from abslab.core.sensors import GRAVITY, SENSING_PRESETS, SensorModel
 from abslab.errors import ConfigError
 from abslab.workflows.config import scenario_from_dict
 from abslab.workflows.scenarios import run_scenario
-from abslab.workflows.standard import on_sensing, plant_presets, standard_tests
+from abslab.workflows.standard import (
+    on_sensing,
+    plant_presets,
+    quarter_car_tests,
+    standard_tests,
+)
 
 PROD = SensorModel(preset="production")
 #: The accelerometer error the ECU did not learn before the stop [m/s²].
@@ -116,7 +121,7 @@ def test_the_reference_speed_follows_the_truth(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(standard_tests(None)))
+@pytest.mark.parametrize("name", list(quarter_car_tests()))
 @pytest.mark.parametrize("controller", ["pid", "none"])
 def test_the_reference_speed_on_every_surface(name, controller):
     _check_bounded(_prod_run(name, controller), RESIDUAL)

@@ -183,6 +183,10 @@ def test_the_body_signals_are_recorded_as_the_state_goes():
     x = car.initial_state(20.0)
     n = res.n_samples
     open_loop(car, road, x, (0.0, 0.0, 0.0, 0.0), (n - 1) * TS)  # to the last row's start
+    # the driver's view of a straight path, set at each sample's start: the offset is y,
+    # the heading relative to the path the heading
+    x[VehicleSlot.PATH_OFFSET], x[VehicleSlot.PATH_HEADING] = x[VehicleSlot.Y], x[
+        VehicleSlot.HEADING]
     for name in BODY_SIGNALS:
         assert res[name][-1] == pytest.approx(x[VehicleSlot[name.upper()]], rel=1e-9,
                                               abs=1e-12), name

@@ -23,6 +23,7 @@ Three decorators, chosen by measurement (docs/architecture.md, "Speed"):
 from __future__ import annotations
 
 import types
+import warnings
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar, cast
 
@@ -36,6 +37,14 @@ from abslab.core.provenance import compile_cache_dir
 _CACHE_DIR = compile_cache_dir()
 if _CACHE_DIR is not None:
     numba.config.CACHE_DIR = str(_CACHE_DIR)  # type: ignore[attr-defined]
+
+# numba's IR inliner runs a pedantic self-check that flags phi variables of a function inlined
+# into a loop ("variable '..._vphi142_0_2.1' is not in scope"): the valves' orifice flow
+# inlined into the car's four-wheel loop trips it.  The check is advisory (its text asks for a
+# bug report); the compiled car is checked against the same source run uncompiled, bit for
+# bit (tests/test_vehicle.py), so the warning is silenced for that message only.
+warnings.filterwarnings("ignore", message=r"(?s).*variable '.*' is not in scope",
+                        category=numba.core.errors.NumbaIRAssumptionWarning)
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -57,6 +57,8 @@ from abslab.core.plants.core import (
     StateSlot,
     advance_plant,
     body_slot,
+    brake_gain,
+    coordinate_channels,
     n_wheels,
     state_energy,
     state_speed,
@@ -465,14 +467,18 @@ def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) 
     direct = actuator_direct(plant.actuator)  # the command is the torque at once
     t = k * timing.Ts
     for c in range(n):
-        ua = min(max(sample.u[c], plant.u_min), plant.u_max)
-        sample.ua[c] = ua
+        sample.ua[c] = min(max(sample.u[c], plant.u_min), plant.u_max)
+    coordinate_channels(plant, t, x, sample.ua, timing.Ts)  # a car's driver and axle logic
+    for c in range(n):
+        ua = sample.ua[c]
         i_t = wheel_slots(plant, c)[1]
         if direct:
             x[i_t] = ua
-        # the actuator's sample: the command, then what it makes of it (the valves' state)
-        sample.drive[c, DriveSlot.COMMAND] = ua
-        actuator_hold(plant.actuator, sample.drive[c], t, x[i_t], timing.Ts)
+        # the actuator's sample: the command, then what it makes of it (the valves' state),
+        # in its own units (a smaller rear caliper: the torque over its gain)
+        gain = brake_gain(plant, c)
+        sample.drive[c, DriveSlot.COMMAND] = ua / gain
+        actuator_hold(plant.actuator, sample.drive[c], t, x[i_t] / gain, timing.Ts)
     seg = int(sample.meas[0, _M.SEGMENT])
     record_start(trace, k, plant, x, sample, timing.Ts)
     energy0 = state_energy(plant, x)
@@ -709,14 +715,15 @@ def simulate(
     buf = sensor_model.buffers(block, rng, n_ch)
     for ctl in controllers:
         ctl.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
-    x = plant.initial_state(speed, slip0)
+    road_k = road.kernel()
+    x = plant.settle(plant.initial_state(speed, slip0), road_k)
     # any object with reset() and step() is a controller: signal names are optional
     ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]
     rows = block if trace else 1
     out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch,
                     len(plant.body_signals))
     specs = compiled_specs(controllers) if compiled else None
-    plant_k, road_k = plant.kernel, road.kernel()
+    plant_k = plant.kernel
     sens_k = sensor_model.kernel(estimator_nominal(plant))
     world = World(plant_k, road_k, timing, sens_k)
     plant_functions(type(plant_k))  # a plant kernel nobody registered fails here, by name
@@ -862,6 +869,7 @@ def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
         ctrl = np.asfortranarray(ctrl_rows[c])
         suffix = "" if plant.n_wheels == 1 else f".{plant.wheel_names[c]}"
         out.update({f"ctrl.{n}{suffix}": ctrl[:, i] for i, n in enumerate(names)})
+    out.update(plant.derived_signals(out))
     return out
 
 

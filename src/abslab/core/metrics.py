@@ -420,7 +420,7 @@ def command_cycles_per_s(res: Result) -> float:
 
 
 def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float:
-    """Adhesion utilisation ε of UN R13-H Annex 6, for a single corner.
+    """Adhesion utilisation ε of UN R13-H Annex 6, for a single corner or a car on one surface.
 
     z_AL = 0.566 / t_m, t_m the time to brake from 40 to 20 km/h with the ABS working
     (0.566 = (40 − 20) km/h / 3.6 / g, so z_AL is that phase's mean deceleration in g), and
@@ -428,14 +428,17 @@ def adhesion_utilisation(res: Result, mu_peak: float | Sequence[float]) -> float
     curve's peak μ* (the regulation measures it by braking one axle without ABS at its best),
     there is no other axle to share the load, and drag and rolling resistance, which the
     regulation's vehicle also has, are included in z_AL (so ε can exceed 1 slightly on
-    low-μ roads).  ε = z_AL / k_M; R13-H asks ≥ 0.75.  ``mu_peak`` is one value or one per
+    low-μ roads).  A car with all four wheels on one surface: k_M is that surface's μ* (the
+    regulation's k_M weights the axles' coefficients by their loads; here they are equal).
+    ε = z_AL / k_M; R13-H asks ≥ 0.75.  ``mu_peak`` is one value or one per
     road segment; NaN if the run does not pass both speeds, or changes road between them.
     """
     t, v = res.t, res["v_car"]
     t40, t20 = _crossing(t, v, 40 * KMH), _crossing(t, v, 20 * KMH)
     if not (math.isfinite(t40) and math.isfinite(t20)) or t20 <= t40 or float(v[0]) < 40 * KMH:
         return math.nan
-    seg = res["surface"]
+    seg = res["surface"] if "surface" in res.signals else res[next(
+        n for n in res.signals if n.startswith("surface."))]
     k40 = min(int(np.searchsorted(t, t40)), len(t) - 1)
     k20 = min(int(np.searchsorted(t, t20)), len(t) - 1)
     s40, s20 = int(seg[k40]), int(seg[k20])
@@ -450,13 +453,32 @@ WORST_WHEEL = ("lockup_time", "lockup_time_fast", "longest_lock_s", "reversals_p
                "switches_per_s")
 
 
+#: UN R13-H Annex 6 on split μ, as abslab reads §5.3.5 (docs/vehicle.md): the steering
+#: correction the driver may need, at the steering wheel [deg], within the first
+#: :data:`R13H_EARLY_S` and over the whole stop.
+R13H_STEER_EARLY, R13H_STEER_TOTAL, R13H_EARLY_S = 120.0, 240.0, 2.0
+
+
+def steering_correction(res: Result, until: float = math.inf) -> float:
+    """The largest steering-wheel correction [deg] from its first value, up to ``until`` s.
+
+    NaN without the ``steering_wheel`` signal (a plant with no steering).
+    """
+    if not res.has_traces or "steering_wheel" not in res.signals or not len(res.t):
+        return math.nan
+    sw = res["steering_wheel"]
+    keep = res.t <= until
+    return float(np.max(np.abs(sw[keep] - sw[0]))) if keep.any() else 0.0
+
+
 def _wheel_channel_metrics(res: Result, wheels: dict[str, dict[str, float]]) -> dict[str, Any]:
     """A car's row: its worst wheel's lock-up and switching, and the body's yaw and path.
 
-    Each wheel's own figures are kept as ``<metric>.<wheel>``.  With the body signals
-    (``yaw_rate``, ``heading``, ``y``): the peak |yaw rate| [rad/s] above 5 m/s, and at the
-    end of the run the heading change [rad] and the lateral deviation [m] from the straight
-    line the car started on.
+    Each wheel's own figures are kept as ``<metric>.<wheel>``.  With the body signals: the
+    peak |yaw rate| [rad/s] above 5 m/s; at the end of the run the heading change [rad]
+    and the lateral deviation [m] relative to the driver's path (the straight line the car
+    started on, or the bend), and the largest |deviation| on the way; the driver's steering
+    corrections [deg at the steering wheel], within the first 2 s and overall.
     """
     out: dict[str, Any] = {k: max(w[k] for w in wheels.values()) for k in WORST_WHEEL}
     out["cycles_per_s"] = out["reversals_per_s"] / 2.0
@@ -467,8 +489,14 @@ def _wheel_channel_metrics(res: Result, wheels: dict[str, dict[str, float]]) -> 
         fast = res["v_car"] > LOCK_SPEED
         out["peak_yaw_rate"] = float(np.max(np.abs(res["yaw_rate"][fast]))) if fast.any() \
             else 0.0
-        out["heading_change"] = float(res["heading"][-1]) if len(res.t) else math.nan
-        out["lateral_deviation"] = float(res["y"][-1]) if len(res.t) else math.nan
+        offset = res["path_offset"] if "path_offset" in res.signals else res["y"]
+        heading = res["path_heading"] if "path_heading" in res.signals else res["heading"]
+        some = bool(len(res.t))
+        out["heading_change"] = float(heading[-1]) if some else math.nan
+        out["lateral_deviation"] = float(offset[-1]) if some else math.nan
+        out["max_lateral_deviation"] = float(np.max(np.abs(offset))) if some else math.nan
+        out["steering_correction_2s"] = steering_correction(res, R13H_EARLY_S)
+        out["steering_correction"] = steering_correction(res)
     return out
 
 
@@ -503,7 +531,8 @@ def standard_test_metrics(res: Result,
         })
     else:
         out.update(_wheel_channel_metrics(res, wheels))
-        out["epsilon"] = math.nan  # R13-H's ε is defined for one braked corner here
+        # the car's ε: k_M is the surface's μ*, under all four wheels (NaN on split μ)
+        out["epsilon"] = adhesion_utilisation(res, mu_peak) if mu_peak else math.nan
     mus = [] if mu_peak is None else (
         [float(mu_peak)] if isinstance(mu_peak, float | int) else [float(m) for m in mu_peak])
     applies = bool(mus) and min(mus) >= 0.9 and abs(v0_kmh - 100.0) < 1.0

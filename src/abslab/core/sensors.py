@@ -61,7 +61,8 @@ Array = NDArray[np.float64]
 SensorSlot = slots("SensorSlot", ("prev_wheel_count", "prev_y_count", "speed_estimate",
                                   "started", "prev_wheel_angle", "last_edge_t",
                                   "prev_edge_t", "edges", "tone_speed", "prev_true_speed",
-                                  "bias_estimate", "filtered_error"))
+                                  "bias_estimate", "filtered_error", "wheel_meas",
+                                  "y_meas"))
 _S = SensorSlot
 _X = StateSlot
 
@@ -349,12 +350,12 @@ def accelerometer(sensors: SensorKernel, st: Array, v_true: float, noise: float,
 
 
 @jit_inline
-def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
-                   k: int, x: Array, ts: float) -> tuple[float, float]:
-    """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
+def wheel_measurement(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
+                      k: int, x: Array, ts: float) -> None:
+    """Channel ``c``'s wheel speed [rad/s] and encoded ``y`` at sample ``k``, before the delay.
 
-    Each channel has its own sensor state, delay ring and noise; the vehicle speed is read
-    from the body's ``y`` (and its angle) by every channel alike.
+    Into its sensor state (``WHEEL_MEAS``, ``Y_MEAS``): the encoder or tone wheel and the
+    noise.
     """
     st = buf.state[c]
     i_w, _, i_angle = wheel_slots(plant, c)
@@ -374,19 +375,65 @@ def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers
     if sensors.teeth > 0.0:
         w_m = tone_wheel_speed(sensors, st, angle, w, k * ts, ts)
     noise = buf.noise[c]
+    w_m += sensors.wheel_noise * noise[k % noise.shape[0], 0]
+    st[_S.WHEEL_MEAS], st[_S.Y_MEAS] = w_m, y_m
+
+
+@jit_inline
+def reference_speed(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, k: int,
+                    x: Array, ts: float) -> None:
+    """The vehicle reference speed of an estimating mode, once per sample, in channel 0's state.
+
+    From the fastest wheel (the least slipping one bounds the car's speed from below during
+    braking; one wheel: that wheel) and, fused, the accelerometer: the ECU's one estimate for
+    every channel.
+    """
+    st = buf.state[0]
+    n = buf.state.shape[0]
+    v_wheel = wheel_radius(plant) * st[_S.WHEEL_MEAS]
+    for c in range(1, n):
+        v_wheel = max(v_wheel, wheel_radius(plant) * buf.state[c, _S.WHEEL_MEAS])
+    noise = buf.noise[0]
     row = k % noise.shape[0]
-    w_m += sensors.wheel_noise * noise[row, 0]
-    # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
-    # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
-    v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * noise[row, 1]
     if sensors.speed_mode == SPEED_ENVELOPE:
         if st[_S.STARTED] > 0.5:
-            v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
-        st[_S.SPEED_ESTIMATE] = v_m
-    elif sensors.speed_mode == SPEED_FUSED:
+            v = max(v_wheel, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
+        else:
+            v = (sensed_vehicle_speed(plant, st[_S.Y_MEAS], x[_X.Y])
+                 + sensors.vehicle_noise * noise[row, 1])
+        st[_S.SPEED_ESTIMATE] = v
+    else:
         a_noise = noise[row, 2] if sensors.accel_noise > 0.0 else 0.0
         a_m = accelerometer(sensors, st, state_speed(plant, x), a_noise, ts)
-        v_m = fused_speed(sensors, st, wheel_radius(plant) * w_m, a_m, ts)
+        fused_speed(sensors, st, v_wheel, a_m, ts)
+
+
+@jit_inline
+def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
+                   k: int, x: Array, ts: float) -> tuple[float, float]:
+    """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
+
+    Each channel has its own wheel sensor, delay ring and noise.  The vehicle speed: with a
+    speed sensor each channel reads the body's ``y`` (and its angle) with its own noise; an
+    estimated or fused reference speed is one for the car, formed from all wheels
+    (:func:`reference_speed`).  The channels are sensed in order in each sample: channel
+    0's call senses every wheel and forms the reference.
+    """
+    st = buf.state[c]
+    if c == 0:
+        for cc in range(buf.state.shape[0]):
+            wheel_measurement(plant, sensors, buf, cc, k, x, ts)
+        if sensors.speed_mode != SPEED_MEASURED:
+            reference_speed(plant, sensors, buf, k, x, ts)
+    w_m = st[_S.WHEEL_MEAS]
+    if sensors.speed_mode == SPEED_MEASURED:
+        # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
+        # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
+        noise = buf.noise[c]
+        v_m = (sensed_vehicle_speed(plant, st[_S.Y_MEAS], x[_X.Y])
+               + sensors.vehicle_noise * noise[k % noise.shape[0], 1])
+    else:
+        v_m = buf.state[0, _S.SPEED_ESTIMATE]
     st[_S.STARTED] = 1.0
     d = sensors.delay
     if d == 0:

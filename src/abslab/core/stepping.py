@@ -176,7 +176,8 @@ class Stepper:
         self.rng = np.random.default_rng(run_seed)
         self.seed = run_seed
         self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels)
-        self.x = self.plant.initial_state(self.initial.speed, self.initial.slip)
+        self.x = self.plant.settle(
+            self.plant.initial_state(self.initial.speed, self.initial.slip), self._world.road)
         self.trace.acc[:] = 0.0
         self.trace.prev[:] = 0.0
         self.trace.prev[:, PrevSlot.COMMAND] = math.nan

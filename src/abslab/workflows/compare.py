@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from abslab.core.metrics import standard_test_metrics
+from abslab.core.metrics import R13H_STEER_EARLY, R13H_STEER_TOTAL, standard_test_metrics
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import Result, atomic_write, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS, get_surface
@@ -27,7 +27,13 @@ from abslab.core.sensors import SENSING_PRESETS
 from abslab.workflows.batch import run_batch
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName
-from abslab.workflows.standard import plant_presets, standard_tests, with_controller
+from abslab.workflows.standard import (
+    CAR_TESTS,
+    TEST_SETS,
+    plant_presets,
+    standard_tests,
+    with_controller,
+)
 
 #: The default matrix's controllers, those with a preset for the plant; the rule-based ABS
 #: (both kinds) runs on the valve modulator it needs (the others on the test's brake, or
@@ -38,14 +44,22 @@ DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy",
 
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     """The standard-test metrics of one cell, with each road segment's peak μ*."""
+    split = any(s.right is not None for s in sc.road.segments)
     try:
-        mu_peaks: list[float] | None = [get_surface(s.surface).curve.peak[1]
-                                        for s in sc.road.segments]
+        mu_peaks: list[float] | None = None if split else [
+            get_surface(s.surface).curve.peak[1] for s in sc.road.segments]
     except ValueError:
         mu_peaks = None
     test, _, ctrl = sc.name.partition("/")
-    return {"test": test, "controller": ctrl, "plant": sc.plant.kind,
-            **standard_test_metrics(res, mu_peaks)}
+    row = {"test": test, "controller": ctrl, "plant": sc.plant.kind,
+           **standard_test_metrics(res, mu_peaks)}
+    if split and math.isfinite(row.get("steering_correction", math.nan)) and (
+            sc.plant.overrides.get("driver_preview", 0.0) > 0):
+        # R13-H's split-μ condition on the driver's steering correction (docs/vehicle.md)
+        row["r13h_steering_pass"] = bool(
+            row["steering_correction_2s"] <= R13H_STEER_EARLY
+            and row["steering_correction"] <= R13H_STEER_TOTAL)
+    return row
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
@@ -124,13 +138,17 @@ def compare(
     """
     if plant not in plant_kinds():
         raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
-    if surfaces not in (*SURFACE_SETS, "both"):
+    if surfaces not in (*TEST_SETS, "both"):
         raise ValueError(f"surfaces = {surfaces!r}: must be one of "
-                         f"{', '.join((*SURFACE_SETS, 'both'))}")
+                         f"{', '.join((*TEST_SETS, 'both'))}")
     if sensing is not None and sensing not in SENSING_PRESETS:
         raise ValueError(f"sensing = {sensing!r}: must be one of {', '.join(SENSING_PRESETS)}")
     all_tests = standard_tests(None)
-    tests = list(tests or standard_tests(None if surfaces == "both" else surfaces))
+    if tests is None and plant == "vehicle" and surfaces == "paper":  # the default: the car's
+        surfaces = CAR_TESTS
+    tests = list(tests or (
+        [n for s in SURFACE_SETS for n in standard_tests(s)] if surfaces == "both"
+        else standard_tests(surfaces)))
     for t in tests:
         if t not in all_tests:
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
@@ -166,6 +184,18 @@ def compare(
     if "fmvss135_pass" in df and df["fmvss135_pass"].notna().any():
         md += [matrix_markdown(df, "fmvss135_pass", "FMVSS 135: ≤ 70 m from 100 km/h "
                                "(dry, μ* ≥ 0.9)"), ""]
+    if "peak_yaw_rate" in df and df["peak_yaw_rate"].notna().any():  # a car's body
+        md += [matrix_markdown(df, "peak_yaw_rate", "Peak yaw rate above 5 m/s [rad/s]", 3),
+               "", matrix_markdown(df, "heading_change",
+                                   "Heading change at the stop, from the path's [rad]", 3), "",
+               matrix_markdown(df, "lateral_deviation",
+                               "Lateral deviation from the path at the stop [m]", 2), "",
+               matrix_markdown(df, "steering_correction",
+                               "The driver's steering correction [deg, steering wheel]", 0),
+               ""]
+    if "r13h_steering_pass" in df and df["r13h_steering_pass"].notna().any():
+        md += [matrix_markdown(df, "r13h_steering_pass", "UN R13-H split μ: steering "
+                               "correction ≤ 120° in 2 s and ≤ 240°"), ""]
     failed = df[df["status"].isin(["failed", "error"])] if "status" in df else df.iloc[:0]
     if len(failed):
         md += ["### Cells that did not complete", "",

@@ -74,13 +74,23 @@ class PlantConfig(ParamModel):
 
     kind: str = Field("inteco", description="a registered plant kind (abslab.core.plants.PLANTS)")
     params: str | None = None
-    overrides: dict[str, float] = Field(default_factory=dict)
+    overrides: dict[str, Any] = Field(
+        default_factory=dict, description="fields of the parameter set: numbers (true/false "
+                                          "for a switch), checked by the set's own model")
     actuator: str | None = Field(
         None, description="a registered actuator (abslab.core.plants.actuators.ACTUATORS)")
     torque_limit: float | None = Field(None, gt=0)
     hydraulic: Hydraulic | None = None
     actuator_params: dict[str, Any] = Field(
         default_factory=dict, description="fields of the actuator's model (a registered one's)")
+
+    @field_validator("overrides")
+    @classmethod
+    def _numbers(cls, v: dict[str, Any]) -> dict[str, Any]:
+        for key, value in v.items():
+            if not isinstance(value, int | float):  # bool is an int
+                raise ValueError(f"{key} = {value!r}: must be a number (or true/false)")
+        return v
 
     @field_validator("kind")
     @classmethod

@@ -73,15 +73,89 @@ def _base(name: str, description: str, speed: float, segments: list[dict[str, An
     }
 
 
-def standard_tests(surfaces: str | None = "paper") -> dict[str, dict[str, Any]]:
-    """The standard tests of a surface set as scenario dicts (``None``: every set).
+#: The name of the car's tests among the test sets (:func:`vehicle_tests`).
+CAR_TESTS = "car"
+#: Every test set: the quarter car's surface sets, then the car's.
+TEST_SETS = (*SURFACE_SETS, CAR_TESTS)
+#: The car's surfaces (the realistic set's): the high- and low-μ sides of its split-μ tests
+#: and the bend's.  The low side is snow: R13-H's split-μ test asks k_H ≥ 0.5 and
+#: k_H / k_L ≥ 2 (here 1.17 / 0.19); ISO 14512 leaves the pair open.
+CAR_HIGH, CAR_LOW = "burckhardt-dry-asphalt", "burckhardt-snow"
+#: The driver of the tests that correct the steering: pure pursuit, 0.5 s of preview (at
+#: least 5 m).
+CAR_DRIVER = {"driver_preview": 0.5}
+#: The driver's pedal in every car test: full demand after 0.13 s (the valves' own pedal
+#: ramp, for the torque-commanded brakes).
+CAR_PEDAL = {"pedal_time": 0.13}
 
-    The controller is the PID preset; compare swaps it.
+
+def _car(name: str, description: str, speed: float, segments: list[dict[str, Any]], *,
+         by: str = "time", overrides: dict[str, float] | None = None) -> dict[str, Any]:
+    d = _base(name, description, speed, segments, by)
+    d["plant"] = {"kind": "vehicle", "actuator": "hydraulic",
+                  "overrides": CAR_PEDAL | (overrides or {})}
+    return d
+
+
+def vehicle_tests() -> dict[str, dict[str, Any]]:
+    """The car's tests (the two-track vehicle, hydraulic brake), as scenario dicts.
+
+    - ``car-stop-100-<surface>``: straight-line stops from 100 km/h on each surface of the
+      realistic set, the steering held;
+    - ``car-mujump-high-low``, ``car-mujump-low-high``: its μ-jump pair, 20 m then the other;
+    - ``split-mu-100`` (ISO 14512): from 100 km/h with the left wheels on dry asphalt and the
+      right ones on snow, the steering held; ``split-mu-100-driver``: the same with the
+      driver keeping the car on its straight line;
+    - ``brake-in-turn-80`` (ISO 7975): from steady cornering at 80 km/h on a 100 m radius
+      on dry asphalt (a_y ≈ 4.9 m/s²), the steering then held;
+    - ``r13h-split-50``: UN R13-H Annex 6's split-μ test as abslab reads it, from 50 km/h,
+      the driver correcting (its steering corrections are the verdict).
+
+    The driver ramps the pedal in 0.13 s (:data:`CAR_PEDAL`).  None of these roads was used
+    to choose any controller's gains (the presets are the quarter car's).
+    """
+    tests: dict[str, dict[str, Any]] = {}
+    for surf in SURFACE_SETS["realistic"][0]:
+        name = f"car-stop-100-{surf}"
+        tests[name] = _car(name, f"car: straight-line stop from 100 km/h on {surf}", V100,
+                           [{"surface": surf}])
+    high, low = SURFACE_SETS["realistic"][1]
+    for a, b, label in ((high, low, "high-low"), (low, high, "low-high")):
+        name = f"car-mujump-{label}"
+        tests[name] = _car(name, f"car: μ-jump {label.replace('-', ' -> ')}: {a} for 20 m, "
+                           f"then {b}, from 100 km/h", V100,
+                           [{"surface": a}, {"surface": b, "start": 20.0}], by="distance")
+    split = [{"surface": CAR_HIGH, "right": CAR_LOW}]
+    tests["split-mu-100"] = _car(
+        "split-mu-100", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} right) from "
+        "100 km/h, steering held", V100, split)
+    tests["split-mu-100-driver"] = _car(
+        "split-mu-100-driver", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} "
+        "right) from 100 km/h, the driver keeping the line", V100, split, overrides=CAR_DRIVER)
+    tests["brake-in-turn-80"] = _car(
+        "brake-in-turn-80", f"car, ISO 7975: braking from steady cornering at 80 km/h on a "
+        f"100 m radius, {CAR_HIGH}, steering held", 80 / 3.6, [{"surface": CAR_HIGH}],
+        overrides={"path_radius": 100.0})
+    tests["r13h-split-50"] = _car(
+        "r13h-split-50", f"car, UN R13-H Annex 6 split μ ({CAR_HIGH} left, {CAR_LOW} right) "
+        "from 50 km/h, the driver correcting", 50 / 3.6, split, overrides=CAR_DRIVER)
+    for t in tests.values():
+        t["controller"] = copy.deepcopy(PRESETS["quarter_car"]["pid"])
+    return tests
+
+
+def standard_tests(surfaces: str | None = "paper") -> dict[str, dict[str, Any]]:
+    """The standard tests of a test set as scenario dicts (``None``: every set).
+
+    The sets: the quarter car's surface sets (``"paper"``, ``"realistic"``) and the car's
+    (``"car"``, :func:`vehicle_tests`).  The controller is the PID preset; compare swaps it.
     """
     if surfaces is None:
-        return {n: t for s in SURFACE_SETS for n, t in standard_tests(s).items()}
+        return {n: t for s in TEST_SETS for n, t in standard_tests(s).items()}
+    if surfaces == CAR_TESTS:
+        return vehicle_tests()
     if surfaces not in SURFACE_SETS:
-        raise ConfigError(f"surfaces = {surfaces!r}: must be one of {', '.join(SURFACE_SETS)}")
+        raise ConfigError(f"surfaces = {surfaces!r}: must be one of {', '.join(TEST_SETS)}")
     stops, (high, low) = SURFACE_SETS[surfaces]
     suffix = "" if surfaces == "paper" else f"-{surfaces}"
     tests: dict[str, dict[str, Any]] = {}
@@ -100,6 +174,11 @@ def standard_tests(surfaces: str | None = "paper") -> dict[str, dict[str, Any]]:
     return tests
 
 
+def quarter_car_tests() -> dict[str, dict[str, Any]]:
+    """The tests of the quarter car's surface sets (every set but the car's)."""
+    return {n: t for s in SURFACE_SETS for n, t in standard_tests(s).items()}
+
+
 def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
     """A copy of a scenario dict, on ``plant_kind`` if given and different.
 
@@ -111,6 +190,9 @@ def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
     d.setdefault("plant", {})
     current = d["plant"].get("kind", "inteco")
     d["plant"].setdefault("kind", current)
+    if current == "vehicle" and plant_kind not in (None, "vehicle"):
+        raise ConfigError(f"test {d.get('name')!r} is a car test (split μ, the driver, the "
+                          f"bend): it runs on the vehicle plant, not the {plant_kind}")
     if plant_kind is not None and plant_kind != current:
         d["plant"] = copy.deepcopy(plant_entry(plant_kind).standard_plant) or {
             "kind": plant_kind}

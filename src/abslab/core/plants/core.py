@@ -315,6 +315,49 @@ def _body_slot(plant: Any, j: Any) -> Any:
     return impl
 
 
+def coordinate_channels(plant: Any, t: float, x: Array, ua: Array, ts: float) -> None:
+    """The plant's driver and axle logic on the applied commands ``ua`` at time ``t``."""
+    ch = _channels(plant)
+    if ch is not None and ch.coordinate is not None:
+        ch.coordinate(plant, t, x, ua, ts)
+
+
+@overload(coordinate_channels, inline="always")
+def _coordinate_channels(plant: Any, t: Any, x: Any, ua: Any, ts: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None or ch.coordinate is None:
+        def nothing(plant: Any, t: Any, x: Any, ua: Any, ts: Any) -> Any:  # pragma: no cover
+            return None
+        return nothing
+    f = ch.coordinate
+
+    def impl(plant: Any, t: Any, x: Any, ua: Any, ts: Any) -> Any:  # pragma: no cover
+        f(plant, t, x, ua, ts)
+    return impl
+
+
+def brake_gain(plant: Any, c: int) -> float:
+    """Channel ``c``'s brake torque per unit of its actuator's (1 without a brake split)."""
+    ch = _channels(plant)
+    if ch is None or ch.brake_gain is None:
+        return 1.0
+    return float(ch.brake_gain(plant.params, c))
+
+
+@overload(brake_gain, inline="always")
+def _brake_gain(plant: Any, c: Any) -> Any:
+    ch = typed_functions(plant).channels
+    if ch is None or ch.brake_gain is None:
+        def one(plant: Any, c: Any) -> Any:  # pragma: no cover
+            return 1.0
+        return one
+    f = ch.brake_gain
+
+    def impl(plant: Any, c: Any) -> Any:  # pragma: no cover
+        return f(plant.params, c)
+    return impl
+
+
 def state_speed(plant: Any, x: Array) -> float:
     """The vehicle speed [m/s] of state ``x``."""
     ch = _channels(plant)
@@ -475,6 +518,18 @@ class Plant:
         x = np.zeros(N_STATES)
         x[_X.WHEEL] = speed * (1.0 - slip) / self.r_wheel
         x[_X.Y] = self.y_of_speed(speed)
+        return x
+
+    def derived_signals(self, signals: dict[str, Array]) -> dict[str, Array]:
+        """Signals computed from a run's recorded ones after it (none here)."""
+        return {}
+
+    def settle(self, x: Array, road: RoadKernel) -> Array:
+        """The run's first state from :meth:`initial_state`'s ``x`` on the run's ``road``.
+
+        For a plant whose start depends on the road (the car's steady cornering on a bend);
+        the others return ``x``.
+        """
         return x
 
     def speeds(self, x: Array) -> tuple[float, float]:

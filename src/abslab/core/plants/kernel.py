@@ -132,6 +132,17 @@ class WheelChannels(NamedTuple):
         ``(params, j) -> i``: the state slot of the plant's recorded body signal ``j`` (the
         plant object's ``body_signals`` names them: the car's side speed, yaw rate, path);
         None: the plant records none besides the common ones.
+    coordinate
+        ``(plant, t, x, ua, ts) -> None``: what acts on all channels at the sample instant
+        ``t``, before the actuators take the applied commands ``ua`` (one per channel, already
+        clipped to the command range): the car's driver (its steering, held in ``x`` over
+        the sample, and pedal) and its ECU's axle logic, which may lower commands.  None:
+        nothing.
+    brake_gain
+        ``(params, c) -> g``: channel ``c``'s brake torque per unit of what its actuator
+        makes (a smaller rear caliper: the front/rear brake split).  The actuator runs on
+        T / g with the command u / g (a valve's pressure is T / (g k_T)); a direct-torque
+        actuator's command is the torque whatever g is.  None: 1 for every channel.
     """
 
     n_wheels: Callable[..., Any]
@@ -141,6 +152,8 @@ class WheelChannels(NamedTuple):
     advance: Callable[..., Any]
     side: Callable[..., Any] | None = None
     body_slot: Callable[..., Any] | None = None
+    coordinate: Callable[..., Any] | None = None
+    brake_gain: Callable[..., Any] | None = None
 
 
 _FUNCTIONS: TypeRegistry[PlantFunctions] = TypeRegistry(

@@ -221,5 +221,5 @@ class Valves(Actuator):
 
 
 ACTUATORS["valves"] = ActuatorEntry(
-    "valves", Valves, ("quarter_car",),
+    "valves", Valves, ("quarter_car", "vehicle"),
     "the production modulator: inlet and outlet valves, accumulator and return pump")

@@ -51,31 +51,48 @@ then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ and the two lagged accelerati
 from __future__ import annotations
 
 import math
-from typing import ClassVar, NamedTuple
+from typing import ClassVar, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from abslab.core._jit import jit_inline
+from abslab.core._jit import jit_inline, kernel
 from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, named_set
-from abslab.core.plants.actuators import Actuator, ActuatorKernel, Hydraulic, actuator_deriv
-from abslab.core.plants.core import CAR_TORQUE_LIMIT, ActuatorName, Plant, make_actuator
+from abslab.core.plants.actuators import (
+    Actuator,
+    ActuatorKernel,
+    DriveSlot,
+    Hydraulic,
+    actuator_deriv,
+)
+from abslab.core.plants.core import (
+    CAR_TORQUE_LIMIT,
+    ActuatorName,
+    ForceSlot,
+    Plant,
+    make_actuator,
+)
 from abslab.core.plants.inteco import slip_and_sign
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
 from abslab.core.plants.registry import PlantEntry, register_plant
-from abslab.core.roads import LEFT, RIGHT, segment_side_curve
+from abslab.core.roads import LEFT, RIGHT, RoadKernel, segment_side_curve
 
 G = 9.81
 #: The wheels, in channel order.
 WHEELS = ("fl", "fr", "rl", "rr")
 #: Every state of the vehicle, by name.
+#: ``steer`` (the front wheels' angle), ``path_offset`` and ``path_heading`` (the car's lateral
+#: offset from the driver's path and its heading relative to the path's) are set by the driver
+#: once per sample and held over it (zero derivative); ``ax``, ``ay`` are the lagged
+#: accelerations of the load transfer.
 VehicleSlot = slots("VehicleSlot", (
     "omega_fl", "vx", "torque_fl", "distance", "angle_fl", "angle_vx",
     "omega_fr", "torque_fr", "angle_fr", "omega_rl", "torque_rl", "angle_rl",
-    "omega_rr", "torque_rr", "angle_rr", "vy", "yaw_rate", "x", "y", "heading", "ax", "ay"))
+    "omega_rr", "torque_rr", "angle_rr", "vy", "yaw_rate", "x", "y", "heading",
+    "steer", "path_offset", "path_heading", "ax", "ay"))
 _V = VehicleSlot
 N_STATES = len(VehicleSlot)
 #: Scratch rows of the RK4: the stage state, four stage derivatives, the start state.
@@ -83,6 +100,13 @@ _STAGE, _K1, _START = 0, 1, 5
 #: Cornering over braking slip stiffness of the CommonRoad tyre (parameters_tire.yaml:
 #: p_Ky1 / p_Kx1 = 21.92 / 22.303), the default of both axles.
 KAPPA_COMMONROAD = 21.92 / 22.303
+#: A rear wheel's brake torque over a front one's at the same pressure: CommonRoad vehicle 2's
+#: brake split T_sb = 0.66 to the front axle, (1 − 0.66) / 0.66.
+REAR_BRAKE_GAIN = (1.0 - 0.66) / 0.66
+#: How far above its allowance [N m] a front wheel's brake torque may be under the yaw-moment
+#: build-up delay before its valves dump (below it they hold): the band keeps the valves from
+#: switching every sample at the allowance.
+YAW_DELAY_BAND = 50.0
 #: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
 _V_EPS = 1e-6
 
@@ -104,7 +128,18 @@ class VehicleKernel(NamedTuple):
     kappa_f: float
     kappa_r: float
     tau_load: float
+    load_sensitivity: float
     steer: float
+    preview: float
+    preview_min: float
+    steer_rate: float
+    path_radius: float
+    pedal_time: float
+    rear_brake_gain: float
+    rear_select_low: bool
+    yaw_delay: float
+    yaw_delay_offset: float
+    yaw_delay_rate: float
     g: float
     work: NDArray[np.float64]
 
@@ -131,8 +166,50 @@ class VehicleParams(ParamModel):
                            description="rear tyres: cornering over braking slip stiffness [-]")
     tau_load: float = Field(0.05, gt=0, le=2,
                             description="lag of the load transfer (pitch and roll) [s]")
+    load_sensitivity: float = Field(
+        0.0, ge=0, le=10, description="the tyres' cornering stiffness degresses with load as "
+                                      "Pacejka's sin(2 atan(Fz / (q Fz0))), q this, Fz0 the "
+                                      "wheel's static load; 0: proportional to load [-]")
     steer: float = Field(0.0, ge=-0.6, le=0.6,
-                         description="front-wheel steering angle, held [rad]")
+                         description="front-wheel steering angle at the start; held unless "
+                                     "the driver follows the path [rad]")
+    steering_ratio: float = Field(16.0, gt=0, le=50,
+                                  description="steering-wheel over road-wheel angle, for the "
+                                              "reported steering corrections [-]")
+    driver_preview: float = Field(
+        0.0, ge=0, le=5, description="the driver follows the path by pure pursuit with this "
+                                     "preview time [s]; 0: the steering wheel is held")
+    driver_preview_min: float = Field(5.0, gt=0, le=100,
+                                      description="the driver's shortest preview distance [m]")
+    driver_steer_rate: float = Field(
+        0.6, gt=0, le=10, description="the fastest the driver turns the front wheels [rad/s] "
+                                      "(0.6: about 550 deg/s at the steering wheel)")
+    path_radius: float = Field(
+        0.0, ge=-10000, le=10000,
+        description="radius of the driver's path, a constant-radius bend (positive: to the "
+                    "left) from the start, straight ahead at first [m]; 0: a straight line")
+    pedal_time: float = Field(
+        0.0, ge=0, le=5, description="the driver's pedal ramp: a torque command is capped at "
+                                     "the limit times t / pedal_time [s]; 0: no ramp (a valve "
+                                     "command has the modulator's own pedal)")
+    rear_brake_gain: float = Field(
+        REAR_BRAKE_GAIN, gt=0, le=2,
+        description="a rear caliper's brake torque per unit of a front one's (per bar; the "
+                    "hydraulic brake's command and limits scale with it) [-]")
+    rear_select_low: bool = Field(
+        True, description="axle logic: both rear wheels get the lower (more releasing) of "
+                          "their two commands")
+    yaw_delay: float = Field(
+        1.0, ge=0, le=10, description="axle logic: for this long from the start a front "
+                                      "wheel's brake torque may exceed the other front "
+                                      "wheel's only by the growing allowance below [s]; 0: "
+                                      "off (individual control)")
+    yaw_delay_offset: float = Field(
+        150.0, ge=0, le=10000, description="yaw-moment build-up delay: the allowance at the "
+                                           "start [N m]")
+    yaw_delay_rate: float = Field(
+        1500.0, gt=0, le=1e6, description="yaw-moment build-up delay: the allowance's growth "
+                                          "[N m/s]")
 
     def kernel(self) -> VehicleKernel:
         """The parameters for the compiled core (with a fresh RK4 scratch)."""
@@ -140,7 +217,13 @@ class VehicleParams(ParamModel):
             float(self.m), float(self.a), float(self.b), float(self.t_f), float(self.t_r),
             float(self.h), float(self.I_z), float(self.R), float(self.J),
             0.5 * self.rho * self.CdA, float(self.C_rr), float(self.kappa_f), float(self.kappa_r),
-            float(self.tau_load), float(self.steer), G, np.zeros((6, N_STATES)))
+            float(self.tau_load), float(self.load_sensitivity), float(self.steer),
+            float(self.driver_preview),
+            float(self.driver_preview_min), float(self.driver_steer_rate),
+            float(self.path_radius), float(self.pedal_time), float(self.rear_brake_gain),
+            bool(self.rear_select_low),
+            float(self.yaw_delay), float(self.yaw_delay_offset), float(self.yaw_delay_rate),
+            G, np.zeros((6, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -177,6 +260,20 @@ def wheel_loads(p: VehicleKernel, ax: float, ay: float,
 
 
 @jit_inline
+def load_factor(p: VehicleKernel, fz: float, fz0: float) -> float:
+    """The cornering stiffness per unit load at ``fz`` over that at the static ``fz0``.
+
+    Pacejka's K_y ∝ sin(2 atan(Fz / (p_Ky2 Fz0))) (``load_sensitivity`` = p_Ky2); 1 when it
+    is 0 (K_y ∝ Fz, as the CommonRoad tyre's K_y = p_Ky1 Fz).
+    """
+    q = p.load_sensitivity
+    if q <= 0.0 or fz <= 0.0 or fz0 <= 0.0:
+        return 1.0
+    return (math.sin(2.0 * math.atan(fz / (q * fz0))) / fz) / (
+        math.sin(2.0 * math.atan(1.0 / q)) / fz0)
+
+
+@jit_inline
 def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: float,
                fz: float, kappa: float) -> tuple[float, float, float, float]:
     """(Fx_w, Fy_w, longitudinal slip, resultant slip) of one wheel in its own frame."""
@@ -204,7 +301,7 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
     p = plant.params
     vx, vy, r = x[_V.VX], x[_V.VY], x[_V.YAW_RATE]
     ax_l, ay_l = x[_V.AX], x[_V.AY]
-    cs, sn = math.cos(p.steer), math.sin(p.steer)
+    cs, sn = math.cos(x[_V.STEER]), math.sin(x[_V.STEER])
     fx_sum = 0.0
     fy_sum = 0.0
     mz = 0.0
@@ -216,15 +313,18 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
         u, w = hx * ca + hy * sa, -hx * sa + hy * ca
         fz = wheel_loads(p, ax_l, ay_l, c)
         omega, torque = x[i_w], x[i_t]
+        kappa = (p.kappa_f if c < 2 else p.kappa_r) * load_factor(
+            p, fz, wheel_loads(p, 0.0, 0.0, c))
         fxw, fyw, lam, _ = tyre_force(p, curve_l if c % 2 == 0 else curve_r, u, w, omega, fz,
-                                      p.kappa_f if c < 2 else p.kappa_r)
+                                      kappa)
         fxb, fyb = fxw * ca - fyw * sa, fxw * sa + fyw * ca
         fx_sum += fxb
         fy_sum += fyb
         mz += xi * fyb - yi * fxb
         stuck = omega <= 0.0 and -p.R * fxw <= torque
         dx[i_w] = 0.0 if stuck else (-p.R * fxw - torque) / p.J
-        dx[i_t] = actuator_deriv(plant.actuator, drive[c], torque)
+        gain = 1.0 if c < 2 else p.rear_brake_gain
+        dx[i_t] = gain * actuator_deriv(plant.actuator, drive[c], torque / gain)
         dx[i_a] = omega
         if record:
             out[c, 0] = lam
@@ -247,6 +347,88 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
     dx[_V.ANGLE_VX] = vx
     dx[_V.AX] = (ax - ax_l) / p.tau_load
     dx[_V.AY] = (ay - ay_l) / p.tau_load
+    dx[_V.STEER] = 0.0  # the driver's, held over the sample
+    dx[_V.PATH_OFFSET] = 0.0
+    dx[_V.PATH_HEADING] = 0.0
+
+
+@jit_inline
+def path_point(p: VehicleKernel, s: float) -> tuple[float, float, float]:
+    """(X, Y, heading) of the driver's path at arc length ``s`` from the start."""
+    if p.path_radius == 0.0:
+        return s, 0.0, 0.0
+    rad = p.path_radius
+    return rad * math.sin(s / rad), rad * (1.0 - math.cos(s / rad)), s / rad
+
+
+@jit_inline
+def path_arc(p: VehicleKernel, px: float, py: float) -> float:
+    """The arc length of the path's point nearest to (``px``, ``py``)."""
+    if p.path_radius == 0.0:
+        return px
+    rad = p.path_radius
+    return rad * math.atan2(px / rad, 1.0 - py / rad)
+
+
+@jit_inline
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@jit_inline
+def vehicle_coordinate(plant: VehiclePlantKernel, t: float, x: NDArray[np.float64],
+                       ua: NDArray[np.float64], ts: float) -> None:
+    """The driver and the ECU's axle logic at the sample instant ``t`` (held over the sample).
+
+    1. The driver: the car's offset and heading relative to the path; with a preview time,
+       pure-pursuit steering towards the path point one preview distance ahead, at most
+       ``steer_rate`` fast; the pedal ramp on torque commands.
+    2. Rear select-low: both rear wheels get the lower of their commands (a valve duty's
+       lower is the more releasing).
+    3. Yaw-moment build-up delay, for ``yaw_delay`` from the start: a front wheel's command
+       may ask at most the other front wheel's present brake torque plus an allowance that
+       grows from ``yaw_delay_offset`` at ``yaw_delay_rate``; under a valve duty command the
+       wheel holds at the allowance and dumps when it is more than :data:`YAW_DELAY_BAND`
+       above it (when the other wheel's pressure falls, its falls after it).
+    """
+    p = plant.params
+    px, py, psi = x[_V.X], x[_V.Y], x[_V.HEADING]
+    s = path_arc(p, px, py)
+    sx, sy, sh = path_point(p, s)
+    # offset: positive to the left of the path's direction
+    x[_V.PATH_OFFSET] = -(px - sx) * math.sin(sh) + (py - sy) * math.cos(sh)
+    x[_V.PATH_HEADING] = _wrap(psi - sh)
+    if p.preview > 0.0:
+        look = max(p.preview * max(x[_V.VX], 0.0), p.preview_min)
+        gx, gy, _ = path_point(p, s + look)
+        dxg, dyg = gx - px, gy - py
+        fwd = dxg * math.cos(psi) + dyg * math.sin(psi)
+        left = -dxg * math.sin(psi) + dyg * math.cos(psi)
+        target = math.atan(2.0 * (p.a + p.b) * left / max(fwd * fwd + left * left, 1e-9))
+        step = p.steer_rate * ts
+        x[_V.STEER] = min(max(x[_V.STEER] + min(max(target - x[_V.STEER], -step), step),
+                              -0.6), 0.6)
+    duty = plant.u_min < 0.0  # a valve duty in [-1, 1], not a torque
+    if p.pedal_time > 0.0 and not duty:
+        cap = plant.u_max * min(t / p.pedal_time, 1.0)
+        for c in range(4):
+            ua[c] = min(ua[c], cap)
+    if p.rear_select_low:
+        low = min(ua[2], ua[3])
+        ua[2], ua[3] = low, low
+    if t < p.yaw_delay:
+        allow = p.yaw_delay_offset + p.yaw_delay_rate * t
+        t_fl, t_fr = x[_V.TORQUE_FL], x[_V.TORQUE_FR]
+        for c in range(2):
+            limit = (t_fr if c == 0 else t_fl) + allow
+            if duty:
+                own = t_fl if c == 0 else t_fr
+                if own > limit + YAW_DELAY_BAND:  # dump down to the allowance
+                    ua[c] = -1.0
+                elif own >= limit:
+                    ua[c] = min(ua[c], 0.0)
+            else:
+                ua[c] = min(ua[c], limit)
 
 
 #: Where each wheel's speed, brake torque and angle are in the state.
@@ -267,7 +449,7 @@ def vehicle_side(p: VehicleKernel, c: int) -> int:
 
 
 #: The body's state recorded in a run's signals, besides vx (``v_car``): consecutive slots.
-BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading")
+BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading", "steer", "path_offset", "path_heading")
 _FIRST_BODY_SLOT = int(_V.VY)
 
 
@@ -275,6 +457,12 @@ _FIRST_BODY_SLOT = int(_V.VY)
 def vehicle_body_slot(p: VehicleKernel, j: int) -> int:
     """The state slot of body signal ``j`` of :data:`BODY_SIGNALS`."""
     return _FIRST_BODY_SLOT + j
+
+
+@jit_inline
+def vehicle_brake_gain(p: VehicleKernel, c: int) -> float:
+    """The front calipers' 1, the rear ones' ``rear_brake_gain``."""
+    return 1.0 if c < 2 else p.rear_brake_gain
 
 
 @jit_inline
@@ -411,7 +599,27 @@ register_plant_kernel(VehiclePlantKernel, PlantFunctions(
     sensed_vehicle_speed=vehicle_sensed,
     channels=WheelChannels(n_wheels=vehicle_n_wheels, slots=wheel_slots, speed=vehicle_speed,
                            energy=vehicle_energy, advance=vehicle_advance,
-                           side=vehicle_side, body_slot=vehicle_body_slot)))
+                           side=vehicle_side, body_slot=vehicle_body_slot,
+                           coordinate=vehicle_coordinate, brake_gain=vehicle_brake_gain)))
+
+
+#: How long the car is driven round the bend, at constant speed and unbraked, to reach
+#: steady cornering before a run starts on one [s], and the step it is driven with [s].
+SETTLE_TIME, SETTLE_TS = 4.0, 5e-4
+
+
+@kernel
+def _settle(plant: VehiclePlantKernel, road: object, x: NDArray[np.float64],
+            drive: NDArray[np.float64], out: NDArray[np.float64], ua: NDArray[np.float64],
+            ts: float, n: int) -> None:
+    """Drive the car ``n`` samples round its path, unbraked, its speed held at the start's."""
+    speed = x[_V.VX]
+    for _ in range(n):
+        for c in range(4):
+            ua[c] = 0.0
+        vehicle_coordinate(plant, 1e9, x, ua, ts)
+        vehicle_advance(plant, road, 0, x, drive, ts, 1, out)
+        x[_V.VX] = speed
 
 
 class Vehicle(Plant):
@@ -462,9 +670,57 @@ class Vehicle(Plant):
         """Straight ahead at ``speed`` [m/s], every wheel at braking slip ``slip``."""
         x = np.zeros(N_STATES)
         x[_V.VX] = speed
+        x[_V.STEER] = self.params.steer
         k = self.params.kernel()
         for c in range(4):
             x[wheel_slots(k, c)[0]] = speed * (1.0 - slip) / self.params.R
+        return x
+
+    def derived_signals(self, signals: dict[str, NDArray[np.float64]]
+                        ) -> dict[str, NDArray[np.float64]]:
+        """The body's accelerations and the steering-wheel angle, from the recorded signals.
+
+        ``ax`` = v̇x − r vy and ``ay`` = v̇y + r vx [m/s²] (the velocities' derivatives by
+        second-order central differences, one-sided at the ends); ``steering_wheel`` [deg]
+        is the front wheels' angle times ``steering_ratio``.
+        """
+        t, vx, vy, r = (signals[n] for n in ("t", "v_car", "vy", "yaw_rate"))
+        if len(t) > 2:
+            dvx, dvy = np.gradient(vx, t, edge_order=2), np.gradient(vy, t, edge_order=2)
+        else:
+            dvx, dvy = np.zeros_like(vx), np.zeros_like(vy)
+        return {"ax": dvx - r * vy, "ay": dvy + r * vx,
+                "steering_wheel": np.degrees(signals["steer"]) * self.params.steering_ratio}
+
+    def settle(self, x: NDArray[np.float64], road: RoadKernel) -> NDArray[np.float64]:
+        """On a bend (``path_radius``), steady cornering on the road's first segment.
+
+        The car is driven round the bend unbraked, its speed held, for
+        :data:`SETTLE_TIME` by the path-following driver (whatever the run's driver does
+        next), then put back at the path's start with that motion; each wheel keeps the slip
+        of ``x``.  On a straight path ``x`` is the start.
+        """
+        prm = self.params
+        if prm.path_radius == 0.0:
+            return x
+        x = x.copy()
+        speed = float(x[_V.VX])
+        k = cast(VehiclePlantKernel, self.kernel)
+        driver = k.params._replace(preview=max(prm.driver_preview, 1.0), yaw_delay=0.0,
+                                   rear_select_low=False)
+        wheels = [wheel_slots(driver, c)[0] for c in range(4)]
+        ratio = [x[i] * prm.R / speed if speed > 0 else 1.0 for i in wheels]
+        x[_V.YAW_RATE] = speed / prm.path_radius
+        x[_V.STEER] = (prm.a + prm.b) / prm.path_radius
+        x[_V.AY] = speed * speed / prm.path_radius
+        x[wheels] = speed / prm.R
+        _settle(k._replace(params=driver), road, x, np.zeros((4, len(DriveSlot))),
+                np.zeros((4, len(ForceSlot))), np.zeros(4), SETTLE_TS,
+                round(SETTLE_TIME / SETTLE_TS))
+        for slot in (_V.X, _V.Y, _V.HEADING, _V.DISTANCE, _V.ANGLE_VX, _V.PATH_OFFSET,
+                     _V.PATH_HEADING, *(wheel_slots(driver, c)[2] for c in range(4))):
+            x[slot] = 0.0
+        x[wheels] *= np.asarray(ratio)
         return x
 
 

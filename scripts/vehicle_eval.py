@@ -1,0 +1,205 @@
+"""The car's tests for every controller, run the way a car runs them (issue 20).
+
+Every controller × the car's tests (:func:`abslab.workflows.standard.vehicle_tests`: stops,
+μ-jumps, ISO 14512 split μ held and corrected, ISO 7975 braking in a turn, R13-H split μ)
+× two ways of running it, on the valve modulator of production ABS (the rule-based ABS
+commands the valves; every other controller's torque goes through the ECU's valve driver):
+
+- ``production``: no ground-speed sensor (the reference speed from the four wheels and the
+  accelerometer), tone wheels, the peak-slip estimator's reference: the verdict;
+- ``ideal``: exact speeds and the road's own peak slip (the oracle), for the gap.
+
+The axle logic is the car's default (rear select-low, the yaw-moment build-up delay).  None of
+these roads was used to choose a controller's gains (every preset is the quarter car's).
+
+Usage:  python scripts/vehicle_eval.py [--out docs/vehicle-results.md] [--store DIR]
+        [--workers N]   (resumes from the store)
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from abslab.core.result import Result
+from abslab.core.roads import get_surface
+from abslab.workflows.batch import run_batch
+from abslab.workflows.compare import cell_metrics
+from abslab.workflows.config import Scenario
+from abslab.workflows.standard import vehicle_tests, with_controller
+
+CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
+               "nf_gradient", "pid_production", "neurofuzzy_production", "rule_based",
+               "five_phase")
+#: How each cell is run: (sensing preset, reference).
+MODES = {"production": ("production", "estimated"), "ideal": ("ideal", "oracle")}
+#: The straight-line stops and μ-jumps (their ratio to the ideal point mass is pooled).
+STOPS_PREFIX = ("car-stop-", "car-mujump-")
+
+
+def ideal_distance(sc: Scenario) -> float:
+    """The point mass braked at the road's μ* (on split μ the mean of the two sides').
+
+    Segments by distance or time are followed as in scripts/production_eval.py.
+    """
+    def mu(seg: Any) -> float:
+        left = get_surface(seg.surface).curve.peak[1]
+        return left if seg.right is None else 0.5 * (left + get_surface(seg.right).curve.peak[1])
+
+    mus = [mu(s) for s in sc.road.segments]
+    starts = [s.start for s in sc.road.segments]
+    v = sc.initial.speed
+    dist = 0.0
+    for m, s0, s1 in zip(mus, starts, [*starts[1:], math.inf], strict=True):
+        a = 9.81 * m
+        if sc.road.by == "time":
+            dt = min(s1 - s0, v / a)
+            dist += v * dt - 0.5 * a * dt * dt
+            v -= a * dt
+            if v <= 0.0:
+                break
+        else:
+            need = v * v / (2 * a)
+            if need <= s1 - s0:
+                return dist + need
+            v = math.sqrt(max(v * v - 2 * a * (s1 - s0), 0.0))
+            dist += s1 - s0
+    return dist
+
+
+def metrics(res: Result, sc: Scenario) -> dict[str, Any]:
+    """One cell's row: the compare row, how it was run, and the ratio to the ideal."""
+    row = cell_metrics(res, sc)
+    test, _, mode = row["test"].partition("~")
+    ideal = ideal_distance(sc)
+    return row | {"test": test, "mode": mode, "status": res.status, "ideal": ideal,
+                  "ratio": row["stop_distance"] / ideal if res.terminated else math.nan}
+
+
+def cells() -> list[Scenario]:
+    """Every controller on every car test, each way of running it, on the valves."""
+    out = []
+    for name, test in vehicle_tests().items():
+        for mode, (sensing, ref) in MODES.items():
+            t = copy.deepcopy(test)
+            t["name"] = f"{name}~{mode}"
+            t.setdefault("sensors", {})["reference"] = ref
+            for c in CONTROLLERS:
+                out.append(with_controller(t, c, "vehicle", sensing, "valves"))
+    return out
+
+
+def _f(v: Any, nd: int) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(v, bool):
+        return "pass" if v else "FAIL"
+    return f"{v:.{nd}f}"
+
+
+def _pivot(df: pd.DataFrame, mode: str, value: str, nd: int) -> list[str]:
+    sub = df[df["mode"] == mode]
+    piv = sub.pivot_table(index="test", columns="controller", values=value, aggfunc="first",
+                          dropna=False)
+    tests = [t for t in vehicle_tests() if t in piv.index]
+    cols = [c for c in CONTROLLERS if c in piv.columns]
+    lines = ["| test | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for t in tests:
+        lines.append(f"| {t} | " + " | ".join(_f(piv.loc[t, c], nd) for c in cols) + " |")
+    return lines
+
+
+def summary(df: pd.DataFrame) -> list[str]:
+    """One row per controller: the car's verdict, production sensing (ideal in brackets)."""
+    def cell(c: str, mode: str) -> dict[str, Any]:
+        sub = df[(df["controller"] == c) & (df["mode"] == mode)].set_index("test")
+        stops = sub[[t.startswith(STOPS_PREFIX) for t in sub.index]]
+        return {
+            "ratio": float(stops["ratio"].median()), "worst": float(stops["ratio"].max()),
+            "lock": float(sub["longest_lock_s"].max()),
+            "eps": float(stops["epsilon"].min()),
+            "held": float(abs(sub.loc["split-mu-100", "heading_change"])),
+            "sw100": float(sub.loc["split-mu-100-driver", "steering_correction"]),
+            "dev100": float(sub.loc["split-mu-100-driver", "max_lateral_deviation"]),
+            "r13": bool(sub.loc["r13h-split-50", "r13h_steering_pass"]),
+            "r13_100": bool(sub.loc["split-mu-100-driver", "r13h_steering_pass"]),
+            "turn": float(abs(sub.loc["brake-in-turn-80", "lateral_deviation"])),
+            "turn_d": float(sub.loc["brake-in-turn-80", "stop_distance"]),
+            "sw": float(stops["switches_per_s"].mean()),
+        }
+    lines = ["| controller | stops: distance / ideal, median (worst) | min ε | longest lock "
+             "> 5 m/s [s] | split μ, steering held: heading at the stop [rad] | split μ "
+             "corrected: steering [deg] / largest deviation [m] | R13-H split μ at 50 / "
+             "100 km/h | in the turn: distance [m] / deviation at the stop [m] | valve "
+             "changes/s |", "|---" * 9 + "|"]
+    for c in CONTROLLERS:
+        if not ((df["controller"] == c) & (df["mode"] == "production")).any():
+            continue
+        p, i = cell(c, "production"), cell(c, "ideal")
+        lines.append(
+            f"| {c} | {p['ratio']:.2f} ({p['worst']:.2f}) [{i['ratio']:.2f}] | "
+            f"{_f(p['eps'], 2)} | {p['lock']:.2f} [{i['lock']:.2f}] | {p['held']:.2f} | "
+            f"{p['sw100']:.0f} / {p['dev100']:.2f} | {_f(p['r13'], 0)} / "
+            f"{_f(p['r13_100'], 0)} | {p['turn_d']:.1f} / {p['turn']:.2f} | {p['sw']:.0f} |")
+    return lines
+
+
+def report(df: pd.DataFrame, seconds: float) -> str:
+    """The results page."""
+    md = ["# The car's tests: every controller, run the way a car runs it", "",
+          "Generated by `python scripts/vehicle_eval.py` "
+          f"({len(df)} cells, {seconds:.0f} s on {os.cpu_count()} cores). The two-track "
+          "BMW 320i ([vehicle.md](vehicle.md)) on the valve modulator, the car's default axle "
+          "logic (rear select-low, yaw-moment build-up delay), the driver's pedal ramp of "
+          "0.13 s. **production**: tone wheels, no ground-speed sensor (the reference speed "
+          "from the four wheels and the accelerometer), the peak-slip estimator's reference. "
+          "**ideal**: exact speeds and the road's peak slip. Every preset is the quarter "
+          "car's; none of these roads was used to choose one.", "",
+          "## Summary (production; [ideal] in brackets where given)", "", *summary(df), "",
+          "Stops: the six straight-line stops and the two μ-jumps; the ideal is the point "
+          "mass braked at the road's μ*. R13-H: the driver's steering correction at most "
+          "120° in the first 2 s and 240° in all (abslab's reading, docs/vehicle.md).", ""]
+    for mode in MODES:
+        for value, title, nd in (
+                ("stop_distance", "Stopping distance [m]", 1),
+                ("ratio", "Stopping distance over the ideal point mass", 2),
+                ("longest_lock_s", "Longest lock above 5 m/s [s]", 2),
+                ("epsilon", "Adhesion utilisation ε (R13-H)", 2),
+                ("peak_yaw_rate", "Peak yaw rate above 5 m/s [rad/s]", 3),
+                ("heading_change", "Heading at the stop, from the path's [rad]", 3),
+                ("max_lateral_deviation", "Largest deviation from the path [m]", 2),
+                ("steering_correction", "The driver's steering correction [deg]", 0),
+                ("switches_per_s", "Valve state changes per second (worst wheel)", 0)):
+            md += [f"## {title}: {mode}", "", *_pivot(df, mode, value, nd), ""]
+    bad = df[df["status"].isin(["failed", "error"])]
+    if len(bad):
+        md += ["## Cells that did not complete", "",
+               *[f"- {r['name']}: {r['status']}: {r.get('reason', '')}"
+                 for _, r in bad.iterrows()], ""]
+    return "\n".join(md)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/vehicle-results.md")
+    ap.add_argument("--store", default=".vehicle-eval")
+    ap.add_argument("--workers", type=int, default=None)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    br = run_batch(cells(), workers=args.workers, progress=True, metrics_fn=metrics,
+                   store=Path(args.store))
+    df = pd.DataFrame(br.rows)
+    df.to_csv(Path(args.store) / "table.csv", index=False)
+    Path(args.out).write_text(report(df, time.perf_counter() - t0) + "\n")
+    print(f"wrote {args.out} ({len(df)} cells)")
+
+
+if __name__ == "__main__":
+    main()
