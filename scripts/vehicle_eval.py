@@ -40,6 +40,8 @@ CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smo
                "five_phase")
 #: How each cell is run: (sensing preset, reference).
 MODES = {"production": ("production", "estimated"), "ideal": ("ideal", "oracle")}
+#: A car whose heading was ever this far from its path's turned away [rad].
+SPUN = 0.5
 #: The straight-line stops and μ-jumps (their ratio to the ideal point mass is pooled).
 STOPS_PREFIX = ("car-stop-", "car-mujump-")
 
@@ -121,9 +123,12 @@ def summary(df: pd.DataFrame) -> list[str]:
     def cell(c: str, mode: str) -> dict[str, Any]:
         sub = df[(df["controller"] == c) & (df["mode"] == mode)].set_index("test")
         stops = sub[[t.startswith(STOPS_PREFIX) for t in sub.index]]
+        driven = sub.drop(index="split-mu-100")  # the held split-μ test spins every car
         return {
             "ratio": float(stops["ratio"].median()), "worst": float(stops["ratio"].max()),
-            "lock": float(sub["longest_lock_s"].max()),
+            "lock": float(driven["longest_lock_s"].max()),
+            "locks": int((driven["longest_lock_s"] > 0.1).sum()), "of": len(driven),
+            "spun": int((driven["max_heading_change"] > SPUN).sum()),
             "eps": float(stops["epsilon"].min()),
             "held": float(abs(sub.loc["split-mu-100", "heading_change"])),
             "sw100": float(sub.loc["split-mu-100-driver", "steering_correction"]),
@@ -134,18 +139,22 @@ def summary(df: pd.DataFrame) -> list[str]:
             "turn_d": float(sub.loc["brake-in-turn-80", "stop_distance"]),
             "sw": float(stops["switches_per_s"].mean()),
         }
-    lines = ["| controller | stops: distance / ideal, median (worst) | min ε | longest lock "
-             "> 5 m/s [s] | split μ, steering held: heading at the stop [rad] | split μ "
+    lines = ["| controller | stops: distance / ideal, median (worst) | min ε | tests with a "
+             "lock > 0.1 s above 5 m/s (longest) | tests where the car turned away (> 0.5 rad "
+             "from its path) | "
+             "split μ, steering held: heading at the stop [rad] | split μ "
              "corrected: steering [deg] / largest deviation [m] | R13-H split μ at 50 / "
              "100 km/h | in the turn: distance [m] / deviation at the stop [m] | valve "
-             "changes/s |", "|---" * 9 + "|"]
+             "changes/s |", "|---" * 10 + "|"]
     for c in CONTROLLERS:
         if not ((df["controller"] == c) & (df["mode"] == "production")).any():
             continue
         p, i = cell(c, "production"), cell(c, "ideal")
         lines.append(
             f"| {c} | {p['ratio']:.2f} ({p['worst']:.2f}) [{i['ratio']:.2f}] | "
-            f"{_f(p['eps'], 2)} | {p['lock']:.2f} [{i['lock']:.2f}] | {p['held']:.2f} | "
+            f"{_f(p['eps'], 2)} | {p['locks']} of {p['of']} ({p['lock']:.2f} s) "
+            f"[{i['locks']} ({i['lock']:.2f} s)] | {p['spun']} [{i['spun']}] | "
+            f"{p['held']:.2f} | "
             f"{p['sw100']:.0f} / {p['dev100']:.2f} | {_f(p['r13'], 0)} / "
             f"{_f(p['r13_100'], 0)} | {p['turn_d']:.1f} / {p['turn']:.2f} | {p['sw']:.0f} |")
     return lines
@@ -164,8 +173,12 @@ def report(df: pd.DataFrame, seconds: float) -> str:
           "car's; none of these roads was used to choose one.", "",
           "## Summary (production; [ideal] in brackets where given)", "", *summary(df), "",
           "Stops: the six straight-line stops and the two μ-jumps; the ideal is the point "
-          "mass braked at the road's μ*. R13-H: the driver's steering correction at most "
-          "120° in the first 2 s and 240° in all (abslab's reading, docs/vehicle.md).", ""]
+          "mass braked at the road's μ* (drag and rolling resistance let a car beat it on "
+          "ice). Locks and turning away: over the 11 tests other than the held split-μ one, "
+          "which turns every car away. A car that turns away slides on with its wheels "
+          "across its path, which counts as locked. R13-H: the driver's steering correction "
+          "at most 120° in the first 2 s and 240° in all (abslab's reading, "
+          "docs/vehicle.md).", ""]
     for mode in MODES:
         for value, title, nd in (
                 ("stop_distance", "Stopping distance [m]", 1),
@@ -174,6 +187,7 @@ def report(df: pd.DataFrame, seconds: float) -> str:
                 ("epsilon", "Adhesion utilisation ε (R13-H)", 2),
                 ("peak_yaw_rate", "Peak yaw rate above 5 m/s [rad/s]", 3),
                 ("heading_change", "Heading at the stop, from the path's [rad]", 3),
+                ("max_heading_change", "Largest heading from the path's [rad]", 2),
                 ("max_lateral_deviation", "Largest deviation from the path [m]", 2),
                 ("steering_correction", "The driver's steering correction [deg]", 0),
                 ("switches_per_s", "Valve state changes per second (worst wheel)", 0)):

@@ -55,7 +55,38 @@ def random_policy(seed):
 def test_the_environments_pass_gymnasiums_checker(env_id):
     env = gym.make(env_id)
     check_env(env.unwrapped, skip_render_check=True)
-    assert env.observation_space.shape == (4,) and env.action_space.shape == (1,)
+    n = env.unwrapped.n_wheels
+    assert n == (4 if env_id == "abslab/CarBraking-v0" else 1)
+    assert env.observation_space.shape == (4 * n,) and env.action_space.shape == (n,)
+
+
+def test_the_car_takes_one_action_per_wheel_and_equals_simulate():
+    # a short stretch of the split-μ test, the driver and the axle logic on: each wheel's
+    # replayed commands give simulate's run, bit for bit
+    d = copy.deepcopy(builtin_dict("split-mu-100-driver"))
+    d["sim"]["t_max"] = 0.4
+    d["sensors"] = {"preset": "production"}
+    sc = scenario_from_dict(d)
+    env = abslab.interop.gym.BrakingEnv(sc)
+    assert env.observation_names[:5] == ("wheel_speed.fl", "vehicle_speed.fl", "slip.fl",
+                                         "slip_ref.fl", "wheel_speed.fr")
+    rng = np.random.default_rng(3)
+    obs, commands, rewards, info = episode(env, 5, lambda o: rng.uniform(-1, 1, size=4))
+    assert commands.shape == (len(rewards), 4) and info["status"] == "truncated"
+    replay = [Replay(list(commands[:, c])) for c in range(4)]
+    r = simulate(build_plant(sc), build_road(sc), replay, sensors=build_sensors(sc),
+                 speed=sc.initial.speed, Ts=sc.sim.Ts, substeps=sc.sim.substeps,
+                 t_max=sc.sim.t_max, v_stop=sc.sim.v_stop, seed=5)
+    assert np.array_equal(r.final_state, env.stepper.x)
+    for c, w in enumerate(("fl", "fr", "rl", "rr")):
+        assert np.array_equal(r[f"command.{w}"], commands[:, c])
+        assert np.array_equal(r[f"slip_meas.{w}"], obs[:-1, 4 * c + 2])
+    err = np.mean([np.abs(r[f"slip_ref.{w}"] - r[f"slip.{w}"]) for w in ("fl", "fr", "rl", "rr")],
+                  axis=0)
+    np.testing.assert_allclose(rewards, -err, rtol=1e-12)
+    with pytest.raises(ConfigError, match="action: 3 values for 4 wheels"):
+        env.reset(seed=0)
+        env.step(np.zeros(3))
 
 
 def test_the_same_seed_gives_the_same_episode_and_another_seed_another():

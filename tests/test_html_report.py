@@ -61,12 +61,15 @@ def reports(tmp_path_factory):
                     "--no-progress", "--workers", "1"],
         "study": ["study", "tiny.toml", "--out", "stu", "--html", "--no-progress",
                   "--workers", "1"],
+        "car": ["simulate", "split-mu-100-driver", "--set", "sim.t_max=1.5", "--out", "car",
+                "--html", "--plot"],
     }
     for cmd in cmds.values():
         subprocess.run([sys.executable, "-m", "abslab.cli", *cmd], cwd=d, check=True,
                        capture_output=True, timeout=600)
     return {"reproduce": d / "rep" / "report.html", "simulate": d / "sim" / "run.html",
-            "compare": d / "cmp" / "compare.html", "study": d / "stu" / "report.html"}
+            "compare": d / "cmp" / "compare.html", "study": d / "stu" / "report.html",
+            "car": d / "car" / "run.html"}
 
 
 def render(path: Path, screenshot: Path):
@@ -113,7 +116,7 @@ def render(path: Path, screenshot: Path):
 
 
 @pytest.mark.slow  # runs the commands and a browser
-@pytest.mark.parametrize("which", ["reproduce", "simulate", "compare", "study"])
+@pytest.mark.parametrize("which", ["reproduce", "simulate", "compare", "study", "car"])
 def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     from PIL import Image
 
@@ -121,7 +124,7 @@ def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     figures, errors, outside, visible = render(reports[which], shot)
     assert errors == [], errors
     assert outside == [], outside
-    expected = {"reproduce": 5, "simulate": 2, "compare": 4, "study": 5}[which]
+    expected = {"reproduce": 5, "simulate": 2, "compare": 4, "study": 5, "car": 1}[which]
     assert len(figures) == expected, figures
     for f in figures:  # every figure rendered: an SVG, and drawn traces with data
         assert f["svg"] >= 1 and f["traces"] >= 1 and f["drawn"] >= 1, f

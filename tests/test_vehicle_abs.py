@@ -162,7 +162,7 @@ def test_the_driver_starts_in_steady_cornering_on_the_bend_and_follows_it():
 def test_the_accelerations_are_the_body_s():
     res = simulate(Vehicle(individual(), actuator="torque"), DRY, Constant(3000.0),
                    speed=25.0, t_max=1.0)
-    dv = np.gradient(res["v_car"], res.t, edge_order=2)
+    dv = np.gradient(res["vx"], res.t, edge_order=2)
     np.testing.assert_allclose(res["ax"], dv - res["yaw_rate"] * res["vy"], atol=1e-9)
     assert res["ax"][400] == pytest.approx(-0.76 * 9.81, rel=0.05)  # μ(1) of the curve
     assert np.max(np.abs(res["ay"])) < 1e-6
@@ -231,3 +231,26 @@ def test_the_car_with_valves_compiles_to_its_source(tmp_path):
     assert len(py["t"]) == len(r.t) > 500
     for k, v in r.signals.items():
         assert np.array_equal(py[k.replace(".", "_")], v), k
+
+
+def test_a_car_run_plots_its_top_view_beside_yaw_slip_and_brake(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from abslab.reporting.plotting import is_car_run, plot_run, wheel_tracks
+
+    d = vehicle_tests()["brake-in-turn-80"]
+    d["sim"]["t_max"] = 1.0
+    res = run_scenario(with_controller(d, "none", "vehicle"))
+    assert is_car_run(res)
+    tracks = wheel_tracks(res)
+    # each wheel's track is the body's path plus its position turned by the heading
+    dist = np.hypot(*(tracks["fl"] - np.c_[res["x"], res["y"]]).T)
+    assert np.allclose(dist, math.hypot(1.156, 1.387 / 2), rtol=1e-12)
+    fig = plot_run(res)
+    assert len(fig.axes) == 6  # the top view and its colour bar, yaw (and steering), slip, brake
+    top = fig.axes[0]
+    assert top.get_xlabel() == "x [m]" and "locked" in " ".join(
+        t.get_text() for t in top.get_legend().get_texts())
+    fig.savefig(tmp_path / "car.png")
+    assert (tmp_path / "car.png").stat().st_size > 20_000

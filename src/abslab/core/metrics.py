@@ -62,7 +62,8 @@ def tracking_errors(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[
 
 def segment_starts(res: Result) -> list[float]:
     """Times at which the road segment changed during the run (first sample of each)."""
-    seg = res["surface"]
+    seg = res["surface"] if "surface" in res.signals else res[next(
+        n for n in res.signals if n.startswith("surface."))]
     idx = np.flatnonzero(np.diff(seg) != 0) + 1
     return [float(res.t[i]) for i in idx]
 
@@ -475,9 +476,9 @@ def _wheel_channel_metrics(res: Result, wheels: dict[str, dict[str, float]]) -> 
     """A car's row: its worst wheel's lock-up and switching, and the body's yaw and path.
 
     Each wheel's own figures are kept as ``<metric>.<wheel>``.  With the body signals: the
-    peak |yaw rate| [rad/s] above 5 m/s; at the end of the run the heading change [rad]
-    and the lateral deviation [m] relative to the driver's path (the straight line the car
-    started on, or the bend), and the largest |deviation| on the way; the driver's steering
+    peak |yaw rate| [rad/s] above 5 m/s; at the end of the run the heading change [rad,
+    unwrapped] and the lateral deviation [m] relative to the driver's path (the straight line
+    the car started on, or the bend), and the largest of each on the way; the driver's steering
     corrections [deg at the steering wheel], within the first 2 s and overall.
     """
     out: dict[str, Any] = {k: max(w[k] for w in wheels.values()) for k in WORST_WHEEL}
@@ -490,9 +491,12 @@ def _wheel_channel_metrics(res: Result, wheels: dict[str, dict[str, float]]) -> 
         out["peak_yaw_rate"] = float(np.max(np.abs(res["yaw_rate"][fast]))) if fast.any() \
             else 0.0
         offset = res["path_offset"] if "path_offset" in res.signals else res["y"]
-        heading = res["path_heading"] if "path_heading" in res.signals else res["heading"]
+        # unwrapped: a car that spins round twice has turned 4π, not the angle left over
+        heading = np.unwrap(res["path_heading"] if "path_heading" in res.signals
+                            else res["heading"])
         some = bool(len(res.t))
         out["heading_change"] = float(heading[-1]) if some else math.nan
+        out["max_heading_change"] = float(np.max(np.abs(heading))) if some else math.nan
         out["lateral_deviation"] = float(offset[-1]) if some else math.nan
         out["max_lateral_deviation"] = float(np.max(np.abs(offset))) if some else math.nan
         out["steering_correction_2s"] = steering_correction(res, R13H_EARLY_S)

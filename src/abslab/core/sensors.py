@@ -52,7 +52,13 @@ from abslab.core.estimator import EstimatorKernel, NoEstimator, PeakEstimator, n
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.core.plants.core import StateSlot, state_speed, wheel_slots
-from abslab.core.plants.kernel import PlantKernel, sensed_vehicle_speed, wheel_radius
+from abslab.core.plants.kernel import (
+    PlantKernel,
+    plant_functions,
+    sensed_vehicle_speed,
+    typed_functions,
+    wheel_radius,
+)
 
 Array = NDArray[np.float64]
 
@@ -409,6 +415,57 @@ def reference_speed(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffer
 
 
 @jit_inline
+def one_wheel_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
+                   k: int, x: Array, ts: float) -> tuple[float, float]:
+    """:func:`standard_sense` for a plant without wheel channels (``SensorFunctions.one_wheel``).
+
+    The same measurement for one wheel without the pass over the channels (the code before
+    the car's four-wheel reference: bit for bit the same, and about 3 s less of the cold
+    compile).
+    """
+    st = buf.state[c]
+    i_w, _, i_angle = wheel_slots(plant, c)
+    w, y, angle = x[i_w], x[_X.Y], x[i_angle]
+    if sensors.counts > 0.0:
+        q = sensors.counts / (2.0 * math.pi)
+        cw = math.floor(angle * q)
+        cy = math.floor(x[_X.Y_ANGLE] * q)
+        if st[_S.STARTED] < 0.5:  # the first sample: as if the speeds had been constant before
+            st[_S.PREV_WHEEL_COUNT] = math.floor((angle - w * ts) * q)
+            st[_S.PREV_Y_COUNT] = math.floor((x[_X.Y_ANGLE] - y * ts) * q)
+        w_m = (cw - st[_S.PREV_WHEEL_COUNT]) / (q * ts)
+        y_m = (cy - st[_S.PREV_Y_COUNT]) / (q * ts)
+        st[_S.PREV_WHEEL_COUNT], st[_S.PREV_Y_COUNT] = cw, cy
+    else:
+        w_m, y_m = w, y
+    if sensors.teeth > 0.0:
+        w_m = tone_wheel_speed(sensors, st, angle, w, k * ts, ts)
+    noise = buf.noise[c]
+    row = k % noise.shape[0]
+    w_m += sensors.wheel_noise * noise[row, 0]
+    # the rig reads its "vehicle" speed from the road wheel's encoder, a car from a speed
+    # sensor (the plant decides: PlantFunctions.sensed_vehicle_speed)
+    v_m = sensed_vehicle_speed(plant, y_m, y) + sensors.vehicle_noise * noise[row, 1]
+    if sensors.speed_mode == SPEED_ENVELOPE:
+        if st[_S.STARTED] > 0.5:
+            v_m = max(wheel_radius(plant) * w_m, st[_S.SPEED_ESTIMATE] - sensors.max_decel * ts)
+        st[_S.SPEED_ESTIMATE] = v_m
+    elif sensors.speed_mode == SPEED_FUSED:
+        a_noise = noise[row, 2] if sensors.accel_noise > 0.0 else 0.0
+        a_m = accelerometer(sensors, st, state_speed(plant, x), a_noise, ts)
+        v_m = fused_speed(sensors, st, wheel_radius(plant) * w_m, a_m, ts)
+    st[_S.STARTED] = 1.0
+    d = sensors.delay
+    if d == 0:
+        return w_m, v_m
+    ring = buf.ring[c]
+    slot = k % (d + 1)
+    ring[slot, 0], ring[slot, 1] = w_m, v_m
+    old = (k - d) % (d + 1) if k >= d else 0
+    return ring[old, 0], ring[old, 1]
+
+
+@jit_inline
 def standard_sense(plant: PlantKernel, sensors: SensorKernel, buf: SensorBuffers, c: int,
                    k: int, x: Array, ts: float) -> tuple[float, float]:
     """Wheel channel ``c``'s measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k``.
@@ -457,9 +514,13 @@ class SensorFunctions(NamedTuple):
         ``(plant, sensors, buf, c, k, x, ts) -> (ω_meas, v_meas)``: wheel channel ``c``'s
         measured wheel speed [rad/s] and vehicle speed [m/s] at sample ``k`` of state ``x``,
         with ``buf`` the channel-indexed :class:`SensorBuffers` (as :func:`standard_sense`).
+    one_wheel
+        The same for a plant without wheel channels, if the model has a leaner one (compiled
+        in their loops instead of ``sense``); None: ``sense`` for every plant.
     """
 
     sense: Callable[..., Any]
+    one_wheel: Callable[..., Any] | None = None
 
 
 _FUNCTIONS: TypeRegistry[SensorFunctions] = TypeRegistry(
@@ -485,14 +546,18 @@ def sensor_functions(kernel_type: type) -> SensorFunctions:
 def sense(plant: PlantKernel, sensors: Any, buf: SensorBuffers, c: int, k: int, x: Array,
           ts: float) -> tuple[float, float]:
     """Channel ``c``'s measured wheel and vehicle speed, by the sensor kernel's own function."""
-    return sensor_functions(type(sensors)).sense(  # type: ignore[no-any-return]
-        plant, sensors, buf, c, k, x, ts)
+    fns = sensor_functions(type(sensors))
+    f = fns.sense if fns.one_wheel is None or plant_functions(
+        type(plant)).channels is not None else fns.one_wheel
+    return f(plant, sensors, buf, c, k, x, ts)  # type: ignore[no-any-return]
 
 
 # Not inlined, as plants.core.advance_plant: compiled once, called once per channel and sample.
 @overload(sense)
 def _sense(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any, ts: Any) -> Any:
-    f = _FUNCTIONS.typed(sensors).sense
+    fns = _FUNCTIONS.typed(sensors)
+    f = fns.sense if fns.one_wheel is None or typed_functions(
+        plant).channels is not None else fns.one_wheel
 
     def impl(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any,
              ts: Any) -> Any:  # pragma: no cover
@@ -500,7 +565,8 @@ def _sense(plant: Any, sensors: Any, buf: Any, c: Any, k: Any, x: Any, ts: Any) 
     return impl
 
 
-register_sensor_kernel(SensorKernel, SensorFunctions(sense=standard_sense))
+register_sensor_kernel(SensorKernel, SensorFunctions(sense=standard_sense,
+                                                     one_wheel=one_wheel_sense))
 
 #: The sensor models by ``kind``: ``[sensors] kind`` of scenario files.
 SENSOR_MODELS: dict[str, type[SensorModel]] = {"standard": SensorModel}

@@ -5,6 +5,8 @@
 - ``abslab/RigBraking-v0``: the Inteco rig, the paper scenario (20 m/s, ice → snow → asphalt);
 - ``abslab/QuarterCarBraking-v0``: the quarter car with its hydraulic brake, the 100 km/h stop
   on dry asphalt;
+- ``abslab/CarBraking-v0``: the two-track car on split μ from 100 km/h, the driver keeping
+  its line (``split-mu-100-driver``): four wheel channels, one action per wheel;
 
 and any scenario is an option: ``gymnasium.make("abslab/RigBraking-v0", scenario="my.toml")``
 (a built-in name, a TOML path, a dict or a :class:`~abslab.workflows.config.Scenario`).
@@ -13,18 +15,21 @@ One step is one sample (``sim.Ts``) of the scenario's plant, road and sensors
 (:class:`abslab.core.stepping.Stepper`, the same compiled functions as ``simulate``); the scenario's
 controller is replaced by the agent.
 
-- **Observation** (float64, 4): what a real slip controller measures, through the scenario's
-  sensor model: wheel speed [rad/s], vehicle speed [m/s] (measured or estimated), the slip
-  from them, and the reference slip it is given (the road's peak, or the estimator's with
-  ``sensors.reference = "estimated"``).
-- **Action** (float64, 1) in [−1, 1], mapped linearly onto the plant's command range
-  [u_min, u_max] (the brake torque or valve command; values outside [−1, 1] are clipped).
+- **Observation** (float64, 4 per wheel channel): what a real slip controller measures,
+  through the scenario's sensor model: wheel speed [rad/s], vehicle speed [m/s] (measured or
+  estimated), the slip from them, and the reference slip it is given (the road's peak, or
+  the estimator's with ``sensors.reference = "estimated"``); with several wheels, wheel by
+  wheel in the plant's order (fl, fr, rl, rr: 16 values).
+- **Action** (float64, one per wheel channel) in [−1, 1], mapped linearly onto the plant's
+  command range [u_min, u_max] (the brake torque or valve command; values outside [−1, 1]
+  are clipped).  The car's axle logic and driver act on it as on any controller's.
   float64, not the float32 many RL examples use: a float32 action rounds the command to 7
   digits, and a classical controller run as a policy would then not be itself (the PID run
   through the environment stops within 1e-12 of the paper's PID run: the scaling u → a → u
   moves a command by at most an ulp; tested); RL libraries take float64 boxes as they are.
-- **Reward**: ``"slip_error"`` (default) −|λd − λ| of the sample, with λ the true slip: the
-  episode's return is −IAE/Ts, the slip-tracking error the paper's study measures;
+- **Reward**: ``"slip_error"`` (default) −|λd − λ| of the sample, with λ the true slip (with
+  several wheels, the mean over them): the episode's return is −IAE/Ts, the slip-tracking
+  error the paper's study measures;
   ``"distance"``: minus the distance travelled in the sample [m], so the return is minus the
   stopping distance; or any callable ``f(sample) -> float`` of the sample's recorded signals
   (:meth:`abslab.core.stepping.Stepper.sample`).
@@ -46,7 +51,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from abslab.core.kinds import RunStatus
-from abslab.core.loop import PlantSignal
+from abslab.core.loop import signal_columns
 from abslab.core.plants.core import StateSlot
 from abslab.core.stepping import OBSERVATION
 from abslab.errors import ConfigError
@@ -56,12 +61,11 @@ from abslab.workflows.scenarios import build_stepper, get_scenario
 Array = NDArray[np.float64]
 RewardFn = Callable[[Mapping[str, float]], float]
 REWARDS = ("slip_error", "distance")
-_SLIP = PlantSignal.SLIP
-_SLIP_REF = PlantSignal.SLIP_REF
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
     "abslab/QuarterCarBraking-v0": "stop-100-dry-asphalt",
+    "abslab/CarBraking-v0": "split-mu-100-driver",
 }
 
 
@@ -91,23 +95,42 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
                               "the action (set plant.torque_limit)")
         self._lo, self._half = lo, 0.5 * (hi - lo)
         self.reward_kind = reward
+        n = self.n_wheels = self.stepper.n_wheels
         inf = np.inf
         self.observation_space = spaces.Box(
-            low=np.array([-inf, -inf, 0.0, 0.0]), high=np.array([inf, inf, 1.0, 1.0]),
+            low=np.tile([-inf, -inf, 0.0, 0.0], n), high=np.tile([inf, inf, 1.0, 1.0], n),
             dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-        self.observation_names = OBSERVATION
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        wheels = self.stepper.plant.wheel_names
+        self.observation_names = OBSERVATION if n == 1 else tuple(
+            f"{o}.{w}" for w in wheels for o in OBSERVATION)
+        cols = signal_columns(self.stepper.plant)
+        suffix = [""] if n == 1 else [f".{w}" for w in wheels]
+        self._slip = [cols[f"slip{s}"] for s in suffix]
+        self._slip_ref = [cols[f"slip_ref{s}"] for s in suffix]
         self._dist = 0.0
 
-    def command(self, action: NDArray[np.float64] | float) -> float:
-        """The plant command of an action (clipped to [−1, 1], then scaled)."""
-        try:
-            a = float(action[0])  # type: ignore[index]
-        except (TypeError, IndexError):
-            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+    def command(self, action: NDArray[np.float64] | float) -> float | list[float]:
+        """The plant command of an action (clipped to [−1, 1], then scaled), one per wheel."""
+        if self.n_wheels == 1:
+            try:
+                a = float(action[0])  # type: ignore[index]
+            except (TypeError, IndexError):
+                a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+            return self._scale(a)
+        acts = np.asarray(action, dtype=np.float64).reshape(-1)
+        if acts.size != self.n_wheels:
+            raise ConfigError(f"action: {acts.size} values for {self.n_wheels} wheels "
+                              f"({', '.join(self.stepper.plant.wheel_names)})")
+        return [self._scale(float(a)) for a in acts]
+
+    def _scale(self, a: float) -> float:
         if not -1.0 <= a <= 1.0:
             a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)  # NaN passes: a bad command
         return self._lo + (a + 1.0) * self._half
+
+    def _obs(self) -> Array:
+        return self.stepper.measurements[:, :4].reshape(-1).copy()
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Array, dict[str, Any]]:
@@ -117,9 +140,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
             raise ConfigError(f"options = {options!r}: this environment takes none (choose "
                               "the scenario when making it)")
         run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
-        obs = self.stepper.reset(run_seed).copy()
+        self.stepper.reset(run_seed)
         self._dist = float(self.stepper.x[StateSlot.DISTANCE])
-        return obs, {"seed": run_seed, "t": 0.0}
+        return self._obs(), {"seed": run_seed, "t": 0.0}
 
     def step(self, action: NDArray[np.float64]) -> tuple[Array, SupportsFloat, bool, bool,
                                                           dict[str, Any]]:
@@ -130,8 +153,10 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         row = st.trace.plant[0]
         if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
             reward = 0.0
-        elif self.reward_kind == "slip_error":
-            reward = -abs(float(row[_SLIP_REF]) - float(row[_SLIP]))  # the reference it was given
+        elif self.reward_kind == "slip_error":  # against the reference it was given
+            reward = -sum(abs(float(row[r]) - float(row[s]))
+                          for r, s in zip(self._slip_ref, self._slip, strict=True)
+                          ) / self.n_wheels
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d
@@ -139,13 +164,13 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
             reward = float(self.reward_kind(st.sample()))  # type: ignore[operator]
         info: dict[str, Any] = {"t": st.k * st.timing.Ts, "command": u}
         if status is None:
-            return st.obs[:4].copy(), reward, False, False, info
+            return self._obs(), reward, False, False, info
         info["status"] = status.name.lower()
         if status is RunStatus.TRUNCATED:
-            return st.obs[:4].copy(), reward, False, True, info
+            return self._obs(), reward, False, True, info
         if status.outcome == "failed":
             info["reason"] = status.message
-        return st.obs[:4].copy(), reward, True, False, info
+        return self._obs(), reward, True, False, info
 
 
 for _id, _name in ENVIRONMENTS.items():

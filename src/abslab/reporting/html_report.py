@@ -206,6 +206,52 @@ def fig_run(res: Result, title: str = "The run") -> Any:
     return _layout(fig, title, "", "", height=760)
 
 
+def fig_car_run(res: Result, title: str = "The car's run") -> Any:
+    """The car's run: the top view beside the yaw rate, steering, slip and brake torque.
+
+    From above: each wheel's track coloured by its slip, lock-ups marked.
+    """
+    go = plotly_go()
+    from plotly.subplots import make_subplots
+
+    from abslab.reporting.plotting import LOCK_ABOVE, LOCK_SLIP, wheel_tracks
+
+    fig = make_subplots(rows=3, cols=2, column_widths=(0.5, 0.5), horizontal_spacing=0.09,
+                        specs=[[{"rowspan": 3}, {}], [None, {}], [None, {}]],
+                        subplot_titles=("from above: the wheels' tracks by slip",
+                                        "yaw rate [rad/s], steering wheel [deg / 100]",
+                                        "slip", "brake torque [N m]"))
+    tracks = wheel_tracks(res)
+    for i, (w, xy) in enumerate(tracks.items()):
+        xs, ys = decimate(xy[:, 0], xy[:, 1])
+        _, slip = decimate(xy[:, 0], np.clip(res[f"slip.{w}"], 0.0, 1.0))
+        fig.add_trace(go.Scattergl(
+            x=xs, y=ys, mode="markers", name=f"{w} track",
+            marker={"size": 3, "color": slip, "colorscale": "Viridis", "cmin": 0, "cmax": 1,
+                    "showscale": i == 0, "colorbar": {"title": "slip", "x": 0.45}}),
+            row=1, col=1)
+        locked = (res[f"slip.{w}"] > LOCK_SLIP) & (res["v_car"] > LOCK_ABOVE)
+        if locked.any():
+            fig.add_trace(go.Scattergl(x=xy[locked, 0][::20], y=xy[locked, 1][::20],
+                                       mode="markers", name=f"{w} locked",
+                                       marker={"symbol": "x", "color": "red", "size": 5}),
+                          row=1, col=1)
+    fig.add_trace(_line(go, res["x"], res["y"], "centre of gravity",
+                        line={"color": "gray", "width": 1}), row=1, col=1)
+    fig.add_trace(_line(go, res.t, res["yaw_rate"], "yaw rate"), row=1, col=2)
+    fig.add_trace(_line(go, res.t, res["steering_wheel"] / 100.0, "steering wheel / 100"),
+                  row=1, col=2)
+    for w in tracks:
+        fig.add_trace(_line(go, res.t, res[f"slip.{w}"], f"slip {w}", line={"width": 1}),
+                      row=2, col=2)
+        fig.add_trace(_line(go, res.t, res[f"torque.{w}"], f"torque {w}",
+                            line={"width": 1}), row=3, col=2)
+    fig.update_xaxes(title_text="x [m]", row=1, col=1)
+    fig.update_yaxes(title_text="y [m] (left)", scaleanchor="x", scaleratio=1, row=1, col=1)
+    fig.update_xaxes(title_text="time [s]", row=3, col=2)
+    return _layout(fig, title, "", "", height=820)
+
+
 def fig_matrix(df: pd.DataFrame, metric: str, title: str) -> Any:
     """One metric of a controllers × tests matrix, as grouped bars."""
     go = plotly_go()
@@ -342,8 +388,11 @@ def run_report(res: Result, path: Path, *, title: str = "", files: Sequence[Path
                      f"{res.status} at t = {res.t_end:.4g} s, distance "
                      f"{res.stop_distance:.4g} m")
     rep.heading("Signals")
-    rep.figure(fig_run(res), "Long traces are decimated for display (each bucket's extremes "
-                             "kept); the full data are in the files below.")
+    from abslab.reporting.plotting import is_car_run
+
+    rep.figure(fig_car_run(res) if is_car_run(res) else fig_run(res),
+               "Long traces are decimated for display (each bucket's extremes kept); the "
+               "full data are in the files below.")
     if any(k.startswith("ctrl.cA") for k in res.signals):
         rep.figure(fig_network(res), "Dashed: before the run; solid: after it.")
     rep.heading("Metrics")

@@ -122,8 +122,119 @@ def plot_phase(results: Mapping[str, Result], chi: float, *, t_until: float = 0.
     return fig
 
 
+def is_car_run(res: Result) -> bool:
+    """Whether a run is the car's (wheel channels and the body's path)."""
+    return "yaw_rate" in res.signals and "slip.fl" in res.signals
+
+
+def car_geometry(res: Result) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+    """The car's wheels and their (x, y) from the centre of gravity [m], from its run's plant.
+
+    The scenario the run was made from when it records one, else the default BMW 320i.
+    """
+    from abslab.core.plants.vehicle import WHEELS, VehicleParams
+
+    prm = VehicleParams()
+    plant = res.config.get("plant") if res.config else None
+    if isinstance(plant, dict) and plant.get("kind") == "vehicle":
+        from abslab.workflows.config import PlantConfig
+
+        got = PlantConfig.model_validate(plant).parameter_set()
+        prm = got if isinstance(got, VehicleParams) else prm
+    pos = np.array([[prm.a, 0.5 * prm.t_f], [prm.a, -0.5 * prm.t_f],
+                    [-prm.b, 0.5 * prm.t_r], [-prm.b, -0.5 * prm.t_r]])
+    return WHEELS, pos
+
+
+def wheel_tracks(res: Result) -> dict[str, NDArray[np.float64]]:
+    """Each wheel's path on the ground, ``n × 2`` [m], from the body's path and heading."""
+    wheels, pos = car_geometry(res)
+    c, s = np.cos(res["heading"]), np.sin(res["heading"])
+    x, y = res["x"], res["y"]
+    return {w: np.c_[x + pos[i, 0] * c - pos[i, 1] * s, y + pos[i, 0] * s + pos[i, 1] * c]
+            for i, w in enumerate(wheels)}
+
+
+#: A wheel counts as locked in the plots above this slip, above this speed [m/s] (as the
+#: metrics count it).
+LOCK_SLIP, LOCK_ABOVE = 0.9, 5.0
+
+
+def plot_car_top_view(res: Result, ax: Axes | None = None, *, every: float = 0.25) -> Figure:
+    """The car's path seen from above: the wheels' tracks coloured by slip, lock-ups marked.
+
+    The car's outline every ``every`` seconds; a red cross where a wheel is locked (slip
+    > 0.9) above 5 m/s; the driver's path, dashed, where it bends.
+    """
+    fig, ax = _fig_ax(ax, (8, 5))
+    tracks = wheel_tracks(res)
+    sc = None
+    for w, xy in tracks.items():
+        slip = np.clip(res[f"slip.{w}"], 0.0, 1.0)
+        sc = ax.scatter(xy[::20, 0], xy[::20, 1], c=slip[::20], cmap="viridis", vmin=0.0,
+                        vmax=1.0, s=4, linewidths=0)
+        locked = (res[f"slip.{w}"] > LOCK_SLIP) & (res["v_car"] > LOCK_ABOVE)
+        if locked.any():
+            ax.plot(xy[locked, 0][::20], xy[locked, 1][::20], "x", color="red", ms=4)
+    ax.plot(res["x"], res["y"], color="0.3", lw=0.8, label="centre of gravity")
+    ts = res.Ts if res.Ts else float(res.t[1] - res.t[0]) if len(res.t) > 1 else 1.0
+    step = max(round(every / ts), 1)
+    order = [0, 1, 3, 2, 0]  # fl, fr, rr, rl: the outline
+    for k in range(0, len(res.t), step):
+        corners = np.array([tracks[w][k] for w in tracks])
+        ax.plot(corners[order, 0], corners[order, 1], color="0.5", lw=0.6)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax, label="wheel slip")
+    if np.any(res["path_offset"] != res["y"]):  # a bend: draw the driver's path
+        off, hd = res["path_offset"], res["heading"] - res["path_heading"]
+        ax.plot(res["x"] + off * np.sin(hd), res["y"] - off * np.cos(hd), "k--", lw=0.7,
+                label="the driver's path")
+    ax.plot([], [], "x", color="red", label="wheel locked (> 5 m/s)")
+    xs = np.concatenate([xy[:, 0] for xy in tracks.values()])
+    ys = np.concatenate([xy[:, 1] for xy in tracks.values()])
+    span_x, span_y = float(np.ptp(xs)) if xs.size else 0.0, float(np.ptp(ys)) if ys.size else 0.0
+    if span_y * 8.0 >= span_x:  # to scale, unless the path is a long thin strip
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_ylabel("y [m] (left)")
+    else:
+        ax.set_ylabel("y [m] (left; not to the scale of x)")
+    ax.set_xlabel("x [m]")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_car_run(res: Result) -> Figure:
+    """One car run: the top view beside the yaw rate and steering, each wheel's slip and brake."""
+    fig = plt.figure(figsize=(13, 8), layout="constrained")
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.1, 1))
+    plot_car_top_view(res, fig.add_subplot(grid[:, 0]))
+    ax_yaw = fig.add_subplot(grid[0, 1])
+    ax_slip = fig.add_subplot(grid[1, 1], sharex=ax_yaw)
+    ax_brake = fig.add_subplot(grid[2, 1], sharex=ax_yaw)
+    ax_yaw.plot(res.t, res["yaw_rate"], label="yaw rate [rad/s]")
+    ax_sw = ax_yaw.twinx()
+    ax_sw.plot(res.t, res["steering_wheel"], color="C3", lw=0.9, label="steering wheel [deg]")
+    ax_sw.set_ylabel("steering wheel [deg]", color="C3")
+    ax_yaw.set_ylabel("yaw rate [rad/s]")
+    wheels = [n.split(".", 1)[1] for n in res.signals if n.startswith("slip.")]
+    for w in wheels:
+        ax_slip.plot(res.t, res[f"slip.{w}"], lw=0.8, label=w)
+        ax_brake.plot(res.t, res[f"torque.{w}"], lw=0.8, label=w)
+    ax_slip.set_ylabel("slip")
+    ax_brake.set_ylabel("brake torque [N m]")
+    ax_brake.set_xlabel("time [s]")
+    for a in (ax_yaw, ax_slip, ax_brake):
+        _mark_changes(a, res)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    return fig
+
+
 def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
-    """Overview of one run: speeds, slip with reference, brake torque."""
+    """Overview of one run: speeds, slip with reference, brake torque (a car: its own view)."""
+    if is_car_run(res) and axes is None:
+        return plot_car_run(res)
     if axes is None:
         fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True, layout="constrained")
         axes = list(axs)

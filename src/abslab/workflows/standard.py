@@ -101,8 +101,11 @@ def vehicle_tests() -> dict[str, dict[str, Any]]:
     """The car's tests (the two-track vehicle, hydraulic brake), as scenario dicts.
 
     - ``car-stop-100-<surface>``: straight-line stops from 100 km/h on each surface of the
-      realistic set, the steering held;
-    - ``car-mujump-high-low``, ``car-mujump-low-high``: its μ-jump pair, 20 m then the other;
+      realistic set, the driver keeping the car on its line (as on a test track: held, the
+      car this set describes turns away on ice under every controller that cycles its
+      wheels out of step);
+    - ``car-mujump-high-low``, ``car-mujump-low-high``: its μ-jump pair, 20 m then the other,
+      the driver keeping the line;
     - ``split-mu-100`` (ISO 14512): from 100 km/h with the left wheels on dry asphalt and the
       right ones on snow, the steering held; ``split-mu-100-driver``: the same with the
       driver keeping the car on its straight line;
@@ -117,14 +120,16 @@ def vehicle_tests() -> dict[str, dict[str, Any]]:
     tests: dict[str, dict[str, Any]] = {}
     for surf in SURFACE_SETS["realistic"][0]:
         name = f"car-stop-100-{surf}"
-        tests[name] = _car(name, f"car: straight-line stop from 100 km/h on {surf}", V100,
-                           [{"surface": surf}])
+        tests[name] = _car(name, f"car: straight-line stop from 100 km/h on {surf}, the "
+                           "driver keeping the line", V100, [{"surface": surf}],
+                           overrides=CAR_DRIVER)
     high, low = SURFACE_SETS["realistic"][1]
     for a, b, label in ((high, low, "high-low"), (low, high, "low-high")):
         name = f"car-mujump-{label}"
         tests[name] = _car(name, f"car: μ-jump {label.replace('-', ' -> ')}: {a} for 20 m, "
-                           f"then {b}, from 100 km/h", V100,
-                           [{"surface": a}, {"surface": b, "start": 20.0}], by="distance")
+                           f"then {b}, from 100 km/h, the driver keeping the line", V100,
+                           [{"surface": a}, {"surface": b, "start": 20.0}], by="distance",
+                           overrides=CAR_DRIVER)
     split = [{"surface": CAR_HIGH, "right": CAR_LOW}]
     tests["split-mu-100"] = _car(
         "split-mu-100", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} right) from "

@@ -5,8 +5,8 @@ Body frame x forward, y left, yaw rate r counter-clockwise; wheels fl, fr, rl, r
 the driver holds the steering wheel fixed).  Planar motion of the sprung body, no suspension
 states::
 
-    m (vx' − r vy) = Σ Fx_i − ½ ρ Cd A vx² − C_rr m g     (while vx > 0)
-    m (vy' + r vx) = Σ Fy_i
+    m (vx' − r vy) = Σ Fx_i − (½ ρ Cd A |v| + C_rr m g / |v|) vx     (while |v| > 0)
+    m (vy' + r vx) = Σ Fy_i − (½ ρ Cd A |v| + C_rr m g / |v|) vy
     I_z r'         = Σ (x_i Fy_i − y_i Fx_i)
     J ω_i'         = −R Fx_w,i − T_i
     X' = vx cos ψ − vy sin ψ,  Y' = vx sin ψ + vy cos ψ,  ψ' = r
@@ -331,11 +331,13 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
             out[c, 1] = -fxw / fz if fz > 0.0 else 0.0
             out[c, 2] = fz
             out[c, 3] = -fxw
-    vp = max(vx, 0.0)
-    moving = vx > 0.0
-    resist = p.k_aero * vp * vp + (p.C_rr * p.m * p.g if moving else 0.0)
-    ax = (fx_sum - resist) / p.m if moving else 0.0
-    ay = fy_sum / p.m if moving else 0.0
+    # drag and rolling resistance against the body's velocity (a spinning car may slide
+    # sideways, or backwards, with vx at or below zero)
+    speed = math.sqrt(vx * vx + vy * vy)
+    moving = speed > _V_EPS
+    roll = p.C_rr * p.m * p.g / speed if moving else 0.0
+    ax = (fx_sum - p.k_aero * speed * vx - roll * vx) / p.m if moving else 0.0
+    ay = (fy_sum - p.k_aero * speed * vy - roll * vy) / p.m if moving else 0.0
     dx[_V.VX] = ax + r * vy if moving else 0.0
     dx[_V.VY] = ay - r * vx if moving else 0.0
     dx[_V.YAW_RATE] = mz / p.I_z if moving else 0.0
@@ -343,7 +345,7 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
     dx[_V.X] = vx * math.cos(psi) - vy * math.sin(psi)
     dx[_V.Y] = vx * math.sin(psi) + vy * math.cos(psi)
     dx[_V.HEADING] = r
-    dx[_V.DISTANCE] = math.sqrt(vp * vp + vy * vy) if moving else 0.0
+    dx[_V.DISTANCE] = speed if moving else 0.0
     dx[_V.ANGLE_VX] = vx
     dx[_V.AX] = (ax - ax_l) / p.tau_load
     dx[_V.AY] = (ay - ay_l) / p.tau_load
@@ -473,8 +475,12 @@ def vehicle_n_wheels(p: VehicleKernel) -> int:
 
 @jit_inline
 def vehicle_speed(p: VehicleKernel, x: NDArray[np.float64]) -> float:
-    """The longitudinal speed vx [m/s] (the stop check)."""
-    return float(x[_V.VX])
+    """The body's speed over the ground, √(vx² + vy²) [m/s]: the stop check and ``v_car``.
+
+    Straight ahead it is vx; a car that spins stops when it stops sliding, not when it
+    has turned sideways to its path.
+    """
+    return math.sqrt(float(x[_V.VX]) ** 2 + float(x[_V.VY]) ** 2)
 
 
 @jit_inline
@@ -492,7 +498,6 @@ def _clip(p: VehicleKernel, x: NDArray[np.float64]) -> None:
         i_w, i_t, _ = wheel_slots(p, c)
         x[i_w] = max(x[i_w], 0.0)
         x[i_t] = max(x[i_t], 0.0)
-    x[_V.VX] = max(x[_V.VX], 0.0)
 
 
 @jit_inline
@@ -684,7 +689,7 @@ class Vehicle(Plant):
         second-order central differences, one-sided at the ends); ``steering_wheel`` [deg]
         is the front wheels' angle times ``steering_ratio``.
         """
-        t, vx, vy, r = (signals[n] for n in ("t", "v_car", "vy", "yaw_rate"))
+        t, vx, vy, r = (signals[n] for n in ("t", "vx", "vy", "yaw_rate"))
         if len(t) > 2:
             dvx, dvy = np.gradient(vx, t, edge_order=2), np.gradient(vy, t, edge_order=2)
         else:
