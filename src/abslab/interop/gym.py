@@ -130,6 +130,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         return self._lo + (a + 1.0) * self._half
 
     def _obs(self) -> Array:
+        if self.n_wheels == 1:
+            obs: Array = self.stepper.obs[:4].copy()
+            return obs
         return self.stepper.measurements[:, :4].reshape(-1).copy()
 
     def reset(self, *, seed: int | None = None,
@@ -154,9 +157,12 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
             reward = 0.0
         elif self.reward_kind == "slip_error":  # against the reference it was given
-            reward = -sum(abs(float(row[r]) - float(row[s]))
-                          for r, s in zip(self._slip_ref, self._slip, strict=True)
-                          ) / self.n_wheels
+            if self.n_wheels == 1:
+                reward = -abs(float(row[self._slip_ref[0]]) - float(row[self._slip[0]]))
+            else:
+                reward = -sum(abs(float(row[r]) - float(row[s]))
+                              for r, s in zip(self._slip_ref, self._slip, strict=True)
+                              ) / self.n_wheels
         elif self.reward_kind == "distance":
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d
