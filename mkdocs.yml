@@ -61,6 +61,7 @@ nav:
       - "Production ABS: the comparison": production-results.md
       - "The car (two-track vehicle)": vehicle.md
       - "The car against CommonRoad": vehicle-validation.md
+      - "The car's tests: every controller": vehicle-results.md
   - The paper: paper.md
   - Architecture: architecture.md
   - Examples:

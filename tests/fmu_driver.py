@@ -3,6 +3,8 @@
 usage: python fmu_driver.py plant FMU COMMANDS.json TS OUT.json
        python fmu_driver.py controller FMU MEASUREMENTS.json TS OUT.json
        python fmu_driver.py loop PLANT.fmu CONTROLLER.fmu N TS OUT.json
+       python fmu_driver.py car FMU COMMANDS.json TS NAMES.json OUT.json
+         (the car's plant: one command per wheel per step; the outputs NAMES lists)
 """
 
 import json
@@ -36,6 +38,16 @@ def main():
         out.append(fmu.getReal(refs))
         for k, u in enumerate(json.load(open(sys.argv[3]))):
             fmu.setReal([vr["command"]], [u])
+            fmu.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
+            out.append(fmu.getReal(refs))
+    elif mode == "car":
+        fmu, vr = open_fmu(sys.argv[2], "car")
+        ts = float(sys.argv[4])
+        refs = [vr[n] for n in json.load(open(sys.argv[5]))]
+        inputs = [vr[f"command.{w}"] for w in ("fl", "fr", "rl", "rr")]
+        out.append(fmu.getReal(refs))
+        for k, u in enumerate(json.load(open(sys.argv[3]))):
+            fmu.setReal(inputs, u)
             fmu.doStep(currentCommunicationPoint=k * ts, communicationStepSize=ts)
             out.append(fmu.getReal(refs))
     elif mode == "controller":

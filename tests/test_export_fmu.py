@@ -120,3 +120,31 @@ def test_without_pythonfmu_the_error_says_what_to_install(monkeypatch, tmp_path)
     monkeypatch.setitem(sys.modules, "pythonfmu.builder", None)
     with pytest.raises(AbslabError, match=r"pip install 'abslab\[fmi\]'"):
         export("paper", "fmu", tmp_path)
+
+
+def test_the_car_s_plant_fmu_takes_one_command_per_wheel_and_reproduces_the_run(tmp_path):
+    # the car on split μ, steering held, the axle logic on, production sensing: driven by
+    # the run's four recorded command sequences, the FMU's outputs are the run's signals
+    from abslab.interop.export.fmu_plant import BODY_OUTPUTS, WHEEL_OUTPUTS
+
+    d = copy.deepcopy(builtin_dict("split-mu-100"))
+    d["sim"]["t_max"] = 0.3
+    d["sensors"] = {"preset": "production"}
+    folder = tmp_path / "fmu"
+    export(d, "fmu", folder)
+    sc = scenario_from_dict(d)
+    run = run_scenario(sc)
+    wheels = ("fl", "fr", "rl", "rr")
+    commands = np.c_[tuple(run[f"command.{w}"] for w in wheels)]
+    names = [*BODY_OUTPUTS, *(f"{o}.{w}" for w in wheels for o in WHEEL_OUTPUTS)]
+    (tmp_path / "u.json").write_text(json.dumps(commands.tolist()))
+    (tmp_path / "names.json").write_text(json.dumps(names))
+    out = fmpy(tmp_path, "car", folder / "AbslabPlant.fmu", tmp_path / "u.json", sc.sim.Ts,
+               tmp_path / "names.json")
+    n = run.n_samples
+    assert out.shape == (n + 1, len(names)) and n == 600
+    signal = {"v_car": "v_car"} | {n_: n_ for n_ in names}
+    for i, name in enumerate(names):
+        rec = run[signal[name]]
+        err = np.max(np.abs(out[:n, i] - rec))
+        assert err <= 1e-9 * max(1.0, np.max(np.abs(rec))), (name, err)

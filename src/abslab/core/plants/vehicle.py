@@ -681,6 +681,36 @@ class Vehicle(Plant):
             x[wheel_slots(k, c)[0]] = speed * (1.0 - slip) / self.params.R
         return x
 
+    def speed_over_ground(self, x: NDArray[np.float64]) -> float:
+        """√(vx² + vy²) [m/s] of state ``x`` (the run's ``v_car``)."""
+        return math.sqrt(float(x[_V.VX]) ** 2 + float(x[_V.VY]) ** 2)
+
+    def wheel_state_slots(self, c: int) -> tuple[int, int]:
+        """Where wheel ``c``'s speed and brake torque are in the state."""
+        i_w, i_t, _ = WHEEL_SLOTS[c]
+        return int(i_w), int(i_t)
+
+    def body_state_slots(self) -> dict[str, int]:
+        """The recorded body signals' state slots, by name."""
+        return {n: int(VehicleSlot[n.upper()]) for n in BODY_SIGNALS}
+
+    def wheel_slips(self, x: NDArray[np.float64]) -> list[float]:
+        """Each wheel's longitudinal slip at state ``x`` (the front wheels at ``x``'s steer).
+
+        As the plant forms it: the hub's speed along the wheel against its rim speed.
+        """
+        p = self.params
+        vx, vy, r, steer = (float(x[i]) for i in (_V.VX, _V.VY, _V.YAW_RATE, _V.STEER))
+        out = []
+        for c in range(4):
+            xi = p.a if c < 2 else -p.b
+            yi = (0.5 if c % 2 == 0 else -0.5) * (p.t_f if c < 2 else p.t_r)
+            hx, hy = vx - r * yi, vy + r * xi
+            ca, sa = (math.cos(steer), math.sin(steer)) if c < 2 else (1.0, 0.0)
+            lam, _ = slip_and_sign(hx * ca + hy * sa, p.R * max(float(x[WHEEL_SLOTS[c][0]]), 0.0))
+            out.append(float(lam))
+        return out
+
     def derived_signals(self, signals: dict[str, NDArray[np.float64]]
                         ) -> dict[str, NDArray[np.float64]]:
         """The body's accelerations and the steering-wheel angle, from the recorded signals.

@@ -6,6 +6,14 @@ state at the communication point: wheel speed, vehicle speed, wheel rim speed, s
 torque, distance, and what the sensors measure there (``*_meas``, ``slip_ref``), which the
 controller FMU takes.  A step must be a whole number of the scenario's samples; once the car
 has stopped (``stopped`` = true) further steps change nothing.
+
+A plant with several wheel channels (the two-track car) has one input per wheel,
+``command.<wheel>``, and each wheel's outputs as ``<name>.<wheel>`` (:data:`WHEEL_OUTPUTS`),
+with the body's (:data:`BODY_OUTPUTS`: its speed over the ground, path length, side speed,
+yaw rate, position, heading and the driver's steering angle).  ``slip.<wheel>`` is the
+longitudinal slip at the communication point with the front wheels at the steering angle of
+the last step; ``mu`` is not given for the car (its tyres' force depends on the slip angle
+too).
 """
 
 from __future__ import annotations
@@ -19,6 +27,10 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
 OUTPUTS = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
            "omega_meas", "v_meas", "slip_meas", "slip_ref")
+#: A car's outputs per wheel and of its body.
+WHEEL_OUTPUTS = ("omega_wheel", "v_wheel", "slip", "torque", "omega_meas", "v_meas",
+                 "slip_meas", "slip_ref")
+BODY_OUTPUTS = ("v_car", "distance", "vy", "yaw_rate", "x", "y", "heading", "steer")
 
 
 class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
@@ -36,6 +48,10 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
         self._stepper = build_stepper(scenario_from_dict(data))
         self.command = 0.0
         self.stopped = False
+        self._wheels = self._stepper.plant.wheel_names if self._stepper.n_wheels > 1 else ()
+        if self._wheels:
+            self._car_variables()
+            return
         for name in OUTPUTS:
             setattr(self, name, 0.0)
         self.register_variable(Real("command", causality=Fmi2Causality.input))
@@ -45,6 +61,50 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
                                        variability=Fmi2Variability.discrete))
         self._stepper.reset()
         self._publish()
+
+    def _car_variables(self) -> None:
+        self._commands = {w: f"command.{w}" for w in self._wheels}
+        self._values: dict[str, float] = {}
+        for name in self._commands.values():
+            self._values[name] = 0.0
+            self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                        getter=self._getter(name), setter=self._setter(name)))
+        names = [*BODY_OUTPUTS, *(f"{o}.{w}" for w in self._wheels for o in WHEEL_OUTPUTS)]
+        for name in names:
+            self._values[name] = 0.0
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=self._getter(name)))
+        self.register_variable(Boolean("stopped", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete))
+        self._stepper.reset()
+        self._publish_car()
+
+    def _getter(self, name: str) -> Any:
+        return lambda: self._values[name]
+
+    def _setter(self, name: str) -> Any:
+        def put(value: float) -> None:
+            self._values[name] = float(value)
+        return put
+
+    def _publish_car(self) -> None:
+        st = self._stepper
+        x, plant = st.x, st.plant
+        slips = plant.wheel_slips(x)  # type: ignore[attr-defined]
+        body = {"v_car": plant.speed_over_ground(x),  # type: ignore[attr-defined]
+                "distance": float(x[3])}
+        body |= {n: float(x[i]) for n, i in plant.body_state_slots().items()  # type: ignore[attr-defined]
+                 if n in BODY_OUTPUTS}
+        self._values.update(body)
+        for c, w in enumerate(self._wheels):
+            i_w, i_t = plant.wheel_state_slots(c)  # type: ignore[attr-defined]
+            meas = st.measurements[c]
+            self._values.update({
+                f"omega_wheel.{w}": float(x[i_w]), f"v_wheel.{w}": plant.r_wheel * float(x[i_w]),
+                f"slip.{w}": slips[c], f"torque.{w}": float(x[i_t]),
+                f"omega_meas.{w}": float(meas[0]), f"v_meas.{w}": float(meas[1]),
+                f"slip_meas.{w}": float(meas[2]), f"slip_ref.{w}": float(meas[3])})
+        self.stopped = st.status is not None
 
     def _publish(self) -> None:
         st = self._stepper
@@ -64,9 +124,15 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
         n = round(step_size / st.Ts)
         if n < 1 or not math.isclose(n * st.Ts, step_size, rel_tol=1e-9):
             return False  # not a whole number of samples: refuse the step
+        u: float | list[float] = (
+            [self._values[self._commands[w]] for w in self._wheels] if self._wheels
+            else float(self.command))
         for _ in range(n):
             if st.status is not None:
                 break
-            st.step(float(self.command))
-        self._publish()
+            st.step(u)
+        if self._wheels:
+            self._publish_car()
+        else:
+            self._publish()
         return True
