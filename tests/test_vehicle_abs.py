@@ -254,3 +254,15 @@ def test_a_car_run_plots_its_top_view_beside_yaw_slip_and_brake(tmp_path):
         t.get_text() for t in top.get_legend().get_texts())
     fig.savefig(tmp_path / "car.png")
     assert (tmp_path / "car.png").stat().st_size > 20_000
+
+
+def test_tuning_holds_out_cars_of_the_car_s_own_mass():
+    from abslab.workflows.tune import TuneConfig, holdout_mass
+
+    car = TuneConfig(train=["r13h-split-50"], holdout=["split-mu-100-driver"])
+    assert holdout_mass(car) == (875.0, 1312.0)  # about ±20 % of the BMW's 1,093 kg
+    quarter = TuneConfig(train=["stop-20-dry-asphalt"], holdout=["stop-100-dry-asphalt"])
+    assert holdout_mass(quarter) == (380.0, 560.0)
+    mixed = TuneConfig(train=["r13h-split-50"], holdout=["split-mu-100", "stop-20-dry-asphalt"])
+    with pytest.raises(ConfigError, match="mixes the plants quarter_car, vehicle"):
+        holdout_mass(mixed)

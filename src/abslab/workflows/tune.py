@@ -213,6 +213,8 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
 
             raise ConfigError(f"tune.controllers: {c!r} has no tuning space; tunable: "
                               f"{', '.join(spaces)}")
+    if cfg.holdout:
+        holdout_mass(cfg)  # refuse a mixed hold-out before the tuning runs
     d = prepare_output_dir(out)
     train = [_test_dict(t, cfg) for t in cfg.train]
     train_sc = [scenario_from_dict(t) for t in train]
@@ -326,14 +328,32 @@ def _toml_value(v: Any) -> str:
     return repr(v)
 
 
+#: The held-out cars' mass [kg] by plant kind: about ±20 % of the nominal (the quarter car's
+#: 450 kg corner, the BMW 320i's 1,093 kg).
+HOLDOUT_MASS = {"quarter_car": (380.0, 560.0), "vehicle": (875.0, 1312.0)}
+
+
+def holdout_mass(cfg: TuneConfig) -> tuple[float, float]:
+    """The mass range of the held-out cars: by the held-out tests' plant (one kind for all)."""
+    kinds = {_standard_test(t, "holdout")["plant"].get("kind", "inteco") for t in cfg.holdout}
+    if len(kinds) > 1:
+        from abslab.errors import ConfigError
+
+        raise ConfigError(f"tune.holdout = {list(cfg.holdout)!r}: mixes the plants "
+                          f"{', '.join(sorted(kinds))}; hold out the car's tests and the "
+                          "quarter car's in separate tunings (their masses differ)")
+    return HOLDOUT_MASS.get(kinds.pop() if kinds else "quarter_car", HOLDOUT_MASS["quarter_car"])
+
+
 def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
     bases = [t for t in cfg.holdout if _standard_test(t, "holdout")]
+    low, high = holdout_mass(cfg)
     controllers = [c for ctrl in cfg.controllers for c in (ctrl, f"{ctrl}_tuned")]
     return StudyConfig(
         name="holdout", seed=cfg.seed + 1, draws=cfg.holdout_draws, sampling="lhs",
         description="tuned controllers beside their presets on held-out tests, perturbed cars",
         bases=bases, controllers=controllers, presets=str(presets),
-        factors=[Factor(field="plant.overrides.m", dist="uniform", low=380.0, high=560.0),
+        factors=[Factor(field="plant.overrides.m", dist="uniform", low=low, high=high),
                  Factor(field="road.mu_scale", dist="truncnormal", mean=1.0, std=0.1,
                         low=0.8, high=1.2),
                  ],
@@ -381,16 +401,20 @@ def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
              if cfg.actuator == "valves" else "its hydraulic brake")
     sensing = (f"{cfg.sensors.preset} sensing" if cfg.sensors.preset
                else "noisy, delayed sensors")
+    kinds = {_standard_test(t, "train")["plant"].get("kind") for t in cfg.train}
+    plant = "the two-track car" if kinds == {"vehicle"} else (
+        "the quarter car" if kinds == {"quarter_car"} else ", ".join(sorted(map(str, kinds))))
     lines = ["# Equal-budget tuning", "",
              f"{cfg.trials} evaluations per controller ({cfg.sampler}, seed {cfg.seed}), each "
-             f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on the quarter car "
+             f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on {plant} "
              f"with {brake} and {sensing} (objective weights: distance {cfg.w_distance}, "
              f"IAE {cfg.w_iae}, lock-up {cfg.w_lockup}, chatter {cfg.w_chatter}, valve "
              f"switching {cfg.w_switch}).", "",
              "| controller | objective, preset | objective, tuned |", "|---|---|---|"]
     lines += [f"| {c} | {b['preset']:.4f} | {b['tuned']:.4f} |" for c, b in best.items()]
     lines += ["", f"Held out: {', '.join(cfg.holdout)}, {cfg.holdout_draws} perturbed cars "
-              "each (quarter mass 380-560 kg, road grip ×0.8-1.2).", "",
+              "each (mass {:.0f}-{:.0f} kg, road grip ×0.8-1.2).".format(*holdout_mass(cfg)),
+              "",
               "| controller | runs | J mean | d/d_ideal mean | d/d_ideal p95 | lock-up [s] | "
               "chatter [1/s] | not stopped |", "|---|---|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
