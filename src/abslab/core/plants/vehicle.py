@@ -1,8 +1,8 @@
 """A two-track car: four braked wheels, load transfer and combined-slip tyre forces.
 
 Body frame x forward, y left, yaw rate r counter-clockwise; wheels fl, fr, rl, rr at
-(a, ±t_f/2) and (−b, ±t_r/2) from the centre of gravity; the front wheels steered by δ (held:
-the driver holds the steering wheel fixed).  Planar motion of the sprung body, no suspension
+(a, ±t_f/2) and (−b, ±t_r/2) from the centre of gravity; the front wheels steered by δ, the
+driver's (held, or following a path).  Planar motion of the sprung body, no suspension
 states::
 
     m (vx' − r vy) = Σ Fx_i − (½ ρ Cd A |v| + C_rr m g / |v|) vx     (while |v| > 0)
@@ -44,8 +44,13 @@ tracks, yaw inertia, wheel radius and inertia.  Drag area and rolling resistance
 that set: 0.68 m² and 0.010, as the quarter car's.
 
 State layout: the one-wheel layout's first six slots (ω_fl, vx, T_fl, s, θ_fl, the angle of vx),
-then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ and the two lagged accelerations
+then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ, the driver's steering angle, path offset
+and path heading (held over each sample), and the two lagged accelerations
 (:data:`VehicleSlot`).
+
+The driver (:func:`vehicle_coordinate`: a held steering wheel or pure pursuit of a straight
+or circular path, the pedal ramp) and the ECU's axle logic (rear select-low, the yaw-moment
+build-up delay on the front axle) act once per sample on the commands; docs/vehicle.md.
 """
 
 from __future__ import annotations
