@@ -11,7 +11,7 @@ from abslab.core.plants import Valves
 from abslab.core.roads import get_surface
 from abslab.errors import ConfigError
 from abslab.workflows.scenarios import run_scenario
-from abslab.workflows.standard import standard_tests, with_controller
+from abslab.workflows.standard import quarter_car_tests, standard_tests, with_controller
 
 
 def cycles_per_s(res):
@@ -51,8 +51,11 @@ def test_a_few_cycles_per_second_on_asphalt(name, sensing):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(standard_tests(None)))
+@pytest.mark.parametrize("name", [*quarter_car_tests(), *(
+    t for t in standard_tests("car") if t != "split-mu-100")])
 def test_no_lock_above_5_m_s_with_production_sensing(name):
+    # on the car: every test but split μ with the steering held, which turns every car away
+    # (its wheels then slide across the path: docs/vehicle.md)
     res = run_scenario(with_controller(standard_tests(None)[name], "rule_based", None,
                                        "production"), trace=False)
     m = braking_metrics(res)
