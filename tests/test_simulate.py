@@ -133,7 +133,8 @@ def test_cli_overrides_and_errors(tmp_path, capsys):
 
 def test_cli_scenarios_and_friction(tmp_path, capsys):
     assert cli.main(["scenarios"]) == 0
-    assert "relay-demo" in capsys.readouterr().out
+    listing = capsys.readouterr().out
+    assert "relay-demo" in listing and "split-mu-100-driver" in listing
     assert cli.main(["scenarios", "--show", "paper"]) == 0
     assert "rough-ice" in capsys.readouterr().out
     png = tmp_path / "f.png"

@@ -175,6 +175,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
               f"compare --surfaces {surfaces}'):")
         for n, t in standard_tests(surfaces).items():
             print(f"  {n:<34} {t['description']}")
+    print("\nthe car's tests (the two-track vehicle; run with 'abslab compare --plant "
+          "vehicle'):")
+    for n, t in standard_tests("car").items():
+        print(f"  {n:<34} {t['description']}")
     return 0
 
 
@@ -408,10 +412,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default="abslab-compare", help="output directory")
-    s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both"], default="paper",
+    s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both", "car"], default="paper",
                    help="the surface set of the default tests: the paper's flat-topped "
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
-                        "curves), or both (default paper)")
+                        "curves), or both (default paper; with --plant vehicle the car's "
+                        "own tests, 'car')")
     _sensing_option(s, "ideal, the tests' own")
     s.add_argument("--actuator", choices=["hydraulic", "torque", "valves"], default=None,
                    help="the brake of every cell: the lagged hydraulic (brake-by-wire), the "
