@@ -161,8 +161,22 @@ def test_export_writes_the_scenario_network_and_a_saved_run_trained(tmp_path):
     run.save(tmp_path / "run")
     files = export(tmp_path / "run", "fis", tmp_path / "trained")
     trained = import_network(files[0])
-    cols = Layout(3, 3).names()
-    assert np.array_equal(trained.theta, np.array([run[f"ctrl.{c}"][-1] for c in cols]))
+    # θ as the run left it: after the last sample's learning step.  The recorded rows are
+    # taken before each sample's step, so the last row is one step behind; a controller
+    # stepped here on the run's own measurements ends where the export says
+    from abslab.core.controllers.base import Measurement
+    from abslab.core.controllers.scheme import SlipControlScheme
+
+    src = load_source("paper")
+    c = src.config
+    py = SlipControlScheme(kp=c.kp, kd=c.kd, k_out=c.k_out, k_int=c.k_int,
+                           derivative_tf=c.derivative_tf, network=src.network)
+    py.reset(Ts=src.Ts, command_range=(src.u_min, src.u_max))
+    for r, s in zip(run["slip_ref"], run["slip_meas"], strict=True):
+        py.step(Measurement(0.0, 0.0, 0.0, float(s), float(r)))
+    assert np.array_equal(trained.theta, py.theta)
+    last_row = np.array([run[f"ctrl.{c}"][-1] for c in Layout(3, 3).names()])
+    assert not np.array_equal(trained.theta, last_row)
     assert not np.array_equal(trained.theta, initial.theta)
 
 
@@ -203,7 +217,8 @@ def test_a_fis_file_can_be_a_scenarios_initial_network(tmp_path):
     d = copy.deepcopy(builtin_dict("paper"))
     d["controller"].setdefault("network", {})["initial"] = str(fis)
     ctrl = build_controller(scenario_from_dict(d))
-    trained = [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
+    manifest = json.loads((tmp_path / "run" / "signals_manifest.json").read_text())
+    trained = manifest["vectors"]["ctrl.theta"]["final"]
     assert np.array_equal(ctrl.network.theta0, trained)  # type: ignore[union-attr]
     d["controller"]["network"]["I"] = 4
     with pytest.raises(ConfigError, match=r"network.initial = .*a 3x3 network; network.I = 4"):
@@ -211,3 +226,146 @@ def test_a_fis_file_can_be_a_scenarios_initial_network(tmp_path):
     d["controller"]["network"].update(I=3, initial=str(tmp_path / "missing.fis"))
     with pytest.raises(ConfigError, match=r"missing.fis': cannot be read"):
         build_controller(scenario_from_dict(d))
+
+
+def test_a_scenario_files_network_path_is_relative_to_the_file(tmp_path, monkeypatch):
+    # the scenario and its FIS in one folder, run from another, exported from a third after
+    # the FIS is gone: the path is the file's, and the run's manifest holds the network
+    from abslab.workflows.scenarios import builtin_toml, get_scenario, run_scenario
+
+    study = tmp_path / "study"
+    export("paper", "fis", study)
+    text = builtin_toml("paper")
+    assert "[controller.network]" not in text
+    (study / "nf.toml").write_text(text + '\n[controller.network]\ninitial = "paper.fis"\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    sc = get_scenario(study / "nf.toml")
+    assert sc.controller.network.initial == str((study / "paper.fis").resolve())  # type: ignore[union-attr]
+    run = run_scenario(sc)
+    run.save(elsewhere / "run")
+    (study / "paper.fis").unlink()
+    third = tmp_path / "third"
+    third.mkdir()
+    monkeypatch.chdir(third)
+    got = import_network(export(elsewhere / "run", "fll", third / "out")[0])
+    assert np.array_equal(got.theta, run.vector_layouts["ctrl.theta"]["final"])
+
+
+# --- GNU Octave's fuzzy-logic-toolkit on a recorded run's own inputs (issue 21) ------------
+
+OCTAVE_EVAL = """
+pkg load fuzzy-logic-toolkit
+fis = readfis(argv(){1});
+X = dlmread(argv(){2});
+y = evalfis(X, fis);
+fid = fopen(argv(){3}, 'w');
+fprintf(fid, '%.17g\\n', y);
+fclose(fid);
+"""
+
+
+def octave(tmp_path, *args):
+    tool = executable("octave")
+    script = tmp_path / "run.m"
+    script.write_text(OCTAVE_EVAL)
+    res = subprocess.run([tool, "--no-gui", "--no-window-system", "-q", str(script),
+                          *map(str, args)], capture_output=True, text=True, timeout=300)
+    return res
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    from abslab.workflows.scenarios import get_scenario, run_scenario
+
+    run = run_scenario(get_scenario("paper"))
+    folder = tmp_path_factory.mktemp("paper-run")
+    run.save(folder)
+    return run, folder
+
+
+def test_octave_evaluates_the_exported_fis_on_the_runs_own_inputs(tmp_path, trained_run):
+    run, folder = trained_run
+    path = export(folder, "fis", tmp_path / "fis")[0]
+    net = import_network(path)
+    e, de = run["ctrl.e"], run["ctrl.de"]
+    # the ranges written before (the centres ± 3 widths) left some of the run's own inputs
+    # out, and Octave refuses the whole matrix then; the physical ranges hold all of them
+    mfs, _ = net.physical()
+    old = [FuzzyNetwork(net.layout, net.theta, 0.2, 5.0).range_of(k, mfs[k]) for k in (0, 1)]
+    outside = np.sum((e < old[0][0]) | (e > old[0][1]) | (de < old[1][0]) | (de > old[1][1]))
+    assert outside > 0
+    data = tmp_path / "x.txt"
+    data.write_text("\n".join(f"{float(a)!r} {float(b)!r}" for a, b in zip(e, de, strict=True)))
+    res = octave(tmp_path, path, data, tmp_path / "y.txt")
+    assert (tmp_path / "y.txt").exists(), res.stderr[-2000:]
+    theirs = np.loadtxt(tmp_path / "y.txt")
+    ours = abslab_values(net, e, de)
+    assert theirs.shape == ours.shape == (run.n_samples,)
+    scale = max(1.0, float(np.max(np.abs(ours))))
+    assert np.max(np.abs(theirs - ours)) <= 1e-12 * scale, np.max(np.abs(theirs - ours))
+
+
+def test_octave_refuses_inputs_outside_the_range_so_the_check_can_fail(tmp_path, trained_run):
+    _, folder = trained_run
+    path = export(folder, "fis", tmp_path / "fis", ranges={"de": (-1.0, 1.0)})[0]
+    data = tmp_path / "x.txt"
+    data.write_text("0.01 500.0\n")  # beyond de's range (widened to the centres ± 3 widths)
+    res = octave(tmp_path, path, data, tmp_path / "y.txt")
+    assert not (tmp_path / "y.txt").exists()
+    # the toolkit's words for an input outside its variable's Range
+    assert "must be a matrix of input values" in res.stderr
+
+
+def test_the_physical_ranges_and_the_range_option():
+    from abslab.interop.fuzzy_files import operating_ranges
+
+    (e_lo, e_hi), (de_lo, de_hi) = operating_ranges(0.002, 0.0005)
+    assert (e_lo, e_hi) == (-1.0, 1.0) and de_hi == -de_lo == pytest.approx(800.0)
+    text = to_fis(fuzzy_network(load_source("paper"), "fis"))
+    assert "Range=[-1.0 1.0]" in text and "Range=[-800.0 800.0]" in text
+    assert "0E-" not in text  # a zero centre is written as 0
+    with pytest.raises(ConfigError, match=r"range de = 3.0,2.0: must be finite with LO < HI"):
+        export("paper", "fis", "unused", ranges={"de": (3.0, 2.0)})
+    with pytest.raises(ConfigError, match=r"range 'x': must be one of e, de"):
+        export("paper", "fis", "unused", ranges={"x": (0.0, 1.0)})
+
+
+def test_the_ė_bound_holds_on_a_run():
+    # |ė| ≤ 2/(T_f + Ts) is a bound, not a fit: a run from a large error stays inside it
+    from abslab.interop.fuzzy_files import operating_ranges
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.scenarios import builtin_dict, run_scenario
+
+    d = builtin_dict("paper")
+    d["initial"]["slip"] = 0.9
+    run = run_scenario(scenario_from_dict(d))
+    _, (lo, hi) = operating_ranges(0.002, 0.0005)
+    assert lo <= run["ctrl.de"].min() and run["ctrl.de"].max() <= hi
+    assert np.max(np.abs(run["ctrl.de"])) > 50  # the bound is not trivially far away
+
+
+def test_fis_files_written_by_fuzzylite_and_by_octave_import(tmp_path):
+    net = trained_like(6)
+    (tmp_path / "net.fll").write_text(to_fll(net))
+    tool = executable("fuzzylite")
+    subprocess.run([tool, "-i", str(tmp_path / "net.fll"), "-if", "fll", "-o",
+                    str(tmp_path / "by_fuzzylite.fis"), "-of", "fis", "-decimals", "17"],
+                   check=True, capture_output=True, timeout=120)
+    text = (tmp_path / "by_fuzzylite.fis").read_text()
+    assert "1.00000000000000000 1.00000000000000000 , 1.00000000000000000" in text
+    got = import_network(tmp_path / "by_fuzzylite.fis", e_scale=0.2, de_scale=5.0)
+    np.testing.assert_allclose(got.theta, net.theta, rtol=1e-15, atol=1e-16)
+    (tmp_path / "net.fis").write_text(to_fis(net))
+    script = tmp_path / "w.m"
+    script.write_text("pkg load fuzzy-logic-toolkit\nwritefis(readfis(argv(){1}), argv(){2});\n")
+    subprocess.run([executable("octave"), "--no-gui", "-q", str(script), str(tmp_path / "net.fis"),
+                    str(tmp_path / "by_octave.fis")], capture_output=True, timeout=300)
+    got = import_network(tmp_path / "by_octave.fis", e_scale=0.2, de_scale=5.0)
+    # Octave's writefis keeps 15 significant digits of the memberships and 5 of the
+    # constant consequents
+    n = net.layout.size - net.layout.I * net.layout.J
+    np.testing.assert_allclose(got.theta[:n], net.theta[:n], rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(got.theta[n:], net.theta[n:], rtol=1e-4)
+    assert not np.array_equal(got.theta[n:], net.theta[n:])

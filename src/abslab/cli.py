@@ -15,7 +15,12 @@ from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
 from abslab.core.roads import SURFACE_SETS
 from abslab.errors import AbslabError, ConfigError
-from abslab.workflows.config import controller_kinds, read_toml, scenario_from_dict, set_dotted
+from abslab.workflows.config import (
+    controller_kinds,
+    read_scenario_toml,
+    scenario_from_dict,
+    set_dotted,
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,7 +61,7 @@ def _scenario_dict(name_or_path: str) -> dict[str, Any]:
 
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        return read_toml(p)
+        return read_scenario_toml(p)
     return builtin_dict(name_or_path)
 
 
@@ -244,7 +249,17 @@ def cmd_export(args: argparse.Namespace) -> int:
     from abslab.interop.export import export
 
     out = args.out or str(Path("exports") / safe_filename(Path(args.source).stem))
-    for path in export(args.source, args.format, out):
+    ranges: dict[str, tuple[float, float]] = {}
+    for item in args.range or []:
+        name, sep, pair = item.partition("=")
+        lo, comma, hi = pair.partition(",")
+        if not sep or not comma:
+            raise ConfigError(f"--range {item!r}: must be NAME=LO,HI, e.g. de=-800,800")
+        try:
+            ranges[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise ConfigError(f"--range {item!r}: LO and HI must be numbers") from None
+    for path in export(args.source, args.format, out, ranges=ranges):
         print(f"wrote {path}")
     return 0
 
@@ -492,13 +507,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", required=True, choices=list(EXPORTERS),
                    help="; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values()))
     s.add_argument("--out", help="output directory (default exports/SOURCE)")
+    s.add_argument("--range", action="append", metavar="NAME=LO,HI",
+                   help="fll/fis: an input's range (e or de, repeatable; default its physical "
+                        "range: e in [-1, 1], |de| <= 2/(derivative_tf + Ts))")
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "
                                    "scenario; write fig3_slip.png, fig4_control.png, "
                                    "fig5_phase.png, signals, metrics.json and report.md.")
-    s.add_argument("--out", default="abslab-reproduce", help="output directory")
+    s.add_argument("--out", default="abslab-reproduce",
+                   help="output directory (default abslab-reproduce)")
     s.add_argument("--no-large-error", action="store_true",
                    help="skip the large-initial-error variant")
     _html_option(s, "report.html")

@@ -776,7 +776,10 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
     Where a vector's columns lie side by side in the controller's signal block (as θ's do),
     the array is a view of that block (no copy); else a copy, and its columns in ``signals``
     become views into it.  Returns the arrays and their layouts, by ``ctrl.<name>``
-    (``ctrl.<name>.<wheel>`` with several wheels).
+    (``ctrl.<name>.<wheel>`` with several wheels).  A layout holds ``final``, the vector at
+    the run's end, where the controller has it as the attribute ``name`` (the scheme's
+    ``theta``): the rows are sampled before each sample's update, so the last row is one
+    update behind.
     """
     vectors: dict[str, Array] = {}
     layouts: dict[str, dict[str, Any]] = {}
@@ -801,6 +804,11 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
             key = f"ctrl.{name}{suffix}"
             vectors[key] = arr
             layouts[key] = {**meta, "columns": cols}
+            # the recorded rows hold the state *before* each sample's update: the state the
+            # run ends with (θ after the last learning step) comes from the controller
+            final = getattr(ctl, name, None)
+            if final is not None and np.shape(final) == (len(cols),):
+                layouts[key]["final"] = [float(v) for v in np.asarray(final, dtype=float)]
     return vectors, layouts
 
 

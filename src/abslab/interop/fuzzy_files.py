@@ -23,8 +23,23 @@ engine evaluated on the *physical* inputs gives abslab's τn:
   in FLL, ``% abslab: ...`` before ``[System]`` in FIS); a file without one (designed
   elsewhere) is imported with the scales the caller gives (default 0.2 and 5, the network's
   defaults).
-- **Ranges.** Input ranges span the centres ± 3 widths, the output range ±B_f (the learning
-  law's consequent bound); neither tool clips with these settings, and both are cosmetic.
+- **Ranges.** An input's range is where the controller's input can physically be, widened
+  where needed to hold every centre ± 3 widths: the slip and its reference lie in [0, 1],
+  so e ∈ [−1, 1]; ė is e's backward difference through the first-order filter of time
+  constant T_f, a positive-weight average whose partial sums are differences of e, so
+  |ė| ≤ 2 / (T_f + Ts) (:func:`operating_ranges`; 800 1/s for the paper's T_f = 2 ms and
+  Ts = 0.5 ms).  Octave's ``evalfis`` refuses a whole input matrix when one row is outside
+  ``Range`` and MATLAB warns on each such row, so narrower ranges (the centres ± 3 widths
+  written before) made the tools reject the controller's own inputs.  ``ranges=`` sets them
+  (``abslab export --range e=LO,HI``).  The output range is ±B_f (the learning law's
+  consequent bound).  Far from every centre (about 27 widths) a double-precision Gaussian
+  underflows to 0 and no rule fires in either tool, where abslab's shifted softmax still
+  gives the nearest rules' output: inside the physical ranges this does not happen on the
+  recorded runs, which the tests evaluate in Octave.
+- **Files of other tools.** What fuzzylite writes (rule indices as ``1.000``, its own
+  ``OrMethod``/``ImpMethod``/``AggMethod``, which a Sugeno system with weighted-average
+  defuzzification does not use) and what Octave's ``writefis`` writes (no abslab comment:
+  the scales are the caller's or the defaults) import too.
 """
 
 from __future__ import annotations
@@ -59,6 +74,16 @@ class FuzzyNetwork:
     de_scale: float
     name: str = "abslab_ts"
     output_bound: float = 100.0
+    #: ``(lo, hi)`` of ``e`` and of ``de`` in the file; ``None``: the centres ± 3 widths.
+    ranges: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+    def range_of(self, k: int, centres: list[tuple[str, str]]) -> tuple[float, float]:
+        """Input ``k``'s range: :attr:`ranges`' (widened to hold the memberships), else theirs."""
+        lo, hi = _range(centres)
+        if self.ranges is None:
+            return lo, hi
+        r_lo, r_hi = self.ranges[k]
+        return min(lo, float(r_lo)), max(hi, float(r_hi))
 
     def physical(self) -> tuple[list[list[tuple[str, str]]], list[str]]:
         """Per input, (centre, std) strings in physical units; the consequents' strings."""
@@ -80,7 +105,32 @@ def _sqrt2() -> Decimal:
 def _dec(x: Decimal) -> str:
     with localcontext() as ctx:
         ctx.prec = DIGITS
-        return str(+x)
+        y = +x
+        return "0" if y.is_zero() else str(y)  # not "0E-54"
+
+
+def operating_ranges(derivative_tf: float, Ts: float) -> tuple[tuple[float, float],
+                                                                tuple[float, float]]:
+    """Where e and ė can physically be: e ∈ [−1, 1], |ė| ≤ 2 / (T_f + Ts) (module docs)."""
+    bound = 2.0 / (float(derivative_tf) + float(Ts))
+    return (-1.0, 1.0), (-bound, bound)
+
+
+def check_ranges(ranges: dict[str, tuple[float, float]] | None
+                 ) -> dict[str, tuple[float, float]]:
+    """``{"e": (lo, hi), "de": (lo, hi)}`` checked: names from :data:`INPUTS`, finite, lo < hi."""
+    out: dict[str, tuple[float, float]] = {}
+    for name, pair in (ranges or {}).items():
+        if name not in INPUTS:
+            raise ConfigError(f"range {name!r}: must be one of {', '.join(INPUTS)}")
+        try:
+            lo, hi = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise ConfigError(f"range {name} = {pair!r}: must be two numbers LO,HI") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ConfigError(f"range {name} = {lo!r},{hi!r}: must be finite with LO < HI")
+        out[name] = (lo, hi)
+    return out
 
 
 def _to_theta_value(text: str, scale: float, width: bool) -> float:
@@ -108,8 +158,8 @@ def to_fll(net: FuzzyNetwork) -> str:
              f"Engine: {net.name}",
              "  description: abslab's Takagi-Sugeno network tau_n(e, de); inputs in physical "
              "units (slip error, its rate in 1/s)"]
-    for var, centres in zip(INPUTS, mfs, strict=True):
-        lo, hi = _range(centres)
+    for k, (var, centres) in enumerate(zip(INPUTS, mfs, strict=True)):
+        lo, hi = net.range_of(k, centres)
         lines += [f"InputVariable: {var}", "  enabled: true", f"  range: {lo!r} {hi!r}",
                   "  lock-range: false"]
         lines += [f"  term: m{k} Gaussian {c} {s}" for k, (c, s) in enumerate(centres)]
@@ -235,7 +285,7 @@ def to_fis(net: FuzzyNetwork) -> str:
              "NumOutputs=1", f"NumRules={I * J}", "AndMethod='prod'", "OrMethod='probor'",
              "ImpMethod='prod'", "AggMethod='sum'", "DefuzzMethod='wtaver'", ""]
     for n, (var, centres) in enumerate(zip(INPUTS, mfs, strict=True), start=1):
-        lo, hi = _range(centres)
+        lo, hi = net.range_of(n - 1, centres)
         lines += [f"[Input{n}]", f"Name='{var}'", f"Range=[{lo!r} {hi!r}]",
                   f"NumMFs={len(centres)}"]
         lines += [f"MF{k + 1}='m{k}':'gaussmf',[{s} {c}]" for k, (c, s) in enumerate(centres)]
@@ -250,7 +300,9 @@ def to_fis(net: FuzzyNetwork) -> str:
 
 
 _FIS_MF = re.compile(r"^MF(\d+)\s*=\s*'([^']*)'\s*:\s*'([^']*)'\s*,\s*\[([^\]]*)\]\s*$")
-_FIS_RULE = re.compile(r"^(-?\d+)\s+(-?\d+)\s*,\s*(\d+)\s*\(([^)]*)\)\s*:\s*(\d+)\s*$")
+# indices as integers (MATLAB, Octave) or as fuzzylite writes them (``1.000``)
+_INT = r"(-?\d+(?:\.0*)?)"
+_FIS_RULE = re.compile(rf"^{_INT}\s+{_INT}\s*,\s*{_INT}\s*\(([^)]*)\)\s*:\s*{_INT}\s*$")
 
 
 def from_fis(text: str, *, e_scale: float | None = None, de_scale: float | None = None,
@@ -300,9 +352,9 @@ def from_fis(text: str, *, e_scale: float | None = None, de_scale: float | None 
     cons: dict[tuple[int, int], str] = {}
     for r in rules:
         m = _FIS_RULE.match(r)
-        if m is None or m.group(5) != "1" or float(m.group(4)) != 1.0:
+        if m is None or float(m.group(5)) != 1.0 or float(m.group(4)) != 1.0:
             raise ConfigError(f"{where}: rule {r!r}: expected 'A B, OUT (1) : 1' (AND, weight 1)")
-        i, j, o = int(m.group(1)) - 1, int(m.group(2)) - 1, int(m.group(3)) - 1
+        i, j, o = (int(float(m.group(g))) - 1 for g in (1, 2, 3))
         if not (len(terms) == 2 and 0 <= i < len(terms[0]) and 0 <= j < len(terms[1])
                 and 0 <= o < len(outs)):
             raise ConfigError(f"{where}: rule {r!r} names a membership that is not declared")

@@ -289,9 +289,35 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"scenario file {p}: not valid TOML: {exc}") from None
 
 
+#: Scenario fields that name a file: a relative path in a scenario file is relative to it.
+FILE_FIELDS = (("controller", "network", "initial"),)
+
+
+def resolve_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``data`` with each relative path of :data:`FILE_FIELDS` made absolute under ``folder``.
+
+    A scenario file's paths are read as relative to the file, not to the working directory,
+    so a run started from any folder finds them, and its manifest (which keeps the absolute
+    path) can be exported from any other.
+    """
+    for keys in FILE_FIELDS:
+        table: Any = data
+        for key in keys[:-1]:
+            table = table.get(key) if isinstance(table, dict) else None
+        value = table.get(keys[-1]) if isinstance(table, dict) else None
+        if isinstance(value, str) and value and not Path(value).expanduser().is_absolute():
+            table[keys[-1]] = str((folder / value).resolve())
+    return data
+
+
+def read_scenario_toml(path: str | Path) -> dict[str, Any]:
+    """A scenario file's plain data, its file paths made absolute (:func:`resolve_files`)."""
+    return resolve_files(read_toml(path), Path(path).resolve().parent)
+
+
 def load_toml(path: str | Path) -> Scenario:
-    """Load and validate a scenario TOML file."""
-    return scenario_from_dict(read_toml(path))
+    """Load and validate a scenario TOML file (its file paths relative to it)."""
+    return scenario_from_dict(read_scenario_toml(path))
 
 
 _INDEX = re.compile(r"\[(\d+)\]")

@@ -57,7 +57,13 @@ from pydantic import Field, ValidationError, model_validator
 from abslab.core.params import ParamModel, format_validation_error
 from abslab.core.result import atomic_write, prepare_output_dir, safe_filename, strict_json
 from abslab.errors import AbslabError, ConfigError
-from abslab.workflows.config import Scenario, read_toml, scenario_from_dict, set_dotted
+from abslab.workflows.config import (
+    Scenario,
+    read_scenario_toml,
+    read_toml,
+    scenario_from_dict,
+    set_dotted,
+)
 from abslab.workflows.engine import Engine, Run, read_dataset, run_key
 from abslab.workflows.executors import Executor, ExecutorName
 
@@ -187,7 +193,7 @@ def _base_dict(name: str) -> dict[str, Any]:
     from abslab.workflows.scenarios import builtin_dict
 
     if name.endswith(".toml") or Path(name).exists():
-        return read_toml(name)
+        return read_scenario_toml(name)
     try:
         return builtin_dict(name)
     except ConfigError:

@@ -7,7 +7,10 @@
 - ``c``: the whole slip-control scheme as C99, learning and frozen
   (:mod:`abslab.interop.export.c_code`);
 - ``fmu``: FMI 2.0 co-simulation units of the plant and of the controller
-  (:mod:`abslab.interop.export.fmu`, needs ``abslab[fmi]``).
+  (:mod:`abslab.interop.export.fmu`, needs ``abslab[fmi]``; Python runs inside them);
+- ``fmu-c``: native FMI 2.0 co-simulation units of the controller compiled from the C
+  export (:mod:`abslab.interop.export.fmu_native`; needs a C compiler and, for FMI's
+  headers, ``abslab[fmi]``; no Python at run time).
 
 ``source`` is a scenario (built-in name, TOML path or dict: the controller as configured) or
 a saved run's folder (the network as trained at the run's end); see
@@ -17,6 +20,7 @@ network, so a FIS designed elsewhere can be the initial network of a scenario.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,9 +31,11 @@ from abslab.interop.export.c_code import c_identifier, generate, write_c
 from abslab.interop.export.source import ControllerSource, load_source
 from abslab.interop.fuzzy_files import (
     FuzzyNetwork,
+    check_ranges,
     from_fis,
     from_fll,
     import_network,
+    operating_ranges,
     to_fis,
     to_fll,
 )
@@ -73,11 +79,13 @@ def register_exporter(exporter: Exporter) -> Exporter:
 
 
 def fuzzy_network(src: ControllerSource, fmt: str) -> FuzzyNetwork:
-    """The source's network with its scaling, for the FLL/FIS writers."""
+    """The source's network with its scaling and input ranges, for the FLL/FIS writers."""
     net = src.require_network(f"export to {fmt}")
     law = net.law
+    e_range, de_range = operating_ranges(src.config.derivative_tf, src.Ts)
+    ranges = (src.ranges.get("e", e_range), src.ranges.get("de", de_range))
     return FuzzyNetwork(net.layout, net.theta0, net.e_scale, net.de_scale,
-                        name=c_identifier(src.name), output_bound=law.B_f)
+                        name=c_identifier(src.name), output_bound=law.B_f, ranges=ranges)
 
 
 def _fuzzy_writer(fmt: str) -> Callable[[ControllerSource, Path], list[Path]]:
@@ -99,6 +107,12 @@ def _write_fmus(src: ControllerSource, out: Path) -> list[Path]:
     return write_fmus(src, out)
 
 
+def _write_native_fmus(src: ControllerSource, out: Path) -> list[Path]:
+    from abslab.interop.export.fmu_native import write_native_fmus
+
+    return write_native_fmus(src, out)
+
+
 register_exporter(Exporter("fll", "the TS network as a fuzzylite engine", True,
                            _fuzzy_writer("fll")))
 register_exporter(Exporter("fis", "the TS network as a MATLAB Fuzzy Logic Toolbox FIS file",
@@ -107,16 +121,27 @@ register_exporter(Exporter("c", "the whole slip-control scheme as C99 (learning 
                            False, write_c))
 register_exporter(Exporter("fmu", "FMI 2.0 co-simulation units of the plant and the "
                            "controller", False, _write_fmus, extra="fmi"))
+register_exporter(Exporter("fmu-c", "native FMI 2.0 co-simulation units of the controller, "
+                           "compiled from the C export (no Python at run time)", False,
+                           _write_native_fmus, extra="fmi"))
 #: The formats of :func:`export` (the registry's at import; :data:`EXPORTERS` is live).
 FORMATS = tuple(EXPORTERS)
 
 
 def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
-           out: str | Path) -> list[Path]:
-    """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files."""
+           out: str | Path, *, ranges: dict[str, tuple[float, float]] | None = None
+           ) -> list[Path]:
+    """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files.
+
+    ``ranges`` sets the FIS/FLL input ranges (``{"e": (lo, hi), "de": (lo, hi)}``); by
+    default they are the inputs' physical ranges (:mod:`abslab.interop.fuzzy_files`).
+    """
     if fmt not in EXPORTERS:
         raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(EXPORTERS)}")
+    checked = check_ranges(ranges)
     src = source if isinstance(source, ControllerSource) else load_source(source)
+    if checked:
+        src = dataclasses.replace(src, ranges={**src.ranges, **checked})
     return EXPORTERS[fmt].write(src, Path(out))
 
 

@@ -3,7 +3,11 @@
 :func:`write_fmus` writes ``AbslabPlant.fmu`` (brake command in; speeds, slip, μ, torque,
 distance and the sensors' measurements out) and, for a slip-control scheme,
 ``AbslabController.fmu`` (reference and measured slip in, command out), each carrying the
-scenario as ``resources/scenario.json`` (and a saved run's trained θ as ``theta.json``).
+scenario as ``resources/scenario.json`` (and the network's θ as ``theta.json``: the
+scenario's initial one, or a saved run's after its last learning step).  Their
+``modelDescription.xml`` is completed after PythonFMU builds it (units, descriptions,
+``DefaultExperiment``, ``InitialUnknowns``: :mod:`abslab.interop.export.fmu_xml`), so
+``fmpy validate`` accepts them.
 The slaves are :mod:`abslab.interop.export.fmu_plant` and
 :mod:`abslab.interop.export.fmu_controller`.
 
@@ -15,6 +19,7 @@ environment).  Needs the optional extra ``abslab[fmi]`` (PythonFMU; FMPy to simu
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -22,6 +27,7 @@ from typing import Any
 
 from abslab.core.result import prepare_output_dir, strict_json
 from abslab.errors import AbslabError
+from abslab.interop.export.fmu_xml import command_unit, complete
 from abslab.interop.export.source import ControllerSource
 
 SLAVES = {"AbslabPlant": "fmu_plant.py", "AbslabController": "fmu_controller.py"}
@@ -43,15 +49,36 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
     paths = []
     with tempfile.TemporaryDirectory(prefix="abslab-fmu-") as tmp:
         t = Path(tmp)
-        (t / "scenario.json").write_text(strict_json(src.scenario, indent=2))
+        (t / "scenario.json").write_text(strict_json(portable_scenario(src), indent=2))
         files = [t / "scenario.json"]
-        if src.origin == "run" and src.theta is not None:
+        if src.theta is not None:
             (t / "theta.json").write_text(json.dumps([float(v) for v in src.theta]))
             files.append(t / "theta.json")
+        sc = src.scenario
+        unit = command_unit(sc["plant"].get("actuator", "torque"),
+                            (sc["plant"].get("valves") or {}).get("command"))
         for model, script in SLAVES.items():
             shutil.copy(here / script, t / script)
             built = Path(builder.build_FMU(t / script, dest=t, project_files=files))
+            complete(built, stop_time=float(sc["sim"]["t_max"]), step=src.Ts, command=unit,
+                     fixed_step=model == "AbslabController")
             target = d / f"{model}.fmu"
-            shutil.move(built, target)
+            move_into_place(built, target)
             paths.append(target)
     return paths
+
+
+def portable_scenario(src: ControllerSource) -> dict[str, Any]:
+    """The scenario an FMU carries: θ stands for the network, so no file it was read from."""
+    data = json.loads(strict_json(src.scenario))
+    net = data.get("controller", {}).get("network")
+    if isinstance(net, dict) and net.get("initial") is not None and src.theta is not None:
+        net["initial"] = None
+    return data
+
+
+def move_into_place(built: Path, target: Path) -> None:
+    """Move a finished FMU to ``target``: copied beside it first, then renamed over it."""
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    shutil.copyfile(built, tmp)
+    os.replace(tmp, target)

@@ -1,11 +1,18 @@
 """The controller FMU's slave (PythonFMU): a scenario's slip controller.
 
 Packed by :func:`abslab.interop.export.fmu.write_fmus` with the scenario as ``scenario.json`` (and,
-for a saved run, the trained θ as the initial network).  Inputs ``slip_ref`` and ``slip``
-(measured), plus ``wheel_speed`` and ``vehicle_speed`` for controllers that use them; output
-``command``.  Each step is one sample: ``do_step(t, Ts)`` takes the inputs at t and sets the
-command for [t, t + Ts), so a master that steps this FMU before the plant FMU (Gauss-Seidel)
-closes abslab's loop with no extra delay.
+for a network, θ as ``theta.json``: the scenario's initial network, or a saved run's as the
+run left it).  Inputs ``slip_ref`` and ``slip`` (measured), plus ``wheel_speed`` and
+``vehicle_speed`` for controllers that use them; output ``command``.  A slip-control scheme
+(``pid``, ``neurofuzzy``) has its gains ``kp``, ``kd``, ``k_out``, ``k_int`` as fixed
+parameters (set before initialisation; the controller is rebuilt with them when it leaves
+initialisation mode).
+
+A sampled controller: a step is a whole number of samples of the scenario's period (the
+``DefaultExperiment`` step), each sample taking the inputs held at the step's start, so a
+master that steps this FMU before the plant FMU (Gauss-Seidel) with the period as its step
+closes abslab's loop with no extra delay.  A step that is not a whole number of samples is
+refused with a logged error naming the period.
 """
 
 from __future__ import annotations
@@ -15,49 +22,76 @@ import math
 from pathlib import Path
 from typing import Any
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
 
 INPUTS = ("slip_ref", "slip", "wheel_speed", "vehicle_speed")
+#: The gains of a slip-control scheme, exposed as fixed parameters.
+GAINS = ("kp", "kd", "k_out", "k_int")
 
 
 class AbslabController(Fmi2Slave):  # type: ignore[misc]
-    """An abslab slip controller, one co-simulation step = one sample."""
+    """An abslab slip controller, one co-simulation step = whole samples."""
 
     author = "abslab"
     description = "abslab slip controller (reference and measured slip in, brake command out)"
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        import numpy as np
-
-        from abslab.workflows.config import scenario_from_dict
-        from abslab.workflows.scenarios import build_controller, build_plant
-
         res = Path(self.resources)
-        sc = scenario_from_dict(json.loads((res / "scenario.json").read_text()))
-        plant = build_plant(sc)
-        self._ctrl = build_controller(sc, plant)
+        self._data = json.loads((res / "scenario.json").read_text())
         theta = res / "theta.json"
-        if theta.exists():
-            net = getattr(self._ctrl, "network", None)
-            if net is not None:
-                net.theta0 = np.array(json.loads(theta.read_text()), dtype=float)
-        self._Ts = sc.sim.Ts
-        self._ctrl.reset(Ts=self._Ts, command_range=plant.command_range,
-                         rng=np.random.default_rng(sc.seed))
+        self._theta = json.loads(theta.read_text()) if theta.exists() else None
+        ctrl = self._data["controller"]
+        self._gains = tuple(g for g in GAINS if ctrl.get("kind") in ("pid", "neurofuzzy"))
+        for g in self._gains:
+            setattr(self, g, float(ctrl[g]))
+            self.register_variable(Real(g, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed))
         for name in INPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.input))
         self.command = 0.0
         self.register_variable(Real("command", causality=Fmi2Causality.output))
+        self._build()
+
+    def _build(self) -> None:
+        import numpy as np
+
+        from abslab.workflows.config import scenario_from_dict
+        from abslab.workflows.scenarios import build_controller, build_plant
+
+        data = json.loads(json.dumps(self._data))
+        for g in self._gains:
+            data["controller"][g] = float(getattr(self, g))
+        sc = scenario_from_dict(data)
+        plant = build_plant(sc)
+        self._ctrl = build_controller(sc, plant)
+        net = getattr(self._ctrl, "network", None)
+        if net is not None and self._theta is not None:
+            net.theta0 = np.array(self._theta, dtype=float)
+        self._Ts = sc.sim.Ts
+        self._ctrl.reset(Ts=self._Ts, command_range=plant.command_range,
+                         rng=np.random.default_rng(sc.seed))
+
+    def exit_initialization_mode(self) -> None:
+        """Rebuild the controller if a gain was set to another value than the scenario's."""
+        if any(float(getattr(self, g)) != float(self._data["controller"][g])
+               for g in self._gains):
+            self._build()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        """One sample: the command for [t, t + Ts) from the inputs at t."""
+        """Whole samples, the inputs held: the command for [t, t + step)."""
         from abslab.core.controllers.base import Measurement
 
-        if not math.isclose(step_size, self._Ts, rel_tol=1e-9):
-            return False  # a sampled controller: one sample per step
-        m = Measurement(float(current_time), float(self.wheel_speed), float(self.vehicle_speed),
-                        float(self.slip), float(self.slip_ref))
-        self.command = float(self._ctrl.step(m))
+        n = round(step_size / self._Ts)
+        if n < 1 or not math.isclose(n * self._Ts, step_size, rel_tol=1e-9):
+            self.log(f"step {step_size!r} s: must be a whole number of the controller's "
+                     f"samples of {self._Ts!r} s (DefaultExperiment stepSize)",
+                     status=Fmi2Status.error)
+            return False
+        for k in range(n):
+            m = Measurement(float(current_time) + k * self._Ts, float(self.wheel_speed),
+                            float(self.vehicle_speed), float(self.slip), float(self.slip_ref))
+            self.command = float(self._ctrl.step(m))
         return True

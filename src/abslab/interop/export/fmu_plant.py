@@ -14,6 +14,9 @@ yaw rate, position, heading and the driver's steering angle).  ``slip.<wheel>`` 
 longitudinal slip at the communication point with the front wheels at the steering angle of
 the last step; ``mu`` is not given for the car (its tyres' force depends on the slip angle
 too).
+
+``initial_speed`` [m/s] is a fixed parameter (the scenario's ``initial.speed`` by default):
+set before initialisation, the plant starts from it.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
 
 OUTPUTS = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
            "omega_meas", "v_meas", "slip_meas", "slip_ref")
@@ -45,7 +49,11 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
         from abslab.workflows.scenarios import build_stepper
 
         data = json.loads((Path(self.resources) / "scenario.json").read_text())
+        self._data = data
         self._stepper = build_stepper(scenario_from_dict(data))
+        self.initial_speed = float(data["initial"]["speed"])
+        self.register_variable(Real("initial_speed", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
         self.command = 0.0
         self.stopped = False
         self._wheels = self._stepper.plant.wheel_names if self._stepper.n_wheels > 1 else ()
@@ -118,12 +126,30 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
                                                                        st.obs[:4])
         self.stopped = st.status is not None
 
+    def exit_initialization_mode(self) -> None:
+        """Start from ``initial_speed`` if it was set to another value than the scenario's."""
+        if float(self.initial_speed) == float(self._data["initial"]["speed"]):
+            return
+        from abslab.workflows.config import scenario_from_dict
+        from abslab.workflows.scenarios import build_stepper
+
+        data = json.loads(json.dumps(self._data))
+        data["initial"]["speed"] = float(self.initial_speed)
+        self._stepper = build_stepper(scenario_from_dict(data))
+        self._stepper.reset()
+        if self._wheels:
+            self._publish_car()
+        else:
+            self._publish()
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance ``step_size`` (whole samples) with the command held."""
         st = self._stepper
         n = round(step_size / st.Ts)
         if n < 1 or not math.isclose(n * st.Ts, step_size, rel_tol=1e-9):
-            return False  # not a whole number of samples: refuse the step
+            self.log(f"step {step_size!r} s: must be a whole number of the plant's samples "
+                     f"of {st.Ts!r} s (DefaultExperiment stepSize)", status=Fmi2Status.error)
+            return False
         u: float | list[float] = (
             [self._values[self._commands[w]] for w in self._wheels] if self._wheels
             else float(self.command))

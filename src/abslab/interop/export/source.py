@@ -2,14 +2,15 @@
 
 A *source* is a scenario (a built-in name, a scenario TOML file or a dict: the controller as
 configured, θ its initial parameters) or the folder of a saved run (``abslab simulate``'s
-output: the controller of the run's manifest, θ as it stood at the run's last recorded
-sample).
+output: the controller of the run's manifest, θ as the run left it, after its last learning
+step, which the manifest keeps; for a run saved before it did, the last recorded row, one
+step behind).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,9 @@ class ControllerSource:
         ``"scenario"`` or ``"run"``.
     scenario
         The whole scenario as plain data (for the FMUs).
+    ranges
+        The FIS/FLL input ranges the user set, ``{"e": (lo, hi), "de": (lo, hi)}``; an input
+        not given gets its physical range (:func:`abslab.interop.fuzzy_files.operating_ranges`).
     """
 
     name: str
@@ -58,6 +62,7 @@ class ControllerSource:
     u_max: float
     origin: str
     scenario: dict[str, Any]
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def network(self) -> NetworkSpec | None:
@@ -107,13 +112,30 @@ def _from_run(folder: Path) -> ControllerSource:
     m = folder / MANIFEST
     if not m.is_file():
         raise ConfigError(f"source = '{folder}': a folder, but not a saved run (no {MANIFEST})")
-    manifest = json.loads(m.read_text())
-    d = manifest["config"]
+    try:
+        manifest = json.loads(m.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"source = '{m}': not a readable manifest ({exc})") from None
+    d = manifest.get("config") if isinstance(manifest, dict) else None
+    if not isinstance(d, dict):
+        raise ConfigError(f"source = '{m}': the manifest has no scenario ('config')")
     theta = None
     if d.get("controller", {}).get("kind") == "neurofuzzy":
         net = d["controller"].get("network", {})
+        meta = manifest.get("vectors", {}).get("ctrl.theta")
+        if meta is not None and "I" in meta:
+            net = {**net, "I": meta["I"], "J": meta["J"]}
         layout = Layout(int(net.get("I", 3)), int(net.get("J", 3)))
-        theta = _last_theta(folder, layout, manifest.get("vectors", {}).get("ctrl.theta"))
+        if meta is not None and "final" in meta:
+            theta = np.array(meta["final"], dtype=float)
+            if theta.shape != (layout.size,):
+                raise ConfigError(f"source = '{m}': the final θ has {theta.size} values, a "
+                                  f"{layout.I}x{layout.J} network {layout.size}")
+        else:  # a run saved before the manifest kept θ at the end: its last recorded row
+            theta = _last_theta(folder, layout, meta)
+        # the run's θ stands for the network: the file it started from is not needed
+        d = {**d, "controller": {**d["controller"],
+                                 "network": {**net, "initial": None}}}
     return _from_scenario_dict(d, "run", theta)
 
 
