@@ -139,3 +139,62 @@ def test_a_sensor_fault_holds_the_last_command(tmp_path):
     slip[20] = np.nan
     c = drive(exe, tmp_path, ref, slip)
     assert np.isfinite(c).all() and c[20] == c[19]
+
+
+def has_fma():
+    try:
+        return " fma " in open("/proc/cpuinfo").read()
+    except OSError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    return run_scenario(get_scenario("paper"))
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_march_native_stays_bit_exact_under_gcc_and_clang(tmp_path, cc, paper_run):
+    # -march=native makes FMA available; GCC in its GNU mode and clang then fuse a*b + c
+    # unless the source says not to (issue 21: 1.4e-9 off on the paper run)
+    from abslab.interop.export.c_code import NO_CONTRACTION
+
+    tool = executable(cc)
+    run = paper_run
+    export("paper", "c", tmp_path)
+    src = tmp_path / "abslab_paper.c"
+    flags = ["-O3", "-march=native", "-Wall", "-Wextra", "-Werror"]  # no -std: GNU mode
+
+    def commands(exe):
+        res = subprocess.run([tool, *flags, "-o", str(exe), str(tmp_path / "main.c"), str(src),
+                              "-lm"], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        return drive(exe, tmp_path, run["slip_ref"], run["slip_meas"])
+
+    assert np.array_equal(commands(tmp_path / "demo"), run["command"])
+    if has_fma():  # the check can fail: without the pragma the commands differ
+        text = src.read_text()
+        for line in NO_CONTRACTION:
+            text = text.replace(line + "\n", "")
+        src.write_text(text)
+        assert not np.array_equal(commands(tmp_path / "fused"), run["command"])
+
+
+def test_a_cpp_host_links_the_c_controller(tmp_path):
+    cc, cxx = executable("gcc"), executable("g++")
+    export("paper", "c", tmp_path)
+    assert 'extern "C" {' in (tmp_path / "abslab_paper.h").read_text()
+    (tmp_path / "host.cpp").write_text(
+        '#include <cstdio>\n#include "abslab_paper.h"\n'
+        "int main() { static abslab_paper_state s; abslab_paper_init(&s);\n"
+        '  std::printf("%.17g\\n", abslab_paper_step(&s, 0.2, 0.1)); return 0; }\n')
+    obj = tmp_path / "ctrl.o"
+    subprocess.run([cc, *CFLAGS, "-c", "-o", str(obj), str(tmp_path / "abslab_paper.c")],
+                   check=True, capture_output=True, timeout=120)
+    res = subprocess.run([cxx, "-O2", "-Wall", "-Werror", "-o", str(tmp_path / "host"),
+                          str(tmp_path / "host.cpp"), str(obj), "-lm"], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    out = subprocess.run([str(tmp_path / "host")], capture_output=True, text=True, check=True)
+    assert float(out.stdout) == drive(compile_export(tmp_path, "abslab_paper"), tmp_path,
+                                      [0.2], [0.1])[0]

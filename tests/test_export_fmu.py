@@ -52,8 +52,66 @@ def case(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"fmu-{request.param}")
     files = export(d, "fmu", folder)
     assert [p.name for p in files] == ["AbslabPlant.fmu", "AbslabController.fmu"]
+    native = export(d, "fmu-c", folder)
+    assert [p.name for p in native] == ["AbslabControllerC.fmu", "AbslabControllerCFrozen.fmu"]
     sc = scenario_from_dict(d)
     return sc, folder, run_scenario(sc)
+
+
+FMUS = ["AbslabPlant.fmu", "AbslabController.fmu", "AbslabControllerC.fmu",
+        "AbslabControllerCFrozen.fmu"]
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_fmpy_validates_every_fmu(case, name):
+    from fmpy.validation import validate_fmu
+
+    _, folder, _ = case
+    assert validate_fmu(str(folder / name)) == []
+
+
+def test_the_validator_would_reject_an_fmu_without_initial_unknowns(case, tmp_path):
+    # the check can fail: PythonFMU's own modelDescription.xml (no InitialUnknowns)
+    import re
+
+    from fmpy.validation import validate_fmu
+
+    _, folder, _ = case
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(folder / "AbslabController.fmu") as z, zipfile.ZipFile(bad, "w") as w:
+        for info in z.infolist():
+            data = z.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb"<InitialUnknowns>.*?</InitialUnknowns>", b"", data, flags=re.S)
+            w.writestr(info.filename, data)
+    problems = validate_fmu(str(bad))
+    assert any("InitialUnknowns" in p for p in problems), problems
+
+
+def test_every_variable_has_a_description_and_the_reals_units(case):
+    from fmpy import read_model_description
+
+    sc, folder, _ = case
+    for name in FMUS:
+        md = read_model_description(str(folder / name))
+        assert float(md.defaultExperiment.stepSize) == sc.sim.Ts
+        assert float(md.defaultExperiment.stopTime) == sc.sim.t_max
+        for v in md.modelVariables:
+            assert v.description, (name, v.name)
+            if v.type == "Real" and v.name not in ("k_int", "tau_c", "tau_n"):
+                assert v.unit, (name, v.name)
+        if "Controller" in name:
+            assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+
+
+def test_the_native_controller_fmu_gives_the_runs_commands_bit_for_bit(case, tmp_path):
+    sc, folder, run = case
+    (tmp_path / "m.json").write_text(json.dumps(np.c_[run["slip_ref"], run["slip_meas"]]
+                                                .tolist()))
+    out = fmpy(tmp_path, "controller", folder / "AbslabControllerC.fmu", tmp_path / "m.json",
+               sc.sim.Ts)
+    assert out.shape == run["command"].shape
+    assert np.array_equal(out, run["command"]), np.max(np.abs(out - run["command"]))
 
 
 def test_the_plant_fmu_driven_by_the_recorded_commands_reproduces_the_run(case, tmp_path):
@@ -97,7 +155,9 @@ def test_a_saved_runs_fmu_carries_the_trained_network(tmp_path):
     files = export(tmp_path / "run", "fmu", tmp_path / "fmu")
     with zipfile.ZipFile(files[1]) as z:
         theta = json.loads(z.read("resources/theta.json"))
-    assert theta == [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
+    # θ as the run left it, after its last learning step (the last row is one step behind)
+    assert theta == run.vector_layouts["ctrl.theta"]["final"]
+    assert theta != [float(run[f"ctrl.{n}"][-1]) for n in Layout(3, 3).names()]
     # and the controller starts from it: its commands are those of the trained network
     from abslab.core.controllers.base import Measurement
     from abslab.core.controllers.scheme import SlipControlScheme
@@ -148,3 +208,46 @@ def test_the_car_s_plant_fmu_takes_one_command_per_wheel_and_reproduces_the_run(
         rec = run[signal[name]]
         err = np.max(np.abs(out[:n, i] - rec))
         assert err <= 1e-9 * max(1.0, np.max(np.abs(rec))), (name, err)
+
+
+def test_fmpy_simulate_with_its_defaults_runs_the_whole_experiment(tmp_path):
+    # DefaultExperiment carries the step: FMPy's simulate_fmu with no options steps whole
+    # samples to t_max (before, its default step was refused and it returned after one)
+    from fmpy import simulate_fmu
+
+    folder = tmp_path / "fmu"
+    export("paper", "fmu", folder)
+    export("paper", "fmu-c", folder)
+    inputs = {"slip_ref": 0.2, "slip": 0.1}
+    py = simulate_fmu(str(folder / "AbslabController.fmu"), start_values=inputs)
+    c = simulate_fmu(str(folder / "AbslabControllerC.fmu"), start_values=inputs)
+    assert py["time"][-1] == c["time"][-1] == pytest.approx(3.0)
+    assert np.array_equal(py["command"], c["command"])
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        simulate_fmu(str(folder / "AbslabControllerC.fmu"), step_size=0.0007,
+                     output_interval=0.0007)
+
+
+def test_the_fixed_parameters_set_before_initialisation_take_effect(tmp_path):
+    from fmpy import simulate_fmu
+
+    from abslab.core.controllers.base import Measurement
+    from abslab.workflows.scenarios import build_controller, build_plant
+
+    folder = tmp_path / "fmu"
+    export("paper", "fmu", folder)
+    inputs = {"slip_ref": 0.2, "slip": 0.1}
+    d = copy.deepcopy(builtin_dict("paper"))
+    d["controller"]["kp"] = 2.5
+    sc = scenario_from_dict(d)
+    plant = build_plant(sc)
+    ctrl = build_controller(sc, plant)
+    ctrl.reset(Ts=sc.sim.Ts, command_range=plant.command_range)
+    want = [ctrl.step(Measurement(0.0, 0.0, 0.0, 0.1, 0.2)) for _ in range(40)]
+    got = simulate_fmu(str(folder / "AbslabController.fmu"), start_values={**inputs, "kp": 2.5},
+                       stop_time=40 * sc.sim.Ts, output_interval=sc.sim.Ts)
+    assert np.array_equal(got["command"][1:], want)
+    plant_run = simulate_fmu(str(folder / "AbslabPlant.fmu"),
+                             start_values={"command": 0.0, "initial_speed": 12.5},
+                             stop_time=0.01)
+    assert plant_run["v_car"][0] == 12.5
