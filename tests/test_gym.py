@@ -67,7 +67,7 @@ def test_the_car_takes_one_action_per_wheel_and_equals_simulate():
     d["sim"]["t_max"] = 0.4
     d["sensors"] = {"preset": "production"}
     sc = scenario_from_dict(d)
-    env = abslab.interop.gym.BrakingEnv(sc)
+    env = abslab.interop.gym.BrakingEnv(sc, reward="slip_error")
     assert env.observation_names[:5] == ("wheel_speed.fl", "vehicle_speed.fl", "slip.fl",
                                          "slip_ref.fl", "wheel_speed.fr")
     rng = np.random.default_rng(3)
@@ -163,3 +163,75 @@ def test_vector_environments(mode):
         assert not term.any() and not trunc.any()
     finally:
         envs.close()
+
+
+def controller_policy(env):
+    """The scenario's own slip controller run as a policy (measurement in, scaled action out)."""
+    from abslab.core.controllers.base import Measurement
+    from abslab.workflows.scenarios import build_controller
+
+    sc = env.scenario
+    ctrl = build_controller(sc, env.stepper.plant)
+    ctrl.reset(Ts=sc.sim.Ts, command_range=env.stepper.command_range)
+    lo, hi = env.stepper.command_range
+    k = [0]
+
+    def policy(obs):
+        u = ctrl.step(Measurement(k[0] * sc.sim.Ts, *map(float, obs[:4])))
+        k[0] += 1
+        return np.array([(u - lo) / (0.5 * (hi - lo)) - 1.0])
+    return policy
+
+
+@pytest.mark.parametrize("name", ["paper", "stop-20-dry-asphalt"])
+def test_the_default_reward_cannot_be_gamed_by_not_braking(name):
+    # issue 21: under −|λd − λ| not braking (−1,419) scored above a locked wheel (−1,617);
+    # the stopping reward ranks no brake < locked wheel < the scenario's slip controller
+    returns = {}
+    for label, policy in (("none", lambda o: np.array([-1.0])),
+                          ("locked", lambda o: np.array([1.0]))):
+        env = abslab.interop.gym.BrakingEnv(name)
+        returns[label] = episode(env, 0, policy)[2].sum()
+    env = abslab.interop.gym.BrakingEnv(name)
+    returns["abs"] = episode(env, 0, controller_policy(env))[2].sum()
+    assert returns["none"] < returns["locked"] < returns["abs"], returns
+    if name != "paper":
+        return
+    # on the rig the old default ranks not braking above locking: the check can fail
+    old = {}
+    for label, a in (("none", -1.0), ("locked", 1.0)):
+        env = abslab.interop.gym.BrakingEnv(name, reward="slip_error")
+        old[label] = episode(env, 0, lambda o, a=a: np.array([a]))[2].sum()
+    assert old["none"] > old["locked"], old
+
+
+def test_the_stopping_return_is_the_distance_in_samples_at_v0_plus_the_time_locked():
+    name = "stop-20-dry-asphalt"
+    env = abslab.interop.gym.BrakingEnv(name)
+    _, commands, rewards, info = episode(env, 0, lambda o: np.array([1.0]))
+    assert info["status"] == "terminated"
+    sc = env.scenario
+    r = simulate(build_plant(sc), build_road(sc), Replay(list(commands)),
+                 sensors=build_sensors(sc), speed=sc.initial.speed, Ts=sc.sim.Ts,
+                 substeps=sc.sim.substeps, t_max=sc.sim.t_max, v_stop=sc.sim.v_stop, seed=0)
+    locked = int(np.sum(r["slip"] >= abslab.interop.gym.LOCK_SLIP))
+    assert locked > 100
+    unit = sc.initial.speed * sc.sim.Ts
+    want = -r.stop_distance / unit - abslab.interop.gym.LOCK_PENALTY * locked
+    assert rewards.sum() == pytest.approx(want, rel=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")
+def test_float32_spaces_pass_the_checker_and_the_spec_has_the_episode_length():
+    env = abslab.interop.gym.BrakingEnv("paper", dtype="float32")
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.action_space.dtype == np.float32
+    obs, *_ = env.step(np.array([0.0], np.float32))
+    assert obs.dtype == np.float32
+    spec = gym.spec("abslab/RigBraking-v0")
+    assert spec.max_episode_steps == 6000  # 3 s at 0.5 ms
+    car = scenario_from_dict(builtin_dict("split-mu-100-driver")).sim
+    assert gym.spec("abslab/CarBraking-v0").max_episode_steps == car.n_samples
+    with pytest.raises(ConfigError, match=r"dtype = 'float16': must be one of float64, float32"):
+        abslab.interop.gym.BrakingEnv("paper", dtype="float16")

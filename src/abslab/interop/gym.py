@@ -27,12 +27,26 @@ controller is replaced by the agent.
   digits, and a classical controller run as a policy would then not be itself (the PID run
   through the environment stops within 1e-12 of the paper's PID run: the scaling u → a → u
   moves a command by at most an ulp; tested); RL libraries take float64 boxes as they are.
-- **Reward**: ``"slip_error"`` (default) −|λd − λ| of the sample, with λ the true slip (with
-  several wheels, the mean over them): the episode's return is −IAE/Ts, the slip-tracking
-  error the paper's study measures;
+- **Reward**: ``"stopping"`` (default), in units of one sample at the initial speed v0:
+  minus the distance travelled in the sample over v0·Ts (−1 at v0, rising to 0 as the car
+  stops), minus :data:`LOCK_PENALTY` for each wheel locked (true slip ≥ :data:`LOCK_SLIP`)
+  in the sample, averaged over the wheels; and when the episode is cut at ``sim.t_max``
+  (truncated) minus the distance the car would still need at 1 g, v²/(2g), over v0·Ts.  So
+  not braking (the whole t_max at v0, then the rest of the stop at 1 g) scores below a
+  locked wheel, which scores below a stop at the same distance with rolling wheels: the
+  return is minus the stopping distance in samples at v0, plus the time locked.  Choice,
+  documented: the previous default, −|λd − λ|, scored not braking (−1,419 on the rig
+  episode) above locking the wheel (−1,617), and PPO learnt not to brake.
+  ``"slip_error"``: −|λd − λ| of the sample, with λ the true slip (with several wheels, the
+  mean over them): the return is −IAE/Ts, the slip-tracking error the paper's study
+  measures (for imitating a slip controller, not for stopping);
   ``"distance"``: minus the distance travelled in the sample [m], so the return is minus the
-  stopping distance; or any callable ``f(sample) -> float`` of the sample's recorded signals
-  (:meth:`abslab.core.stepping.Stepper.sample`).
+  distance until the episode ends; or any callable ``f(sample) -> float`` of the sample's
+  recorded signals (:meth:`abslab.core.stepping.Stepper.sample`).
+- ``dtype="float32"`` makes both spaces float32 (for RL code that wants it; the command is
+  then rounded to 7 digits); float64 is the default.
+- Registered with ``max_episode_steps`` = the scenario's samples (``t_max / Ts``), which the
+  environment ends at by itself too (``truncated``).
 - ``terminated`` when the car is below ``sim.v_stop`` (stopped) or the run failed a check
   (``info["status"]`` says which); ``truncated`` at ``sim.t_max``.
 - ``reset(seed=s)`` seeds the sensor noise exactly as ``simulate(seed=s)`` does: an episode
@@ -60,7 +74,14 @@ from abslab.workflows.scenarios import build_stepper, get_scenario
 
 Array = NDArray[np.float64]
 RewardFn = Callable[[Mapping[str, float]], float]
-REWARDS = ("slip_error", "distance")
+REWARDS = ("stopping", "slip_error", "distance")
+#: The ``stopping`` reward: a wheel is locked at this true slip or above.
+LOCK_SLIP = 0.95
+#: The ``stopping`` reward: the cost of a wheel locked for a sample, in samples at v0.
+LOCK_PENALTY = 1.0
+#: The ``stopping`` reward at truncation: the rest of the stop is costed at this deceleration.
+TRUNCATION_DECEL = 9.81
+DTYPES = ("float64", "float32")
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
@@ -83,10 +104,16 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
     def __init__(self, scenario: str | Path | dict[str, Any] | Scenario = "paper",
-                 reward: str | RewardFn = "slip_error") -> None:
+                 reward: str | RewardFn = "stopping", dtype: str = "float64") -> None:
         if isinstance(reward, str) and reward not in REWARDS:
             raise ConfigError(f"reward = {reward!r}: must be one of {', '.join(REWARDS)} "
                               "or a callable of the sample")
+        if not callable(reward) and not isinstance(reward, str):
+            raise ConfigError(f"reward = {reward!r}: must be one of {', '.join(REWARDS)} "
+                              "or a callable of the sample")
+        if dtype not in DTYPES:
+            raise ConfigError(f"dtype = {dtype!r}: must be one of {', '.join(DTYPES)}")
+        self.dtype = np.dtype(dtype)
         self.scenario = _scenario(scenario)
         self.stepper = build_stepper(self.scenario)
         lo, hi = self.stepper.command_range
@@ -98,9 +125,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         n = self.n_wheels = self.stepper.n_wheels
         inf = np.inf
         self.observation_space = spaces.Box(
-            low=np.tile([-inf, -inf, 0.0, 0.0], n), high=np.tile([inf, inf, 1.0, 1.0], n),
-            dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+            low=np.tile([-inf, -inf, 0.0, 0.0], n).astype(self.dtype),
+            high=np.tile([inf, inf, 1.0, 1.0], n).astype(self.dtype), dtype=self.dtype)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=self.dtype)
         wheels = self.stepper.plant.wheel_names
         self.observation_names = OBSERVATION if n == 1 else tuple(
             f"{o}.{w}" for w in wheels for o in OBSERVATION)
@@ -108,7 +135,10 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         suffix = [""] if n == 1 else [f".{w}" for w in wheels]
         self._slip = [cols[f"slip{s}"] for s in suffix]
         self._slip_ref = [cols[f"slip_ref{s}"] for s in suffix]
+        self._v_car = cols["v_car"]
         self._dist = 0.0
+        # the stopping reward's unit: one sample at the initial speed [m]
+        self._unit = max(float(self.scenario.initial.speed) * self.stepper.timing.Ts, 1e-12)
 
     def command(self, action: NDArray[np.float64] | float) -> float | list[float]:
         """The plant command of an action (clipped to [−1, 1], then scaled), one per wheel."""
@@ -131,9 +161,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
 
     def _obs(self) -> Array:
         if self.n_wheels == 1:
-            obs: Array = self.stepper.obs[:4].copy()
+            obs: Array = self.stepper.obs[:4].astype(self.dtype)
             return obs
-        return self.stepper.measurements[:, :4].reshape(-1).copy()
+        return self.stepper.measurements[:, :4].reshape(-1).astype(self.dtype)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Array, dict[str, Any]]:
@@ -156,6 +186,14 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         row = st.trace.plant[0]
         if status is RunStatus.BAD_COMMAND:  # refused (NaN action): no sample was done
             reward = 0.0
+        elif self.reward_kind == "stopping":
+            d = float(st.x[StateSlot.DISTANCE])
+            locked = sum(float(row[s]) >= LOCK_SLIP for s in self._slip) / self.n_wheels
+            reward = -(d - self._dist) / self._unit - LOCK_PENALTY * locked
+            self._dist = d
+            if status is RunStatus.TRUNCATED:  # the rest of the stop, at 1 g
+                v = float(row[self._v_car])
+                reward -= v * v / (2.0 * TRUNCATION_DECEL) / self._unit
         elif self.reward_kind == "slip_error":  # against the reference it was given
             if self.n_wheels == 1:
                 reward = -abs(float(row[self._slip_ref[0]]) - float(row[self._slip[0]]))
@@ -182,4 +220,5 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
 for _id, _name in ENVIRONMENTS.items():
     if _id not in gym.registry:
         gym.register(id=_id, entry_point="abslab.interop.gym:BrakingEnv",
-                     kwargs={"scenario": _name})
+                     kwargs={"scenario": _name},
+                     max_episode_steps=get_scenario(_name).sim.n_samples)

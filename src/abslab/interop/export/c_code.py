@@ -35,7 +35,6 @@ from abslab.core.fuzzy import Layout
 from abslab.core.learning import COUNTER_NAMES
 from abslab.interop.export.source import ControllerSource
 
-
 #: Keep a*b + c two roundings whatever the flags (``-march=native`` makes FMA available, and
 #: GCC in its default GNU mode and clang then fuse them: up to 1.4e-9 N m off abslab's
 #: commands on the paper run).  C99's pragma for clang and other ISO compilers, GCC's own
