@@ -70,7 +70,7 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
 
 def portable_scenario(src: ControllerSource) -> dict[str, Any]:
     """The scenario an FMU carries: θ stands for the network, so no file it was read from."""
-    data = json.loads(strict_json(src.scenario))
+    data: dict[str, Any] = json.loads(strict_json(src.scenario))
     net = data.get("controller", {}).get("network")
     if isinstance(net, dict) and net.get("initial") is not None and src.theta is not None:
         net["initial"] = None

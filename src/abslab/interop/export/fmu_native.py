@@ -169,7 +169,8 @@ def model_description(src: ControllerSource, model: str, guid: str, learning: bo
     for index, (_, _, _, causality) in enumerate(VARIABLES, start=1):
         if causality == "output":
             ET.SubElement(outs, "Unknown", index=str(index))
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    text: bytes = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    return text
 
 
 def wrapper_c(p: str, guid: str, Ts: float) -> str:
