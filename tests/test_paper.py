@@ -117,6 +117,40 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "Theorem 1" in report and "| claim |" in report
     assert len(payload["claims"]) >= 8
+    # every table renders with as many cells per row as its header (issue 21: claims such as
+    # max |τc| / |τc(0)| split into extra cells); rendered by markdown-it's GFM tables
+    from markdown_it import MarkdownIt
+
+    tokens = MarkdownIt("commonmark").enable("table").parse(report)
+    rows, cells, tables = [], 0, 0
+    for t in tokens:
+        if t.type == "table_open":
+            tables += 1
+        elif t.type == "tr_open":
+            cells = 0
+        elif t.type in ("th_open", "td_open"):
+            cells += 1
+        elif t.type == "tr_close":
+            rows.append((tables, cells))
+    assert tables >= 4
+    for k in range(1, tables + 1):
+        widths = {c for t, c in rows if t == k}
+        assert len(widths) == 1, (k, widths)
+    assert "max \\|τc\\|" in report
+    # an infinite bound is the string "inf" in metrics.json, and the report says so in words
+    assert "≤ inf" not in report
+
+    def nonfinite(ours, stored):
+        if isinstance(ours, dict):
+            return sum(nonfinite(v, stored[k]) for k, v in ours.items())
+        if isinstance(ours, list | tuple):
+            return sum(nonfinite(v, w) for v, w in zip(ours, stored, strict=True))
+        if isinstance(ours, float) and not np.isfinite(ours):
+            assert stored == ("nan" if np.isnan(ours) else "inf" if ours > 0 else "-inf")
+            return 1
+        return 0
+
+    assert nonfinite(payload, m) >= 1
 
 
 def test_the_network_plot_reads_the_parameters_from_the_result():

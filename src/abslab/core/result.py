@@ -245,23 +245,38 @@ def safe_filename(name: str, default: str = "custom") -> str:
     return out[:100] or default
 
 
-def _finite_or_none(o: Any) -> Any:
-    """``o`` with every non-finite float (NaN, ±inf) replaced by ``None``, recursively."""
+def _finite_or_none(o: Any, as_string: bool = False) -> Any:
+    """``o`` with every non-finite float (NaN, ±inf) replaced by ``None`` (or its name)."""
     if isinstance(o, np.ndarray):
         o = o.tolist()
     elif isinstance(o, np.generic):
         o = o.item()
     if isinstance(o, float):
-        return o if math.isfinite(o) else None
+        if math.isfinite(o):
+            return o
+        return ("nan" if math.isnan(o) else "inf" if o > 0 else "-inf") if as_string else None
     if isinstance(o, dict):
-        return {str(k): _finite_or_none(v) for k, v in o.items()}
+        return {str(k): _finite_or_none(v, as_string) for k, v in o.items()}
     if isinstance(o, list | tuple):
-        return [_finite_or_none(v) for v in o]
+        return [_finite_or_none(v, as_string) for v in o]
     if o is None or isinstance(o, str | int | bool):
         return o
     return str(o)
 
 
-def strict_json(obj: Any, *, indent: int | None = None) -> str:
-    """``obj`` as strict JSON (RFC 8259): NaN and ±inf become ``null``, never bare tokens."""
-    return json.dumps(_finite_or_none(obj), indent=indent, allow_nan=False)
+def strict_json(obj: Any, *, indent: int | None = None, nonfinite: str = "null") -> str:
+    """``obj`` as strict JSON (RFC 8259), never bare NaN or Infinity tokens.
+
+    ``nonfinite="null"`` writes a non-finite number as ``null`` (manifests, where it means
+    "none"); ``"string"`` as ``"inf"``, ``"-inf"`` or ``"nan"`` (metrics, where an infinite
+    bound is a result, not a missing value; ``float("inf")`` reads it back).
+    """
+    if nonfinite not in ("null", "string"):
+        raise ValueError(f"nonfinite = {nonfinite!r}: must be 'null' or 'string'")
+    return json.dumps(_finite_or_none(obj, nonfinite == "string"), indent=indent,
+                      allow_nan=False)
+
+
+def md_cell(text: object) -> str:
+    """``text`` for a Markdown table cell: ``|`` escaped, line breaks as spaces."""
+    return str(text).replace("|", "\\|").replace("\n", " ")

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 from abslab.core.controllers.scheme import NeuroFuzzyConfig
 from abslab.core.fuzzy import Layout
 from abslab.core.metrics import braking_metrics, learning_metrics, sliding_line_distance
-from abslab.core.result import Result, atomic_write, prepare_output_dir, strict_json
+from abslab.core.result import Result, atomic_write, md_cell, prepare_output_dir, strict_json
 from abslab.reporting.plotting import plot_control, plot_network, plot_phase, plot_slip
 from abslab.workflows.config import Scenario
 from abslab.workflows.scenarios import get_scenario, run_scenario
@@ -144,7 +144,7 @@ def metrics_table(metrics: dict[str, Any]) -> str:
             "command_tv_per_s"]
     lines = ["| run | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for label, m in metrics.items():
-        lines.append(f"| {label} | " + " | ".join(_fmt(m[c]) for c in cols) + " |")
+        lines.append(f"| {md_cell(label)} | " + " | ".join(_fmt(m[c]) for c in cols) + " |")
     return "\n".join(lines)
 
 
@@ -185,8 +185,9 @@ def _theorem_lines(th: dict[str, Any]) -> list[str]:
         lines.append(
             f"- B_r, B_q {'by (25)' if label == 'eq25' else 'measured'}: 1 − 8 B_q B_f = "
             f"{_fmt(d['1-8BqBf'])}; (19) requires α > {_fmt(d['alpha_required_eq19'])}: "
-            f"{'satisfied' if d['eq19_satisfied'] else 'NOT satisfied'}; predicted t_h ≤ "
-            f"{_fmt(d['t_h_bound'])} s"
+            f"{'satisfied' if d['eq19_satisfied'] else 'NOT satisfied'}; "
+            + (f"predicted t_h ≤ {_fmt(d['t_h_bound'])} s" if math.isfinite(d["t_h_bound"])
+               else "no finite bound on t_h (the condition fails)")
         )
     return [*lines, ""]
 
@@ -211,7 +212,7 @@ def report_md(metrics: dict[str, Any], rows: list[dict[str, Any]], nf_sc: Scenar
         chattering_table(metrics), "",
         "## The paper's claims, as numbers", "",
         "| claim | measure | value | holds |", "|---|---|---|---|",
-        *[f"| {r['claim']} | {r['measure']} | {_fmt(r['value'])} | "
+        *[f"| {md_cell(r['claim'])} | {md_cell(r['measure'])} | {_fmt(r['value'])} | "
           f"{'yes' if r['holds'] else '**no**'} |" for r in rows],
         "",
         "## Theorem 1 on this run", "",
@@ -379,7 +380,7 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     metrics = evaluate(results, nf_sc)
     rows = claims(metrics)
     payload = {"runs": metrics, "claims": rows}
-    text = strict_json(payload, indent=2)
+    text = strict_json(payload, indent=2, nonfinite="string")
     atomic_write(d / "metrics.json", lambda tmp: tmp.write_text(text))
     report = report_md(metrics, rows, nf_sc)
     atomic_write(d / "report.md", lambda tmp: tmp.write_text(report))
