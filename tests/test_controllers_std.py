@@ -129,6 +129,28 @@ def test_compare_the_way_a_car_runs_it(tmp_path, capsys):
         compare(tmp_path / "bad", sensing="x")
 
 
+def test_compare_on_the_rig_gives_no_car_metrics_and_its_mu_jumps_happen(tmp_path):
+    # issue 21: ε of 6.6-13.3 and MFDD of 76-130 m/s² on the rig, and a μ-jump at 20 m
+    # that a 3 m rig stop never reaches
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.scenarios import run_scenario
+    from abslab.workflows.standard import on_plant
+
+    df = compare(tmp_path, tests=["stop-100-dry-asphalt", "mujump-high-low"],
+                 controllers=["pid"], plant="inteco", workers=1, progress=False)
+    assert df["mfdd"].isna().all() and df["epsilon"].isna().all()
+    md = (tmp_path / "table.md").read_text()
+    assert "not given on the inteco" in md and "Mean fully developed" not in md
+    d = on_plant(standard_tests()["mujump-high-low"], "inteco")
+    assert d["road"]["segments"][1]["start"] == 1.0 and "for 1 m" in d["description"]
+    r = run_scenario(scenario_from_dict(d))
+    assert r.stop_distance > 1.0 and len(set(r["surface"])) == 2  # the jump happens
+    # on the quarter car they stay
+    q = compare(tmp_path / "q", tests=["stop-100-dry-asphalt"], controllers=["pid"],
+                workers=1, progress=False)
+    assert q["mfdd"].notna().all() and q["epsilon"].notna().all()
+
+
 def test_quarter_car_config_validation():
     from abslab.errors import ConfigError
     from abslab.workflows.config import scenario_from_dict

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from abslab.core.metrics import R13H_STEER_EARLY, R13H_STEER_TOTAL, standard_test_metrics
-from abslab.core.plants.registry import plant_kinds
+from abslab.core.plants.registry import plant_entry, plant_kinds
 from abslab.core.result import Result, atomic_write, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS, get_surface
 from abslab.core.sensors import SENSING_PRESETS
@@ -42,6 +42,10 @@ DEFAULT_CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy",
                        "nf_gradient", "rule_based", "five_phase")
 
 
+#: Metrics of a road vehicle, not given for a plant whose entry says it is none (the rig).
+VEHICLE_ONLY = ("mfdd", "epsilon", "fmvss135_pass")
+
+
 def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     """The standard-test metrics of one cell, with each road segment's peak μ*."""
     split = any(s.right is not None for s in sc.road.segments)
@@ -53,6 +57,9 @@ def cell_metrics(res: Result, sc: Scenario) -> dict[str, Any]:
     test, _, ctrl = sc.name.partition("/")
     row = {"test": test, "controller": ctrl, "plant": sc.plant.kind,
            **standard_test_metrics(res, mu_peaks)}
+    if not plant_entry(sc.plant.kind).road_vehicle:
+        # the rig's "vehicle" is a drum: its deceleration and ε are not a car's
+        row.update({k: math.nan for k in VEHICLE_ONLY if k in row})
     if split and math.isfinite(row.get("steering_correction", math.nan)) and (
             sc.plant.overrides.get("driver_preview", 0.0) > 0):
         # R13-H's split-μ condition on the driver's steering correction (docs/vehicle.md)
@@ -169,6 +176,9 @@ def compare(
     wanted = {f"{t}/{c}" for t in tests for c in controllers}
     df = pd.DataFrame([r for n, r in done.items() if n in wanted])
     atomic_write(d / "table.csv", lambda tmp: df.to_csv(tmp, index=False))
+    vehicle_tables = [
+        matrix_markdown(df, "epsilon", "Adhesion utilisation ε (UN R13-H, one corner)", 2), "",
+        matrix_markdown(df, "mfdd", "Mean fully developed deceleration [m/s²]", 2), ""]
     md = [f"# abslab compare: {plant}", "",
           f"{len(tests)} tests × {len(controllers)} controllers, {sensing or 'ideal'} sensing, "
           f"{actuator or 'the tests’ own'} brake (the rule-based ABS on the valves); every "
@@ -177,8 +187,11 @@ def compare(
           matrix_markdown(df, "rmse", "Slip RMSE", 3), "",
           matrix_markdown(df, "lockup_time", "Wheel lock-up time (slip > 0.9) [s]", 2), "",
           matrix_markdown(df, "longest_lock_s", "Longest lock above 5 m/s [s]", 2), "",
-          matrix_markdown(df, "epsilon", "Adhesion utilisation ε (UN R13-H, one corner)", 2), "",
-          matrix_markdown(df, "mfdd", "Mean fully developed deceleration [m/s²]", 2), "",
+          *(vehicle_tables if plant_entry(plant).road_vehicle else [
+              f"ε (UN R13-H) and MFDD are not given on the {plant}: its vehicle speed is a "
+              "drum's rim, so its deceleration and adhesion utilisation are not a car's; its "
+              f"μ-jumps switch at {plant_entry(plant).mujump_distance:g} m, where its stops "
+              "reach them.", ""]),
           matrix_markdown(df, "cycles_per_s", "Brake-command cycles per second", 0), "",
           matrix_markdown(df, "switches_per_s", "Valve state changes per second", 0), ""]
     if "fmvss135_pass" in df and df["fmvss135_pass"].notna().any():

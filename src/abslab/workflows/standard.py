@@ -35,6 +35,9 @@ from abslab.workflows.config import Scenario, scenario_from_dict
 #: The paper set's stop surfaces.
 SURFACES = SURFACE_SETS["paper"][0]
 V100 = 100 / 3.6
+#: Where a μ-jump test switches surface on a car [m] (each plant kind may move it:
+#: :attr:`abslab.core.plants.registry.PlantEntry.mujump_distance`).
+MUJUMP_DISTANCE = 20.0
 
 #: Controller presets of the built-in plant kinds: name -> controller table, from each
 #: registered controller's entry (:mod:`abslab.core.controllers.registry`), as at import;
@@ -175,7 +178,7 @@ def standard_tests(surfaces: str | None = "paper") -> dict[str, dict[str, Any]]:
         tests[name] = _base(
             name, f"μ-jump {label.replace('-', ' -> ')}: {a} for 20 m, then {b}, "
             "from 100 km/h", V100, [{"surface": a, "start": 0.0},
-                                    {"surface": b, "start": 20.0}], "distance")
+                                    {"surface": b, "start": MUJUMP_DISTANCE}], "distance")
     return tests
 
 
@@ -199,8 +202,17 @@ def on_plant(test: dict[str, Any], plant_kind: str | None) -> dict[str, Any]:
         raise ConfigError(f"test {d.get('name')!r} is a car test (split μ, the driver, the "
                           f"bend): it runs on the vehicle plant, not the {plant_kind}")
     if plant_kind is not None and plant_kind != current:
-        d["plant"] = copy.deepcopy(plant_entry(plant_kind).standard_plant) or {
-            "kind": plant_kind}
+        entry = plant_entry(plant_kind)
+        d["plant"] = copy.deepcopy(entry.standard_plant) or {"kind": plant_kind}
+        road = d.get("road") or {}
+        if road.get("by") == "distance" and entry.mujump_distance != MUJUMP_DISTANCE:
+            # a μ-jump where this plant's stop reaches it (the rig stops in about 3 m)
+            for seg in road.get("segments", []):
+                if seg.get("start") == MUJUMP_DISTANCE:
+                    seg["start"] = entry.mujump_distance
+            if "description" in d:
+                d["description"] = d["description"].replace(
+                    f"for {MUJUMP_DISTANCE:g} m", f"for {entry.mujump_distance:g} m")
     return d
 
 

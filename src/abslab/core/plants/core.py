@@ -716,7 +716,8 @@ register_plant(PlantEntry(
     actuators=("torque", "pwm", "hydraulic"), default_actuator="torque",
     standard_plant={"kind": "inteco", "params": "simulink", "actuator": "torque",
                     "torque_limit": 300.0},
-    description="the Inteco two-wheel ABS laboratory rig (the paper's plant)"))
+    description="the Inteco two-wheel ABS laboratory rig (the paper's plant)",
+    road_vehicle=False, mujump_distance=1.0))
 register_plant(PlantEntry(
     "quarter_car", QuarterCarParams, dict(QUARTER_CAR_SETS), "passenger-car",
     build=lambda prm, act, lim: QuarterCar(prm, actuator=act, torque_limit=lim),

@@ -48,6 +48,13 @@ class PlantEntry:
         Braked wheels, each a channel with its own actuator, sensor and controller instance.
     description
         One line for listings.
+    road_vehicle
+        Whether its "vehicle speed" is a road vehicle's, so that the vehicle metrics (MFDD,
+        R13-H's adhesion utilisation ε) mean something; the rig's is a drum's rim, and its
+        "deceleration" and ε are not a car's (compare marks them n/a there).
+    mujump_distance
+        Where its standard μ-jump tests switch surface [m]: 20 m on a car; on the rig, whose
+        100 km/h stop on dry asphalt is about 3 m long, 1 m, so that the jump happens.
     """
 
     kind: str
@@ -61,6 +68,8 @@ class PlantEntry:
     presets_from: str | None = None
     n_wheels: int = 1
     description: str = ""
+    road_vehicle: bool = True
+    mujump_distance: float = 20.0
 
     def parameter_set(self, name: str | None, overrides: dict[str, Any]) -> ParamModel:
         """Parameter set ``name`` (default: ``default_params``) with ``overrides``, validated."""
