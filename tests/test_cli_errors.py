@@ -36,7 +36,7 @@ def one_line_error(err: str) -> str:
     (["simulate", "paper", "--seed", "-1"], "--seed: -1: must be an integer >= 0"),
     (["simulate", "paper", "--set", "sim.t_max=1e9"], "above the limit of 100,000,000"),
     (["simulate", "paper", "--set", "controller.network.I=0"],
-     "controller.neurofuzzy.network.I = 0"),
+     "controller.network.I = 0"),
     (["compare", "--workers", "0"], "--workers: 0: must be an integer >= 1"),
     (["simulate", "no-such-scenario"], "scenario = 'no-such-scenario'"),
     (["friction", "no-such-surface"], "surface = 'no-such-surface'"),

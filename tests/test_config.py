@@ -30,7 +30,7 @@ def test_unknown_key_names_the_field_and_the_allowed_keys():
 
 def test_unknown_key_in_controller_union():
     msg = bad(lambda d: d["controller"].update(gain=3.0))
-    assert "controller.neurofuzzy.gain: unknown key" in msg
+    assert "controller.gain: unknown key" in msg
     assert "kp" in msg
 
 

@@ -213,9 +213,9 @@ def test_friction_curves_refuse_nan(curve):
 
 
 def test_nested_network_fields_and_bounded_nan_name_the_field():
-    with pytest.raises(ConfigError, match=r"controller.neurofuzzy.network.I = 0: .*greater"):
+    with pytest.raises(ConfigError, match=r"controller.network.I = 0: .*greater"):
         scenario(**{"controller.network.I": 0})
-    with pytest.raises(ConfigError, match=r"controller.neurofuzzy.network.f0 = nan: .*finite"):
+    with pytest.raises(ConfigError, match=r"controller.network.f0 = nan: .*finite"):
         scenario(**{"controller.network.f0": math.nan})
     with pytest.raises(ConfigError, match=r"sim.Ts = nan: Input should be a finite number"):
         scenario(**{"sim.Ts": math.nan})

@@ -59,7 +59,7 @@ def test_the_toy_sensor_model_runs_from_a_scenario_and_reads_its_formula(toy):
     assert "toy_quantised" in SENSOR_MODELS
     sc = scenario_from_dict(_scenario({"kind": "toy_quantised", "step": 2.0}))
     assert type(sc.sensors).__name__ == "QuantisedModel" and sc.sensors.step == 2.0
-    with pytest.raises(ConfigError, match=r"sensors.toy_quantised.step = -1.0: .*greater than 0"):
+    with pytest.raises(ConfigError, match=r"sensors.step = -1.0: .*greater than 0"):
         scenario_from_dict(_scenario({"kind": "toy_quantised", "step": -1.0}))
     plant, road = build_plant(sc), build_road(sc)
     kw = dict(speed=sc.initial.speed, t_max=0.5, sensors=build_sensors(sc))

@@ -136,7 +136,11 @@ def test_cli_scenarios_and_friction(tmp_path, capsys):
     listing = capsys.readouterr().out
     assert "relay-demo" in listing and "split-mu-100-driver" in listing
     assert cli.main(["scenarios", "--show", "paper"]) == 0
-    assert "rough-ice" in capsys.readouterr().out
+    shown = capsys.readouterr().out
+    assert "rough-ice" in shown
+    # the gains the scenario runs with, though its file names only the kind
+    assert "# kp = 1.0" in shown and "# [controller.network.learning]" in shown
+    assert "# alpha = 10.0" in shown
     png = tmp_path / "f.png"
     assert cli.main(["friction", "--out", str(png)]) == 0
     assert png.stat().st_size > 10_000
@@ -173,3 +177,22 @@ def test_a_run_that_goes_bad_keeps_what_it_finished():
     assert len(r.t) == 100 and np.all(np.isfinite(r["slip"]))
     man = r.manifest()
     assert man["status"] == "failed" and man["reason"] == r.reason
+
+
+def test_cli_controller_presets_and_error_paths(tmp_path, capsys):
+    # the presets of compare (nf_smooth, nf_gradient) run from simulate too
+    for preset in ("nf_smooth", "nf_gradient"):
+        assert cli.main(["simulate", "paper", "--controller", preset, "--out",
+                         str(tmp_path / preset), "--format", "csv"]) == 0
+        manifest = (tmp_path / preset / "signals_manifest.json").read_text()
+        assert '"variant": "gradient"' in manifest if preset == "nf_gradient" else \
+            '"boundary_layer": 0.005' in manifest
+    capsys.readouterr()
+    # a preset the plant lacks is refused by name (rule_based needs the valves: no rig preset)
+    assert cli.main(["simulate", "paper", "--controller", "pid_production"]) == 2
+    err = capsys.readouterr().err
+    assert "--controller 'pid_production': a preset the inteco plant does not have" in err
+    # the error names the key as the user wrote it, not pydantic's union tag
+    assert cli.main(["simulate", "paper", "--set", "controller.kp=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "controller.kp = -1" in err and "neurofuzzy" not in err

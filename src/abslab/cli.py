@@ -105,8 +105,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tables = plant_presets(kind) if kind in PLANTS else {}
         if preset in tables:
             data["controller"] = copy.deepcopy(tables[preset])
-        else:
+        elif args.controller in controller_kinds():
             data["controller"] = {"kind": args.controller}
+        else:
+            raise ConfigError(f"--controller {args.controller!r}: a preset the {kind} plant "
+                              f"does not have; its presets: {', '.join(sorted(tables))}")
     if args.sensing:
         from abslab.workflows.standard import on_sensing
 
@@ -163,12 +166,53 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _controller_choices() -> list[str]:
+    """``simulate --controller``: the kinds, then every plant's preset names (not ``none``)."""
+    from abslab.workflows.standard import plant_presets
+
+    names = list(controller_kinds())
+    for plant in plant_kinds():
+        names += [n for n in plant_presets(plant) if n not in names and n != "none"]
+    return names
+
+
+def _toml_lines(table: dict[str, Any], name: str) -> list[str]:
+    """A table's scalars as TOML, then its sub-tables as ``[name.sub]`` (for --show)."""
+    import json
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, float):
+            return repr(v) if v == v and abs(v) != float("inf") else (
+                "nan" if v != v else "inf" if v > 0 else "-inf")
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return str(v)
+
+    lines = [f"[{name}]"]
+    subs = []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            subs.append((k, v))
+        elif v is not None:
+            lines.append(f"{k} = {value(v)}")
+    for k, v in subs:
+        lines += ["", *_toml_lines(v, f"{name}.{k}")]
+    return lines
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     """List the built-in scenarios, or print one as TOML."""
     from abslab.workflows.scenarios import builtin_names, builtin_toml, get_scenario
 
     if args.show:
         print(builtin_toml(args.show), end="")
+        ctrl = get_scenario(args.show).controller.model_dump(mode="json")
+        print("\n# the controller as it runs, every default filled in:")
+        print("\n".join(f"# {line}" if line else "#" for line in _toml_lines(ctrl, "controller")))
         return 0
     for n in builtin_names():
         sc = get_scenario(n)
@@ -379,9 +423,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "signals (Parquet, CSV) and a manifest; print a summary.")
     s.add_argument("scenario", help="built-in scenario or standard test (see 'abslab "
                                     "scenarios'), or a path to a .toml")
-    s.add_argument("--controller", choices=controller_kinds(),
-                   help="replace the scenario's controller by this kind with the plant's "
-                        "preset gains (constant: full brake, the 'no ABS' reference)")
+    s.add_argument("--controller", choices=_controller_choices(),
+                   help="replace the scenario's controller by this kind, or this preset, "
+                        "with the plant's preset gains (constant: full brake, the 'no ABS' "
+                        "reference; nf_smooth, nf_gradient, ...: the presets of abslab "
+                        "compare)")
     _sensing_option(s, "the scenario's own")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set sim.t_max=2 "

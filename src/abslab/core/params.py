@@ -100,6 +100,33 @@ def _models_at(model: type[BaseModel], loc: tuple[Any, ...]) -> list[type[BaseMo
     return cands
 
 
+def _without_tags(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``loc`` without the tags pydantic puts in a discriminated union's path.
+
+    An error in ``controller.kp`` of a neuro-fuzzy controller comes located at
+    ``('controller', 'neurofuzzy', 'kp')``; the user wrote ``controller.kp``.  Where the
+    path cannot be followed through the models, the rest of it is kept as it is.
+    """
+    if model is None:
+        return loc
+    out: list[Any] = []
+    cands: list[type[BaseModel]] = [model]
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            out.append(part)
+            continue
+        if len(cands) > 1:
+            match = [m for m in cands if part in _tag_of(m)]
+            if match:
+                cands = match[:1]
+                continue  # the tag: not a key of the file
+        if not cands or part not in cands[0].model_fields:
+            return (*out, *loc[i:])
+        out.append(part)
+        cands = _submodels(cands[0].model_fields[part].annotation)
+    return tuple(out)
+
+
 def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
     """Field names of the sub-model at ``loc`` (the parent of an unknown key), if resolvable."""
     cands = _models_at(model, loc)
@@ -131,7 +158,7 @@ def format_validation_error(
     lines = []
     for err in exc.errors():
         loc = tuple(err["loc"])
-        path = _dotted(loc, prefix)
+        path = _dotted(_without_tags(model, loc), prefix)
         if err["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, loc[:-1]) if model is not None else None
             hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
