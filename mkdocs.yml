@@ -4,6 +4,8 @@ repo_url: https://github.com/abslab/abslab
 docs_dir: docs
 site_dir: site
 strict: true
+hooks:
+  - scripts/mkdocs_hooks.py
 theme:
   name: material
   features:
@@ -29,6 +31,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - scripts/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: true

@@ -46,17 +46,29 @@ def page(name: str, nb, img_dir: Path) -> str:  # type: ignore[no-untyped-def]
     return "\n\n".join(out) + "\n"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "gallery")
-    args = ap.parse_args()
-    img_dir = args.out / "img"
+NOTEBOOKS = ROOT / "examples" / "notebooks"
+GALLERY = ROOT / "docs" / "gallery"
+
+
+def stale(out: Path = GALLERY) -> list[Path]:
+    """The notebooks whose page is missing or older than the notebook (or the index)."""
+    if not (out / "index.md").is_file():
+        return sorted(NOTEBOOKS.glob("*.py"))
+    return [src for src in sorted(NOTEBOOKS.glob("*.py"))
+            if not (out / f"{src.stem}.md").is_file()
+            or (out / f"{src.stem}.md").stat().st_mtime < src.stat().st_mtime]
+
+
+def build(out: Path = GALLERY, say=print) -> None:  # type: ignore[no-untyped-def]
+    """Execute every notebook and write its page, the figures and the index into ``out``."""
+    img_dir = out / "img"
     img_dir.mkdir(parents=True, exist_ok=True)
     index = ["# Examples", "",
              "Each example is a notebook in `examples/notebooks/` (jupytext percent format: "
              "open it in Jupyter, or run it as a script), executed when the site is built "
-             "(`python scripts/build_gallery.py`), so its outputs below are real.", ""]
-    for src in sorted((ROOT / "examples" / "notebooks").glob("*.py")):
+             "(`python scripts/build_gallery.py`, or by `mkdocs build` when a page is "
+             "missing or older than its notebook), so its outputs below are real.", ""]
+    for src in sorted(NOTEBOOKS.glob("*.py")):
         nb = jupytext.read(src)
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="abslab-gallery-") as work:
@@ -64,10 +76,17 @@ def main() -> None:
                                     resources={"metadata": {"path": work}}).execute()
         title = next((c.source.splitlines()[0].lstrip("# ") for c in nb.cells
                       if c.cell_type == "markdown"), src.stem)
-        (args.out / f"{src.stem}.md").write_text(page(src.stem, nb, img_dir))
+        (out / f"{src.stem}.md").write_text(page(src.stem, nb, img_dir))
         index.append(f"- [{title}]({src.stem}.md) (`examples/notebooks/{src.name}`)")
-        print(f"{src.name}: executed in {time.perf_counter() - t0:.1f} s")
-    (args.out / "index.md").write_text("\n".join(index) + "\n")
+        say(f"{src.name}: executed in {time.perf_counter() - t0:.1f} s")
+    (out / "index.md").write_text("\n".join(index) + "\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=GALLERY)
+    args = ap.parse_args()
+    build(args.out)
 
 
 if __name__ == "__main__":
