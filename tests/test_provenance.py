@@ -144,3 +144,31 @@ def test_a_cold_cache_is_announced_on_a_terminal(tmp_path: Path,
     assert "compiling the simulation core" in str(sm.compile_notice())
     (tmp_path / "loop.nbi").write_bytes(b"")  # the loop is in the cache: nothing to say
     assert sm.compile_notice() is None
+
+
+def test_compiling_is_said_when_numba_compiles_and_only_then(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the compiler's own events, not a guess from the cache's index (issue 21: a cold
+    # reproduce printed nothing for 30-50 s)
+    import numba
+
+    from abslab.core.loop import COMPILE_NOTICE, watch_compilation
+
+    said: list[str] = []
+    monkeypatch.setenv("ABSLAB_COMPILE_NOTICE", "1")
+
+    @numba.njit(cache=False)  # type: ignore[misc]
+    def fresh(x: float) -> float:
+        return x * 2.0 + 1.0
+
+    with watch_compilation(said.append):
+        assert fresh(1.5) == 4.0
+    assert said[0] == COMPILE_NOTICE and said[1].startswith("compiled in ")
+    said.clear()
+    with watch_compilation(said.append):  # compiled already: nothing to say
+        assert fresh(2.5) == 6.0
+    assert said == []
+    monkeypatch.delenv("ABSLAB_COMPILE_NOTICE")
+    with watch_compilation(said.append):  # not a terminal: silent
+        assert fresh(2) == 5
+    assert said == []

@@ -79,12 +79,15 @@ def _check_html(args: argparse.Namespace) -> None:
         plotly_go()
 
 
-def _say_if_compiling() -> None:
-    from abslab.core.loop import compile_notice
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
 
-    msg = compile_notice()
-    if msg:
-        print(msg, file=sys.stderr, flush=True)
+
+def _watch_compilation() -> Any:
+    """Say on stderr when the run compiles the core, and for how long (a terminal only)."""
+    from abslab.core.loop import watch_compilation
+
+    return watch_compilation(_say)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -125,12 +128,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sc = scenario_from_dict(data)
     out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
     prepare_output_dir(out)  # an unusable --out fails before the run, not after it
-    _say_if_compiling()
-    res = run_scenario(sc, seed=args.seed)
+    # the scenario line first: it says what is running while it runs
+    print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
+          f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator; up to "
+          f"{sc.sim.n_samples:,} samples of {sc.sim.Ts * 1e3:g} ms)", flush=True)
+    with _watch_compilation():
+        res = run_scenario(sc, seed=args.seed)
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
-    print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
-          f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator)")
     if res.status == "failed":
         print(f"outcome    FAILED at t = {res.t_end:.4f} s: {res.reason}")
         print(f"kept       {res.n_samples} samples before the failure")
@@ -266,8 +271,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study and write figures, metrics and report."""
     from abslab.workflows.reproduce import reproduce
 
-    _say_if_compiling()
-    reproduce(args.out, large_error=not args.no_large_error, html=args.html)
+    with _watch_compilation():
+        reproduce(args.out, large_error=not args.no_large_error, html=args.html)
     return 0
 
 

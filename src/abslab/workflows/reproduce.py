@@ -351,6 +351,8 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
     plan["PID alone, quarter car"] = get_scenario("paper-quarter-car-pid")
     plan["neuro-fuzzy, quarter car"] = get_scenario("paper-quarter-car")
     results: dict[str, Result] = {}
+    say(f"reproducing the paper's study into {d}/: {len(plan)} runs, then the figures, "
+        "metrics and report")
     # Each plant has its own compiled loop: the quarter car's runs go to a process beside
     # this one, so that on a cold start the two plants' loops compile at the same time.
     with _side_process() as pool:
