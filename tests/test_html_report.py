@@ -79,7 +79,7 @@ def render(path: Path, screenshot: Path):
     outside, errors = [], []
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
-        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(str(e)))
 
@@ -111,8 +111,10 @@ def render(path: Path, screenshot: Path):
         page.wait_for_timeout(800)
         visible.append(page.evaluate(f"() => {gd}._fullData[0].visible"))
         page.screenshot(path=str(screenshot), full_page=False)
+        # no table wider than the window: the page never scrolls sideways (issue 21)
+        width = page.evaluate("() => document.documentElement.scrollWidth")
         browser.close()
-    return figures, errors, outside, visible
+    return figures, errors, outside, visible, width
 
 
 @pytest.mark.slow  # runs the commands and a browser
@@ -121,7 +123,8 @@ def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     from PIL import Image
 
     shot = tmp_path / f"{which}.png"
-    figures, errors, outside, visible = render(reports[which], shot)
+    figures, errors, outside, visible, width = render(reports[which], shot)
+    assert width <= 1400, width
     assert errors == [], errors
     assert outside == [], outside
     expected = {"reproduce": 5, "simulate": 2, "compare": 4, "study": 5, "car": 1}[which]
@@ -133,6 +136,11 @@ def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     background = np.all(img > 245, axis=2)
     assert 0.02 < 1 - background.mean() < 0.9  # something drawn, not a blank page
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    if which == "reproduce":  # every table report.md has
+        page = reports[which].read_text()
+        for heading in ("claims, as numbers", "Chattering of the brake command",
+                        "Theorem 1 on this run", "IAE 0:rough-ice", "reversals/s"):
+            assert heading in page, heading
 
 
 @pytest.mark.slow  # runs the commands and a browser
@@ -155,3 +163,29 @@ def test_without_plotly_the_error_says_what_to_install(monkeypatch, tmp_path, ca
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "abslab[html]" in err
     assert not (tmp_path / "x" / "signals.parquet").exists()  # refused before the run
+
+
+def test_figures_name_their_units_and_the_surfaces():
+    # issue 21: Fig. 4 on a symlog axis with no unit, "controller signals" and "τ units"
+    # unlabelled, Figs. 3 and 6 not naming the surfaces, the HTML Fig. 4 with no axis titles
+    import matplotlib.pyplot as plt
+
+    from abslab.reporting.html_report import fig_control, fig_slip
+    from abslab.reporting.plotting import plot_control, plot_slip
+    from abslab.workflows.scenarios import get_scenario, run_scenario
+
+    runs = {"neuro-fuzzy": run_scenario(get_scenario("paper"))}
+    fig = plot_control(runs)
+    a0, a1 = fig.axes[:2]
+    assert a0.get_yscale() == "linear" and a0.get_ylabel() == "brake command u [N m]"
+    assert "[–]" in a1.get_ylabel() and "k_out" in a1.get_ylabel()
+    plt.close(fig)
+    fig = plot_slip(runs)
+    texts = [t.get_text().strip() for t in fig.axes[0].texts]
+    assert texts == ["rough-ice", "compact-snow", "dry-asphalt"]
+    plt.close(fig)
+    h = fig_control(runs)
+    assert h.layout.yaxis.title.text == "brake command u [N m]"
+    assert "[–]" in h.layout.yaxis2.title.text and h.layout.xaxis2.title.text == "time [s]"
+    names = [a.text for a in fig_slip(runs).layout.annotations]
+    assert names == ["rough-ice", "compact-snow", "dry-asphalt"]

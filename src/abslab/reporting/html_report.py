@@ -87,9 +87,17 @@ def _layout(fig: Any, title: str, xaxis: str, yaxis: str, **kw: Any) -> Any:
     return fig
 
 
-def _changes(fig: Any, res: Result, **kw: Any) -> None:
+def _changes(fig: Any, res: Result, *, names: bool = True, **kw: Any) -> None:
+    """Dotted lines at the road's changes and, on top, each segment's surface."""
+    from abslab.reporting.plotting import surface_spans
+
     for t in segment_starts(res):
         fig.add_vline(x=t, line_dash="dot", line_color="#999", line_width=1, **kw)
+    if names:
+        for t, name in surface_spans(res):
+            fig.add_annotation(x=t, y=1.0, yref="paper", text=name, showarrow=False,
+                               xanchor="left", yanchor="bottom", font={"size": 10,
+                                                                       "color": "#555"})
 
 
 def fig_slip(results: Mapping[str, Result], title: str = "Wheel slip (Fig. 3)") -> Any:
@@ -104,7 +112,7 @@ def fig_slip(results: Mapping[str, Result], title: str = "Wheel slip (Fig. 3)") 
         fig.add_trace(_line(go, ref.t, ref["slip_ref"], "reference λd",
                             line={"color": "black", "dash": "dash"}))
         _changes(fig, ref)
-    return _layout(fig, title, "time [s]", "wheel slip λ")
+    return _layout(fig, title, "time [s]", "wheel slip λ [–]")
 
 
 def fig_control(results: Mapping[str, Result],
@@ -113,8 +121,11 @@ def fig_control(results: Mapping[str, Result],
     go = plotly_go()
     from plotly.subplots import make_subplots
 
+    from abslab.reporting.plotting import TAU_LABEL, command_label
+
+    first = next(iter(results.values()), None)
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,
-                        subplot_titles=("brake command u", "controller signals"))
+                        subplot_titles=("brake command u", "the scheme's signals"))
     for k, (label, r) in enumerate(results.items()):
         c = _COLORS[k % 10]
         fig.add_trace(_line(go, r.t, r["command_applied"], f"{label}: u", line={"color": c}),
@@ -128,9 +139,14 @@ def fig_control(results: Mapping[str, Result],
                                 line={"color": c, "dash": "dot"}), row=2, col=1)
             fig.add_trace(_line(go, r.t, r["ctrl.tau"], f"{label}: τ = τc − τn",
                                 line={"color": c, "dash": "dash"}), row=2, col=1)
-        _changes(fig, r, row="all", col=1)
+        _changes(fig, r, names=False, row="all", col=1)
     fig.update_xaxes(title_text="time [s]", row=2, col=1)
-    return _layout(fig, title, "", "", height=620)
+    _layout(fig, title, "", "", height=620)
+    fig.update_xaxes(title_text="time [s]", row=2, col=1)
+    fig.update_yaxes(title_text=command_label(first) if first is not None else "u", row=1,
+                     col=1)
+    fig.update_yaxes(title_text=TAU_LABEL, row=2, col=1)
+    return fig
 
 
 def fig_phase(results: Mapping[str, Result], chi: float, t_until: float = 0.22,
@@ -277,6 +293,7 @@ body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;col
 header{background:#1f3b57;color:#fff;padding:18px 32px}header h1{margin:0;font-size:1.5em}
 header p{margin:4px 0 0;opacity:.8}main{max-width:1200px;margin:0 auto;padding:8px 32px 48px}
 h2{border-bottom:1px solid #ddd;padding-bottom:4px;margin-top:32px}
+.table-wrap{max-width:100%;overflow-x:auto}
 table{border-collapse:collapse;margin:8px 0;font-size:.9em}
 th,td{border:1px solid #ddd;padding:4px 8px;text-align:right}th{background:#f3f5f7}
 td:first-child,th:first-child{text-align:left}
@@ -332,7 +349,8 @@ class HtmlReport:
         head = "".join(f"<th>{html.escape(lab.get(c, c))}</th>" for c in cols)
         body = "".join("<tr>" + "".join(f"<td>{_cell(r.get(c, ''))}</td>" for c in cols)
                        + "</tr>" for r in rows)
-        self.parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        self.parts.append(f'<div class="table-wrap"><table><thead><tr>{head}</tr></thead>'
+                          f"<tbody>{body}</tbody></table></div>")
 
     def claims(self, rows: Sequence[Mapping[str, Any]]) -> None:
         """Each claim with the measure, the number measured and the verdict."""
@@ -340,8 +358,9 @@ class HtmlReport:
             f"<tr><td>{html.escape(str(r['claim']))}</td><td>{html.escape(str(r['measure']))}"
             f"</td><td>{_cell(r['value'])}</td><td class=\"{'ok' if r['holds'] else 'no'}\">"
             f"{'holds' if r['holds'] else 'does not hold'}</td></tr>" for r in rows)
-        self.parts.append("<table><thead><tr><th>claim</th><th>measure</th><th>value</th>"
-                          f"<th>verdict</th></tr></thead><tbody>{body}</tbody></table>")
+        self.parts.append('<div class="table-wrap"><table><thead><tr><th>claim</th>'
+                          "<th>measure</th><th>value</th><th>verdict</th></tr></thead>"
+                          f"<tbody>{body}</tbody></table></div>")
 
     def files(self, paths: Sequence[Path], base: Path) -> None:
         """Links to the full data written next to the report."""

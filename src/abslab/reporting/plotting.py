@@ -31,9 +31,39 @@ def _figure_of(ax: Axes) -> Figure:
     return fig
 
 
-def _mark_changes(ax: Axes, res: Result) -> None:
+def _mark_changes(ax: Axes, res: Result, *, names: bool = False) -> None:
+    """Dotted lines at the road's changes; with ``names``, each segment's surface on top."""
     for t in segment_starts(res):
         ax.axvline(t, color="0.7", lw=0.8, ls=":")
+    if names:
+        for t, name in surface_spans(res):
+            ax.text(t, 0.98, f" {name}", transform=ax.get_xaxis_transform(), fontsize=7,
+                    va="top", ha="left", color="0.35")
+
+
+def surface_spans(res: Result) -> list[tuple[float, str]]:
+    """(start time, surface name) of each road segment the run drove on, in order."""
+    if "surface" not in res.signals or not res.surface_names:
+        return []
+    seg = np.asarray(res["surface"], dtype=int)
+    if seg.size == 0:
+        return []
+    starts = [0, *(int(i) for i in np.flatnonzero(np.diff(seg) != 0) + 1)]
+    return [(float(res.t[i]), res.surface_names[seg[i]]) for i in starts
+            if 0 <= seg[i] < len(res.surface_names)]
+
+
+def command_label(res: Result) -> str:
+    """The brake command's axis label with its unit (a torque, a duty or a valve state)."""
+    from abslab.core.plants.actuators import plant_command_unit
+
+    plant = res.config.get("plant", {}) if isinstance(res.config, dict) else {}
+    unit = plant_command_unit(plant if isinstance(plant, dict) else {})
+    return "brake command u [N m]" if unit == "N.m" else "brake command u [–]"
+
+
+#: τc, τn and τ are in the command's units divided by k_out (u = k_out τ + k_int ∫τ dt).
+TAU_LABEL = "τc, τn, τ [–]  (u = k_out τ + k_int ∫τ dt)"
 
 
 def plot_friction(names: Sequence[str], ax: Axes | None = None) -> Figure:
@@ -65,9 +95,9 @@ def plot_slip(results: Mapping[str, Result], ax: Axes | None = None) -> Figure:
         ref = r
     if ref is not None:
         ax.plot(ref.t, ref["slip_ref"], "k--", lw=1, label="reference λd")
-        _mark_changes(ax, ref)
+        _mark_changes(ax, ref, names=True)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("wheel slip λ")
+    ax.set_ylabel("wheel slip λ [–]")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
     ax.legend()
@@ -89,11 +119,13 @@ def plot_control(results: Mapping[str, Result], axes: Sequence[Axes] | None = No
             a1.plot(r.t, r["ctrl.tau"], label=f"{label}: τ = τc − τn", lw=1.1, ls="--")
         elif "ctrl.tau_c" in r.signals:
             a1.plot(r.t, r["ctrl.tau_c"], label=f"{label}: τc (PD)", lw=1.1)
-        _mark_changes(a0, r)
+        _mark_changes(a0, r, names=r is next(iter(results.values())))
         _mark_changes(a1, r)
-    a0.set_ylabel("brake command")
-    a0.set_yscale("symlog", linthresh=1.0)
-    a1.set_ylabel("controller signals")
+    # a linear axis: a symlog one (before) made the ~1 N m chatter on ice look as large as
+    # the command itself and left an empty negative decade
+    first = next(iter(results.values()), None)
+    a0.set_ylabel(command_label(first) if first is not None else "brake command u")
+    a1.set_ylabel(TAU_LABEL)
     a1.set_xlabel("time [s]")
     for a in (a0, a1):
         a.grid(alpha=0.3)
@@ -337,7 +369,7 @@ def plot_network(res: Result) -> Figure:
             ax.plot(t, f[:, i, j], lw=0.9, label=f"f{i}_{j}")
     ax.set_title("consequents f_ij", fontsize=9)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("τ units")
+    ax.set_ylabel("f_ij [–] (τn's units)")
     ax.legend(fontsize=7, ncol=3)
     _mark_changes(ax, res)
     ax.grid(alpha=0.3)

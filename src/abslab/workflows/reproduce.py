@@ -172,6 +172,11 @@ def chattering_table(metrics: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _chatter(m: dict[str, Any]) -> dict[str, Any]:
+    return {"reversals/s": m["reversals_per_s"], "command TV/s": m["command_tv_per_s"],
+            "dominant frequency [Hz]": m["dominant_hz"]}
+
+
 def _theorem_lines(th: dict[str, Any]) -> list[str]:
     b = th["bounds"]
     lines = [
@@ -252,6 +257,28 @@ def html_report(d: Path, results: dict[str, Result], metrics: dict[str, Any],
             "command_tv_per_s"]
     rep.table([{"run": k} | {c: m[c] for c in cols} for k, m in metrics.items()],
               ["run", *cols])
+    # every table of report.md, in the same order
+    phases = list(next(iter(metrics.values()))["phases"])
+    rep.table([{"run": k} | {f"IAE {p}": m["phases"].get(p, {}).get("iae", math.nan)
+                             for p in phases} for k, m in metrics.items()],
+              ["run", *(f"IAE {p}" for p in phases)])
+    rep.heading("Chattering of the brake command")
+    rep.text("Direction reversals of the applied command per second (moves above 0.1 % of "
+             "the command range), its total variation per second (command units per second) "
+             "and the dominant frequency of its spectrum.  The paper reports none of these.")
+    chatter = []
+    for k, m in metrics.items():
+        chatter.append({"run": k, "phase": "whole run", **_chatter(m)})
+        chatter += [{"run": "", "phase": ph, **_chatter(d)} for ph, d in m["phases"].items()]
+    rep.table(chatter, ["run", "phase", "reversals/s", "command TV/s",
+                        "dominant frequency [Hz]"])
+    rep.heading("Theorem 1 on this run")
+    nf = metrics["neuro-fuzzy"]
+    for th in (nf["theorem_first_phase"], nf["theorem"]):
+        lines = [line for line in _theorem_lines(th) if line]
+        rep.text(lines[0].removeprefix("### "))
+        for line in lines[1:]:
+            rep.text(line.removeprefix("- "))
     rep.heading("Figures")
     rep.figure(fig_slip(main), "Slip of PID alone and of the neuro-fuzzy scheme with the "
                                "reference; dotted lines: road changes.  Click a legend "

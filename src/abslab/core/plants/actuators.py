@@ -284,6 +284,24 @@ class Hydraulic(Actuator):
         return 0.0, self.limit
 
 
+def command_unit(actuator: str, valve_command: str | None = None) -> str:
+    """The brake command's unit: ``"N.m"`` (a torque) or ``"1"`` (PWM duty, valve state).
+
+    ``actuator`` is a scenario's ``plant.actuator`` name; ``valve_command`` the valves'
+    ``actuator_params.command`` (``"torque"``: a torque through the valve driver).
+    """
+    if actuator == "pwm" or (actuator == "valves" and valve_command != "torque"):
+        return "1"
+    return "N.m"
+
+
+def plant_command_unit(plant: dict[str, Any]) -> str:
+    """The command's unit of a scenario's ``[plant]`` table as plain data (a manifest's)."""
+    params = plant.get("actuator_params") or {}
+    return command_unit(str(plant.get("actuator") or "torque"),
+                        params.get("command", "valves") if isinstance(params, dict) else None)
+
+
 # The actuators by name: what ``plant.actuator = "..."`` means in scenario files.
 
 @dataclass(frozen=True)

@@ -25,9 +25,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from abslab.core.plants.actuators import plant_command_unit
 from abslab.core.result import prepare_output_dir, strict_json
 from abslab.errors import AbslabError
-from abslab.interop.export.fmu_xml import command_unit, complete
+from abslab.interop.export.fmu_xml import complete
 from abslab.interop.export.source import ControllerSource
 
 SLAVES = {"AbslabPlant": "fmu_plant.py", "AbslabController": "fmu_controller.py"}
@@ -55,8 +56,7 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
             (t / "theta.json").write_text(json.dumps([float(v) for v in src.theta]))
             files.append(t / "theta.json")
         sc = src.scenario
-        unit = command_unit(sc["plant"].get("actuator", "torque"),
-                            (sc["plant"].get("valves") or {}).get("command"))
+        unit = plant_command_unit(sc["plant"])
         for model, script in SLAVES.items():
             shutil.copy(here / script, t / script)
             built = Path(builder.build_FMU(t / script, dest=t, project_files=files))

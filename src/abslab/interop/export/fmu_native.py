@@ -33,9 +33,10 @@ import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from abslab.core.plants.actuators import plant_command_unit
 from abslab.errors import AbslabError
 from abslab.interop.export.c_code import generate
-from abslab.interop.export.fmu_xml import command_unit, complete, rezip
+from abslab.interop.export.fmu_xml import complete, rezip
 from abslab.interop.export.source import ControllerSource
 
 #: The C compiler's flags: the C export's bit-exact ones, position-independent.
@@ -124,8 +125,7 @@ def _build(src: ControllerSource, model: str, learning: bool, target: Path, fold
         fmu.write_bytes(b"")
         rezip(fmu, entries)
         sc = src.scenario
-        unit = command_unit(sc["plant"].get("actuator", "torque"),
-                            (sc["plant"].get("valves") or {}).get("command"))
+        unit = plant_command_unit(sc["plant"])
         complete(fmu, stop_time=float(sc["sim"]["t_max"]), step=src.Ts, command=unit,
                  fixed_step=True)
         from abslab.interop.export.fmu import move_into_place

@@ -84,13 +84,6 @@ VARIABLES: dict[str, Var] = {
 }
 
 
-def command_unit(actuator: str, valve_command: str | None) -> str:
-    """The command's unit: a torque [N m] or a dimensionless one (PWM duty, valve state)."""
-    if actuator == "pwm" or (actuator == "valves" and valve_command != "torque"):
-        return "1"
-    return "N.m"
-
-
 #: The controller's own reading of names it shares with the plant.
 CONTROLLER_VARIABLES: dict[str, Var] = {
     "slip": Var("1", "measured slip λ (the plant FMU's slip_meas)"),
