@@ -4,8 +4,9 @@
 
 The PID policy is abslab's own "PID alone" (the paper's PD law and integrating block, with
 the rig's preset gains) stepped on the environment's observation; the random policy draws
-actions uniformly.  Prints each policy's return (−Σ|λd − λ| over the samples), stopping time
-and distance.
+actions uniformly.  Prints each policy's return (the default ``stopping`` reward: minus the
+stopping distance in samples at the initial speed and the samples with a wheel locked),
+stopping time and distance.
 """
 
 from __future__ import annotations

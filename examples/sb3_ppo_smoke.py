@@ -1,49 +1,79 @@
-"""A Stable-Baselines3 PPO smoke run on abslab's rig environment (not run in CI: torch).
+"""Stable-Baselines3 PPO on abslab's rig environment: does it learn to stop (not run in CI).
 
     pip install -e ".[gym]" stable-baselines3 && python examples/sb3_ppo_smoke.py [--steps N]
 
-Trains PPO for a few thousand steps on ``abslab/RigBraking-v0`` and prints the trained
-policy's return next to a random policy's, to show the environment works with SB3.  A few
-thousand steps teach it little; it is a smoke test, not a result.
+Trains PPO (normalised observations, the default ``stopping`` reward, float32 spaces) on
+``abslab/RigBraking-v0`` and prints, for the trained policy, a random policy, not braking
+and full braking, the return, the stopping distance and the time a wheel was locked, over
+the same seeds.  docs/gym.md reports a run.  Before issue 21's reward, PPO with normalised
+observations learnt not to brake at all.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-import abslab.interop.gym  # noqa: F401
+import abslab.interop.gym
 
 
-def episode_return(env: gym.Env, act, seed: int) -> float:  # type: ignore[type-arg]
-    """The return of one episode under ``act``."""
+def episode(env: Any, act: Callable[[Any], Any], seed: int) -> tuple[float, float, float]:
+    """One episode under ``act``: its return, distance [m] and time with the wheel locked [s]."""
     obs, _ = env.reset(seed=seed)
-    total = 0.0
+    base = env.unwrapped
+    total, locked = 0.0, 0
     while True:
         obs, r, term, trunc, _ = env.step(act(obs))
         total += float(r)
+        row = base.stepper.trace.plant[0]
+        locked += float(row[base._slip[0]]) >= abslab.interop.gym.LOCK_SLIP
         if term or trunc:
-            return total
+            return total, float(base.stepper.x[3]), locked * base.stepper.timing.Ts
 
 
 def main() -> None:
-    """Train briefly, then compare with a random policy."""
+    """Train, then set the policy beside three reference policies."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.env_checker import check_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--steps", type=int, default=4096)
+    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--seeds", type=int, default=5, help="evaluation episodes per policy")
+    ap.add_argument("--env", default="abslab/RigBraking-v0", help="the environment's id")
     args = ap.parse_args()
-    env = gym.make("abslab/RigBraking-v0")
-    check_env(env.unwrapped)
-    model = PPO("MlpPolicy", env, n_steps=1024, seed=0, verbose=0)
+
+    def make() -> Any:
+        return gym.make(args.env, dtype="float32")
+
+    venv = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=True)
+    model = PPO("MlpPolicy", venv, n_steps=2048, batch_size=256, gamma=0.999, seed=0,
+                verbose=0)
+    t0 = time.perf_counter()
     model.learn(total_timesteps=args.steps)
+    wall = time.perf_counter() - t0
+    venv.training = False
+    env = make()
     rng = np.random.default_rng(0)
-    trained = episode_return(env, lambda o: model.predict(o, deterministic=True)[0], 0)
-    random = episode_return(env, lambda o: rng.uniform(-1, 1, 1).astype(np.float64), 0)
-    print(f"PPO after {args.steps} steps: return {trained:.2f}; random policy: {random:.2f}")
+
+    def ppo(obs: Any) -> Any:
+        return model.predict(venv.normalize_obs(obs[None, :]), deterministic=True)[0][0]
+
+    policies: dict[str, Callable[[Any], Any]] = {
+        "PPO": ppo,
+        "random": lambda o: rng.uniform(-1, 1, 1).astype(np.float32),
+        "no brake": lambda o: np.array([-1.0], np.float32),
+        "full brake": lambda o: np.array([1.0], np.float32),
+    }
+    print(f"PPO trained for {args.steps:,} steps in {wall:.0f} s; {args.seeds} episodes each:")
+    for name, act in policies.items():
+        res = np.array([episode(env, act, s) for s in range(args.seeds)])
+        print(f"{name:>10}: return {res[:, 0].mean():10.1f}   distance {res[:, 1].mean():6.2f} m"
+              f"   locked {res[:, 2].mean():5.2f} s")
 
 
 if __name__ == "__main__":

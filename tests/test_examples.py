@@ -24,7 +24,7 @@ def load(name):
 
 def test_the_pid_policy_on_the_environment_is_the_paper_runs_pid():
     ex = load("gym_policies")
-    env = gym.make("abslab/RigBraking-v0")
+    env = gym.make("abslab/RigBraking-v0", reward="slip_error")
     ret, t, d = ex.run(env, ex.PIDPolicy(env), seed=0)
     d_pid = copy.deepcopy(builtin_dict("paper"))
     d_pid["controller"] = {"kind": "pid"}

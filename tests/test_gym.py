@@ -84,7 +84,8 @@ def test_the_car_takes_one_action_per_wheel_and_equals_simulate():
     err = np.mean([np.abs(r[f"slip_ref.{w}"] - r[f"slip.{w}"]) for w in ("fl", "fr", "rl", "rr")],
                   axis=0)
     np.testing.assert_allclose(rewards, -err, rtol=1e-12)
-    with pytest.raises(ConfigError, match="action: 3 values for 4 wheels"):
+    with pytest.raises(ConfigError, match=r"action = array\(\[0., 0., 0.\]\): must be 4 real "
+                       r"numbers in \[-1, 1\] \(fl, fr, rl, rr\), not 3 values"):
         env.reset(seed=0)
         env.step(np.zeros(3))
 
@@ -127,7 +128,7 @@ def test_an_episode_equals_simulate_with_the_same_commands_bit_for_bit(name, ove
 
 
 def test_rewards_and_termination():
-    env = abslab.interop.gym.BrakingEnv("paper")
+    env = abslab.interop.gym.BrakingEnv("paper", reward="slip_error")
     _, _, rewards, info = episode(env, 0, lambda obs: np.array([-0.95], np.float64))
     assert info["status"] == "terminated" and np.all(rewards <= 0)
     env = abslab.interop.gym.BrakingEnv("paper", reward="distance")
@@ -206,6 +207,7 @@ def test_the_default_reward_cannot_be_gamed_by_not_braking(name):
 
 
 def test_the_stopping_return_is_the_distance_in_samples_at_v0_plus_the_time_locked():
+    # the potential term telescopes: return = Φ(v_end) − Φ(v0) − distance/(v0 Ts) − locked
     name = "stop-20-dry-asphalt"
     env = abslab.interop.gym.BrakingEnv(name)
     _, commands, rewards, info = episode(env, 0, lambda o: np.array([1.0]))
@@ -217,8 +219,23 @@ def test_the_stopping_return_is_the_distance_in_samples_at_v0_plus_the_time_lock
     locked = int(np.sum(r["slip"] >= abslab.interop.gym.LOCK_SLIP))
     assert locked > 100
     unit = sc.initial.speed * sc.sim.Ts
-    want = -r.stop_distance / unit - abslab.interop.gym.LOCK_PENALTY * locked
+    g = abslab.interop.gym.POTENTIAL_DECEL
+    v0 = sc.initial.speed
+    v_end = float(env.stepper.trace.plant[0][env._v_car])  # the last sample's speed
+    want = (-r.stop_distance / unit - abslab.interop.gym.LOCK_PENALTY * locked
+            + (v0 ** 2 - v_end ** 2) / (2 * g) / unit)
     assert rewards.sum() == pytest.approx(want, rel=1e-9)
+
+
+def test_braking_is_rewarded_at_once_not_only_at_the_end():
+    # per sample: (v/v0)(1 − a/g) of cost; a first version charged braking more than not
+    # braking until the stop, and PPO learnt not to brake
+    env = abslab.interop.gym.BrakingEnv("stop-100-dry-asphalt")
+    env.reset(seed=0)
+    free = [env.step(np.array([-1.0]))[1] for _ in range(400)]
+    env.reset(seed=0)
+    braked = [env.step(np.array([-0.2]))[1] for _ in range(400)]
+    assert np.mean(braked[200:]) > np.mean(free[200:])
 
 
 @pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")

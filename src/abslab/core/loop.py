@@ -142,11 +142,16 @@ MAX_SAMPLES = 100_000_000
 BLOCK = 65_536
 
 
+#: The highest initial speed a run takes [m/s] (540 km/h, above any road vehicle's): beyond
+#: it nothing brakes, and far beyond it ½mv² overflows and disables the energy guard.
+MAX_SPEED = 150.0
+
+
 class InitialConfig(ParamModel):
     """Initial car (road-wheel rim) speed [m/s] and slip."""
 
     error_prefix: ClassVar[str] = "initial"
-    speed: float = Field(gt=0)
+    speed: float = Field(gt=0, le=MAX_SPEED, description="initial speed [m/s], at most 150")
     slip: float = Field(0.0, ge=0, lt=1)
 
 
@@ -166,6 +171,8 @@ class SimConfig(ParamModel):
 
     @model_validator(mode="after")
     def _budget(self) -> SimConfig:
+        if self.t_max < self.Ts:
+            raise ValueError(f"t_max = {self.t_max}: must be at least Ts = {self.Ts}")
         n = self.n_samples
         if n > MAX_SAMPLES:
             need = n * (N_PLANT_SIGNALS + 32) * 8  # plant and ~32 controller signals

@@ -28,15 +28,20 @@ controller is replaced by the agent.
   through the environment stops within 1e-12 of the paper's PID run: the scaling u → a → u
   moves a command by at most an ulp; tested); RL libraries take float64 boxes as they are.
 - **Reward**: ``"stopping"`` (default), in units of one sample at the initial speed v0:
-  minus the distance travelled in the sample over v0·Ts (−1 at v0, rising to 0 as the car
-  stops), minus :data:`LOCK_PENALTY` for each wheel locked (true slip ≥ :data:`LOCK_SLIP`)
-  in the sample, averaged over the wheels; and when the episode is cut at ``sim.t_max``
-  (truncated) minus the distance the car would still need at 1 g, v²/(2g), over v0·Ts.  So
-  not braking (the whole t_max at v0, then the rest of the stop at 1 g) scores below a
-  locked wheel, which scores below a stop at the same distance with rolling wheels: the
-  return is minus the stopping distance in samples at v0, plus the time locked.  Choice,
-  documented: the previous default, −|λd − λ|, scored not braking (−1,419 on the rig
-  episode) above locking the wheel (−1,617), and PPO learnt not to brake.
+  minus the distance travelled in the sample over v0·Ts, plus the change of the potential
+  Φ(v) = −v²/(2g)/(v0·Ts) (minus the distance still needed to stop at 1 g), minus
+  :data:`LOCK_PENALTY` for each wheel locked (true slip ≥ :data:`LOCK_SLIP`) in the sample,
+  averaged over the wheels.  A sample at speed v braking at a decelerating costs
+  (v/v0)(1 − a/g): 0 for 1 g, v/v0 for no brake, at once rather than at the episode's end.
+  The potential term telescopes (Ng, Harada and Russell's shaping), so the return is
+  Φ(v_end) − Φ(v0) minus the distance in samples at v0 minus the samples locked: for a stop
+  a constant minus (distance + time locked), and for an episode cut at ``sim.t_max`` the rest
+  of the stop at 1 g is charged too.  Not braking scores below a locked wheel, which scores
+  below a stop at the same distance with rolling wheels.  Choice, documented: the previous
+  default, −|λd − λ|, scored not braking (−1,419 on the rig episode) above locking the wheel
+  (−1,632), and PPO learnt not to brake; a first version of this reward without the
+  potential term (the same ranking of whole episodes) charged braking more per sample than
+  not braking until the stop, and PPO learnt not to brake again.
   ``"slip_error"``: −|λd − λ| of the sample, with λ the true slip (with several wheels, the
   mean over them): the return is −IAE/Ts, the slip-tracking error the paper's study
   measures (for imitating a slip controller, not for stopping);
@@ -79,9 +84,10 @@ REWARDS = ("stopping", "slip_error", "distance")
 LOCK_SLIP = 0.95
 #: The ``stopping`` reward: the cost of a wheel locked for a sample, in samples at v0.
 LOCK_PENALTY = 1.0
-#: The ``stopping`` reward at truncation: the rest of the stop is costed at this deceleration.
-TRUNCATION_DECEL = 9.81
+#: The ``stopping`` reward's potential: the rest of a stop is costed at this deceleration.
+POTENTIAL_DECEL = 9.81
 DTYPES = ("float64", "float32")
+_REAL_ACTIONS = (np.dtype(np.float64), np.dtype(np.float32))
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
@@ -136,28 +142,51 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         self._slip = [cols[f"slip{s}"] for s in suffix]
         self._slip_ref = [cols[f"slip_ref{s}"] for s in suffix]
         self._v_car = cols["v_car"]
-        self._dist = 0.0
+        self._dist = self._phi = 0.0
         # the stopping reward's unit: one sample at the initial speed [m]
         self._unit = max(float(self.scenario.initial.speed) * self.stepper.timing.Ts, 1e-12)
 
     def command(self, action: NDArray[np.float64] | float) -> float | list[float]:
-        """The plant command of an action (clipped to [−1, 1], then scaled), one per wheel."""
+        """The plant command of an action (clipped to [−1, 1], then scaled), one per wheel.
+
+        An action is ``n_wheels`` real numbers: a float array of that size (any shape that
+        holds exactly them), a sequence, or for one wheel a real number.  Anything else (None,
+        a string, a complex or boolean value, another size) is refused with a one-line
+        :class:`ConfigError` naming it.
+        """
+        if (type(action) is np.ndarray and action.dtype in _REAL_ACTIONS
+                and action.size == self.n_wheels):
+            acts = action.reshape(-1)  # the fast path: a float array of the right size
+        else:
+            acts = self._checked(action)
         if self.n_wheels == 1:
-            try:
-                a = float(action[0])  # type: ignore[index]
-            except (TypeError, IndexError):
-                a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
-            return self._scale(a)
-        acts = np.asarray(action, dtype=np.float64).reshape(-1)
-        if acts.size != self.n_wheels:
-            raise ConfigError(f"action: {acts.size} values for {self.n_wheels} wheels "
-                              f"({', '.join(self.stepper.plant.wheel_names)})")
+            return self._scale(float(acts[0]))
         return [self._scale(float(a)) for a in acts]
+
+    def _checked(self, action: Any) -> NDArray[np.float64]:
+        n = self.n_wheels
+        want = (f"must be {n} real number{'s' if n > 1 else ''} in [-1, 1]"
+                + (f" ({', '.join(self.stepper.plant.wheel_names)})" if n > 1 else ""))
+        shown = repr(action) if len(repr(action)) <= 60 else repr(action)[:57] + "..."
+        if isinstance(action, bool | np.bool_ | str | bytes) or action is None:
+            raise ConfigError(f"action = {shown}: {want}")
+        try:
+            arr = np.asarray(action)
+        except (TypeError, ValueError):
+            raise ConfigError(f"action = {shown}: {want}") from None
+        if arr.dtype.kind not in "iuf" or arr.size != n:
+            raise ConfigError(f"action = {shown}: {want}"
+                              + (f", not {arr.size} values" if arr.dtype.kind in "iuf" else ""))
+        return arr.astype(np.float64).reshape(-1)
 
     def _scale(self, a: float) -> float:
         if not -1.0 <= a <= 1.0:
             a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)  # NaN passes: a bad command
         return self._lo + (a + 1.0) * self._half
+
+    def _potential(self, v: float) -> float:
+        """Φ(v) = −v²/(2 · 1 g) over v0·Ts: minus the distance still needed to stop at 1 g."""
+        return -v * v / (2.0 * POTENTIAL_DECEL) / self._unit
 
     def _obs(self) -> Array:
         if self.n_wheels == 1:
@@ -175,6 +204,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
         self.stepper.reset(run_seed)
         self._dist = float(self.stepper.x[StateSlot.DISTANCE])
+        self._phi = self._potential(float(self.scenario.initial.speed))
         return self._obs(), {"seed": run_seed, "t": 0.0}
 
     def step(self, action: NDArray[np.float64]) -> tuple[Array, SupportsFloat, bool, bool,
@@ -189,11 +219,9 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         elif self.reward_kind == "stopping":
             d = float(st.x[StateSlot.DISTANCE])
             locked = sum(float(row[s]) >= LOCK_SLIP for s in self._slip) / self.n_wheels
-            reward = -(d - self._dist) / self._unit - LOCK_PENALTY * locked
-            self._dist = d
-            if status is RunStatus.TRUNCATED:  # the rest of the stop, at 1 g
-                v = float(row[self._v_car])
-                reward -= v * v / (2.0 * TRUNCATION_DECEL) / self._unit
+            phi = self._potential(float(row[self._v_car]))
+            reward = -(d - self._dist) / self._unit + (phi - self._phi) - LOCK_PENALTY * locked
+            self._dist, self._phi = d, phi
         elif self.reward_kind == "slip_error":  # against the reference it was given
             if self.n_wheels == 1:
                 reward = -abs(float(row[self._slip_ref[0]]) - float(row[self._slip[0]]))

@@ -222,8 +222,6 @@ class Scenario(ParamModel):
                 f"sim.v_stop = {self.sim.v_stop}: must be below initial.speed = "
                 f"{self.initial.speed}"
             )
-        if self.sim.t_max < self.sim.Ts:
-            raise ValueError(f"sim.t_max = {self.sim.t_max}: must be at least sim.Ts")
         return self
 
 

@@ -10,6 +10,7 @@ step behind).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,6 +95,13 @@ def _from_scenario_dict(d: dict[str, Any], origin: str, theta: Array | None) -> 
     lo, hi = build_plant(sc).command_range
     if theta is None and isinstance(cfg, NeuroFuzzyConfig):
         theta = NetworkSpec.from_config(cfg.network).theta0
+    if theta is not None and not np.all(np.isfinite(theta)):
+        # a diverged network: never write nan into C, FLL, FIS or an FMU
+        assert isinstance(cfg, NeuroFuzzyConfig)
+        names = Layout(cfg.network.I, cfg.network.J).names()
+        bad = [n for n, v in zip(names, theta, strict=False) if not np.isfinite(v)]
+        raise ConfigError(f"source = {sc.name!r}: θ holds a non-finite value ({', '.join(bad)}"
+                          f"; the network diverged), which no export can carry")
     return ControllerSource(sc.name, cfg, theta, sc.sim.Ts, float(lo), float(hi), origin,
                             sc.model_dump(mode="json"))
 
@@ -127,7 +135,9 @@ def _from_run(folder: Path) -> ControllerSource:
             net = {**net, "I": meta["I"], "J": meta["J"]}
         layout = Layout(int(net.get("I", 3)), int(net.get("J", 3)))
         if meta is not None and "final" in meta:
-            theta = np.array(meta["final"], dtype=float)
+            # null (a non-finite number in the manifest's JSON) reads as NaN
+            theta = np.array([math.nan if v is None else v for v in meta["final"]],
+                             dtype=float)
             if theta.shape != (layout.size,):
                 raise ConfigError(f"source = '{m}': the final θ has {theta.size} values, a "
                                   f"{layout.I}x{layout.J} network {layout.size}")

@@ -1,0 +1,109 @@
+"""Issue 22, the second round of hardening: the cases fixed so far, each reproduced here.
+
+Each test is the case's reproduction from the issue, failing before its fix.
+"""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import abslab.interop.gym
+from abslab.core.controllers import Constant
+from abslab.core.loop import simulate
+from abslab.core.plants import IntecoRig
+from abslab.core.roads import RoadProfile
+from abslab.errors import ConfigError
+from abslab.interop.export import export
+from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("run")
+    run_scenario(get_scenario("paper")).save(folder)
+    return folder
+
+
+@pytest.mark.parametrize("fmt", ["c", "fll", "fis"])
+def test_an_export_of_a_run_whose_theta_holds_nan_is_refused(saved_run, tmp_path, fmt):
+    # S: exporting a run whose last θ holds NaN wrote `nan` into the C, FLL and FIS (exit 0)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for f in saved_run.iterdir():
+        (bad / f.name).write_bytes(f.read_bytes())
+    m = json.loads((bad / "signals_manifest.json").read_text())
+    m["vectors"]["ctrl.theta"]["final"][3] = None  # NaN in JSON, as strict_json writes it
+    (bad / "signals_manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ConfigError, match=r"θ holds a non-finite value .*sA0"):
+        export(bad, fmt, tmp_path / "out")
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_a_scenario_name_cannot_break_out_of_a_c_comment(tmp_path):
+    # S: the name `x */ int abslab_injected(void) { return 42; } /*` closed the comment of
+    # the generated header and injected code
+    d = builtin_dict("paper")
+    d["name"] = "x */ int abslab_injected(void) { return 42; } /*"
+    files = export(d, "c", tmp_path)
+    for f in files:
+        assert "*/ int abslab_injected" not in f.read_text(), f.name
+    import subprocess
+
+    from external import executable
+
+    obj = tmp_path / "x.o"
+    src = next(f for f in files if f.name.endswith(".c") and f.name != "main.c"
+               and "frozen" not in f.name)
+    subprocess.run([executable("cc"), "-std=c99", "-c", "-o", str(obj), str(src)], check=True,
+                   capture_output=True, timeout=120)
+    symbols = subprocess.run(["nm", str(obj)], capture_output=True, text=True).stdout
+    names = [line.split()[-1] for line in symbols.splitlines() if line.strip()]
+    assert "abslab_injected" not in names and any(n.endswith("_step") for n in names)
+
+
+@pytest.mark.parametrize("action", [
+    None, "0.5", 1 + 2j, np.array([1 + 2j]), True, np.array([True]), np.zeros(2),
+    np.zeros((1, 1, 2)), [], object()])
+def test_gymnasium_actions_of_the_wrong_shape_or_type_get_one_line_errors(action):
+    # W: actions of the wrong shape, None, complex, bool or a string were accepted silently
+    env = gym.make("abslab/RigBraking-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ConfigError, match=r"^action = .*: must be") as err:
+        env.step(action)
+    assert "\n" not in str(err.value)
+
+
+def test_gymnasium_accepts_the_actions_it_should():
+    env = abslab.interop.gym.BrakingEnv("paper")
+    env.reset(seed=0)
+    for a in (np.array([0.5]), np.array([0.5], np.float32), [0.5], (0.5,), 0.5,
+              np.float64(0.5), np.array(0.5), np.array([[0.5]])):
+        env.step(a)
+
+
+@pytest.mark.parametrize(("kw", "msg"), [
+    ({"t_max": 1e-4, "Ts": 5e-4}, r"t_max = 0.0001: must be at least Ts = 0.0005"),
+    ({"speed": 1e155}, r"speed = 1e\+155: Input should be less than or equal to 150"),
+])
+def test_the_api_bounds_what_the_scenario_files_bound(kw, msg):
+    # W: t_max < Ts accepted by simulate() (refused in a scenario file);
+    # S: speed = 1e155 ran "truncated" with ½mv² overflowed
+    args = {"speed": 20.0, "t_max": 1.0} | kw
+    with pytest.raises(ConfigError, match=msg):
+        simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Constant(10.0), **args)
+
+
+def test_a_scenario_file_gets_the_same_bounds():
+    from abslab.workflows.config import scenario_from_dict
+
+    d = builtin_dict("paper")
+    d["sim"]["t_max"] = 1e-4
+    with pytest.raises(ConfigError, match=r"sim.t_max = 0.0001: must be at least"):
+        scenario_from_dict(d)
+    d = builtin_dict("paper")
+    d["initial"]["speed"] = 1e155
+    with pytest.raises(ConfigError, match=r"initial.speed = 1e\+155: Input should be less "
+                                          r"than or equal to 150"):
+        scenario_from_dict(d)
