@@ -87,7 +87,6 @@ LOCK_PENALTY = 1.0
 #: The ``stopping`` reward's potential: the rest of a stop is costed at this deceleration.
 POTENTIAL_DECEL = 9.81
 DTYPES = ("float64", "float32")
-_REAL_ACTIONS = (np.dtype(np.float64), np.dtype(np.float32))
 
 ENVIRONMENTS = {
     "abslab/RigBraking-v0": "paper",
@@ -145,6 +144,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         self._dist = self._phi = 0.0
         # the stopping reward's unit: one sample at the initial speed [m]
         self._unit = max(float(self.scenario.initial.speed) * self.stepper.timing.Ts, 1e-12)
+        self._phi_per_v2 = 1.0 / (2.0 * POTENTIAL_DECEL * self._unit)
 
     def command(self, action: NDArray[np.float64] | float) -> float | list[float]:
         """The plant command of an action (clipped to [−1, 1], then scaled), one per wheel.
@@ -154,7 +154,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         a string, a complex or boolean value, another size) is refused with a one-line
         :class:`ConfigError` naming it.
         """
-        if (type(action) is np.ndarray and action.dtype in _REAL_ACTIONS
+        if (type(action) is np.ndarray and action.dtype.kind == "f"
                 and action.size == self.n_wheels):
             acts = action.reshape(-1)  # the fast path: a float array of the right size
         else:
@@ -186,7 +186,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
 
     def _potential(self, v: float) -> float:
         """Φ(v) = −v²/(2 · 1 g) over v0·Ts: minus the distance still needed to stop at 1 g."""
-        return -v * v / (2.0 * POTENTIAL_DECEL) / self._unit
+        return -v * v * self._phi_per_v2
 
     def _obs(self) -> Array:
         if self.n_wheels == 1:
@@ -218,9 +218,13 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
             reward = 0.0
         elif self.reward_kind == "stopping":
             d = float(st.x[StateSlot.DISTANCE])
-            locked = sum(float(row[s]) >= LOCK_SLIP for s in self._slip) / self.n_wheels
-            phi = self._potential(float(row[self._v_car]))
-            reward = -(d - self._dist) / self._unit + (phi - self._phi) - LOCK_PENALTY * locked
+            if self.n_wheels == 1:
+                locked = 1.0 if row[self._slip[0]] >= LOCK_SLIP else 0.0
+            else:
+                locked = sum(float(row[s]) >= LOCK_SLIP for s in self._slip) / self.n_wheels
+            v = float(row[self._v_car])
+            phi = -v * v * self._phi_per_v2
+            reward = (self._dist - d) / self._unit + (phi - self._phi) - LOCK_PENALTY * locked
             self._dist, self._phi = d, phi
         elif self.reward_kind == "slip_error":  # against the reference it was given
             if self.n_wheels == 1:
