@@ -107,3 +107,127 @@ def test_a_scenario_file_gets_the_same_bounds():
     with pytest.raises(ConfigError, match=r"initial.speed = 1e\+155: Input should be less "
                                           r"than or equal to 150"):
         scenario_from_dict(d)
+
+
+@pytest.mark.parametrize(("study", "msg"), [
+    # S: a factor field twice kept only the first (both runs identical)
+    ({"bases": ["paper"], "factors": [{"field": "seed", "values": [1, 2]},
+                                       {"field": "seed", "values": [3]}]},
+     r"factors\[1\].field = 'seed': appears twice \(first as item 0\)"),
+    # S: two bases of one name were pooled into one summary row
+    ({"bases": ["paper", "paper"]}, r"bases\[1\] = 'paper': appears twice"),
+    ({"bases": ["paper"], "controllers": ["pid", "pid"]},
+     r"controllers\[1\] = 'pid': appears twice"),
+])
+def test_a_study_with_duplicates_is_refused(study, msg):
+    from abslab.workflows.study import study_from_dict
+
+    with pytest.raises(ConfigError, match=msg):
+        study_from_dict(study)
+
+
+def test_a_seed_factor_that_is_no_integer_is_refused_not_truncated():
+    # S: a seed factor of 1.2 / 1.9 was truncated by int() (a scenario file refuses 1.2)
+    from abslab.workflows.study import expand, study_from_dict
+
+    st = study_from_dict({"bases": ["paper"], "factors": [{"field": "seed",
+                                                             "values": [1.2, 1.9]}]})
+    with pytest.raises(ConfigError, match=r"seed = 1.2: must be an integer"):
+        expand(st)
+    ok = expand(study_from_dict({"bases": ["paper"],
+                                 "factors": [{"field": "seed", "values": [1.0, 2]}]}))
+    assert [r.scenario.seed for r in ok] == [1, 2]
+
+
+def test_workers_beyond_the_machine_are_refused():
+    # H: --workers 100000 was accepted (no worker started in 90 s, the client grew 8 MB/s)
+    import os
+
+    from abslab.workflows.executors import _check_workers, max_workers
+
+    assert max_workers() == 4 * (os.cpu_count() or 1)
+    assert _check_workers(max_workers()) == max_workers()
+    with pytest.raises(ConfigError, match=r"workers = 100000: must be at most \d+ \(4 per core"):
+        _check_workers(100_000)
+
+
+def test_the_local_clusters_dashboard_listens_on_loopback_only():
+    # W: the LocalCluster's HTTP dashboard listened on all interfaces, unauthenticated
+    import external
+
+    external.module("distributed")
+    from abslab.workflows.executors import DaskExecutor
+
+    with DaskExecutor(workers=1) as ex:
+        info = ex.client.scheduler_info()
+        assert info["address"].startswith("tcp://127.0.0.1:")
+        link = ex.client.dashboard_link
+        assert link is None or "127.0.0.1" in link
+
+
+class _Short(Constant):
+    """A Python controller whose signals() gives fewer values than its signal_names."""
+
+    name = "short"
+    signal_names = ("a", "b", "c")
+
+    def step(self, m):
+        return 10.0
+
+    def signals(self):
+        return [1.0]
+
+
+class _Huge(Constant):
+    name = "huge"
+    signal_names = ()
+
+    def step(self, m):
+        return 10 ** 400
+
+
+def test_a_python_controller_with_too_few_signals_fails_the_run():
+    # S: signals() returning fewer values than signal_names was broadcast into every column
+    r = simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), _Short(10.0), speed=20.0,
+                 t_max=0.1, compiled=False)
+    assert r.status == "failed" and "signals() returned 1 values for its 3" in r.reason
+
+
+def test_a_command_beyond_any_double_fails_the_run_with_its_samples():
+    # T: a Python controller returning 10**400 raised OverflowError out of simulate
+    r = simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), _Huge(10.0), speed=20.0,
+                 t_max=0.1, compiled=False)
+    assert r.status == "failed" and "non-finite" in r.reason
+
+
+def test_a_negative_seed_gets_a_message_that_names_it():
+    # W: NumPy's "expected non-negative integer" for a negative seed
+    with pytest.raises(ConfigError, match=r"seed = -1: must be an integer >= 0"):
+        simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Constant(10.0),
+                 speed=20.0, seed=-1)
+    with pytest.raises(ConfigError, match=r"seed = 1.5: must be an integer >= 0"):
+        simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Constant(10.0),
+                 speed=20.0, seed=1.5)
+
+
+def test_an_interrupt_without_a_message_says_interrupted(monkeypatch, capsys):
+    # W: the empty line "abslab: " after SIGINT
+    from abslab import cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_scenarios", interrupted)
+    monkeypatch.setattr(cli, "build_parser", _parser_calling(cli, interrupted))
+    assert cli.main(["scenarios"]) == 130
+    assert capsys.readouterr().err.strip() == "abslab: interrupted"
+
+
+def _parser_calling(cli, fn):
+    real = cli.build_parser
+
+    def build():
+        p = real()
+        p.set_defaults(func=fn)
+        return p
+    return build

@@ -587,7 +587,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt as exc:
-        print(f"abslab: {exc or 'interrupted'}", file=sys.stderr)
+        print(f"abslab: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     except Exception as exc:
         if args.debug:

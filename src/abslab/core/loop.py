@@ -609,7 +609,12 @@ def _python_loop(world: World, buf: SensorBuffers, controllers: list[Controller]
             try:
                 raw = controller.step(measurement(sample.meas[c], k, timing.Ts))
                 if ncols[c]:
-                    trace.ctrl[c, trace_row(trace, k), :ncols[c]] = controller.signals()
+                    sig = np.asarray(controller.signals(), dtype=float).reshape(-1)
+                    if sig.size != ncols[c]:  # would broadcast one value into every column
+                        return k, int(RunStatus.CONTROLLER_ERROR), (
+                            f"{type(controller).__name__}.signals() returned {sig.size} "
+                            f"values for its {ncols[c]} signal_names")
+                    trace.ctrl[c, trace_row(trace, k), :ncols[c]] = sig
             except Exception as exc:  # the run fails with its samples kept, the cause named
                 return k, int(RunStatus.CONTROLLER_ERROR), f"{type(exc).__name__}: {exc}"
             u = command_value(raw)
@@ -632,7 +637,18 @@ def command_value(raw: object) -> float | None:
     """
     if isinstance(raw, bool | np.bool_) or not isinstance(raw, numbers.Real):
         return None
-    return float(raw)
+    try:
+        return float(raw)
+    except OverflowError:  # an integer beyond any double (10**400): a non-finite command
+        return math.inf if str(raw).lstrip()[:1] != "-" else -math.inf
+
+
+def check_seed(seed: object) -> int | None:
+    """A run's seed: an integer >= 0 or None; a one-line error naming it otherwise."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)
+                             or int(seed) < 0):
+        raise ConfigError(f"seed = {seed!r}: must be an integer >= 0 (or None: fresh noise)")
+    return None if seed is None else int(seed)
 
 
 def run_settings(*, speed: float, slip0: float, Ts: float, substeps: int, t_max: float,
@@ -711,7 +727,7 @@ def simulate(
                              v_stop=v_stop)
     Ts, substeps, t_max, v_stop = sim.Ts, sim.substeps, sim.t_max, sim.v_stop
     speed, slip0 = init.speed, init.slip
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     n_max = sim.n_samples
     n_ch = plant.n_wheels
     controllers = wheel_controllers(controller, plant)

@@ -32,6 +32,7 @@ from abslab.core.loop import (
     World,
     accumulated_metrics,
     begin_sample,
+    check_seed,
     estimator_nominal,
     finish_sample,
     is_builtin_world,
@@ -172,8 +173,8 @@ class Stepper:
 
     def reset(self, seed: int | None = None) -> Array:
         """Start a run (the scenario's seed unless ``seed``); returns the first measurement."""
-        run_seed = self.default_seed if seed is None else int(seed)
-        self.rng = np.random.default_rng(run_seed)
+        run_seed = self.default_seed if seed is None else check_seed(seed)
+        self.rng = np.random.default_rng(check_seed(run_seed))
         self.seed = run_seed
         self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels)
         self.x = self.plant.settle(

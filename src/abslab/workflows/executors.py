@@ -52,10 +52,25 @@ class Executor(Protocol):
         ...
 
 
+#: Local worker processes per core at most: more only adds processes (each with its own
+#: compiled core in memory) competing for the same cores.
+WORKERS_PER_CORE = 4
+
+
+def max_workers() -> int:
+    """The most local worker processes this machine takes (:data:`WORKERS_PER_CORE` a core)."""
+    return WORKERS_PER_CORE * (os.cpu_count() or 1)
+
+
 def _check_workers(workers: object) -> int | None:
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise ConfigError(f"workers = {workers!r}: must be an integer >= 1 (or None: all cores)")
+    if isinstance(workers, int) and workers > max_workers():
+        # 100,000 were accepted: no worker started in 90 s while the client grew 8 MB/s
+        raise ConfigError(f"workers = {workers}: must be at most {max_workers()} "
+                          f"({WORKERS_PER_CORE} per core on this {os.cpu_count()}-core "
+                          "machine)")
     return workers
 
 
@@ -184,10 +199,12 @@ class DaskExecutor:
                               "pip install 'abslab[study]', or use executor = 'local'") from None
         warm_up()  # write the compile cache once, here, before any worker loads it
         if self.scheduler is None:
-            # ":0": the scheduler's HTTP endpoints on a free port, so that a second cluster
-            # (or a scheduler already on 8787) does not collide
+            # "127.0.0.1:0": the scheduler's HTTP endpoints on a free port of this machine
+            # only (":0" listened on every interface, unauthenticated), so that a second
+            # cluster (or a scheduler already on 8787) does not collide either
             self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                              processes=True, dashboard_address=":0",
+                                              processes=True, host="127.0.0.1",
+                                              dashboard_address="127.0.0.1:0",
                                               silence_logs=40)
             self.client = dist.Client(self._cluster)
             watch: int | None = os.getpid()

@@ -147,6 +147,21 @@ class StudyConfig(ParamModel):
     factors: list[Factor] = Field(default_factory=list)
     max_runs: int = Field(1_000_000, ge=1, description="refuse studies larger than this")
 
+    @model_validator(mode="after")
+    def _no_duplicates(self) -> StudyConfig:
+        # a field twice kept only the first (both runs identical); two bases of one name were
+        # pooled into one summary row
+        for key, names in (("factors", [f.field for f in self.factors]),
+                           ("bases", list(self.bases)), ("controllers", list(self.controllers))):
+            first: dict[str, int] = {}
+            for i, n in enumerate(names):
+                if n in first:
+                    where = f"{key}[{i}].field" if key == "factors" else f"{key}[{i}]"
+                    raise ValueError(f"{where} = {n!r}: appears twice (first as item "
+                                     f"{first[n]}); give each once")
+                first[n] = i
+        return self
+
 
 def load_study(path: str | Path) -> StudyConfig:
     """Load and validate a study file."""
@@ -267,7 +282,14 @@ def expand(st: StudyConfig) -> list[Run]:
                         except ConfigError as exc:
                             raise ConfigError(f"factor {exc}") from None
                         cols[f"f:{f.field}"] = v
-                    d["seed"] = int(d.get("seed", 0)) + j
+                    seed = d.get("seed", 0)
+                    if isinstance(seed, bool) or not (
+                            isinstance(seed, int) or (isinstance(seed, float)
+                                                      and seed.is_integer())):
+                        raise ConfigError(f"seed = {seed!r}: must be an integer (a factor or "
+                                          f"fixed value of base {base_name}; it was truncated "
+                                          "before)")
+                    d["seed"] = int(seed) + j
                     d["name"] = f"{cols['base']}/{cols['controller']}/g{gi}d{j}"
                     try:
                         sc = scenario_from_dict(d)
