@@ -231,3 +231,46 @@ def _parser_calling(cli, fn):
         p.set_defaults(func=fn)
         return p
     return build
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero", "link_to_urandom", "too_big"])
+def test_scenario_and_network_files_must_be_regular_and_small(tmp_path, kind):
+    # H: a scenario that is a FIFO blocked for ever; /dev/zero, a link to /dev/urandom or a
+    # network file linked to /dev/zero were read without a size limit
+    import os
+
+    from abslab.interop.fuzzy_files import import_network
+    from abslab.workflows.config import load_toml
+
+    scen, net = tmp_path / "s.toml", tmp_path / "n.fis"
+    if kind == "fifo":
+        os.mkfifo(scen)
+        os.mkfifo(net)
+    elif kind == "dev_zero":
+        scen.symlink_to("/dev/zero")
+        net.symlink_to("/dev/zero")
+    elif kind == "link_to_urandom":
+        scen.symlink_to("/dev/urandom")
+        net.symlink_to("/dev/urandom")
+    else:
+        scen.write_bytes(b"#" * (2 << 20))
+        net.write_bytes(b"%" * (2 << 20))
+    why = "above the limit" if kind == "too_big" else "not a regular file"
+    with pytest.raises(ConfigError, match=why):
+        load_toml(scen)
+    with pytest.raises(ConfigError, match=why):
+        import_network(net)
+
+
+def test_a_deeply_nested_toml_gets_one_line():
+    # W: a RecursionError reported as an "internal error" for a deeply nested TOML
+    import tempfile
+    from pathlib import Path
+
+    from abslab.workflows.config import read_toml
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "deep.toml"
+        p.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+        with pytest.raises(ConfigError, match=r"nested too deeply"):
+            read_toml(p)

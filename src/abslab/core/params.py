@@ -13,6 +13,7 @@ This module sits at the bottom of the package: it imports nothing of abslab but 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any, ClassVar, TypeVar, get_args, get_type_hints
 
 import numpy as np
@@ -255,3 +256,26 @@ def named_set(sets: dict[str, M], name: str, overrides: dict[str, Any], what: st
     return validated(type(base), base.model_dump() | overrides, "plant.overrides")
 
 
+#: The largest scenario, study or network file read [bytes]: a real one is a few kB.
+MAX_FILE_BYTES = 1 << 20
+
+
+def check_regular_file(p: Path, what: str) -> None:
+    """Refuse to read ``p`` unless it is a regular file of at most :data:`MAX_FILE_BYTES`.
+
+    A FIFO blocked the read for ever, and ``/dev/zero`` (or a link to ``/dev/urandom``) was
+    read until memory ran out.  A missing file is left to the reader's own message.
+    """
+    import stat
+
+    try:
+        st = p.stat()  # follows links: a link to a device is the device
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise ConfigError(f"{what} {p}: cannot be read: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{what} {p}: not a regular file (a device, FIFO or socket)")
+    if st.st_size > MAX_FILE_BYTES:
+        raise ConfigError(f"{what} {p}: {st.st_size:,} bytes, above the limit of "
+                          f"{MAX_FILE_BYTES:,}")

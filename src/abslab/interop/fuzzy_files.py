@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from abslab.core.fuzzy import Layout
+from abslab.core.params import check_regular_file
 from abslab.errors import ConfigError
 
 Array = NDArray[np.float64]
@@ -368,6 +369,7 @@ def import_network(path: str | Path, *, e_scale: float | None = None,
     p = Path(path)
     if p.suffix.lower() not in (".fll", ".fis"):
         raise ConfigError(f"network file = '{p}': must end in .fll or .fis")
+    check_regular_file(p, f"network file = '{p}':")
     try:
         text = p.read_text()
     except OSError as exc:

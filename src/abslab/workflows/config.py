@@ -31,7 +31,7 @@ from pydantic.fields import FieldInfo
 from abslab.core.controllers import CONTROLLERS
 from abslab.core.controllers.registry import on_change
 from abslab.core.loop import InitialConfig, SimConfig
-from abslab.core.params import ParamModel, format_validation_error
+from abslab.core.params import ParamModel, check_regular_file, format_validation_error
 from abslab.core.plants import PLANTS, PlantEntry, plant_entry
 from abslab.core.plants.actuators import (
     ACTUATORS,
@@ -272,6 +272,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if p.is_dir():
         raise ConfigError(f"scenario file {p}: is a directory, not a TOML file")
+    check_regular_file(p, "scenario file")
     try:
         text = p.read_bytes().decode("utf-8")
     except FileNotFoundError:
@@ -285,6 +286,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file {p}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"scenario file {p}: nested too deeply (tables or arrays inside "
+                          "one another beyond what a scenario needs)") from None
 
 
 #: Scenario fields that name a file: a relative path in a scenario file is relative to it.
