@@ -274,3 +274,53 @@ def test_a_deeply_nested_toml_gets_one_line():
         p.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
         with pytest.raises(ConfigError, match=r"nested too deeply"):
             read_toml(p)
+
+
+@pytest.mark.parametrize("address", ["nonsense", "tcp://", "udp://x:1"])
+def test_a_bad_scheduler_address_names_the_option(address):
+    # W: Dask's own messages for a bad --scheduler address, not naming the option
+    import external
+
+    external.module("distributed")
+    from abslab.workflows.executors import DaskExecutor
+
+    with pytest.raises(ConfigError, match=rf"^scheduler = '{address}': not an address "
+                                          r"\(expected tcp://HOST:PORT\)"), \
+            DaskExecutor(scheduler=address):
+        pass
+
+
+def test_a_saturated_command_is_said(tmp_path, capsys):
+    # W: 1e12 N m clamped to the rig's 100 N m on every sample was reported as a normal run
+    from abslab import cli
+    from abslab.core.metrics import command_saturation
+
+    assert cli.main(["simulate", "paper", "--controller", "constant", "--set",
+                     "controller.value=1e12", "--out", str(tmp_path / "a")]) == 0
+    assert "saturated  100.0 % of samples: the command was clamped to the plant's range " \
+           "[0, 100]" in capsys.readouterr().out
+    r = run_scenario(get_scenario("relay-demo"))
+    assert command_saturation(r) == 0.0
+
+
+def test_an_export_of_a_damaged_run_folder_names_the_file(saved_run, tmp_path):
+    # W: pyarrow FieldRef messages of 1,500 characters naming no file
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    m = json.loads((saved_run / "signals_manifest.json").read_text())
+    del m["vectors"]["ctrl.theta"]["final"]  # an old run: θ from the signals' last row
+    (bad / "signals_manifest.json").write_text(json.dumps(m))
+    pq.write_table(pa.table({"t": [0.0, 1.0]}), bad / "signals.parquet")
+    with pytest.raises(ConfigError) as err:
+        export(bad, "fll", tmp_path / "out")
+    msg = str(err.value)
+    assert "signals.parquet cannot be read as this run's signals" in msg and len(msg) < 400
+    (bad / "signals_manifest.json").write_text("{not json")
+    with pytest.raises(ConfigError, match=r"signals_manifest.json': not a readable manifest"):
+        export(bad, "fll", tmp_path / "out")
+    (bad / "signals_manifest.json").write_text("{}")
+    with pytest.raises(ConfigError, match=r"the manifest has no scenario \('config'\)"):
+        export(bad, "fll", tmp_path / "out")

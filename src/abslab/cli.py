@@ -93,7 +93,7 @@ def _watch_compilation() -> Any:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario, write its signals and manifest, print a summary."""
     _check_html(args)
-    from abslab.core.metrics import braking_metrics
+    from abslab.core.metrics import braking_metrics, command_saturation
     from abslab.workflows.scenarios import run_scenario
 
     data = _scenario_dict(args.scenario)
@@ -145,6 +145,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
               f"stop time  not stopped (speed {res['v_car'][-1]:.3f} m/s at t_max)")
         print(f"distance   {res.stop_distance:.4f} m")
         print(f"slip error IAE {m['iae']:.5f} s   RMSE {m['rmse']:.5f}")
+    sat = command_saturation(res)
+    if sat > 0:  # a command clamped on every sample was reported as a normal run
+        lo, hi = res.command_range
+        print(f"saturated  {100 * sat:.1f} % of samples: the command was clamped to the "
+              f"plant's range [{lo:g}, {hi:g}]")
     for p in paths:
         print(f"wrote      {p}")
     if args.plot and res.n_samples > 0:

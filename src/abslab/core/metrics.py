@@ -544,3 +544,19 @@ def standard_test_metrics(res: Result,
     out["fmvss135_pass"] = (bool(res.terminated and out["stop_distance"] <= out["fmvss135_limit"])
                             if applies else None)
     return out
+
+
+def command_saturation(res: Result) -> float:
+    """The share of samples whose command was clamped to the plant's range (mean over wheels).
+
+    ``command`` is what the controller asked, ``command_applied`` what the plant took; a run
+    that asks 1e12 N m of a 100 N m brake on every sample is saturated throughout.
+    """
+    pairs = [(n, n.replace("command", "command_applied", 1)) for n in res.signals
+             if n == "command" or n.startswith("command.")]
+    shares = []
+    for asked, applied in pairs:
+        if applied in res.signals and res.n_samples > 0:
+            a, b = np.asarray(res[asked]), np.asarray(res[applied])
+            shares.append(float(np.mean(np.abs(a - b) > 1e-9 * np.maximum(1.0, np.abs(b)))))
+    return float(np.mean(shares)) if shares else 0.0

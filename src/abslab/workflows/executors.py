@@ -211,9 +211,11 @@ class DaskExecutor:
         else:
             try:
                 self.client = dist.Client(self.scheduler, timeout=20)
-            except OSError as exc:
-                raise ConfigError(f"scheduler = {self.scheduler!r}: cannot connect: "
-                                  f"{exc}") from None
+            except (OSError, ValueError, TypeError) as exc:
+                # Dask's own words ("missing port number in address ''") named no option
+                what = "cannot connect" if isinstance(exc, OSError) else "not an address"
+                raise ConfigError(f"scheduler = {self.scheduler!r}: {what} (expected "
+                                  f"tcp://HOST:PORT): {exc}") from None
             watch = None
         plugin = _warm_up_plugin(watch)
         self.client.register_plugin(plugin, name=plugin.name)

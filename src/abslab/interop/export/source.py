@@ -160,13 +160,16 @@ def _last_theta(folder: Path, layout: Layout, meta: dict[str, Any] | None) -> Ar
         raise ConfigError(f"source = '{folder}': the manifest's θ has {len(names)} columns, "
                           f"a {layout.I}x{layout.J} network {layout.size}")
     pq, csv = folder / "signals.parquet", folder / "signals.csv"
-    if pq.is_file():
-        df = pd.read_parquet(pq, columns=names)
-    elif csv.is_file():
-        df = pd.read_csv(csv, usecols=names)
-    else:
+    if not (pq.is_file() or csv.is_file()):
         raise ConfigError(f"source = '{folder}': the run has no signals file "
                           "(signals.parquet or signals.csv)")
+    f = pq if pq.is_file() else csv
+    try:
+        df = pd.read_parquet(pq, columns=names) if f is pq else pd.read_csv(csv, usecols=names)
+    except Exception as exc:  # pyarrow's FieldRef messages ran to 1,500 characters
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"source = '{folder}': {f.name} cannot be read as this run's "
+                          f"signals ({type(exc).__name__}: {first[:160]})") from None
     if len(df) == 0:
         raise ConfigError(f"source = '{folder}': the run has no samples")
     return np.asarray(df.iloc[-1].to_numpy(dtype=float))
