@@ -112,12 +112,12 @@ def test_python_controllers_run_in_parallel_and_rows_follow_the_code(user_module
 
 def test_python_controller_errors_name_the_field(user_module):
     cases = [
-        ({"object": "no_such_module_xyz:Threshold"}, r"controller.python.object = "
+        ({"object": "no_such_module_xyz:Threshold"}, r"controller.object = "
          r"'no_such_module_xyz:Threshold': no module 'no_such_module_xyz'"),
         ({"object": "user_abs_demo:Nope"}, r"has no attribute 'Nope'"),
-        ({"object": "user_abs_demo"}, r"controller.python.object = 'user_abs_demo': String "
+        ({"object": "user_abs_demo"}, r"controller.object = 'user_abs_demo': String "
          r"should match pattern"),
-        ({"options": {"decel": float("inf")}}, r"controller.python.options = .*decel = inf"),
+        ({"options": {"decel": float("inf")}}, r"controller.options = .*decel = inf"),
     ]
     for ctrl, pattern in cases:
         d = scenario_dict()
@@ -147,7 +147,7 @@ def test_a_kind_registered_after_import_works_from_toml_and_the_batch(tmp_path):
             "[sim]\nt_max = 0.2\n[plant]\nkind = 'quarter_car'\n"
             "[controller]\nkind = 'toy_p'\ngain = 8000.0\n")
         assert load_toml(toml).controller.gain == 8000.0
-        with pytest.raises(ConfigError, match=r"controller.toy_p.gain = -1.0: .*greater"):
+        with pytest.raises(ConfigError, match=r"controller.gain = -1.0: .*greater"):
             scenario_from_dict({**d, "controller": {"kind": "toy_p", "gain": -1.0}})
         batch = simulate_batch([d, d | {"seed": 3}], workers=2)
         single = braking_metrics(run_scenario(sc, trace=False))
