@@ -324,3 +324,73 @@ def test_an_export_of_a_damaged_run_folder_names_the_file(saved_run, tmp_path):
     (bad / "signals_manifest.json").write_text("{}")
     with pytest.raises(ConfigError, match=r"the manifest has no scenario \('config'\)"):
         export(bad, "fll", tmp_path / "out")
+
+
+def test_a_link_planted_at_the_old_temporary_name_is_not_followed(tmp_path):
+    # D: atomic_write used the predictable .NAME.PID.tmp: a symlink planted there made a run
+    # overwrite a file outside --out
+    import os
+
+    from abslab.core.result import atomic_write
+
+    outside = tmp_path / "outside.txt"
+    outside.write_text("precious")
+    out = tmp_path / "out"
+    out.mkdir()
+    target = out / "signals_manifest.json"
+    (out / f".{target.name}.{os.getpid()}.tmp").symlink_to(outside)
+    atomic_write(target, lambda tmp: tmp.write_text("{}"))
+    assert outside.read_text() == "precious" and target.read_text() == "{}"
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [target.name, f".{target.name}.{os.getpid()}.tmp"])  # ours gone, the link left
+
+
+def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(tmp_path):
+    # D: a killed save left its temp file behind for good
+    import subprocess
+    import sys
+
+    from abslab.core.result import TMP_SUFFIX, atomic_write
+
+    target = tmp_path / "signals.csv"
+    target.write_text("old")
+    code = ("import os, sys, pathlib\n"
+            "from abslab.core.result import atomic_write\n"
+            "def write(tmp):\n"
+            "    tmp.write_text('half')\n"
+            "    os.kill(os.getpid(), 9)\n"
+            f"atomic_write(pathlib.Path({str(target)!r}), write)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+    assert res.returncode == -9
+    left = list(tmp_path.glob(f"*{TMP_SUFFIX}"))
+    assert len(left) == 1 and target.read_text() == "old"  # the old file, whole
+    atomic_write(target, lambda tmp: tmp.write_text("new"))
+    assert target.read_text() == "new" and not list(tmp_path.glob(f"*{TMP_SUFFIX}"))
+
+
+def test_an_fmu_export_is_put_in_place_whole(tmp_path, monkeypatch):
+    # D: the FMU export was not atomic across file systems: a good AbslabPlant.fmu was
+    # replaced by a half-written, non-zip file
+    import shutil
+    import zipfile
+
+    import abslab.interop.export.fmu as fmu
+
+    built = tmp_path / "built.fmu"
+    with zipfile.ZipFile(built, "w") as z:
+        z.writestr("modelDescription.xml", "<x/>")
+    target = tmp_path / "out" / "AbslabPlant.fmu"
+    target.parent.mkdir()
+    shutil.copyfile(built, target)
+    good = target.read_bytes()
+
+    def dies(src, dst):
+        with open(dst, "wb") as f:
+            f.write(b"PK\x03")  # a few bytes, then the process "dies"
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fmu.shutil, "copyfile", dies)
+    with pytest.raises(KeyboardInterrupt):
+        fmu.move_into_place(built, target)
+    assert target.read_bytes() == good and zipfile.is_zipfile(target)
+    assert sorted(p.name for p in target.parent.iterdir()) == ["AbslabPlant.fmu"]

@@ -9,6 +9,7 @@ import math
 import os
 import platform
 import re
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -211,18 +212,60 @@ def prepare_output_dir(directory: str | Path) -> Path:
     return d
 
 
+#: The suffix of :func:`atomic_write`'s temporary files (``.NAME.PID.RANDOM.abslab-tmp``).
+TMP_SUFFIX = ".abslab-tmp"
+
+
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """Write ``path`` through ``write(tmp)`` to a temporary file in its folder, then rename.
 
-    A crash or a full disk leaves the old file (or none), never a partial one.
+    A crash or a full disk leaves the old file (or none), never a partial one.  The
+    temporary file is created here with ``O_EXCL`` under a random name
+    (:func:`tempfile.mkstemp`), so a link planted in the folder is never followed (a fixed
+    ``.NAME.PID.tmp`` was: a symlink at that name made a run overwrite a file outside
+    ``--out``); the temporary files of this pattern that a killed process left are removed.
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    path = Path(path)
+    remove_stale_temporaries(path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX,
+                                dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
         write(tmp)
         os.replace(tmp, path)
     finally:
-        if tmp.exists():
+        if tmp.exists() or tmp.is_symlink():
             tmp.unlink()
+
+
+def remove_stale_temporaries(path: Path) -> list[Path]:
+    """Remove the temporary files of :func:`atomic_write` for ``path`` whose process is gone."""
+    import glob
+
+    removed = []
+    head = f".{path.name}."
+    for p in path.parent.glob(f"{glob.escape(head)}*{TMP_SUFFIX}"):
+        pid = p.name[len(head):].split(".", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)) and not p.is_symlink() and p.is_file():
+            try:
+                p.unlink()
+                removed.append(p)
+            except OSError:
+                pass
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def short_repr(o: object, width: int = 60) -> str:

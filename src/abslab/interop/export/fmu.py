@@ -18,15 +18,15 @@ environment).  Needs the optional extra ``abslab[fmi]`` (PythonFMU; FMPy to simu
 
 from __future__ import annotations
 
+import functools
 import json
-import os
 import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from abslab.core.plants.actuators import plant_command_unit
-from abslab.core.result import prepare_output_dir, strict_json
+from abslab.core.result import atomic_write, prepare_output_dir, strict_json
 from abslab.errors import AbslabError
 from abslab.interop.export.fmu_xml import complete
 from abslab.interop.export.source import ControllerSource
@@ -78,7 +78,9 @@ def portable_scenario(src: ControllerSource) -> dict[str, Any]:
 
 
 def move_into_place(built: Path, target: Path) -> None:
-    """Move a finished FMU to ``target``: copied beside it first, then renamed over it."""
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    shutil.copyfile(built, tmp)
-    os.replace(tmp, target)
+    """Put a finished FMU at ``target``: copied beside it, then renamed over it at once.
+
+    Across file systems (the build folder in /tmp, ``--out`` elsewhere) a plain move copied
+    into the target itself, and a kill left a half-written, non-zip ``.fmu``.
+    """
+    atomic_write(target, functools.partial(shutil.copyfile, built))
