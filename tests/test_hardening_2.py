@@ -217,20 +217,11 @@ def test_an_interrupt_without_a_message_says_interrupted(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_scenarios", interrupted)
-    monkeypatch.setattr(cli, "build_parser", _parser_calling(cli, interrupted))
+    monkeypatch.setattr(cli, "cmd_scenarios", interrupted)  # the parser takes it when built
     assert cli.main(["scenarios"]) == 130
     assert capsys.readouterr().err.strip() == "abslab: interrupted"
 
 
-def _parser_calling(cli, fn):
-    real = cli.build_parser
-
-    def build():
-        p = real()
-        p.set_defaults(func=fn)
-        return p
-    return build
 
 
 @pytest.mark.parametrize("kind", ["fifo", "dev_zero", "link_to_urandom", "too_big"])
@@ -394,3 +385,39 @@ def test_an_fmu_export_is_put_in_place_whole(tmp_path, monkeypatch):
         fmu.move_into_place(built, target)
     assert target.read_bytes() == good and zipfile.is_zipfile(target)
     assert sorted(p.name for p in target.parent.iterdir()) == ["AbslabPlant.fmu"]
+
+
+def test_a_held_out_study_too_large_is_refused_before_the_tuning(tmp_path, monkeypatch):
+    # W: a held-out study over max_runs was refused only after the whole tuning ran
+    import abslab.workflows.tune as tune_mod
+    from abslab.workflows.tune import TuneConfig, tune
+
+    def no_tuning(*a, **k):  # the tuning must not start
+        raise AssertionError("the tuning ran")
+
+    monkeypatch.setattr(tune_mod, "prepare_output_dir", no_tuning)
+    cfg = TuneConfig(holdout_draws=100_000)
+    with pytest.raises(ConfigError, match=r"tune.holdout_draws = 100,000: the held-out study "
+                                          r"would be [\d,]+ runs .* above the limit of "
+                                          r"1,000,000"):
+        tune(cfg, tmp_path / "t", progress=False)
+
+
+def test_a_warning_is_one_line_without_an_internal_path(monkeypatch, capsys):
+    # W: compare's torn-line warning was two lines of Python warnings with an internal path
+    import warnings
+
+    from abslab import cli
+
+    def warns(args):
+        warnings.warn("cells/part-1.jsonl: not a readable part file (JSONDecodeError: "
+                      "torn line)\n  recomputed", stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_scenarios", warns)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert cli.main(["scenarios"]) == 0
+    err = capsys.readouterr().err
+    assert err == ("abslab: warning: cells/part-1.jsonl: not a readable part file "
+                   "(JSONDecodeError: torn line) recomputed\n")

@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 import tomllib
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -589,6 +590,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ``--debug`` shows the traceback instead.
     """
     args = build_parser().parse_args(argv)
+    previous = warnings.showwarning
+    if not args.debug:  # one line per warning, no internal path or source line
+        warnings.showwarning = _one_line_warning
     try:
         return int(args.func(args))
     except KeyboardInterrupt as exc:
@@ -599,6 +603,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"abslab: error: {_one_line(exc)}", file=sys.stderr)
         return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1
+    finally:
+        warnings.showwarning = previous
+
+
+def _one_line_warning(message: Warning | str, category: type[Warning], filename: str,
+                      lineno: int, file: Any = None, line: str | None = None) -> None:
+    """A warning as ``abslab: warning: ...`` on one line, no internal path or source line.
+
+    Compare's torn part file was two lines of Python's warning format with a path.
+    """
+    text = " ".join(str(message).split())
+    print(f"abslab: warning: {text}", file=file if file is not None else sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -215,6 +215,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
                               f"{', '.join(spaces)}")
     if cfg.holdout:
         holdout_mass(cfg)  # refuse a mixed hold-out before the tuning runs
+        check_holdout_size(cfg)  # and one too large (it was refused after the tuning)
     d = prepare_output_dir(out)
     train = [_test_dict(t, cfg) for t in cfg.train]
     train_sc = [scenario_from_dict(t) for t in train]
@@ -343,6 +344,23 @@ def holdout_mass(cfg: TuneConfig) -> tuple[float, float]:
                           f"{', '.join(sorted(kinds))}; hold out the car's tests and the "
                           "quarter car's in separate tunings (their masses differ)")
     return HOLDOUT_MASS.get(kinds.pop() if kinds else "quarter_car", HOLDOUT_MASS["quarter_car"])
+
+
+def check_holdout_size(cfg: TuneConfig) -> int:
+    """The held-out study's size, refused at once when too large (see below).
+
+    Tests × controllers (tuned and preset) × draws, against ``study.max_runs``'s default.
+    """
+    from abslab.errors import ConfigError
+
+    limit = StudyConfig.model_fields["max_runs"].default
+    n = len(cfg.holdout) * 2 * len(cfg.controllers) * cfg.holdout_draws
+    if n > limit:
+        raise ConfigError(f"tune.holdout_draws = {cfg.holdout_draws:,}: the held-out study "
+                          f"would be {n:,} runs ({len(cfg.holdout)} tests × "
+                          f"{2 * len(cfg.controllers)} controllers × the draws), above the "
+                          f"limit of {limit:,}")
+    return n
 
 
 def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
