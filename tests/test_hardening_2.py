@@ -421,3 +421,51 @@ def test_a_warning_is_one_line_without_an_internal_path(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err == ("abslab: warning: cells/part-1.jsonl: not a readable part file "
                    "(JSONDecodeError: torn line) recomputed\n")
+
+
+def test_a_second_writer_of_an_output_folder_is_refused_naming_the_holder(tmp_path):
+    # S: two studies started at once on the same --out both exited 0 with no lock: rows/
+    # held 630 rows for 360 keys
+    import subprocess
+    import sys
+    import time
+
+    from abslab.core.result import output_lock
+    from abslab.errors import AbslabError
+    from abslab.workflows.compare import compare
+
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c",
+                               "import sys, time, pathlib\n"
+                               "from abslab.core.result import output_lock\n"
+                               f"with output_lock(pathlib.Path({str(out)!r}), 'study'):\n"
+                               "    print('held', flush=True)\n"
+                               "    time.sleep(60)\n"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(AbslabError, match=rf"another abslab is writing this folder \(pid "
+                                              rf"{holder.pid}, study: .*give this compare "
+                                              r"another --out"):
+            compare(out, tests=["stop-20-dry-asphalt"], controllers=["pid"], workers=1,
+                    progress=False)
+    finally:
+        holder.kill()
+        holder.wait()
+    time.sleep(0.1)
+    with output_lock(out, "compare"):  # the killed holder's lock went with it
+        pass
+
+
+def test_a_failing_study_leaves_the_previous_study_json(tmp_path):
+    # D: a failing second study overwrote the first study's study.json before it failed
+    from abslab.workflows.study import run_study, study_from_dict
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "study.json").write_text('{"name": "the first"}')
+    bad = study_from_dict({"bases": ["paper"], "factors": [{"field": "sim.Ts",
+                                                             "values": [-1.0]}]})
+    with pytest.raises(ConfigError, match=r"give an invalid scenario"):
+        run_study(bad, out, executor="local", workers=1, progress=False)
+    assert (out / "study.json").read_text() == '{"name": "the first"}'

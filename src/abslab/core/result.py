@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
 import json
@@ -10,7 +11,7 @@ import os
 import platform
 import re
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -21,6 +22,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from abslab.core.provenance import provenance
+from abslab.errors import AbslabError
 
 Status = Literal["terminated", "truncated", "failed"]
 
@@ -266,6 +268,44 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+#: The lock file of a folder a study or compare writes (:func:`output_lock`).
+LOCK_NAME = ".abslab.lock"
+
+
+@contextlib.contextmanager
+def output_lock(folder: Path, what: str) -> Iterator[None]:
+    """Hold ``folder`` for one writer: a second one gets a one-line refusal naming the holder.
+
+    Two studies started at once on one ``--out`` both ran, and ``rows/`` held 630 rows for
+    360 keys.  An advisory ``flock`` on ``folder/.abslab.lock``: the system releases it when
+    the holder ends, even by SIGKILL, so a stale lock never blocks.  The file keeps the
+    holder's pid and command for the message.  Where ``fcntl`` is missing (Windows) no lock
+    is taken.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    path = Path(folder) / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "unknown"
+            raise AbslabError(f"{folder}: another abslab is writing this folder ({holder}); "
+                              f"wait for it to end, or give this {what} another --out") from None
+        import sys
+
+        note = f"pid {os.getpid()}, {what}: {' '.join(sys.argv)[:200]}"
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, note.encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def short_repr(o: object, width: int = 60) -> str:

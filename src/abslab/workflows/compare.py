@@ -21,7 +21,7 @@ import pandas as pd
 
 from abslab.core.metrics import R13H_STEER_EARLY, R13H_STEER_TOTAL, standard_test_metrics
 from abslab.core.plants.registry import plant_entry, plant_kinds
-from abslab.core.result import Result, atomic_write, prepare_output_dir
+from abslab.core.result import Result, atomic_write, output_lock, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS, get_surface
 from abslab.core.sensors import SENSING_PRESETS
 from abslab.workflows.batch import run_batch
@@ -162,6 +162,15 @@ def compare(
     known = plant_presets(plant)
     controllers = list(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
     d = prepare_output_dir(out)
+    with output_lock(d, "compare"):
+        return _compare_locked(d, tests, controllers, plant, sensing, actuator, workers,
+                               executor, progress, all_tests)
+
+
+def _compare_locked(d: Path, tests: list[str], controllers: list[str], plant: str,
+                    sensing: str | None, actuator: str | None, workers: int | None,
+                    executor: ExecutorName | Executor, progress: bool,
+                    all_tests: dict[str, dict[str, Any]]) -> pd.DataFrame:
     cells_store = d / "cells"
     cells = [with_controller(all_tests[t], c, plant, sensing, actuator) for t in tests
              for c in controllers]

@@ -55,7 +55,13 @@ import pandas as pd
 from pydantic import Field, ValidationError, model_validator
 
 from abslab.core.params import ParamModel, format_validation_error
-from abslab.core.result import atomic_write, prepare_output_dir, safe_filename, strict_json
+from abslab.core.result import (
+    atomic_write,
+    output_lock,
+    prepare_output_dir,
+    safe_filename,
+    strict_json,
+)
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
     Scenario,
@@ -480,13 +486,22 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     """
     st = load_study(study) if isinstance(study, str | Path) else study
     d = prepare_output_dir(out if out is not None else default_out(st))
+    with output_lock(d, "study"):
+        return _run_study_locked(st, d, scheduler, workers, chunk, progress, executor)
+
+
+def _run_study_locked(st: StudyConfig, d: Path, scheduler: str | None, workers: int | None,
+                      chunk: int | None, progress: bool,
+                      executor: ExecutorName | Executor) -> pd.DataFrame:
     cfg = strict_json(st.model_dump(mode="json"), indent=2)
-    atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
     # validate every run while the cluster starts (a bad study still fails before any run)
     with ThreadPoolExecutor(1) as pool:
         planned = pool.submit(expand, st)
         with Engine(scheduler, workers, executor=executor) as eng:
             runs = planned.result()
+            # only a study whose runs all validate replaces study.json (a failing second
+            # study overwrote the first's before it failed)
+            atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
             eng.run(runs, d / "rows", chunk=chunk, progress=progress)
     df = read_dataset(d / "rows")
     keys = [r.key for r in runs]
