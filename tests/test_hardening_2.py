@@ -469,3 +469,23 @@ def test_a_failing_study_leaves_the_previous_study_json(tmp_path):
     with pytest.raises(ConfigError, match=r"give an invalid scenario"):
         run_study(bad, out, executor="local", workers=1, progress=False)
     assert (out / "study.json").read_text() == '{"name": "the first"}'
+
+
+def test_a_part_file_whose_value_changed_is_recomputed_with_a_warning(tmp_path):
+    # S: a bit flipped in a part file's value resumed with no warning (212.80 m, not 187.09)
+    import pyarrow.parquet as pq
+
+    from abslab.workflows.store import RowStore
+
+    store = RowStore(tmp_path / "rows")
+    store.write([{"key": "a", "stop_distance": 187.09}, {"key": "b", "stop_distance": 20.0}])
+    assert store.keys() == {"a", "b"}
+    part = store.parts()[0]
+    table = pq.read_table(part)
+    meta = table.schema.metadata
+    flipped = table.set_column(1, "stop_distance", [[212.80, 20.0]])
+    pq.write_table(flipped.replace_schema_metadata(meta), part)  # same checksum, new value
+    with pytest.warns(RuntimeWarning, match=rf"{part.name}: not a readable part file .*do not "
+                                            r"match the checksum.*its runs are run again"):
+        assert store.keys() == set()
+    assert (part.parent / (part.name + ".damaged")).exists()

@@ -11,8 +11,10 @@ Batches, comparisons, studies and tuning all keep their rows here (``RowStore(fo
 - **Rows as the store holds them.**  :meth:`RowStore.write` returns the rows as they read
   back (a NaN metric is ``None``, a column that another row of the part has is ``None`` in
   the rows that lack it), so a resumed row and a fresh one are alike.
-- **A damaged part file** (not Parquet, or without a ``key`` column) is moved aside to
-  ``<name>.damaged`` with a warning naming it, and its runs are run again.
+- **A damaged part file** (not Parquet, without a ``key`` column, or whose rows no longer
+  match the SHA-256 checksum written into its metadata with them) is moved aside to
+  ``<name>.damaged`` with a warning naming it, and its runs are run again.  Parts written
+  before the checksum are read as they are.
 
 The row table is a ``pandas.DataFrame`` with one row per key (:meth:`RowStore.read`); every
 workflow returns its rows in that shape.
@@ -36,6 +38,16 @@ from abslab.core.result import atomic_write, prepare_output_dir
 
 #: The name pattern of a store's part files.
 PART_GLOB = "part-*.parquet"
+
+
+#: The Parquet metadata key of a part's checksum: SHA-256 of its rows (:func:`_digest`).
+CHECKSUM_KEY = b"abslab.rows.sha256"
+
+
+def _digest(table: Any) -> str:
+    """SHA-256 of a table's rows as canonical JSON (columns in order, values as read back)."""
+    text = json.dumps([table.column_names, table.to_pylist()], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _plain(v: Any) -> Any:
@@ -90,9 +102,15 @@ class RowStore:
 
         for part in self.parts():
             try:
-                table = pq.read_table(part, columns=list(columns) if columns else None)
+                table = pq.read_table(part)
                 if "key" not in table.column_names:
                     raise ValueError("no 'key' column")
+                meta = table.schema.metadata or {}
+                if CHECKSUM_KEY in meta and meta[CHECKSUM_KEY].decode() != _digest(table):
+                    # a flipped bit resumed silently before (212.80 m instead of 187.09 m)
+                    raise ValueError("its rows do not match the checksum written with them")
+                if columns:
+                    table = table.select(list(columns))
             except Exception as exc:  # a damaged part: kept aside, its runs are run again
                 aside = part.with_name(part.name + ".damaged")
                 with contextlib.suppress(OSError):
@@ -142,6 +160,7 @@ class RowStore:
 
         names = list(dict.fromkeys(k for r in plain for k in r))  # every row's columns
         table = pa.table({n: _column(pa, [r.get(n) for r in plain]) for n in names})
+        table = table.replace_schema_metadata({CHECKSUM_KEY: _digest(table)})
 
         atomic_write(self.folder / f"part-{name}.parquet",
                      lambda tmp: pq.write_table(table, tmp))
