@@ -489,3 +489,20 @@ def test_a_part_file_whose_value_changed_is_recomputed_with_a_warning(tmp_path):
                                             r"match the checksum.*its runs are run again"):
         assert store.keys() == set()
     assert (part.parent / (part.name + ".damaged")).exists()
+
+
+def test_a_changed_network_file_changes_the_run_key(tmp_path):
+    # S: a scenario whose network file changed resumed with the old rows
+    from abslab.interop.export import to_fis
+    from abslab.workflows.config import scenario_from_dict
+    from abslab.workflows.engine import run_key
+    from test_export_fuzzy import trained_like
+
+    fis = tmp_path / "net.fis"
+    fis.write_text(to_fis(trained_like(3)))
+    d = builtin_dict("paper")
+    d["controller"]["network"] = {"initial": str(fis)}
+    first = run_key(scenario_from_dict(d))
+    assert run_key(scenario_from_dict(d)) == first  # the same file: the same key
+    fis.write_text(to_fis(trained_like(4)))
+    assert run_key(scenario_from_dict(d)) != first

@@ -165,14 +165,29 @@ def scenario_key(sc: Scenario, salt: str = "") -> str:
     dict with defaults left out, a :class:`Scenario`); different once abslab's sources
     change (:data:`~abslab.core.provenance.SOURCE_FINGERPRINT`), or the code of a user's
     controller does (its entry's ``code_fingerprint``), or a registered surface's curve or
-    its code (:func:`~abslab.core.roads.surface_fingerprint`), so a resumed job recomputes
-    rows that older code produced.
+    its code (:func:`~abslab.core.roads.surface_fingerprint`), or a file the scenario refers
+    to (:func:`referenced_files_fingerprint`: a changed network file resumed with the old
+    rows before), so a resumed job recomputes rows that older code or data produced.
     """
     entry = CONTROLLERS.get(sc.controller.kind)  # type: ignore[attr-defined]
     user_code = entry.code_fingerprint(sc.controller) if entry and entry.code_fingerprint else ""
     user_code += "".join(surface_fingerprint(s.surface) for s in sc.road.segments)
+    user_code += referenced_files_fingerprint(sc)
     return _hash(json.dumps(sc.model_dump(mode="json"), sort_keys=True) + "|" + salt
                  + "|code " + SOURCE_FINGERPRINT + user_code)
+
+
+def referenced_files_fingerprint(sc: Scenario) -> str:
+    """The content hash of every file the scenario refers to (its network's ``initial``)."""
+    net = getattr(sc.controller, "network", None)
+    path = getattr(net, "initial", None)
+    if not path:
+        return ""
+    try:
+        data = Path(path).read_bytes()
+    except OSError:
+        return f"|file {path} unreadable"
+    return f"|file {hashlib.sha256(data).hexdigest()}"
 
 
 #: What every row says about the code that produced it.
