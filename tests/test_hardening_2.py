@@ -506,3 +506,20 @@ def test_a_changed_network_file_changes_the_run_key(tmp_path):
     assert run_key(scenario_from_dict(d)) == first  # the same file: the same key
     fis.write_text(to_fis(trained_like(4)))
     assert run_key(scenario_from_dict(d)) != first
+
+
+def test_a_huge_grid_is_refused_from_its_size_before_it_is_built():
+    # H: a 1e9-point grid was materialised (5.3 GB in 65 s) before the max_runs check
+    import tracemalloc
+
+    from abslab.workflows.study import expand, study_from_dict
+
+    st = study_from_dict({"bases": ["paper"], "factors": [
+        {"field": f"plant.overrides.{k}", "values": list(range(1000))}
+        for k in ("d1", "d2", "b1")]})
+    tracemalloc.start()
+    with pytest.raises(ConfigError, match=r"study: 1,000,000,000 runs, above study.max_runs"):
+        expand(st)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 50e6  # nothing of the grid was built (it took 5.3 GB)

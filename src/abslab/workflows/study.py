@@ -247,12 +247,15 @@ def expand(st: StudyConfig) -> list[Run]:
 
     grid_f = [f for f in st.factors if f.values is not None]
     dist_f = [f for f in st.factors if f.dist is not None]
+    # sized from the factors' lengths before anything is built: a 1e9-point grid was
+    # materialised first (5.3 GB in 65 s) and refused after
+    n = (len(st.bases) * max(1, len(st.controllers))
+         * math.prod(len(f.values or []) for f in grid_f) * st.draws)
+    if n > st.max_runs:
+        raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
     u = samples(st)
     dist_vals = [f.ppf(u[:, i]) for i, f in enumerate(dist_f)]
     grids = list(itertools.product(*[f.values or [] for f in grid_f]))
-    n = len(st.bases) * max(1, len(st.controllers)) * len(grids) * st.draws
-    if n > st.max_runs:
-        raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
     runs: list[Run] = []
     for base_name in st.bases:
         base = _base_dict(base_name)
