@@ -114,7 +114,8 @@ def test_the_core_imports_nothing_above_it():
         bad = sorted(d for d in deps - CORE_MAY_USE if d == "abslab" or d.startswith(ABOVE))
         assert not bad, f"{mod} imports {bad}"
     # and the exception stays one: the reader's own imports are all in the core, or errors
-    assert graph["abslab.interop.fuzzy_files"] <= {"abslab.core.fuzzy", "abslab.errors"}
+    assert graph["abslab.interop.fuzzy_files"] <= {"abslab.core.fuzzy", "abslab.core.params",
+                                                   "abslab.errors"}
 
 
 def test_the_tree_shows_the_architecture():
