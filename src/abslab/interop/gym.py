@@ -31,7 +31,7 @@ controller is replaced by the agent.
   minus the distance travelled in the sample over v0·Ts, plus the change of the potential
   Φ(v) = −v²/(2g)/(v0·Ts) (minus the distance still needed to stop at 1 g), minus
   :data:`LOCK_PENALTY` for each wheel locked (true slip ≥ :data:`LOCK_SLIP`) in the sample,
-  averaged over the wheels.  A sample at speed v braking at a decelerating costs
+  averaged over the wheels.  A sample at speed v braking at a deceleration a costs
   (v/v0)(1 − a/g): 0 for 1 g, v/v0 for no brake, at once rather than at the episode's end.
   The potential term telescopes (Ng, Harada and Russell's shaping), so the return is
   Φ(v_end) − Φ(v0) minus the distance in samples at v0 minus the samples locked: for a stop
