@@ -163,11 +163,12 @@ def compare(
     controllers = list(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
     d = prepare_output_dir(out)
     with output_lock(d, "compare"):
-        return _compare_locked(d, tests, controllers, plant, sensing, actuator, workers,
-                               executor, progress, all_tests)
+        return _compare_locked(d, tests=tests, controllers=controllers, plant=plant,
+                               sensing=sensing, actuator=actuator, workers=workers,
+                               executor=executor, progress=progress, all_tests=all_tests)
 
 
-def _compare_locked(d: Path, tests: list[str], controllers: list[str], plant: str,
+def _compare_locked(d: Path, *, tests: list[str], controllers: list[str], plant: str,
                     sensing: str | None, actuator: str | None, workers: int | None,
                     executor: ExecutorName | Executor, progress: bool,
                     all_tests: dict[str, dict[str, Any]]) -> pd.DataFrame:

@@ -490,10 +490,11 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     st = load_study(study) if isinstance(study, str | Path) else study
     d = prepare_output_dir(out if out is not None else default_out(st))
     with output_lock(d, "study"):
-        return _run_study_locked(st, d, scheduler, workers, chunk, progress, executor)
+        return _run_study_locked(st, d, scheduler=scheduler, workers=workers, chunk=chunk,
+                                 progress=progress, executor=executor)
 
 
-def _run_study_locked(st: StudyConfig, d: Path, scheduler: str | None, workers: int | None,
+def _run_study_locked(st: StudyConfig, d: Path, *, scheduler: str | None, workers: int | None,
                       chunk: int | None, progress: bool,
                       executor: ExecutorName | Executor) -> pd.DataFrame:
     cfg = strict_json(st.model_dump(mode="json"), indent=2)
