@@ -25,10 +25,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from abslab.core.plants.actuators import plant_command_unit
 from abslab.core.result import atomic_write, prepare_output_dir, strict_json
 from abslab.errors import AbslabError
-from abslab.interop.export.fmu_xml import complete
+from abslab.interop.export.fmu_xml import complete_for
 from abslab.interop.export.source import ControllerSource
 
 SLAVES = {"AbslabPlant": "fmu_plant.py", "AbslabController": "fmu_controller.py"}
@@ -55,13 +54,10 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
         if src.theta is not None:
             (t / "theta.json").write_text(json.dumps([float(v) for v in src.theta]))
             files.append(t / "theta.json")
-        sc = src.scenario
-        unit = plant_command_unit(sc["plant"])
         for model, script in SLAVES.items():
             shutil.copy(here / script, t / script)
             built = Path(builder.build_FMU(t / script, dest=t, project_files=files))
-            complete(built, stop_time=float(sc["sim"]["t_max"]), step=src.Ts, command=unit,
-                     fixed_step=model == "AbslabController")
+            complete_for(built, src, fixed_step=model == "AbslabController")
             target = d / f"{model}.fmu"
             move_into_place(built, target)
             paths.append(target)

@@ -33,10 +33,9 @@ import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from abslab.core.plants.actuators import plant_command_unit
 from abslab.errors import AbslabError
 from abslab.interop.export.c_code import generate
-from abslab.interop.export.fmu_xml import complete, rezip
+from abslab.interop.export.fmu_xml import complete_for, rezip
 from abslab.interop.export.source import ControllerSource
 
 #: The C compiler's flags: the C export's bit-exact ones, position-independent.
@@ -122,12 +121,8 @@ def _build(src: ControllerSource, model: str, learning: bool, target: Path, fold
                    f"binaries/{folder}/{model}{suffix}": lib.read_bytes()}
         entries |= {f"sources/{name}": text.encode() for name, text in files.items()}
         fmu = t / f"{model}.fmu"
-        fmu.write_bytes(b"")
         rezip(fmu, entries)
-        sc = src.scenario
-        unit = plant_command_unit(sc["plant"])
-        complete(fmu, stop_time=float(sc["sim"]["t_max"]), step=src.Ts, command=unit,
-                 fixed_step=True)
+        complete_for(fmu, src, fixed_step=True)
         from abslab.interop.export.fmu import move_into_place
 
         move_into_place(fmu, target)

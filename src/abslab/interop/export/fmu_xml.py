@@ -18,13 +18,13 @@ the PythonFMU units and the native one), element order as the FMI 2.0 schema has
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+
+from abslab.core.plants.actuators import plant_command_unit
+from abslab.interop.export.source import ControllerSource
 
 #: unit name -> exponents of the SI base units it is made of (FMI 2.0 ``BaseUnit``).
 UNITS: dict[str, dict[str, int]] = {
@@ -151,14 +151,19 @@ def complete(fmu: Path, *, stop_time: float, step: float, command: str,
 
 
 def rezip(fmu: Path, entries: dict[str, bytes]) -> None:
-    """Write ``entries`` as the zip ``fmu``, replacing it at once (a temporary file beside it)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{fmu.name}.", suffix=".tmp", dir=fmu.parent)
-    os.close(fd)
-    try:
+    """Write ``entries`` as the zip ``fmu``, replacing it at once (``atomic_write``)."""
+    from abslab.core.result import atomic_write
+
+    def write(tmp: Path) -> None:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             for name, data in entries.items():
                 z.writestr(name, data)
-        shutil.move(tmp, fmu)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+
+    atomic_write(fmu, write)
+
+
+def complete_for(fmu: Path, src: ControllerSource, *, fixed_step: bool) -> None:
+    """:func:`complete` with a source's scenario: its ``t_max``, ``Ts`` and command unit."""
+    sc = src.scenario
+    complete(fmu, stop_time=float(sc["sim"]["t_max"]), step=src.Ts,
+             command=plant_command_unit(sc["plant"]), fixed_step=fixed_step)
