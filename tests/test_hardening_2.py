@@ -365,7 +365,7 @@ def test_an_fmu_export_is_put_in_place_whole(tmp_path, monkeypatch):
     import shutil
     import zipfile
 
-    import abslab.interop.export.fmu as fmu
+    import abslab.interop.export.fmu_xml as fmu
 
     built = tmp_path / "built.fmu"
     with zipfile.ZipFile(built, "w") as z:
@@ -382,7 +382,7 @@ def test_an_fmu_export_is_put_in_place_whole(tmp_path, monkeypatch):
 
     monkeypatch.setattr(fmu.shutil, "copyfile", dies)
     with pytest.raises(KeyboardInterrupt):
-        fmu.move_into_place(built, target)
+        fmu.move_into_place({"AbslabPlant.fmu": built}, target.parent, "fmu")
     assert target.read_bytes() == good and zipfile.is_zipfile(target)
     assert sorted(p.name for p in target.parent.iterdir()) == ["AbslabPlant.fmu"]
 
@@ -523,3 +523,130 @@ def test_a_huge_grid_is_refused_from_its_size_before_it_is_built():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 50e6  # nothing of the grid was built (it took 5.3 GB)
+
+
+def test_a_plant_too_stiff_for_the_sub_step_cap_is_refused_not_run_unstable():
+    # S: `--set plant.overrides.J=1e-6` on the quarter car ran "truncated" with no reason: RK4
+    # needed 100,756 sub-steps per sample, was capped at 10,000 (h·k = 20) and no guard noticed
+    from abslab.core.plants.core import MAX_SUBSTEPS, check_stiffness
+    from abslab.core.stepping import Stepper
+    from abslab.workflows.scenarios import build_plant, build_road
+
+    d = builtin_dict("paper-quarter-car")
+    d["plant"]["overrides"] = {"J": 1e-6}
+    sc = get_scenario("paper-quarter-car").model_validate(d)
+    plant, road = build_plant(sc), build_road(sc)
+    with pytest.raises(ConfigError, match=r"too stiff for Ts = 0.0005 s: .* 16,120,872 sub-steps "
+                                          r".* above the cap of 10,000; use a heavier wheel"):
+        simulate(plant, road, Constant(100.0), speed=20.0)
+    with pytest.raises(ConfigError, match="too stiff"):  # the Gymnasium envs' stepper too
+        Stepper(plant, road, speed=20.0)
+    with pytest.raises(ConfigError, match="too stiff"):
+        run_scenario(sc)
+    # the boundary: the check passes exactly where the sub-steps at v_stop fit under the cap
+    # (need ∝ 1/v_stop), and suggests the v_stop that would fit when it is below the speed
+    d["plant"]["overrides"] = {"J": 0.05}
+    sc = get_scenario("paper-quarter-car").model_validate(d)
+    plant, road = build_plant(sc), build_road(sc)
+    check_stiffness(plant, road.kernel(), 5e-4, 0.5, 20.0)
+    with pytest.raises(ConfigError, match=r"or sim.v_stop ≥ 0.0\d+ m/s") as exc:
+        check_stiffness(plant, road.kernel(), 5e-4, 0.01, 20.0)
+    need = int(str(exc.value).split("needs ")[1].split(" sub-steps")[0].replace(",", ""))
+    v_ok = 0.01 * need / MAX_SUBSTEPS
+    check_stiffness(plant, road.kernel(), 5e-4, v_ok * 1.001, 20.0)
+    # the built-in scenarios all pass
+    from abslab.workflows.scenarios import builtin_names
+
+    for name in builtin_names():
+        s = get_scenario(name)
+        check_stiffness(build_plant(s), build_road(s).kernel(), s.sim.Ts, s.sim.v_stop,
+                        s.initial.speed)
+
+
+class _Hangs:
+    """A Python controller whose 50th call never returns, even through ``except Exception``."""
+
+    def __init__(self, swallow: bool = False) -> None:
+        self.n = 0
+        self.swallow = swallow
+
+    def reset(self, **kw):
+        self.n = 0
+
+    def step(self, m):
+        self.n += 1
+        while self.n >= 50:
+            try:
+                sum(range(1000))
+            except Exception:  # a broad handler of the controller's own
+                if not self.swallow:
+                    raise
+        return 10.0
+
+
+@pytest.mark.parametrize("swallow", [False, True])
+def test_a_python_controller_that_never_returns_fails_at_the_wall_limit(swallow):
+    # H: a Python controller that never returns hung simulate (no per-run time limit)
+    import time
+
+    # compiled first: the limit counts compiling too, and it would end this run at sample 1
+    simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Constant(1.0), speed=20.0,
+             t_max=0.01, compiled=False)
+    t0 = time.monotonic()
+    res = simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), _Hangs(swallow),
+                   speed=20.0, wall_limit=1.0)
+    took = time.monotonic() - t0
+    assert res.status == "failed" and "wall-clock limit (sim.wall_limit) at t = " in res.reason
+    assert res.reason.endswith(": 1 s")
+    assert res.n_samples == 49  # the samples before the hung call are kept
+    assert 1.0 <= took < 5.0
+    # nothing is left pending in this thread: later code runs undisturbed
+    s = 0
+    for i in range(2_000_000):
+        s += i
+    assert s == 1999999000000
+
+
+def test_a_slow_python_controller_stops_before_the_sample_past_its_limit():
+    import time
+
+    class Slow(_Hangs):
+        def step(self, m):
+            time.sleep(0.01)
+            return 10.0
+
+    res = simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Slow(), speed=20.0,
+                   wall_limit=0.3)
+    assert res.status == "failed" and "wall_limit" in res.reason
+    assert 10 <= res.n_samples <= 31
+    # the limit is checked like the scenario file's: one line naming it
+    with pytest.raises(ConfigError, match=r"sim.wall_limit = -1: .*greater than 0"):
+        simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Slow(), speed=20.0,
+                 wall_limit=-1)
+
+
+def test_a_scenario_and_a_study_run_fail_at_the_wall_limit(tmp_path, monkeypatch):
+    # H: ... and hung batch workers and study tasks; the scenario's sim.wall_limit bounds them
+    import sys
+    import textwrap
+
+    (tmp_path / "hangs_mod.py").write_text(textwrap.dedent('''
+        class Hangs:
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                while True:
+                    pass
+    '''))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "hangs_mod", raising=False)
+    d = builtin_dict("paper")
+    d["controller"] = {"kind": "python", "object": "hangs_mod:Hangs"}
+    d["sim"]["wall_limit"] = 0.5
+    from abslab.workflows.batch import simulate_batch
+
+    res = run_scenario(get_scenario("paper").model_validate(d))
+    assert res.status == "failed" and "wall_limit" in res.reason and res.n_samples == 0
+    batch = simulate_batch([d, d | {"name": "again"}], workers=2)
+    assert [r["status"] for r in batch.rows] == ["failed", "failed"]
+    assert all("wall_limit" in r["reason"] for r in batch.rows)

@@ -61,6 +61,9 @@ class RunStatus(IntEnum):
     ENERGY_GAIN = 7
     CAR_REVERSED = 8
     WHEEL_REVERSED = 9
+    # the run's wall-clock limit (``sim.wall_limit``), checked between a Python controller's
+    # samples and the compiled loop's blocks, and in a controller call that never returns
+    WALL_LIMIT = 10
 
     @property
     def keeps_sample(self) -> bool:
@@ -96,6 +99,7 @@ class RunStatus(IntEnum):
                                     "step (the step is too large for the forces)",
             RunStatus.WHEEL_REVERSED: "implausible: the wheel's speed changed sign within one "
                                       "RK4 step although the brake cannot hold it locked",
+            RunStatus.WALL_LIMIT: "the run reached its wall-clock limit (sim.wall_limit)",
         }.get(self, "")
 
 

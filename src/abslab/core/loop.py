@@ -31,6 +31,8 @@ from __future__ import annotations
 import copy
 import math
 import numbers
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, ClassVar, NamedTuple
@@ -59,6 +61,7 @@ from abslab.core.plants.core import (
     advance_plant,
     body_slot,
     brake_gain,
+    check_stiffness,
     coordinate_channels,
     n_wheels,
     state_energy,
@@ -134,6 +137,8 @@ _X, _P, _A, _ES = StateSlot, PlantSignal, AccSlot, EstimatorSlot
 #: 300 per 0.5 ms sample at 0.01 m/s on dry asphalt, and the slip itself, (v − rω)/v, loses
 #: its meaning as v → 0.
 V_STOP_MIN = 0.01
+#: The largest ``sim.wall_limit`` [s]: 30 days.
+MAX_WALL_LIMIT = 30 * 86_400.0
 #: The most samples one run may take (t_max / Ts): 100 million, 14 hours at 0.5 ms.  A
 #: larger budget is refused before anything is allocated, with the memory it would need.
 MAX_SAMPLES = 100_000_000
@@ -163,6 +168,10 @@ class SimConfig(ParamModel):
     substeps: int = Field(4, ge=1, le=10_000, description="RK4 steps per sample")
     t_max: float = Field(5.0, gt=0)
     v_stop: float = Field(0.5, ge=V_STOP_MIN, description="stop speed [m/s]")
+    wall_limit: float | None = Field(
+        None, gt=0, le=MAX_WALL_LIMIT,
+        description="wall-clock limit of one run [s]: the run fails there, its samples kept "
+                    "(None: no limit)")
 
     @property
     def n_samples(self) -> int:
@@ -586,30 +595,117 @@ def uncached_loop_functions() -> tuple[Any, Any, Any]:
     return uncached(run_loop, advance_sample=step), begin, finish
 
 
+class WallLimitReached(BaseException):
+    """Raised in a Python controller's call that is still running at the run's wall limit.
+
+    A :class:`BaseException`, so that a controller's own ``except Exception`` cannot swallow
+    it.
+    """
+
+
+class _Watchdog:
+    """Interrupts a Python controller call that runs past ``deadline`` (``time.monotonic``).
+
+    While :attr:`inside` is set (the loop is in a controller's code) and the deadline has
+    passed, a thread raises :class:`WallLimitReached` in the simulating thread, once
+    (``PyThreadState_SetAsyncExc``: CPython delivers it at that thread's next Python
+    instruction).  ``inside`` is changed under :attr:`lock`, so the exception is set only
+    while the loop is in a controller call.  Without a finite deadline no thread starts.
+    """
+
+    POLL = 0.05  # [s]
+
+    def __init__(self, deadline: float) -> None:
+        self.deadline = deadline
+        self.inside = False
+        self.k = 0  # the sample in progress
+        self.lock = threading.Lock()
+        self._target = threading.get_ident()
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+        if math.isfinite(deadline):
+            self._thread = threading.Thread(target=self._watch, daemon=True,
+                                            name="abslab-wall-limit")
+            self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._done.wait(self.POLL):
+            with self.lock:
+                if self.inside and time.monotonic() > self.deadline:
+                    _async_raise(self._target, WallLimitReached)
+                    return
+
+    def stop(self) -> None:
+        """End the watch and clear an exception set but not yet delivered."""
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join()
+            _async_raise(self._target, None)
+
+    @property
+    def expired(self) -> bool:
+        """Whether the deadline has passed."""
+        return time.monotonic() > self.deadline
+
+
+def _async_raise(thread_id: int, exc: type[BaseException] | None) -> None:
+    import ctypes
+
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id),
+                                               ctypes.py_object(exc) if exc else None)
+
+
 def _python_loop(world: World, buf: SensorBuffers, controllers: list[Controller], x: Array,
-                 sample: Sample, trace: Trace, k0: int) -> tuple[int, int, str]:
+                 sample: Sample, trace: Trace, k0: int,
+                 deadline: float = math.inf) -> tuple[int, int, str]:
     """:func:`run_loop` with the controllers (one per channel) stepped from Python.
 
     Returns (samples done, :class:`RunStatus`, detail).  A controller that raises, or returns
     anything but a real number, ends the run as failed, with the samples before kept and the
-    detail naming the exception or the value.
+    detail naming the exception or the value.  Past ``deadline`` (``time.monotonic``) the
+    run ends with ``WALL_LIMIT``: before its next sample, or in a controller call that has
+    not returned (that sample is not kept).
     """
+    dog = _Watchdog(deadline)
+    result = None
+    try:
+        try:
+            result = _python_samples(world, buf, controllers, x, sample, trace, k0, dog)
+        finally:
+            dog.stop()  # after it nothing is pending: every delivery lands in this try
+    except WallLimitReached:
+        pass
+    return result if result is not None else (dog.k, int(RunStatus.WALL_LIMIT), "")
+
+
+def _python_samples(world: World, buf: SensorBuffers, controllers: list[Controller], x: Array,
+                    sample: Sample, trace: Trace, k0: int, dog: _Watchdog) -> tuple[int, int, str]:
     k = k0
     ncols = [len(getattr(ctl, "signal_names", ())) for ctl in controllers]
     timing = world.timing
     begin, finish = ((begin_sample, finish_sample) if is_builtin_world(world)
                      else uncached_loop_functions()[1:])
     while True:
+        dog.k = k
         if block_ends(timing, k, k0):
             return k, _PAUSED, ""
+        if dog.expired:
+            return k, int(RunStatus.WALL_LIMIT), ""
         status = begin(world, buf, x, k, sample)
         if status != _RUNNING:
             return k, status, ""
         for c, controller in enumerate(controllers):
             try:
-                raw = controller.step(measurement(sample.meas[c], k, timing.Ts))
-                if ncols[c]:
-                    sig = np.asarray(controller.signals(), dtype=float).reshape(-1)
+                with dog.lock:
+                    dog.inside = True
+                try:
+                    raw = controller.step(measurement(sample.meas[c], k, timing.Ts))
+                    sig = (np.asarray(controller.signals(), dtype=float).reshape(-1)
+                           if ncols[c] else None)
+                finally:
+                    with dog.lock:
+                        dog.inside = False
+                if sig is not None:
                     if sig.size != ncols[c]:  # would broadcast one value into every column
                         return k, int(RunStatus.CONTROLLER_ERROR), (
                             f"{type(controller).__name__}.signals() returned {sig.size} "
@@ -652,13 +748,14 @@ def check_seed(seed: object) -> int | None:
 
 
 def run_settings(*, speed: float, slip0: float, Ts: float, substeps: int, t_max: float,
-                 v_stop: float) -> tuple[SimConfig, InitialConfig]:
+                 v_stop: float, wall_limit: float | None = None
+                 ) -> tuple[SimConfig, InitialConfig]:
     """A run's timing and initial state, checked against the scenario file's ranges.
 
     The same models, and so the same ranges and messages, as the ``[sim]`` and ``[initial]``
     tables; ``v_stop`` must also be below the initial speed.
     """
-    sim = SimConfig(Ts=Ts, substeps=substeps, t_max=t_max, v_stop=v_stop)
+    sim = SimConfig(Ts=Ts, substeps=substeps, t_max=t_max, v_stop=v_stop, wall_limit=wall_limit)
     init = InitialConfig(speed=speed, slip=slip0)
     if sim.v_stop >= init.speed:
         raise ConfigError(f"sim.v_stop = {sim.v_stop}: must be below initial.speed = "
@@ -682,6 +779,7 @@ def simulate(
     config: dict[str, object] | None = None,
     compiled: bool = True,
     trace: bool = True,
+    wall_limit: float | None = None,
 ) -> Result:
     """Run one closed-loop braking manoeuvre.
 
@@ -716,6 +814,15 @@ def simulate(
     trace
         Record every signal of every sample; ``False`` keeps only the metrics accumulated
         during the run (``Result.summary``; no per-sample memory).
+    wall_limit
+        Wall-clock limit of the run [s] (``sim.wall_limit``); ``None``: none.  It counts
+        from this call, compiling included.  The run fails there with its samples kept
+        (:attr:`RunStatus.WALL_LIMIT`).  It is checked before
+        each sample of a controller stepped from Python, and a Python controller call that
+        has not returned by then is interrupted (an exception raised in its thread, which
+        takes effect at its next Python instruction: a call blocked in C, a ``sleep``, ends
+        first); the compiled loop is checked between its blocks of
+        :data:`BLOCK` samples when it pauses (a traced or noisy run).
 
     Returns
     -------
@@ -724,8 +831,9 @@ def simulate(
         (prefixed ``ctrl.``) at each sampling instant, and the run's accumulated metrics.
     """
     sim, init = run_settings(speed=speed, slip0=slip0, Ts=Ts, substeps=substeps, t_max=t_max,
-                             v_stop=v_stop)
+                             v_stop=v_stop, wall_limit=wall_limit)
     Ts, substeps, t_max, v_stop = sim.Ts, sim.substeps, sim.t_max, sim.v_stop
+    deadline = math.inf if sim.wall_limit is None else time.monotonic() + sim.wall_limit
     speed, slip0 = init.speed, init.slip
     rng = np.random.default_rng(check_seed(seed))
     n_max = sim.n_samples
@@ -740,6 +848,7 @@ def simulate(
     for ctl in controllers:
         ctl.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
     road_k = road.kernel()
+    check_stiffness(plant, road_k, Ts, v_stop, speed)
     x = plant.settle(plant.initial_state(speed, slip0), road_k)
     # any object with reset() and step() is a controller: signal names are optional
     ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]
@@ -761,7 +870,9 @@ def simulate(
         if specs is not None:
             k, code = loop(world, buf, specs, x, sample, out, k)
         else:
-            k, code, detail = _python_loop(world, buf, controllers, x, sample, out, k)
+            k, code, detail = _python_loop(world, buf, controllers, x, sample, out, k, deadline)
+        if code == _PAUSED and time.monotonic() > deadline:
+            code = int(RunStatus.WALL_LIMIT)
         if code != _PAUSED:
             break
         if trace:
@@ -770,6 +881,8 @@ def simulate(
     k, status = int(k), RunStatus(int(code))
     if status is RunStatus.BAD_STATE:
         detail = str(x.tolist())
+    elif status is RunStatus.WALL_LIMIT:
+        detail = f"{sim.wall_limit:g} s"
     reason = (f"{status.message} at t = {k * Ts:.6g} s" + (f": {detail}" if detail else "")
               if status.message else "")
     signals: dict[str, Array] = {}

@@ -149,40 +149,40 @@ class Result:
              formats: tuple[str, ...] = ("parquet", "csv")) -> SavedFiles:
         """Write the signals (Parquet and/or CSV) and ``{stem}_manifest.json`` to ``directory``.
 
-        Each file is written to a temporary name and renamed into place, so a file of the
-        folder is either the old one or the complete new one, never a torn mixture.  The
-        folder then holds this run only: files that an earlier abslab run wrote there under
-        the same stem (its :func:`output_names`) and that this save does not rewrite are
-        removed, and listed in the returned object's ``removed``.
+        The files are written as one commit (:func:`commit_files`): a kill at any point leaves
+        the folder with the old run or the new one, whole, never a mixture of the two (new
+        Parquet beside the old CSV and manifest, as a SIGKILL left it before).  The folder
+        then holds this run only: files that an earlier abslab run wrote there under the same
+        stem (its :func:`output_names`) and that this save does not rewrite are removed, and
+        listed in the returned object's ``removed``.
         """
         for fmt in formats:
             if fmt not in ("parquet", "csv"):
                 raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
         d = prepare_output_dir(directory)
+        finish_commits(d)  # an earlier save that a kill interrupted is completed first
         df = self.to_dataframe()
-        paths = SavedFiles()
+        writes: dict[str, Callable[[Path], object]] = {}
         for fmt in formats:
-            p = d / f"{stem}.{fmt}"
             if fmt == "parquet":
-                atomic_write(p, lambda tmp: df.to_parquet(tmp, index=False))
+                writes[f"{stem}.parquet"] = lambda tmp: df.to_parquet(tmp, index=False)
             else:
                 # pyarrow's writer: the same numbers as pandas' to_csv (they read back
                 # equal), about 8 times faster on a paper run's 2,000 × 50 signals
                 import pyarrow as pa
                 import pyarrow.csv as pa_csv
 
-                atomic_write(p, functools.partial(
-                    _write_csv, pa.Table.from_pandas(df, preserve_index=False), pa_csv))
-            paths.append(p)
-        p = d / f"{stem}_manifest.json"
+                writes[f"{stem}.csv"] = functools.partial(
+                    _write_csv, pa.Table.from_pandas(df, preserve_index=False), pa_csv)
+        manifest = f"{stem}_manifest.json"
         text = strict_json(self.manifest(), indent=2)
-        stale = [d / n for n in output_names(stem) if (d / n).exists() and d / n not in paths
-                 and d / n != p] if p.exists() else []
-        atomic_write(p, lambda tmp: tmp.write_text(text))
-        paths.append(p)
-        for q in stale:
-            q.unlink()
-            paths.removed.append(q)
+        writes[manifest] = lambda tmp: tmp.write_text(text)
+        stale = ([n for n in output_names(stem) if (d / n).exists() and n not in writes]
+                 if (d / manifest).exists() else [])
+        commit_files(d, writes, remove=stale, tag=stem)
+        paths = SavedFiles()
+        paths.extend(d / n for n in writes)
+        paths.removed.extend(d / n for n in stale)
         return paths
 
 
@@ -239,6 +239,133 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     finally:
         if tmp.exists() or tmp.is_symlink():
             tmp.unlink()
+
+
+#: The suffix of the files a :func:`commit_files` stages (``.NAME.PID.RANDOM.abslab-new``).
+STAGED_SUFFIX = ".abslab-new"
+#: The suffix of a commit's journal (``.TAG.abslab-commit``): the staged files it renames.
+JOURNAL_SUFFIX = ".abslab-commit"
+
+
+def commit_files(folder: Path, writes: dict[str, Callable[[Path], object]], *,
+                 remove: list[str] | tuple[str, ...] = (), tag: str = "files") -> None:
+    """Write the files ``writes`` (name → ``write(tmp)``) of ``folder`` as one commit.
+
+    A kill at any point leaves the old files or the new ones, never some of each:
+
+    1. each file is staged under a random ``O_EXCL`` name and flushed to disk (a kill here
+       leaves the old files; the staged ones are removed by the next commit in the folder);
+    2. the journal ``.TAG.abslab-commit``, listing the staged files and the ``remove``
+       names, is written atomically: this is the commit point;
+    3. the staged files are renamed over their targets, the ``remove`` files deleted, the
+       journal deleted.  A kill here is completed by :func:`finish_commits`, which every
+       save and every reader of a run folder runs first.
+
+    Names are plain file names in ``folder``; the journal never names anything else.
+    """
+    folder = Path(folder)
+    for name in [*writes, *remove]:
+        _plain_name(name)
+    finish_commits(folder)
+    staged: dict[str, str] = {}
+    try:
+        for name, write in writes.items():
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=STAGED_SUFFIX,
+                                       dir=folder)
+            os.close(fd)
+            staged[Path(tmp).name] = name
+            write(Path(tmp))
+            _fsync(Path(tmp))
+        journal = folder / f".{_plain_name(tag)}{JOURNAL_SUFFIX}"
+        text = json.dumps({"rename": staged, "remove": list(remove)})
+
+        def write_journal(p: Path) -> None:
+            p.write_text(text)
+            _fsync(p)
+        atomic_write(journal, write_journal)
+    except BaseException:
+        for tmp in staged:
+            with contextlib.suppress(OSError):
+                (folder / tmp).unlink()
+        raise
+    _fsync(folder)
+    _apply_commit(folder, journal)
+
+
+def finish_commits(folder: Path) -> list[Path]:
+    """Complete the commits of ``folder`` that a kill interrupted; remove orphaned staging.
+
+    Returns the journals completed.  A journal that is not abslab's (a name outside the
+    folder, a staged file without the suffix) is refused with a one-line error naming it.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    done = []
+    for journal in sorted(folder.glob(f".*{JOURNAL_SUFFIX}")):
+        if journal.is_symlink() or not journal.is_file():
+            continue
+        _apply_commit(folder, journal)
+        done.append(journal)
+    for p in folder.glob(f"..*{JOURNAL_SUFFIX}.*{TMP_SUFFIX}"):  # a journal's, unwritten
+        name = p.name[1:].split(f"{JOURNAL_SUFFIX}.")[0] + JOURNAL_SUFFIX
+        remove_stale_temporaries(folder / name)
+    for p in folder.glob(f".*{STAGED_SUFFIX}"):
+        # ".NAME.PID.RANDOM.abslab-new": staged by a save killed before its journal
+        parts = p.name[1:].rsplit(".", 3)
+        if (len(parts) == 4 and parts[1].isdigit() and not _alive(int(parts[1]))
+                and p.is_file() and not p.is_symlink()):
+            with contextlib.suppress(OSError):
+                p.unlink()
+    return done
+
+
+def _apply_commit(folder: Path, journal: Path) -> None:
+    try:
+        plan = json.loads(journal.read_text())
+        rename = dict(plan["rename"])
+        remove = list(plan["remove"])
+        for tmp, name in rename.items():
+            _plain_name(name)
+            if not _plain_name(tmp).endswith(STAGED_SUFFIX):
+                raise ValueError(f"{tmp!r} is not a staged file")
+        for name in remove:
+            _plain_name(name)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise AbslabError(f"{journal}: not a readable abslab save journal ({exc}); remove it "
+                          "if no abslab is saving in this folder") from None
+    for tmp, name in rename.items():
+        src = folder / tmp
+        if src.is_file() and not src.is_symlink():
+            os.replace(src, folder / name)
+    for name in remove:
+        with contextlib.suppress(FileNotFoundError):
+            (folder / name).unlink()
+    _fsync(folder)
+    with contextlib.suppress(FileNotFoundError):
+        journal.unlink()
+
+
+def _plain_name(name: object) -> str:
+    """``name`` if it is a plain file name (no separator, not ``.``/``..``), else ValueError."""
+    if (not isinstance(name, str) or not name or "/" in name or "\\" in name
+            or name in (".", "..") or "\0" in name):
+        raise ValueError(f"{name!r}: not a plain file name")
+    return name
+
+
+def _fsync(path: Path) -> None:
+    """Flush ``path`` (a file or a folder) to disk; a system without folder fsync skips it."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def remove_stale_temporaries(path: Path) -> list[Path]:

@@ -42,7 +42,7 @@ from abslab.core.loop import (
     signal_columns,
     uncached_loop_functions,
 )
-from abslab.core.plants.core import Plant
+from abslab.core.plants.core import Plant, check_stiffness
 from abslab.core.plants.kernel import plant_functions
 from abslab.core.roads import RoadProfile
 from abslab.core.sensors import SensorBuffers, SensorModel, sensor_functions
@@ -139,7 +139,9 @@ class Stepper:
         self.block = min(n_max, BLOCK)
         self._redraw = self.sensor_model.noisy and n_max > self.block
         self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
-        self._world = World(self.plant.kernel, road.kernel(), self.timing,
+        road_k = road.kernel()
+        check_stiffness(plant, road_k, sim.Ts, sim.v_stop, init.speed)
+        self._world = World(self.plant.kernel, road_k, self.timing,
                             self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),
                               float(self.plant.command_range[1]))

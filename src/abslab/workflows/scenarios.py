@@ -115,5 +115,5 @@ def run_scenario(sc: Scenario, *, seed: int | None = None, trace: bool = True) -
         speed=sc.initial.speed,
         slip0=sc.initial.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max, v_stop=s.v_stop,
         seed=run_seed, config=config,
-        trace=trace,
+        trace=trace, wall_limit=s.wall_limit,
     )

@@ -83,6 +83,43 @@ STIFF_STEP = 2.0
 MAX_SUBSTEPS = 10_000
 
 
+#: The margin on the nominal load in :func:`check_stiffness`: a run's normal force rises above
+#: the static one under load transfer and, on the rig, the self-energising lever.
+LOAD_MARGIN = 4.0
+
+
+def check_stiffness(plant: Plant, road: Any, Ts: float, v_stop: float, speed: float) -> None:
+    """Refuse a run whose slip dynamics need more RK4 sub-steps than :data:`MAX_SUBSTEPS`.
+
+    :func:`stable_substeps` caps its steps at :data:`MAX_SUBSTEPS`; a wheel so light (or a
+    road so steep, or a sample so long) that the cap binds above the stop speed would run
+    with h·k far outside RK4's stable region and no guard would notice: a quarter car with
+    J = 1e-6 kg m² needs 100,756 steps per sample at 20 m/s and ran "truncated" with its
+    slip frozen at 0.43 and its deceleration a fiftieth of its tyre force's.  The stiffness
+    grows as 1/v, so the check is at ``v_stop``, the lowest speed a run simulates, with the
+    nominal load times :data:`LOAD_MARGIN` and the road's steepest slope.  A plant that
+    takes fixed sub-steps (``adaptive_substeps = False``: the four-wheel car) is not checked.
+    ``speed`` is the run's initial speed (a higher ``v_stop`` is suggested only below it).
+    """
+    if not plant.adaptive_substeps:
+        return
+    nominal = plant.nominal_model()
+    slope = float(np.max(road.mu_slope)) if len(road.mu_slope) else 0.0
+    # r²/J + 1/m of the nominal quarter car: inv_mass's factor (the rig's road wheel as m)
+    im = nominal["r"] ** 2 / nominal["J"] + 1.0 / nominal["m"]
+    k = LOAD_MARGIN * abs(nominal["Fz"]) * slope * im / v_stop
+    need = math.ceil(Ts * k / STIFF_STEP) if math.isfinite(k) else math.inf
+    if need > MAX_SUBSTEPS:
+        v_min = v_stop * need / MAX_SUBSTEPS
+        fix = (f"a heavier wheel, a smaller Ts, or sim.v_stop ≥ {v_min:.3g} m/s"
+               if v_min < speed else "a heavier wheel or a smaller Ts")
+        raise ConfigError(
+            f"plant: the slip dynamics are too stiff for Ts = {Ts:g} s: at sim.v_stop = "
+            f"{v_stop:g} m/s stable RK4 needs {need:,} sub-steps per sample (h·k ≤ "
+            f"{STIFF_STEP:g} at {LOAD_MARGIN:g} × the nominal load, the wheel J = "
+            f"{nominal['J']:g} kg m²), above the cap of {MAX_SUBSTEPS:,}; use {fix}")
+
+
 @jit_inline
 def stable_substeps(plant: PlantKernel, mu_slope: float, y: float, fn: float, ts: float,
                     substeps: int) -> int:
@@ -472,6 +509,9 @@ class Plant:
     #: State variables of the body recorded besides the common signals, by name (a plant
     #: with wheel channels gives their slots with ``WheelChannels.body_slot``).
     body_signals: ClassVar[tuple[str, ...]] = ()
+    #: Whether the plant's advance takes :func:`stable_substeps` (the one-wheel plants), so
+    #: that :func:`check_stiffness` applies to it.
+    adaptive_substeps: ClassVar[bool] = True
     params: BaseModel
     actuator: Actuator
 

@@ -646,6 +646,7 @@ class Vehicle(Plant):
         Torque limit [N m] of each wheel's actuator (default: 3,000 N m).
     """
 
+    adaptive_substeps = False  # fixed RK4 sub-steps over the whole state
     kernel_type = VehiclePlantKernel
     name = "vehicle"
     y_name = "vx"

@@ -352,7 +352,7 @@ def write_c(src: ControllerSource, out: Path, *, prefix: str | None = None) -> l
     ``PREFIX.h``/``.c`` learn online as configured; ``PREFIX_frozen.h``/``.c`` keep θ fixed
     (for a PID there is one variant and no ``_frozen`` pair).
     """
-    from abslab.core.result import atomic_write, prepare_output_dir
+    from abslab.core.result import commit_files, prepare_output_dir
 
     d = prepare_output_dir(out)
     p = c_identifier(prefix if prefix is not None else f"abslab_{src.name}")
@@ -361,9 +361,8 @@ def write_c(src: ControllerSource, out: Path, *, prefix: str | None = None) -> l
         frozen = generate(src, learning=False, prefix=f"{p}_frozen")
         del frozen["main.c"]
         files.update(frozen)
-    paths = []
-    for name, text in files.items():
-        path = d / name
-        atomic_write(path, functools.partial(_write_text, text=text))
-        paths.append(path)
-    return paths
+    # one commit: a kill leaves the old set of files or this one, never a header of one
+    # export beside the source of another
+    commit_files(d, {name: functools.partial(_write_text, text=text)
+                     for name, text in files.items()}, tag=f"c-{p}")
+    return [d / name for name in files]

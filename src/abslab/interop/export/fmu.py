@@ -18,16 +18,15 @@ environment).  Needs the optional extra ``abslab[fmi]`` (PythonFMU; FMPy to simu
 
 from __future__ import annotations
 
-import functools
 import json
 import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
 
-from abslab.core.result import atomic_write, prepare_output_dir, strict_json
+from abslab.core.result import prepare_output_dir, strict_json
 from abslab.errors import AbslabError
-from abslab.interop.export.fmu_xml import complete_for
+from abslab.interop.export.fmu_xml import complete_for, move_into_place
 from abslab.interop.export.source import ControllerSource
 
 SLAVES = {"AbslabPlant": "fmu_plant.py", "AbslabController": "fmu_controller.py"}
@@ -46,7 +45,6 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
     builder = _builder()
     d = prepare_output_dir(out)
     here = Path(__file__).parent
-    paths = []
     with tempfile.TemporaryDirectory(prefix="abslab-fmu-") as tmp:
         t = Path(tmp)
         (t / "scenario.json").write_text(strict_json(portable_scenario(src), indent=2))
@@ -54,14 +52,13 @@ def write_fmus(src: ControllerSource, out: Path) -> list[Path]:
         if src.theta is not None:
             (t / "theta.json").write_text(json.dumps([float(v) for v in src.theta]))
             files.append(t / "theta.json")
+        built = {}
         for model, script in SLAVES.items():
             shutil.copy(here / script, t / script)
-            built = Path(builder.build_FMU(t / script, dest=t, project_files=files))
-            complete_for(built, src, fixed_step=model == "AbslabController")
-            target = d / f"{model}.fmu"
-            move_into_place(built, target)
-            paths.append(target)
-    return paths
+            fmu = Path(builder.build_FMU(t / script, dest=t, project_files=files))
+            complete_for(fmu, src, fixed_step=model == "AbslabController")
+            built[f"{model}.fmu"] = fmu
+        return move_into_place(built, d, "fmu")
 
 
 def portable_scenario(src: ControllerSource) -> dict[str, Any]:
@@ -71,12 +68,3 @@ def portable_scenario(src: ControllerSource) -> dict[str, Any]:
     if isinstance(net, dict) and net.get("initial") is not None and src.theta is not None:
         net["initial"] = None
     return data
-
-
-def move_into_place(built: Path, target: Path) -> None:
-    """Put a finished FMU at ``target``: copied beside it, then renamed over it at once.
-
-    Across file systems (the build folder in /tmp, ``--out`` elsewhere) a plain move copied
-    into the target itself, and a kill left a half-written, non-zip ``.fmu``.
-    """
-    atomic_write(target, functools.partial(shutil.copyfile, built))

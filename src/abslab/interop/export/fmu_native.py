@@ -35,7 +35,7 @@ from pathlib import Path
 
 from abslab.errors import AbslabError
 from abslab.interop.export.c_code import generate
-from abslab.interop.export.fmu_xml import complete_for, rezip
+from abslab.interop.export.fmu_xml import complete_for, move_into_place, rezip
 from abslab.interop.export.source import ControllerSource
 
 #: The C compiler's flags: the C export's bit-exact ones, position-independent.
@@ -90,42 +90,40 @@ def write_native_fmus(src: ControllerSource, out: Path) -> list[Path]:
     variants = [("AbslabControllerC", True)]
     if src.network is not None:
         variants.append(("AbslabControllerCFrozen", False))
-    paths = []
-    for model, learning in variants:
-        target = d / f"{model}.fmu"
-        _build(src, model, learning, target, folder, suffix, headers, cc)
-        paths.append(target)
-    return paths
+    with tempfile.TemporaryDirectory(prefix="abslab-fmu-c-") as tmp:
+        built = {f"{model}.fmu": _build(src, model, learning, Path(tmp), folder, suffix,
+                                        headers, cc)
+                 for model, learning in variants}
+        return move_into_place(built, d, "fmu-c")
 
 
-def _build(src: ControllerSource, model: str, learning: bool, target: Path, folder: str,
-           suffix: str, headers: Path, cc: str) -> None:
+def _build(src: ControllerSource, model: str, learning: bool, work: Path, folder: str,
+           suffix: str, headers: Path, cc: str) -> Path:
+    """Compile and zip the unit ``model`` in the folder ``work``; returns the ``.fmu``."""
     prefix = "abslab_fmu_ctrl"
     files = generate(src, learning=learning, prefix=prefix)
     del files["main.c"]
     guid = str(uuid.UUID(hashlib.sha256("".join(files.values()).encode()).hexdigest()[:32]))
     files["fmi2_wrapper.c"] = wrapper_c(prefix, guid, src.Ts)
-    with tempfile.TemporaryDirectory(prefix="abslab-fmu-c-") as tmp:
-        t = Path(tmp)
-        for name, text in files.items():
-            (t / name).write_text(text)
-        lib = t / f"{model}{suffix}"
-        cmd = [cc, *CFLAGS, f"-I{headers}", "-o", str(lib),
-               str(t / "fmi2_wrapper.c"), str(t / f"{prefix}.c"), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
-        if res.returncode != 0:
-            raise AbslabError(f"export to fmu-c: {Path(cc).name} failed (exit "
-                              f"{res.returncode}): {res.stderr.strip().splitlines()[-1:]}")
-        entries = {"modelDescription.xml": model_description(src, model, guid, learning,
-                                                             files),
-                   f"binaries/{folder}/{model}{suffix}": lib.read_bytes()}
-        entries |= {f"sources/{name}": text.encode() for name, text in files.items()}
-        fmu = t / f"{model}.fmu"
-        rezip(fmu, entries)
-        complete_for(fmu, src, fixed_step=True)
-        from abslab.interop.export.fmu import move_into_place
-
-        move_into_place(fmu, target)
+    t = work / model
+    t.mkdir()
+    for name, text in files.items():
+        (t / name).write_text(text)
+    lib = t / f"{model}{suffix}"
+    cmd = [cc, *CFLAGS, f"-I{headers}", "-o", str(lib),
+           str(t / "fmi2_wrapper.c"), str(t / f"{prefix}.c"), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    if res.returncode != 0:
+        raise AbslabError(f"export to fmu-c: {Path(cc).name} failed (exit "
+                          f"{res.returncode}): {res.stderr.strip().splitlines()[-1:]}")
+    entries = {"modelDescription.xml": model_description(src, model, guid, learning,
+                                                         files),
+               f"binaries/{folder}/{model}{suffix}": lib.read_bytes()}
+    entries |= {f"sources/{name}": text.encode() for name, text in files.items()}
+    fmu = t / f"{model}.fmu"
+    rezip(fmu, entries)
+    complete_for(fmu, src, fixed_step=True)
+    return fmu
 
 
 def model_description(src: ControllerSource, model: str, guid: str, learning: bool,

@@ -18,6 +18,8 @@ the PythonFMU units and the native one), element order as the FMI 2.0 schema has
 
 from __future__ import annotations
 
+import functools
+import shutil
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
@@ -167,3 +169,19 @@ def complete_for(fmu: Path, src: ControllerSource, *, fixed_step: bool) -> None:
     sc = src.scenario
     complete(fmu, stop_time=float(sc["sim"]["t_max"]), step=src.Ts,
              command=plant_command_unit(sc["plant"]), fixed_step=fixed_step)
+
+
+def move_into_place(built: dict[str, Path], folder: Path, tag: str) -> list[Path]:
+    """Put finished FMUs (name → built file) into ``folder`` as one commit; returns them.
+
+    Copied beside their targets and renamed over them together
+    (:func:`abslab.core.result.commit_files`): across file systems (the build folder in
+    /tmp, ``--out`` elsewhere) a plain move copied into the target itself and a kill left a
+    half-written, non-zip ``.fmu``; and a kill between two FMUs no longer leaves one of this
+    export beside one of the last.
+    """
+    from abslab.core.result import commit_files
+
+    commit_files(folder, {name: functools.partial(shutil.copyfile, p)
+                          for name, p in built.items()}, tag=tag)
+    return [folder / name for name in built]

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from abslab.core.controllers.scheme import NetworkSpec, NeuroFuzzyConfig, PIDConfig
 from abslab.core.fuzzy import Layout
+from abslab.core.result import finish_commits
 from abslab.errors import ConfigError
 from abslab.workflows.config import scenario_from_dict
 from abslab.workflows.scenarios import build_plant, get_scenario
@@ -117,6 +118,11 @@ def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
 
 
 def _from_run(folder: Path) -> ControllerSource:
+    try:  # a save that a kill interrupted after its commit point is completed first
+        finish_commits(folder)
+    except OSError as exc:
+        raise ConfigError(f"source = '{folder}': an interrupted save cannot be completed "
+                          f"({exc.strerror or exc})") from None
     m = folder / MANIFEST
     if not m.is_file():
         raise ConfigError(f"source = '{folder}': a folder, but not a saved run (no {MANIFEST})")
