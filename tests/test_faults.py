@@ -146,7 +146,8 @@ def test_a_journal_that_names_a_file_outside_the_folder_is_refused(tmp_path):
     victim.write_text("keep")
     out = tmp_path / "out"
     out.mkdir()
-    (out / f".x{JOURNAL_SUFFIX}").write_text(json.dumps({"rename": {}, "remove": ["../victim.txt"]}))
+    plan = {"rename": {}, "remove": ["../victim.txt"]}
+    (out / f".x{JOURNAL_SUFFIX}").write_text(json.dumps(plan))
     with pytest.raises(AbslabError, match="not a readable abslab save journal"):
         finish_commits(out)
     assert victim.read_text() == "keep"
