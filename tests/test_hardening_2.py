@@ -650,3 +650,150 @@ def test_a_scenario_and_a_study_run_fail_at_the_wall_limit(tmp_path, monkeypatch
     batch = simulate_batch([d, d | {"name": "again"}], workers=2)
     assert [r["status"] for r in batch.rows] == ["failed", "failed"]
     assert all("wall_limit" in r["reason"] for r in batch.rows)
+
+
+def test_a_study_whose_runs_all_errored_summarises_and_completes_once_fixed(tmp_path,
+                                                                           monkeypatch):
+    # W: a study whose runs all errored crashed its summary (KeyError: 'command_tv_per_s')
+    # and stayed un-completable after the cause was fixed (error rows counted as done)
+    import sys
+    import textwrap
+
+    from abslab.workflows.store import RowStore
+    from abslab.workflows.study import run_study, study_from_dict
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "later_mod", raising=False)
+    # a controller that fails where it runs, not where the study is read: it needs a file
+    (tmp_path / "later_mod.py").write_text(textwrap.dedent('''
+        import pathlib
+        class Brake:
+            def __init__(self):
+                self.u = float(pathlib.Path(__file__).with_name("later.flag").read_text())
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                return self.u
+    '''))
+    base = tmp_path / "later.toml"
+    base.write_text('name = "later"\n[road]\nsegments = [{ surface = "rig", start = 0.0 }]\n'
+                    '[initial]\nspeed = 20.0\n[sim]\nt_max = 0.05\n'
+                    '[controller]\nkind = "python"\nobject = "later_mod:Brake"\n')
+    st = study_from_dict({"name": "errs", "bases": [str(base)], "draws": 1,
+                          "factors": [{"field": "seed", "values": [1, 2, 3]}]})
+    out = tmp_path / "study"
+    df = run_study(st, out, workers=1, executor="local", progress=False)
+    assert list(df["status"]) == ["error"] * 3
+    assert "later.flag" in df["reason"].iloc[0]
+    assert "3 did not complete" in (out / "summary.md").read_text()
+    # the cause fixed (the file is there; the code and so the keys unchanged): the resumed
+    # study runs the three again
+    (tmp_path / "later.flag").write_text("5.0")
+    df = run_study(st, out, workers=1, executor="local", progress=False)
+    assert list(df["status"]) == ["truncated"] * 3
+    assert np.isfinite(df["command_tv_per_s"]).all()
+    assert "0 did not complete" in (out / "summary.md").read_text()
+    store = RowStore(out / "rows")
+    assert len(store.read()) == 3 and set(store.read()["status"]) == {"truncated"}
+    # and once done, a third run resumes everything
+    again = run_study(st, out, workers=1, executor="local", progress=False)
+    assert len(RowStore(out / "rows").parts()) == len(store.parts())
+    assert list(again["status"]) == ["truncated"] * 3
+
+
+def test_a_study_value_error_is_said_once_not_per_union_branch(tmp_path):
+    # W: a study-file value error was repeated for four union branches behind an "invalid
+    # scenario:" prefix
+    from abslab.workflows.study import study_from_dict
+
+    with pytest.raises(ConfigError) as exc:
+        study_from_dict({"bases": ["paper"], "factors": [{"field": "seed",
+                                                          "values": [{"a": 1}]}]})
+    assert str(exc.value) == ("study.factors[0].values[0] = {'a': 1}: must be a number, an "
+                              "integer, a string or a boolean")
+    with pytest.raises(ConfigError) as exc:
+        study_from_dict({"bases": ["paper"], "draws": 0,
+                         "fixed": {"sim.t_max": None}})
+    msg = str(exc.value)
+    assert msg.startswith("invalid study:\n") and "invalid scenario" not in msg
+    assert msg.count("sim.t_max") == 1 and "study.draws = 0" in msg
+    # a base that is no valid scenario: its lines once, without a second header
+    base = tmp_path / "b.toml"
+    base.write_text('name = "b"\n[sim]\nt_max = 1.0\n')
+    with pytest.raises(ConfigError) as exc:
+        from abslab.workflows.study import expand
+
+        expand(study_from_dict({"bases": [str(base)]}))
+    msg = str(exc.value)
+    assert msg.count("invalid scenario") == 1 and "give an invalid scenario: road:" in msg
+    assert "\n" not in msg
+
+
+@pytest.mark.slow  # starts a Dask cluster
+def test_ctrl_c_on_a_study_prints_one_line(tmp_path):
+    # T: Ctrl-C on a study printed 67 lines of Dask worker tracebacks (the resume was exact)
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import time
+
+    study = tmp_path / "st.toml"
+    study.write_text('name = "cc"\nseed = 5\ndraws = 40\nbases = ["stop-20-dry-asphalt"]\n'
+                     'controllers = ["pid", "neurofuzzy"]\n[[factors]]\nfield = '
+                     '"initial.speed"\ndist = "uniform"\nlow = 15.0\nhigh = 30.0\n')
+    out = tmp_path / "out"
+    exe = shutil.which("abslab")
+    assert exe is not None
+    proc = subprocess.Popen([exe, "study", str(study), "--out", str(out), "--workers", "2",
+                             "--chunk", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not list((out / "rows").glob("part-*.parquet")):
+        time.sleep(0.2)
+    assert list((out / "rows").glob("part-*.parquet")), "no chunk finished"
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the whole foreground group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    # the progress bar's line, then one line; no worker's traceback
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.rstrip().splitlines()[-1] == "abslab: interrupted"
+    lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()]
+    assert all("run/s" in ln or "run]" in ln for ln in lines[:-1]), lines
+
+
+def _slow_task(x):
+    import time
+
+    time.sleep(0.5)
+    return x
+
+
+@pytest.mark.slow  # starts a Dask scheduler
+def test_a_cluster_without_workers_is_noticed_and_said(monkeypatch):
+    # H: a study on an external cluster whose workers all died waited for ever, no message
+    import time
+
+    import distributed
+
+    import abslab.workflows.executors as ex
+    from abslab.errors import AbslabError
+
+    monkeypatch.setattr(ex, "NO_WORKERS_TIMEOUT", 3.0)
+    monkeypatch.setattr(ex, "WORKER_CHECK", 0.5)
+    with distributed.LocalCluster(n_workers=1, processes=False, threads_per_worker=1,
+                                  host="127.0.0.1", protocol="tcp",
+                                  dashboard_address="127.0.0.1:0") as cluster:
+        addr = cluster.scheduler_address
+        got = []
+        t0 = time.monotonic()
+        with pytest.raises(AbslabError, match=rf"scheduler = '{addr}': the cluster has had no "
+                                              r"workers for 3 s with \d+ of 8 tasks left; what "
+                                              r"finished is kept"):
+            with ex.DaskExecutor(addr) as dask_ex:
+                for r in dask_ex.map_unordered(_slow_task, list(range(8))):
+                    got.append(r)
+                    if len(got) == 1:  # every worker dies after the first result
+                        cluster.scale(0)
+        assert 1 <= len(got) < 8
+        assert time.monotonic() - t0 < 30

@@ -155,9 +155,13 @@ def _dotted(loc: tuple[Any, ...], prefix: str = "") -> str:
 def format_validation_error(
     exc: ValidationError, *, prefix: str = "", model: type[BaseModel] | None = None
 ) -> str:
-    """One line per problem: ``field = value: what is allowed``."""
+    """One line per problem: ``field = value: what is allowed``.
+
+    A value that no branch of a plain union accepts (``float | int | str | bool``) is one
+    line naming what it may be, not one per branch (a study's value error came four times).
+    """
     lines = []
-    for err in exc.errors():
+    for err in _merge_union_branches(exc.errors()):
         loc = tuple(err["loc"])
         path = _dotted(_without_tags(model, loc), prefix)
         if err["type"] == "extra_forbidden":
@@ -188,7 +192,45 @@ def format_validation_error(
                 lines.append(msg)
             else:
                 lines.append(f"{path} = {err.get('input')!r}: {msg}")
-    return "invalid scenario:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+    what = "study" if prefix == "study" else "scenario"
+    return f"invalid {what}:\n  " + "\n  ".join(lines) if len(lines) > 1 else lines[0]
+
+
+#: What a union branch's type error says the value may be (:func:`_merge_union_branches`).
+_BRANCH_KINDS = {"float_type": "a number", "float_parsing": "a number",
+                 "int_type": "an integer", "int_parsing": "an integer",
+                 "int_from_float": "an integer", "string_type": "a string",
+                 "bool_type": "a boolean", "bool_parsing": "a boolean",
+                 "dict_type": "a table", "list_type": "a list", "none_required": "none"}
+
+
+def _merge_union_branches(errors: list[Any]) -> list[Any]:
+    """``errors`` with the branch errors of one plain-union value merged into one.
+
+    Pydantic reports a value that fits no branch of ``float | int | str`` once per branch,
+    each with the branch's type name appended to its location.  Consecutive type errors of
+    one value whose locations differ only in that last element become one error of type
+    ``union_branches`` whose message lists what the value may be.
+    """
+    out: list[Any] = []
+    i = 0
+    while i < len(errors):
+        err = errors[i]
+        j = i
+        while (j + 1 < len(errors) and err["type"] in _BRANCH_KINDS
+               and errors[j + 1]["type"] in _BRANCH_KINDS
+               and tuple(errors[j + 1]["loc"])[:-1] == tuple(err["loc"])[:-1]
+               and len(err["loc"]) > 0 and errors[j + 1].get("input") is err.get("input")):
+            j += 1
+        if j == i:
+            out.append(err)
+        else:
+            kinds = list(dict.fromkeys(_BRANCH_KINDS[e["type"]] for e in errors[i:j + 1]))
+            allowed = ", ".join(kinds[:-1]) + f" or {kinds[-1]}"
+            out.append({"type": "union_branches", "loc": tuple(err["loc"])[:-1],
+                        "msg": f"must be {allowed}", "input": err.get("input")})
+        i = j + 1
+    return out
 
 
 S = TypeVar("S", bound=tuple[Any, ...])

@@ -15,7 +15,8 @@ Nothing is lost and nothing is counted twice:
 - With ``store=FOLDER`` each finished chunk of rows is written at once as one part file of
   the Parquet store every workflow uses (:mod:`abslab.workflows.store`).  Running the batch
   again on the same store resumes it: rows whose key is already there are taken from it, not
-  re-run, so each key is in the store once.
+  re-run, so each key is in the store once; an ``"error"`` row is run again, and its new
+  row supersedes it (:mod:`abslab.workflows.store`).
 - An interrupted batch (Ctrl-C) returns the rows finished so far; worker processes exit when
   the parent process dies, even by SIGKILL.
 """
@@ -43,7 +44,7 @@ from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
 from abslab.workflows.executors import Executor, ExecutorName, make_executor
 from abslab.workflows.progress import progress as progress_bar
-from abslab.workflows.store import RowStore
+from abslab.workflows.store import RETRY_STATUSES, RowStore
 
 Mode = Literal["metrics", "full"]
 ScenarioLike = Scenario | dict[str, Any] | str
@@ -327,7 +328,7 @@ def run_batch(
     todo: list[tuple[int, _Item]] = []
     resumed = 0
     for i, it in enumerate(items):
-        if it.key in done_rows:
+        if it.key in done_rows and done_rows[it.key].get("status") not in RETRY_STATUSES:
             rows[i] = done_rows[it.key] | {"index": i}
             results[i] = None
             resumed += 1

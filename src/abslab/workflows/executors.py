@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import signal
 import sys
 import threading
 import time
@@ -29,7 +30,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Literal, Protocol, TypeVar
 
-from abslab.errors import ConfigError
+from abslab.errors import AbslabError, ConfigError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -169,6 +170,13 @@ class LocalExecutor:
                 fut.cancel()
 
 
+#: Seconds a Dask cluster may have no workers while tasks are left (:class:`DaskExecutor`).
+NO_WORKERS_TIMEOUT = 60.0
+#: How often [s] :class:`DaskExecutor` asks the scheduler for its workers while it waits.
+WORKER_CHECK = 2.0
+_POLL = 0.02  # [s] between looks for finished tasks
+
+
 class DaskExecutor:
     """A ``dask.distributed`` cluster: a local one started here, or ``scheduler``'s.
 
@@ -202,10 +210,14 @@ class DaskExecutor:
             # "127.0.0.1:0": the scheduler's HTTP endpoints on a free port of this machine
             # only (":0" listened on every interface, unauthenticated), so that a second
             # cluster (or a scheduler already on 8787) does not collide either
-            self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                              processes=True, host="127.0.0.1",
-                                              dashboard_address="127.0.0.1:0",
-                                              silence_logs=40)
+            # the workers ignore SIGINT: a terminal's Ctrl-C reaches the whole process group,
+            # and each worker printed its own KeyboardInterrupt traceback (67 lines for a
+            # study); this process takes the Ctrl-C and closes the cluster
+            with _sigint_ignored():
+                self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                                  processes=True, host="127.0.0.1",
+                                                  dashboard_address="127.0.0.1:0",
+                                                  silence_logs=40)
             self.client = dist.Client(self._cluster)
             watch: int | None = os.getpid()
         else:
@@ -230,16 +242,61 @@ class DaskExecutor:
                 self._cluster.close()
 
     def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
-        """Each task's result as it finishes; Ctrl-C cancels the pending tasks."""
+        """Each task's result as it finishes; Ctrl-C cancels the pending tasks.
+
+        A cluster that has had no workers for :data:`NO_WORKERS_TIMEOUT` seconds while tasks
+        are left (an external one whose workers all died waited for ever, silently) ends
+        the map with a one-line error naming the scheduler; what finished is kept.
+        """
         if self.client is None:
             raise RuntimeError("DaskExecutor: use it as a context manager (with ... as ex:)")
         as_completed: Any = importlib.import_module("distributed").as_completed
         futures = self.client.map(fn, list(tasks), pure=False)
+        ac = as_completed(futures)
+        left = len(futures)
+        idle_since: float | None = None
+        checked = 0.0
         try:
-            for fut in as_completed(futures):
-                yield fut.result()
+            while not ac.is_empty():
+                if ac.has_ready():
+                    for fut in ac.next_batch(block=False):
+                        left -= 1
+                        yield fut.result()
+                    continue
+                time.sleep(_POLL)
+                now = time.monotonic()
+                if now - checked < WORKER_CHECK:
+                    continue
+                checked = now
+                if self.client.nthreads():
+                    idle_since = None
+                    continue
+                idle_since = now if idle_since is None else idle_since
+                if now - idle_since >= NO_WORKERS_TIMEOUT:
+                    addr = self.scheduler or self.client.scheduler.address
+                    raise AbslabError(
+                        f"scheduler = {addr!r}: the cluster has had no workers for "
+                        f"{NO_WORKERS_TIMEOUT:g} s with {left} of {len(futures)} tasks left; "
+                        f"what finished is kept: start workers (dask worker {addr}) and "
+                        "run it again to resume")
         finally:
             self.client.cancel(futures)
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while the block runs (its child processes inherit that), then restored.
+
+    Only in the main thread, where Python handles signals; elsewhere nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _warm_up_plugin(watch_pid: int | None) -> Any:

@@ -8,6 +8,12 @@ Batches, comparisons, studies and tuning all keep their rows here (``RowStore(fo
 - **Keys.**  Every row carries ``key``, the content hash of its validated scenario and of
   the code that ran it (:func:`abslab.workflows.batch.scenario_key`).  A job skips the keys
   already in its store, so resuming after Ctrl-C or a kill leaves every key exactly once.
+- **Errors are retried.**  A row of status ``"error"`` (the run raised: a controller module
+  that would not import, a worker that ran out of memory) says nothing about the scenario,
+  so it does not count as done: a resumed job runs it again, and the new row supersedes it
+  when the store is read (both stay in their part files).  Before, a study whose runs all
+  errored stayed un-completable after the cause was fixed.  A ``"failed"`` run (a
+  plausibility check, the wall limit) is a result and is kept.
 - **Rows as the store holds them.**  :meth:`RowStore.write` returns the rows as they read
   back (a NaN metric is ``None``, a column that another row of the part has is ``None`` in
   the rows that lack it), so a resumed row and a fresh one are alike.
@@ -38,6 +44,14 @@ from abslab.core.result import atomic_write, prepare_output_dir
 
 #: The name pattern of a store's part files.
 PART_GLOB = "part-*.parquet"
+
+
+#: The statuses of rows that do not count as done: their runs are run again on resume.
+RETRY_STATUSES = frozenset({"error"})
+
+
+def _retry(row: dict[str, Any]) -> bool:
+    return row.get("status") in RETRY_STATUSES
 
 
 #: The Parquet metadata key of a part's checksum: SHA-256 of its rows (:func:`_digest`).
@@ -122,29 +136,37 @@ class RowStore:
             yield table
 
     def keys(self) -> set[str]:
-        """The keys of the finished runs."""
-        keys: set[str] = set()
-        for t in self._tables(["key"]):
-            keys.update(t.column("key").to_pylist())
-        return keys
+        """The keys of the runs done (an ``"error"`` row's key is not: it is run again)."""
+        done: set[str] = set()
+        for t in self._tables():
+            cols = ["key", "status"] if "status" in t.column_names else ["key"]
+            for row in t.select(cols).to_pylist():
+                if not _retry(row):
+                    done.add(row["key"])
+        return done
 
     def rows(self) -> dict[str, dict[str, Any]]:
-        """Every finished row by key (a key in two parts keeps the row of the first)."""
+        """Every row by key: the first of a key in part-file order, a done row before an error."""
         out: dict[str, dict[str, Any]] = {}
         for t in self._tables():
             for row in t.to_pylist():
-                out.setdefault(row["key"], _plain(row))
+                k = row["key"]
+                if k not in out or (_retry(out[k]) and not _retry(row)):
+                    out[k] = _plain(row)
         return out
 
     def read(self) -> pd.DataFrame:
-        """The row table: every finished row, one per key, in part-file order."""
+        """The row table: one row per key (as :meth:`rows` picks it), in part-file order."""
         frames = [t.to_pandas() for t in self._tables()]
         frames = [f for f in frames if len(f)]
         if not frames:
             return pd.DataFrame()
         df = pd.concat(frames, ignore_index=True)
-        out: pd.DataFrame = df.drop_duplicates("key", keep="first").reset_index(drop=True)
-        return out
+        if "status" in df:  # a done row supersedes an error row of its key
+            retry = df["status"].isin(RETRY_STATUSES)
+            df = df.iloc[retry.argsort(kind="stable")]
+        out: pd.DataFrame = df.drop_duplicates("key", keep="first").sort_index()
+        return out.reset_index(drop=True)
 
     def write(self, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         """Write one part file of ``rows`` (each with a ``key``); returns them as stored."""

@@ -307,9 +307,14 @@ def expand(st: StudyConfig) -> list[Run]:
                         raise ConfigError(
                             f"factor values {vals or '(none)'} (base {base_name}, "
                             f"controller {ctrl or 'its own'}, draw {j}) give an invalid "
-                            f"scenario: {_one_line(str(exc))}") from None
+                            f"scenario: {_one_line(_no_header(str(exc)))}") from None
                     runs.append(Run(sc, run_key(sc), cols))
     return runs
+
+
+def _no_header(msg: str) -> str:
+    """A validation message without its "invalid scenario:" header (it would be said twice)."""
+    return msg.removeprefix("invalid scenario:")
 
 
 def _one_line(msg: str) -> str:
@@ -336,7 +341,9 @@ def add_derived(df: pd.DataFrame, runs: list[Run]) -> pd.DataFrame:
     scales = {r.key: torque_scale(r.scenario) for r in runs}
     out = df.copy()
     out["torque_scale"] = out["key"].map(scales)
-    out["chatter"] = chatter(out["command_tv_per_s"], out["torque_scale"])
+    # a study whose runs all errored has no metric columns (its summary crashed on them)
+    out["chatter"] = (chatter(out["command_tv_per_s"], out["torque_scale"])
+                      if "command_tv_per_s" in out else math.nan)
     return out
 
 
@@ -381,9 +388,8 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
                              "factor": c[2:], "level": level, "n": int(v.notna().sum()),
                              "mean": v.mean(), "p5": v.quantile(0.05),
                              "p50": v.quantile(0.5), "p95": v.quantile(0.95)})
-    summary = pd.DataFrame(rows)
-    if "factor" not in summary:
-        summary["factor"], summary["level"] = None, None
+    summary = pd.DataFrame(rows, columns=["base", "controller", "metric", "n", "mean", "p5",
+                                          "p50", "p95", "factor", "level"])
     p = out / "summary.csv"
     atomic_write(p, lambda tmp: summary.to_csv(tmp, index=False))
     paths["summary_csv"] = p
