@@ -797,3 +797,17 @@ def test_a_cluster_without_workers_is_noticed_and_said(monkeypatch):
                         cluster.scale(0)
         assert 1 <= len(got) < 8
         assert time.monotonic() - t0 < 30
+
+
+def test_tune_with_an_unknown_held_out_test_is_refused_before_the_tuning(monkeypatch):
+    # W: `tune --holdout` with an unknown test was refused only after the whole tuning ran
+    import abslab.workflows.tune as tune_mod
+    from abslab.workflows.tune import TuneConfig, tune
+
+    def no_tuning(*a, **k):
+        raise AssertionError("the tuning ran")
+
+    monkeypatch.setattr(tune_mod, "prepare_output_dir", no_tuning)
+    with pytest.raises(ConfigError, match=r"^tune.holdout = 'nope': not a standard test; "
+                                          r"known: stop-20-dry-asphalt, "):
+        tune(TuneConfig(holdout=["nope"]), "unused")

@@ -122,7 +122,8 @@ def test_distributions_are_the_stated_ones():
     ({"field": "road.mu_scale", "dist": "uniform", "low": 0.9, "high": 1.1, "std": 1.0},
      r"takes no std"),
     ({"field": "road.segments[3].start", "values": [5.0]},
-     r"factor road.segments\[3\].start: .*index 3 is beyond the 1 items"),
+     r"^study.factors\[0\].field = 'road.segments\[3\].start': cannot be set in base "
+     r"stop-20-dry-asphalt: index 3 is beyond the 1 items$"),
     ({"field": "sim.Ts", "values": ["fast"]}, r"sim.Ts = 'fast'"),
     ({"field": "x", "values": [1.0], "dist": "uniform", "low": 0, "high": 1},
      r"either values"),

@@ -436,8 +436,11 @@ def output_lock(folder: Path, what: str) -> Iterator[None]:
 
 
 def short_repr(o: object, width: int = 60) -> str:
-    """``repr(o)``, cut to ``width`` characters (for error messages)."""
-    r = repr(o)
+    """``repr(o)`` on one line (runs of white space as one space), cut to ``width`` characters.
+
+    For error messages: a NumPy array's repr spans lines.
+    """
+    r = " ".join(repr(o).split())
     return r if len(r) <= width else r[:width - 3] + "..."
 
 

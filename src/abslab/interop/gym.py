@@ -72,6 +72,7 @@ from numpy.typing import NDArray
 from abslab.core.kinds import RunStatus
 from abslab.core.loop import signal_columns
 from abslab.core.plants.core import StateSlot
+from abslab.core.result import short_repr
 from abslab.core.stepping import OBSERVATION
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
@@ -167,7 +168,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
         n = self.n_wheels
         want = (f"must be {n} real number{'s' if n > 1 else ''} in [-1, 1]"
                 + (f" ({', '.join(self.stepper.plant.wheel_names)})" if n > 1 else ""))
-        shown = repr(action) if len(repr(action)) <= 60 else repr(action)[:57] + "..."
+        shown = short_repr(action)
         if isinstance(action, bool | np.bool_ | str | bytes) or action is None:
             raise ConfigError(f"action = {shown}: {want}")
         try:
@@ -223,7 +224,7 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
             else:
                 locked = sum(float(row[s]) >= LOCK_SLIP for s in self._slip) / self.n_wheels
             v = float(row[self._v_car])
-            phi = -v * v * self._phi_per_v2
+            phi = self._potential(v)
             reward = (self._dist - d) / self._unit + (phi - self._phi) - LOCK_PENALTY * locked
             self._dist, self._phi = d, phi
         elif self.reward_kind == "slip_error":  # against the reference it was given

@@ -289,7 +289,10 @@ def expand(st: StudyConfig) -> list[Run]:
                         try:
                             set_dotted(d, f.field, v)
                         except ConfigError as exc:
-                            raise ConfigError(f"factor {exc}") from None
+                            i = st.factors.index(f)
+                            raise ConfigError(
+                                f"study.factors[{i}].field = {f.field!r}: cannot be set in "
+                                f"base {base_name}: {_no_field(str(exc), f.field)}") from None
                         cols[f"f:{f.field}"] = v
                     seed = d.get("seed", 0)
                     if isinstance(seed, bool) or not (
@@ -310,6 +313,11 @@ def expand(st: StudyConfig) -> list[Run]:
                             f"scenario: {_one_line(_no_header(str(exc)))}") from None
                     runs.append(Run(sc, run_key(sc), cols))
     return runs
+
+
+def _no_field(msg: str, field: str) -> str:
+    """``set_dotted``'s message without the leading key it names (said before it)."""
+    return msg.removeprefix(f"{field}: ")
 
 
 def _no_header(msg: str) -> str:

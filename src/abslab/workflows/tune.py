@@ -145,7 +145,7 @@ def _standard_test(name: str, field: str) -> dict[str, Any]:
     if name not in tests:
         from abslab.errors import ConfigError
 
-        raise ConfigError(f"tune.{field}: {name!r} is not a standard test; known: "
+        raise ConfigError(f"tune.{field} = {name!r}: not a standard test; known: "
                           f"{', '.join(tests)}")
     return copy.deepcopy(tests[name])
 

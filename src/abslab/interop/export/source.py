@@ -133,6 +133,28 @@ def _from_run(folder: Path) -> ControllerSource:
     d = manifest.get("config") if isinstance(manifest, dict) else None
     if not isinstance(d, dict):
         raise ConfigError(f"source = '{m}': the manifest has no scenario ('config')")
+    try:
+        d, theta = _network_of(folder, m, manifest, d)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
+        # a damaged manifest (a list where a table was, a string for I, ...)
+        raise ConfigError(f"source = '{m}': the manifest's network or θ is damaged "
+                          f"({type(exc).__name__}: {' '.join(str(exc).split())[:160]})"
+                          ) from None
+    try:
+        scenario_from_dict(d)
+    except ConfigError as exc:  # a damaged scenario: said as the manifest's, on one line
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        lines = lines[1:] if lines and lines[0] == "invalid scenario:" else lines
+        raise ConfigError(f"source = '{m}': the manifest's scenario is not valid: "
+                          f"{'; '.join(lines)}") from None
+    return _from_scenario_dict(d, "run", theta)
+
+
+def _network_of(folder: Path, m: Path, manifest: dict[str, Any], d: dict[str, Any]
+                ) -> tuple[dict[str, Any], Array | None]:
+    """The manifest's scenario with its network as the run left it, and θ (None for PID)."""
     theta = None
     if d.get("controller", {}).get("kind") == "neurofuzzy":
         net = d["controller"].get("network", {})
@@ -152,7 +174,7 @@ def _from_run(folder: Path) -> ControllerSource:
         # the run's θ stands for the network: the file it started from is not needed
         d = {**d, "controller": {**d["controller"],
                                  "network": {**net, "initial": None}}}
-    return _from_scenario_dict(d, "run", theta)
+    return d, theta
 
 
 def _last_theta(folder: Path, layout: Layout, meta: dict[str, Any] | None) -> Array:
