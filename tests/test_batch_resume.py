@@ -75,8 +75,10 @@ def test_rows_are_plain_and_a_rerun_resumes_from_the_store_without_duplicates(tm
     # same items plus one new one, and a duplicate: only the new one runs
     again = run_batch([*items, short(t_max=0.07), short(t_max=0.07)], workers=1,
                       store=store.folder)
-    assert again.resumed == 3
-    assert len(store.keys()) == 4 == len(store.read()) == len(store.parts())
+    # the bad item's error row is not done: it is tried again, errs the same way, and is
+    # not stored twice
+    assert again.resumed == 2
+    assert len(store.keys()) == 3 and len(store.read()) == 4 == len(store.parts())
     assert [r["index"] for r in again.rows] == [0, 1, 2, 3, 4]
     assert again.rows[3]["key"] == again.rows[4]["key"]
     # a resumed row is the row the first batch returned (as the store holds it), value for value

@@ -95,6 +95,7 @@ class RowStore:
     """
 
     def __init__(self, folder: str | Path) -> None:
+        self._errors: dict[str, dict[str, Any]] | None = None
         self.folder = Path(folder)
 
     def __repr__(self) -> str:
@@ -168,11 +169,31 @@ class RowStore:
         out: pd.DataFrame = df.drop_duplicates("key", keep="first").sort_index()
         return out.reset_index(drop=True)
 
+    def _stored_errors(self) -> dict[str, dict[str, Any]]:
+        """The error rows by key whose key has no done row (read once per store object)."""
+        if self._errors is None:
+            self._errors = {}
+            if any("status" in t.column_names and "error" in t.column("status").to_pylist()
+                   for t in self._tables(["key", "status"])):
+                self._errors = {k: r for k, r in self.rows().items() if _retry(r)}
+        return self._errors
+
     def write(self, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-        """Write one part file of ``rows`` (each with a ``key``); returns them as stored."""
+        """Write one part file of ``rows`` (each with a ``key``); returns them as stored.
+
+        A retried run that errs again with the same reason is not stored twice: the stored
+        row is returned in its place.
+        """
         import pyarrow as pa
 
         plain = [_plain(r) for r in rows]
+        errors = self._stored_errors()
+        same = [_retry(r) and r["key"] in errors
+                and errors[r["key"]].get("reason") == r.get("reason") for r in plain]
+        if any(same):
+            fresh = iter(self.write([r for r, s in zip(plain, same, strict=True) if not s]))
+            return [errors[r["key"]] if s else next(fresh)
+                    for r, s in zip(plain, same, strict=True)]
         if not plain:
             return []
         prepare_output_dir(self.folder)
@@ -186,4 +207,9 @@ class RowStore:
 
         atomic_write(self.folder / f"part-{name}.parquet",
                      lambda tmp: pq.write_table(table, tmp))
-        return [_plain(r) for r in table.to_pylist()]
+        stored = [_plain(r) for r in table.to_pylist()]
+        for r in stored:  # a key written here is done now, or has this error
+            errors.pop(r["key"], None)
+            if _retry(r):
+                errors[r["key"]] = r
+        return stored
