@@ -811,3 +811,18 @@ def test_tune_with_an_unknown_held_out_test_is_refused_before_the_tuning(monkeyp
     with pytest.raises(ConfigError, match=r"^tune.holdout = 'nope': not a standard test; "
                                           r"known: stop-20-dry-asphalt, "):
         tune(TuneConfig(holdout=["nope"]), "unused")
+
+
+def test_a_study_file_is_called_a_study_file(tmp_path):
+    # W: a study file that was not TOML was called a "scenario file"
+    from abslab.workflows.study import load_study
+
+    p = tmp_path / "st.toml"
+    p.write_text('bases = ["paper"\n')
+    with pytest.raises(ConfigError, match=r"^study file .*st.toml: not valid TOML"):
+        load_study(p)
+    p.write_text('bases = ["paper"]\npresets = "missing.toml"\n')
+    from abslab.workflows.study import preset_tables
+
+    with pytest.raises(ConfigError, match=r"^study.presets file .*missing.toml: does not exist"):
+        preset_tables(load_study(p), "inteco")

@@ -131,21 +131,6 @@ def test_an_edit_anywhere_recompiles_and_recomputes(tmp_path: Path) -> None:
         [str(before["fp"]), str(after["fp"])])
 
 
-def test_a_cold_cache_is_announced_on_a_terminal(tmp_path: Path,
-                                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    import importlib
-
-    sm = importlib.import_module("abslab.core.loop")
-    cache_file = sm.run_loop._cache._cache_file
-    monkeypatch.setattr(cache_file, "_index_path", str(tmp_path / "loop.nbi"))
-    monkeypatch.delenv("ABSLAB_COMPILE_NOTICE", raising=False)
-    assert sm.compile_notice() is None  # not a terminal (pytest captures stderr)
-    monkeypatch.setenv("ABSLAB_COMPILE_NOTICE", "1")
-    assert "compiling the simulation core" in str(sm.compile_notice())
-    (tmp_path / "loop.nbi").write_bytes(b"")  # the loop is in the cache: nothing to say
-    assert sm.compile_notice() is None
-
-
 def test_compiling_is_said_when_numba_compiles_and_only_then(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # the compiler's own events, not a guess from the cache's index (issue 21: a cold

@@ -1018,32 +1018,12 @@ def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
     return out
 
 
-#: Environment variable: ``1`` shows :func:`compile_notice` even when stderr is no terminal.
+#: Environment variable: ``1`` makes :func:`watch_compilation` speak when stderr is no terminal.
 COMPILE_NOTICE_ENV = "ABSLAB_COMPILE_NOTICE"
 
 
 COMPILE_NOTICE = ("compiling the simulation core: the first run after installing or editing "
                   "abslab takes 20-40 s more; later runs load it from the cache")
-
-
-def compile_notice() -> str | None:
-    """A line to show before the first run if the compiled loop is not cached yet, else None.
-
-    The first run after installing or editing abslab compiles the core (20-40 s, see the
-    README's speed table), which with no output looks like a hang.  Shown on a terminal (or
-    with ``ABSLAB_COMPILE_NOTICE=1``), never into a pipe or a log the user compares.  A
-    guess from the cache's index; :func:`watch_compilation` sees the compiler itself.
-    """
-    import os
-    import sys
-
-    if not (sys.stderr.isatty() or os.environ.get(COMPILE_NOTICE_ENV) == "1"):
-        return None
-    cache = getattr(run_loop, "_cache", None)
-    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    if index is not None and os.path.exists(index):
-        return None
-    return COMPILE_NOTICE
 
 
 @contextmanager
@@ -1053,7 +1033,8 @@ def watch_compilation(say: Callable[[str], None]) -> Iterator[None]:
     :data:`COMPILE_NOTICE` at the first compilation, the time spent at the end.  Listens
     to numba's ``numba:compile`` events, so it also speaks for a cache made stale by an
     edit, or for the car's or the noise's functions when the rig's loop was cached.  On a
-    terminal, or with ``ABSLAB_COMPILE_NOTICE=1``, as :func:`compile_notice`.
+    terminal, or with ``ABSLAB_COMPILE_NOTICE=1``: never into a pipe or a log the user
+    compares.
     """
     import os
     import sys

@@ -267,27 +267,30 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     return sc
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The plain data of a TOML file; a :class:`ConfigError` naming the file if unreadable."""
+def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
+    """The plain data of a TOML file; a :class:`ConfigError` naming the file if unreadable.
+
+    ``what`` names the file in the messages (``"study file"``, ``"study.presets file"``).
+    """
     p = Path(path)
     if p.is_dir():
-        raise ConfigError(f"scenario file {p}: is a directory, not a TOML file")
-    check_regular_file(p, "scenario file")
+        raise ConfigError(f"{what} {p}: is a directory, not a TOML file")
+    check_regular_file(p, what)
     try:
         text = p.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise ConfigError(f"scenario file {p}: does not exist") from None
+        raise ConfigError(f"{what} {p}: does not exist") from None
     except OSError as exc:
-        raise ConfigError(f"scenario file {p}: cannot be read: {exc.strerror}") from None
+        raise ConfigError(f"{what} {p}: cannot be read: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"scenario file {p}: not a text (UTF-8) file: byte "
+        raise ConfigError(f"{what} {p}: not a text (UTF-8) file: byte "
                           f"{exc.object[exc.start]:#04x} at offset {exc.start}") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file {p}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} {p}: not valid TOML: {exc}") from None
     except RecursionError:
-        raise ConfigError(f"scenario file {p}: nested too deeply (tables or arrays inside "
+        raise ConfigError(f"{what} {p}: nested too deeply (tables or arrays inside "
                           "one another beyond what a scenario needs)") from None
 
 

@@ -171,7 +171,7 @@ class StudyConfig(ParamModel):
 
 def load_study(path: str | Path) -> StudyConfig:
     """Load and validate a study file."""
-    data = read_toml(path)
+    data = read_toml(path, "study file")
     return study_from_dict(data, base_dir=Path(path).parent)
 
 
@@ -201,7 +201,7 @@ def preset_tables(st: StudyConfig, plant_kind: str) -> dict[str, dict[str, Any]]
 
     out = copy.deepcopy(plant_presets(plant_kind))
     if st.presets is not None:
-        tuned = read_toml(st.presets)
+        tuned = read_toml(st.presets, "study.presets file")
         for name, table in tuned.items():
             if not isinstance(table, dict) or "kind" not in table:
                 raise ConfigError(f"study.presets = {st.presets!r}: [{name}] is not a "
@@ -237,6 +237,17 @@ def samples(st: StudyConfig) -> np.ndarray:
     return np.asarray(np.clip(u, 1e-12, 1 - 1e-12), dtype=float)
 
 
+def study_size(st: StudyConfig) -> int:
+    """The study's runs: bases × controllers × grid points × draws, from the factors' lengths.
+
+    Nothing is built: a 1e9-point grid was materialised first (5.3 GB in 65 s) and refused
+    after.
+    """
+    return (len(st.bases) * max(1, len(st.controllers))
+            * math.prod(len(f.values or []) for f in st.factors if f.values is not None)
+            * st.draws)
+
+
 def expand(st: StudyConfig) -> list[Run]:
     """Every run of the study, validated, with its factor values as ``f:<field>`` columns.
 
@@ -247,10 +258,7 @@ def expand(st: StudyConfig) -> list[Run]:
 
     grid_f = [f for f in st.factors if f.values is not None]
     dist_f = [f for f in st.factors if f.dist is not None]
-    # sized from the factors' lengths before anything is built: a 1e9-point grid was
-    # materialised first (5.3 GB in 65 s) and refused after
-    n = (len(st.bases) * max(1, len(st.controllers))
-         * math.prod(len(f.values or []) for f in grid_f) * st.draws)
+    n = study_size(st)
     if n > st.max_runs:
         raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
     u = samples(st)

@@ -51,6 +51,7 @@ from abslab.workflows.study import (
     add_derived,
     chatter,
     expand,
+    study_size,
     summarise,
     torque_scale,
 )
@@ -353,8 +354,8 @@ def check_holdout_size(cfg: TuneConfig) -> int:
     """
     from abslab.errors import ConfigError
 
-    limit = StudyConfig.model_fields["max_runs"].default
-    n = len(cfg.holdout) * 2 * len(cfg.controllers) * cfg.holdout_draws
+    study = _holdout_study(cfg, Path("tuned.toml"))  # the presets file is read only later
+    limit, n = study.max_runs, study_size(study)
     if n > limit:
         raise ConfigError(f"tune.holdout_draws = {cfg.holdout_draws:,}: the held-out study "
                           f"would be {n:,} runs ({len(cfg.holdout)} tests × "
