@@ -826,3 +826,26 @@ def test_a_study_file_is_called_a_study_file(tmp_path):
 
     with pytest.raises(ConfigError, match=r"^study.presets file .*missing.toml: does not exist"):
         preset_tables(load_study(p), "inteco")
+
+
+def test_a_study_whose_network_file_is_missing_or_damaged_is_refused_before_it_runs(tmp_path):
+    # item 2: every file a scenario refers to is validated with the study, before anything
+    # is written (a missing network file gave an error row per run)
+    from abslab.interop.export import to_fis
+    from abslab.workflows.study import expand, study_from_dict
+    from test_export_fuzzy import trained_like
+
+    base = tmp_path / "b.toml"
+    base.write_text('name = "b"\n[road]\nsegments = [{ surface = "rig", start = 0.0 }]\n'
+                    '[initial]\nspeed = 20.0\n[controller]\nkind = "neurofuzzy"\n'
+                    '[controller.network]\ninitial = "net.fis"\n')
+    st = study_from_dict({"bases": [str(base)], "draws": 2,
+                          "factors": [{"field": "seed", "values": [1, 2]}]})
+    with pytest.raises(ConfigError, match=r"^base .*b.toml: controller.network.initial"
+                                          r".*net.fis.*(does not exist|cannot be read)"):
+        expand(st)
+    (tmp_path / "net.fis").write_text("[System]\nName='x'\n")  # damaged
+    with pytest.raises(ConfigError, match=r"^base .*b.toml: .*net.fis"):
+        expand(st)
+    (tmp_path / "net.fis").write_text(to_fis(trained_like(3)))
+    assert len(expand(st)) == 4

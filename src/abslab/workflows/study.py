@@ -262,6 +262,7 @@ def expand(st: StudyConfig) -> list[Run]:
     if n > st.max_runs:
         raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
     u = samples(st)
+    checked: set[str] = set()  # the network files read (by their network's settings)
     dist_vals = [f.ppf(u[:, i]) for i, f in enumerate(dist_f)]
     grids = list(itertools.product(*[f.values or [] for f in grid_f]))
     runs: list[Run] = []
@@ -319,8 +320,32 @@ def expand(st: StudyConfig) -> list[Run]:
                             f"factor values {vals or '(none)'} (base {base_name}, "
                             f"controller {ctrl or 'its own'}, draw {j}) give an invalid "
                             f"scenario: {_one_line(_no_header(str(exc)))}") from None
+                    _check_files(sc, base_name, checked)
                     runs.append(Run(sc, run_key(sc), cols))
     return runs
+
+
+def _check_files(sc: Scenario, base_name: str, checked: set[str]) -> None:
+    """Read each network file a run refers to once, before anything is written.
+
+    A missing or damaged ``controller.network.initial`` was found only when its runs ran,
+    each as an error row.
+    """
+    net = getattr(sc.controller, "network", None)
+    if net is None or getattr(net, "initial", None) is None:
+        return
+    key = net.model_dump_json()
+    if key in checked:
+        return
+    from abslab.core.controllers.scheme import NetworkSpec
+
+    try:
+        NetworkSpec.from_config(net)
+    except AbslabError as exc:
+        msg = _one_line(str(exc)).replace("network file = ", "network.initial = ", 1)
+        msg = f"controller.{msg}" if msg.startswith("network.") else msg
+        raise ConfigError(f"base {base_name}: {msg}") from None
+    checked.add(key)
 
 
 def _no_field(msg: str, field: str) -> str:
