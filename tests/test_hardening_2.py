@@ -849,3 +849,30 @@ def test_a_study_whose_network_file_is_missing_or_damaged_is_refused_before_it_r
         expand(st)
     (tmp_path / "net.fis").write_text(to_fis(trained_like(3)))
     assert len(expand(st)) == 4
+
+
+def test_summaries_say_the_share_of_saturated_samples():
+    # item 6: summaries say when commands saturated and on what share of samples; the
+    # compiled loop counts it, so metrics-only rows (studies, compare) have it too
+    from abslab.core.metrics import braking_metrics
+    from abslab.workflows.batch import run_batch
+
+    road = RoadProfile.constant("dry-asphalt")
+    for trace in (True, False):
+        res = simulate(IntecoRig(), road, Constant(1e12), speed=20.0, t_max=0.2, trace=trace)
+        assert braking_metrics(res)["saturation"] == 1.0
+        res = simulate(IntecoRig(), road, Constant(10.0), speed=20.0, t_max=0.2, trace=trace)
+        assert braking_metrics(res)["saturation"] == 0.0
+    # the traced and the accumulated share agree, per phase too, on a run that saturates
+    # part of the time (the paper's neuro-fuzzy scheme on the rig with a 12 N m brake)
+    d = builtin_dict("paper")
+    d["plant"]["torque_limit"] = 12.0
+    sc = get_scenario("paper").model_validate(d)
+    traced = braking_metrics(run_scenario(sc))
+    summed = braking_metrics(run_scenario(sc, trace=False))
+    assert 0.0 < traced["saturation"] < 1.0
+    assert traced["saturation"] == summed["saturation"]
+    for ph in traced["phases"]:
+        assert traced["phases"][ph]["saturation"] == summed["phases"][ph]["saturation"]
+    row = run_batch([d], workers=1).rows[0]
+    assert row["saturation"] == summed["saturation"]

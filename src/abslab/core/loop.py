@@ -51,7 +51,13 @@ from abslab.core.controllers.base import (
 )
 from abslab.core.estimator import EstimatorSlot, reference_slip
 from abslab.core.kinds import RunStatus, slots
-from abslab.core.metrics import ACC_FIELDS, LOCK_SPEED, LOCKUP_SLIP, REVERSAL_TOL
+from abslab.core.metrics import (
+    ACC_FIELDS,
+    LOCK_SPEED,
+    LOCKUP_SLIP,
+    REVERSAL_TOL,
+    SATURATION_TOL,
+)
 from abslab.core.params import ParamModel
 from abslab.core.plants.actuators import DriveSlot, actuator_direct, actuator_hold
 from abslab.core.plants.core import (
@@ -429,9 +435,10 @@ def accumulate(trace: Trace, c: int, seg: int, k: int, sample: Sample, speed: fl
                span: float) -> None:
     """Add channel ``c``'s sample ``k`` to its segment ``seg``'s accumulators (:data:`AccSlot`).
 
-    From ``sample``: the error (reference minus slip), the slip, the applied command and
-    the actuator's discrete state; ``speed`` is the car's true speed at the sample's start,
-    ``span`` the command range's width (for what counts as a reversal).
+    From ``sample``: the error (reference minus slip), the slip, the asked and the applied
+    command (a clamped one counts as saturated) and the actuator's discrete state;
+    ``speed`` is the car's true speed at the sample's start, ``span`` the command range's
+    width (for what counts as a reversal).
     """
     acc = trace.acc[c]
     prev = trace.prev[c]
@@ -460,6 +467,9 @@ def accumulate(trace: Trace, c: int, seg: int, k: int, sample: Sample, speed: fl
             prev[_PV.DIRECTION] = move
         if discrete != prev[_PV.DISCRETE]:
             acc[seg, _A.SWITCHES] += 1.0
+    asked = sample.u[c]
+    if abs(asked - ua) > SATURATION_TOL * max(1.0, abs(ua)):  # clamped to the plant's range
+        acc[seg, _A.SATURATED_SAMPLES] += 1.0
     prev[_PV.COMMAND] = ua
     prev[_PV.DISCRETE] = discrete
 

@@ -27,7 +27,12 @@ LOCK_SPEED = 5.0
 #: discrete state (a valve modulator's build / hold / dump; each Δ counted in its later
 #: sample's segment).  :func:`braking_metrics` turns them into metrics.
 ACC_FIELDS = ("samples", "abs_error", "sq_error", "lockup_samples", "command_tv", "reversals",
-              "lock_fast_samples", "longest_lock_fast", "switches")
+              "lock_fast_samples", "longest_lock_fast", "switches", "saturated_samples")
+#: A command counts as saturated (clamped to the plant's range) when what the controller
+#: asked differs from what the plant took by more than this share (of 1, or of the applied
+#: value if larger).  The one definition, used by the compiled loop's accumulators and by
+#: :func:`command_saturation`.
+SATURATION_TOL = 1e-9
 #: A change of the applied command counts as a move (for direction reversals) when it is
 #: larger than this share of the plant's command range: rounding and a held command are no
 #: movement.  The one definition of a reversal, used by the compiled loop's accumulators
@@ -148,7 +153,7 @@ def _phase_name(res: Result, k: int) -> str:
 
 def _summed(segments: list[dict[str, float]]) -> dict[str, float]:
     """The :data:`ACC_FIELDS` sums of several segments added up."""
-    out = {key: sum(s[key] for s in segments) for key in ACC_FIELDS}
+    out = {key: sum(s.get(key, 0.0) for s in segments) for key in ACC_FIELDS}
     out["longest_lock_fast"] = max((s["longest_lock_fast"] for s in segments), default=0.0)
     return out
 
@@ -158,16 +163,17 @@ def _from_sums(acc: dict[str, float], dt: float) -> dict[str, float]:
     n, abs_e, sq_e = acc["samples"], acc["abs_error"], acc["sq_error"]
     lock, tv, rev = acc["lockup_samples"], acc["command_tv"], acc["reversals"]
     fast, longest, sw = acc["lock_fast_samples"], acc["longest_lock_fast"], acc["switches"]
+    sat = acc.get("saturated_samples", 0.0)  # absent from runs saved before it was counted
     if n == 0:
         return {"iae": math.nan, "ise": math.nan, "rmse": math.nan, "duration": 0.0,
                 "lockup_time": 0.0, "lockup_time_fast": 0.0, "longest_lock_s": 0.0,
                 "command_tv": 0.0, "command_tv_per_s": 0.0, "reversals_per_s": 0.0,
-                "switches_per_s": 0.0, "dominant_hz": math.nan}
+                "switches_per_s": 0.0, "saturation": 0.0, "dominant_hz": math.nan}
     return {"iae": abs_e * dt, "ise": sq_e * dt, "rmse": math.sqrt(sq_e / n),
             "duration": n * dt, "lockup_time": lock * dt, "lockup_time_fast": fast * dt,
             "longest_lock_s": longest * dt, "command_tv": tv,
             "command_tv_per_s": tv / (n * dt), "reversals_per_s": rev / (n * dt),
-            "switches_per_s": sw / (n * dt),
+            "switches_per_s": sw / (n * dt), "saturation": sat / n,
             "dominant_hz": math.nan}  # a spectrum needs the traces
 
 
@@ -403,7 +409,8 @@ def _extra_traced(res: Result, mask: NDArray[np.bool_] | None = None) -> dict[st
     return {"lockup_time_fast": lockup_time(res, mask=mask, above=LOCK_SPEED),
             "longest_lock_s": longest_lock(res, mask=mask),
             "switches_per_s": actuator_switches(res, mask) / duration if duration > 0
-            else 0.0}
+            else 0.0,
+            "saturation": command_saturation(res, mask)}
 
 
 def slip_spread(res: Result) -> float:
@@ -546,17 +553,26 @@ def standard_test_metrics(res: Result,
     return out
 
 
-def command_saturation(res: Result) -> float:
+def command_saturation(res: Result, mask: NDArray[np.bool_] | None = None) -> float:
     """The share of samples whose command was clamped to the plant's range (mean over wheels).
 
     ``command`` is what the controller asked, ``command_applied`` what the plant took; a run
-    that asks 1e12 N m of a 100 N m brake on every sample is saturated throughout.
+    that asks 1e12 N m of a 100 N m brake on every sample is saturated throughout.  From the
+    traces, or (a metrics-only run) from the ``saturated_samples`` the loop accumulated;
+    ``mask`` selects samples of a traced run.
     """
+    if not res.has_traces:
+        total = _summed(res.accumulated.get("segments", []))
+        return total["saturated_samples"] / total["samples"] if total["samples"] else 0.0
     pairs = [(n, n.replace("command", "command_applied", 1)) for n in res.signals
              if n == "command" or n.startswith("command.")]
     shares = []
     for asked, applied in pairs:
         if applied in res.signals and res.n_samples > 0:
             a, b = np.asarray(res[asked]), np.asarray(res[applied])
-            shares.append(float(np.mean(np.abs(a - b) > 1e-9 * np.maximum(1.0, np.abs(b)))))
+            if mask is not None:
+                a, b = a[mask], b[mask]
+            if a.size:
+                shares.append(float(np.mean(
+                    np.abs(a - b) > SATURATION_TOL * np.maximum(1.0, np.abs(b)))))
     return float(np.mean(shares)) if shares else 0.0

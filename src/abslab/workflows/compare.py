@@ -203,7 +203,10 @@ def _compare_locked(d: Path, *, tests: list[str], controllers: list[str], plant:
               f"μ-jumps switch at {plant_entry(plant).mujump_distance:g} m, where its stops "
               "reach them.", ""]),
           matrix_markdown(df, "cycles_per_s", "Brake-command cycles per second", 0), "",
-          matrix_markdown(df, "switches_per_s", "Valve state changes per second", 0), ""]
+          matrix_markdown(df, "switches_per_s", "Valve state changes per second", 0), "",
+          *([matrix_markdown(df, "saturation", "Share of samples whose command was clamped "
+                             "to the brake's range", 2), ""]
+            if "saturation" in df and (df["saturation"].fillna(0) > 0).any() else [])]
     if "fmvss135_pass" in df and df["fmvss135_pass"].notna().any():
         md += [matrix_markdown(df, "fmvss135_pass", "FMVSS 135: ≤ 70 m from 100 km/h "
                                "(dry, μ* ≥ 0.9)"), ""]

@@ -75,7 +75,8 @@ from abslab.workflows.executors import Executor, ExecutorName
 
 Scalar = float | int | str | bool
 #: The metrics every summary reports (metrics-only rows; docs/study.md says what each is).
-SUMMARY_METRICS = ("stop_distance", "iae", "lockup_time", "chatter", "reversals_per_s")
+SUMMARY_METRICS = ("stop_distance", "iae", "lockup_time", "chatter", "reversals_per_s",
+                   "saturation")
 
 
 class Factor(ParamModel):
