@@ -876,3 +876,25 @@ def test_summaries_say_the_share_of_saturated_samples():
         assert traced["phases"][ph]["saturation"] == summed["phases"][ph]["saturation"]
     row = run_batch([d], workers=1).rows[0]
     assert row["saturation"] == summed["saturation"]
+
+
+def test_a_store_with_parts_without_a_status_is_read_whole(tmp_path):
+    # the retry rule reads each row's status: a part whose rows have none (written by a
+    # caller that keeps no status) must be read as it is, not taken for a damaged one
+    import warnings
+
+    from abslab.workflows.store import RowStore
+
+    store = RowStore(tmp_path / "rows")
+    store.write([{"key": "a", "x": 1.0}])
+    store.write([{"key": "b", "status": "error", "reason": "r"}])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a part moved aside warns
+        assert store.keys() == {"a"}
+        again = RowStore(store.folder)
+        assert again.write([{"key": "b", "status": "error", "reason": "r"}]) == [
+            {"key": "b", "status": "error", "reason": "r"}]
+        assert len(again.parts()) == 2  # the same error is not stored twice
+        again.write([{"key": "b", "status": "terminated", "reason": ""}])
+        assert again.keys() == {"a", "b"}
+        assert list(again.read().sort_values("key")["status"].fillna("-")) == ["-", "terminated"]

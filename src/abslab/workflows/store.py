@@ -124,8 +124,8 @@ class RowStore:
                 if CHECKSUM_KEY in meta and meta[CHECKSUM_KEY].decode() != _digest(table):
                     # a flipped bit resumed silently before (212.80 m instead of 187.09 m)
                     raise ValueError("its rows do not match the checksum written with them")
-                if columns:
-                    table = table.select(list(columns))
+                if columns:  # those it has (a part of rows without a status has none)
+                    table = table.select([c for c in columns if c in table.column_names])
             except Exception as exc:  # a damaged part: kept aside, its runs are run again
                 aside = part.with_name(part.name + ".damaged")
                 with contextlib.suppress(OSError):
@@ -139,9 +139,8 @@ class RowStore:
     def keys(self) -> set[str]:
         """The keys of the runs done (an ``"error"`` row's key is not: it is run again)."""
         done: set[str] = set()
-        for t in self._tables():
-            cols = ["key", "status"] if "status" in t.column_names else ["key"]
-            for row in t.select(cols).to_pylist():
+        for t in self._tables(["key", "status"]):
+            for row in t.to_pylist():
                 if not _retry(row):
                     done.add(row["key"])
         return done

@@ -416,6 +416,8 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     rows = []
     for (base, ctrl), g in ok.groupby(["base", "controller"], sort=False):
         for m in SUMMARY_METRICS:
+            if m not in g:  # rows of an older abslab, before the metric
+                continue
             v = g[m].astype(float)
             rows.append({"base": base, "controller": ctrl, "metric": m, "n": int(v.notna().sum()),
                          "mean": v.mean(), "p5": v.quantile(0.05), "p50": v.quantile(0.5),
@@ -425,6 +427,8 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     for c in grid_cols:
         for (base, ctrl, level), g in ok.groupby(["base", "controller", c], sort=False):
             for m in SUMMARY_METRICS:
+                if m not in g:
+                    continue
                 v = g[m].astype(float)
                 rows.append({"base": base, "controller": ctrl, "metric": m,
                              "factor": c[2:], "level": level, "n": int(v.notna().sum()),
