@@ -127,7 +127,11 @@ def test_the_report_renders_in_a_real_browser(reports, which, tmp_path):
     assert width <= 1400, width
     assert errors == [], errors
     assert outside == [], outside
-    expected = {"reproduce": 5, "simulate": 2, "compare": 4, "study": 5, "car": 1}[which]
+    from abslab.workflows.study import SUMMARY_METRICS
+
+    # the study report: one box figure per summary metric (six since the saturation share)
+    expected = {"reproduce": 5, "simulate": 2, "compare": 4, "study": len(SUMMARY_METRICS),
+                "car": 1}[which]
     assert len(figures) == expected, figures
     for f in figures:  # every figure rendered: an SVG, and drawn traces with data
         assert f["svg"] >= 1 and f["traces"] >= 1 and f["drawn"] >= 1, f
