@@ -717,6 +717,17 @@ def test_a_study_value_error_is_said_once_not_per_union_branch(tmp_path):
     msg = str(exc.value)
     assert msg.startswith("invalid study:\n") and "invalid scenario" not in msg
     assert msg.count("sim.t_max") == 1 and "study.draws = 0" in msg
+    # two fields that are wrong are two lines, not merged as if they were union branches
+    # (the fuzz suite found `name = 0.0` and `description = 0.0` said as " = 0.0: must be
+    # or a string")
+    d = builtin_dict("paper")
+    d["name"], d["description"] = 0.0, 0.0
+    from abslab.workflows.config import scenario_from_dict
+
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(d)
+    assert str(exc.value) == ("invalid scenario:\n  name = 0.0: Input should be a valid string"
+                              "\n  description = 0.0: Input should be a valid string")
     # a base that is no valid scenario: its lines once, without a second header
     base = tmp_path / "b.toml"
     base.write_text('name = "b"\n[sim]\nt_max = 1.0\n')

@@ -204,6 +204,11 @@ _BRANCH_KINDS = {"float_type": "a number", "float_parsing": "a number",
                  "dict_type": "a table", "list_type": "a list", "none_required": "none"}
 
 
+#: The location labels pydantic gives the branches of a plain union (besides ``list[...]``
+#: and ``dict[...]``).
+_BRANCH_LABELS = frozenset({"float", "int", "str", "bool", "none"})
+
+
 def _merge_union_branches(errors: list[Any]) -> list[Any]:
     """``errors`` with the branch errors of one plain-union value merged into one.
 
@@ -212,21 +217,26 @@ def _merge_union_branches(errors: list[Any]) -> list[Any]:
     one value whose locations differ only in that last element become one error of type
     ``union_branches`` whose message lists what the value may be.
     """
+    def branch(e: Any) -> bool:  # a type error of one branch: its location ends in the type
+        loc = tuple(e["loc"])
+        return (e["type"] in _BRANCH_KINDS and len(loc) >= 2 and isinstance(loc[-1], str)
+                and (loc[-1] in _BRANCH_LABELS or "[" in loc[-1]))
+
     out: list[Any] = []
     i = 0
     while i < len(errors):
         err = errors[i]
         j = i
-        while (j + 1 < len(errors) and err["type"] in _BRANCH_KINDS
-               and errors[j + 1]["type"] in _BRANCH_KINDS
+        while (j + 1 < len(errors) and branch(err) and branch(errors[j + 1])
                and tuple(errors[j + 1]["loc"])[:-1] == tuple(err["loc"])[:-1]
-               and len(err["loc"]) > 0 and errors[j + 1].get("input") is err.get("input")):
+               and tuple(errors[j + 1]["loc"])[-1] not in
+               {tuple(e["loc"])[-1] for e in errors[i:j + 1]}):
             j += 1
         if j == i:
             out.append(err)
         else:
             kinds = list(dict.fromkeys(_BRANCH_KINDS[e["type"]] for e in errors[i:j + 1]))
-            allowed = ", ".join(kinds[:-1]) + f" or {kinds[-1]}"
+            allowed = (", ".join(kinds[:-1]) + f" or {kinds[-1]}") if len(kinds) > 1 else kinds[0]
             out.append({"type": "union_branches", "loc": tuple(err["loc"])[:-1],
                         "msg": f"must be {allowed}", "input": err.get("input")})
         i = j + 1
