@@ -22,7 +22,7 @@ from abslab.core.controllers.scheme import NetworkSpec, NeuroFuzzyConfig, PIDCon
 from abslab.core.fuzzy import Layout
 from abslab.core.result import finish_commits
 from abslab.errors import ConfigError
-from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.config import Scenario, scenario_from_dict
 from abslab.workflows.scenarios import build_plant, get_scenario
 
 Array = NDArray[np.float64]
@@ -87,7 +87,10 @@ class ControllerSource:
 
 
 def _from_scenario_dict(d: dict[str, Any], origin: str, theta: Array | None) -> ControllerSource:
-    sc = scenario_from_dict(d)
+    return _from_scenario(scenario_from_dict(d), origin, theta)
+
+
+def _from_scenario(sc: Scenario, origin: str, theta: Array | None) -> ControllerSource:
     cfg = sc.controller
     if not isinstance(cfg, PIDConfig):
         raise ConfigError(
@@ -143,13 +146,13 @@ def _from_run(folder: Path) -> ControllerSource:
                           f"({type(exc).__name__}: {' '.join(str(exc).split())[:160]})"
                           ) from None
     try:
-        scenario_from_dict(d)
+        sc = scenario_from_dict(d)
     except ConfigError as exc:  # a damaged scenario: said as the manifest's, on one line
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         lines = lines[1:] if lines and lines[0] == "invalid scenario:" else lines
         raise ConfigError(f"source = '{m}': the manifest's scenario is not valid: "
                           f"{'; '.join(lines)}") from None
-    return _from_scenario_dict(d, "run", theta)
+    return _from_scenario(sc, "run", theta)
 
 
 def _network_of(folder: Path, m: Path, manifest: dict[str, Any], d: dict[str, Any]
