@@ -160,7 +160,6 @@ class Result:
             if fmt not in ("parquet", "csv"):
                 raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
         d = prepare_output_dir(directory)
-        finish_commits(d)  # an earlier save that a kill interrupted is completed first
         df = self.to_dataframe()
         writes: dict[str, Callable[[Path], object]] = {}
         for fmt in formats:
@@ -261,7 +260,8 @@ def commit_files(folder: Path, writes: dict[str, Callable[[Path], object]], *,
        journal deleted.  A kill here is completed by :func:`finish_commits`, which every
        save and every reader of a run folder runs first.
 
-    Names are plain file names in ``folder``; the journal never names anything else.
+    Names are plain file names in ``folder``; the journal never names anything else.  An
+    earlier commit in the folder that a kill interrupted is completed first.
     """
     folder = Path(folder)
     for name in [*writes, *remove]:
@@ -313,10 +313,8 @@ def finish_commits(folder: Path) -> list[Path]:
     for p in folder.glob(f".*{STAGED_SUFFIX}"):
         # ".NAME.PID.RANDOM.abslab-new": staged by a save killed before its journal
         parts = p.name[1:].rsplit(".", 3)
-        if (len(parts) == 4 and parts[1].isdigit() and not _alive(int(parts[1]))
-                and p.is_file() and not p.is_symlink()):
-            with contextlib.suppress(OSError):
-                p.unlink()
+        if len(parts) == 4:
+            _remove_orphan(p, parts[1])
     return done
 
 
@@ -372,17 +370,20 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
     """Remove the temporary files of :func:`atomic_write` for ``path`` whose process is gone."""
     import glob
 
-    removed = []
     head = f".{path.name}."
-    for p in path.parent.glob(f"{glob.escape(head)}*{TMP_SUFFIX}"):
-        pid = p.name[len(head):].split(".", 1)[0]
-        if pid.isdigit() and not _alive(int(pid)) and not p.is_symlink() and p.is_file():
-            try:
-                p.unlink()
-                removed.append(p)
-            except OSError:
-                pass
-    return removed
+    return [p for p in path.parent.glob(f"{glob.escape(head)}*{TMP_SUFFIX}")
+            if _remove_orphan(p, p.name[len(head):].split(".", 1)[0])]
+
+
+def _remove_orphan(p: Path, pid: str) -> bool:
+    """Remove the temporary file ``p`` if the process ``pid`` that made it is gone."""
+    if not (pid.isdigit() and not _alive(int(pid)) and p.is_file() and not p.is_symlink()):
+        return False
+    try:
+        p.unlink()
+    except OSError:
+        return False
+    return True
 
 
 def _alive(pid: int) -> bool:
