@@ -139,10 +139,15 @@ class RowStore:
     def keys(self) -> set[str]:
         """The keys of the runs done (an ``"error"`` row's key is not: it is run again)."""
         done: set[str] = set()
+        errored = False
         for t in self._tables(["key", "status"]):
             for row in t.to_pylist():
                 if not _retry(row):
                     done.add(row["key"])
+                else:
+                    errored = True
+        if not errored:  # what a write needs to know, without reading the parts again
+            self._errors = {}
         return done
 
     def rows(self) -> dict[str, dict[str, Any]]:
@@ -153,6 +158,7 @@ class RowStore:
                 k = row["key"]
                 if k not in out or (_retry(out[k]) and not _retry(row)):
                     out[k] = _plain(row)
+        self._errors = {k: r for k, r in out.items() if _retry(r)}
         return out
 
     def read(self) -> pd.DataFrame:
@@ -169,12 +175,14 @@ class RowStore:
         return out.reset_index(drop=True)
 
     def _stored_errors(self) -> dict[str, dict[str, Any]]:
-        """The error rows by key whose key has no done row (read once per store object)."""
+        """The error rows by key whose key has no done row.
+
+        Known from the last :meth:`keys` (none) or :meth:`rows`, kept up to date by
+        :meth:`write`; read from the parts only when neither told it.
+        """
         if self._errors is None:
-            self._errors = {}
-            if any("status" in t.column_names and "error" in t.column("status").to_pylist()
-                   for t in self._tables(["key", "status"])):
-                self._errors = {k: r for k, r in self.rows().items() if _retry(r)}
+            self.rows()
+        assert self._errors is not None
         return self._errors
 
     def write(self, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
