@@ -653,6 +653,11 @@ class _Watchdog:
             _async_raise(self._target, None)
 
     @property
+    def watching(self) -> bool:
+        """Whether there is a deadline to watch."""
+        return self._thread is not None
+
+    @property
     def expired(self) -> bool:
         """Whether the deadline has passed."""
         return time.monotonic() > self.deadline
@@ -691,6 +696,7 @@ def _python_loop(world: World, buf: SensorBuffers, controllers: list[Controller]
 def _python_samples(world: World, buf: SensorBuffers, controllers: list[Controller], x: Array,
                     sample: Sample, trace: Trace, k0: int, dog: _Watchdog) -> tuple[int, int, str]:
     k = k0
+    watched = dog.watching  # no limit: no lock or clock on the per-sample path
     ncols = [len(getattr(ctl, "signal_names", ())) for ctl in controllers]
     timing = world.timing
     begin, finish = ((begin_sample, finish_sample) if is_builtin_world(world)
@@ -699,22 +705,24 @@ def _python_samples(world: World, buf: SensorBuffers, controllers: list[Controll
         dog.k = k
         if block_ends(timing, k, k0):
             return k, _PAUSED, ""
-        if dog.expired:
+        if watched and dog.expired:
             return k, int(RunStatus.WALL_LIMIT), ""
         status = begin(world, buf, x, k, sample)
         if status != _RUNNING:
             return k, status, ""
         for c, controller in enumerate(controllers):
             try:
-                with dog.lock:
-                    dog.inside = True
+                if watched:
+                    with dog.lock:
+                        dog.inside = True
                 try:
                     raw = controller.step(measurement(sample.meas[c], k, timing.Ts))
                     sig = (np.asarray(controller.signals(), dtype=float).reshape(-1)
                            if ncols[c] else None)
                 finally:
-                    with dog.lock:
-                        dog.inside = False
+                    if watched:
+                        with dog.lock:
+                            dog.inside = False
                 if sig is not None:
                     if sig.size != ncols[c]:  # would broadcast one value into every column
                         return k, int(RunStatus.CONTROLLER_ERROR), (
