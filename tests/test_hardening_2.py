@@ -16,7 +16,8 @@ from abslab.core.plants import IntecoRig
 from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
 from abslab.interop.export import export
-from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import builtin_dict, builtin_toml, get_scenario, run_scenario
 
 
 @pytest.fixture(scope="module")
@@ -334,6 +335,27 @@ def test_a_link_planted_at_the_old_temporary_name_is_not_followed(tmp_path):
     assert outside.read_text() == "precious" and target.read_text() == "{}"
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [target.name, f".{target.name}.{os.getpid()}.tmp"])  # ours gone, the link left
+
+
+def test_outputs_get_the_mode_of_any_new_file_not_owner_only(tmp_path):
+    # (found after issue 22) mkstemp's files are 0600: every run's signals, manifest, plot,
+    # export and FMU became unreadable to other users (and to a web server serving them)
+    import stat
+
+    from abslab.core.result import atomic_write, commit_files
+
+    reference = tmp_path / "reference.txt"
+    reference.write_text("x")  # made as this process makes any file: 0666 less the umask
+    want = stat.S_IMODE(reference.stat().st_mode)
+    atomic_write(tmp_path / "a.txt", lambda tmp: tmp.write_text("a"))
+    commit_files(tmp_path, {"b.txt": lambda tmp: tmp.write_text("b"),
+                            "c.txt": lambda tmp: tmp.write_text("c")}, tag="bc")
+    res = simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), Constant(10.0),
+                   speed=20.0, t_max=0.01)
+    saved = res.save(tmp_path / "run")
+    exported = export(builtin_dict("paper"), "c", tmp_path / "c")
+    for p in [tmp_path / "a.txt", tmp_path / "b.txt", tmp_path / "c.txt", *saved, *exported]:
+        assert stat.S_IMODE(p.stat().st_mode) == want, p.name
 
 
 def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(tmp_path):
@@ -909,3 +931,125 @@ def test_a_store_with_parts_without_a_status_is_read_whole(tmp_path):
         again.write([{"key": "b", "status": "terminated", "reason": ""}])
         assert again.keys() == {"a", "b"}
         assert list(again.read().sort_values("key")["status"].fillna("-")) == ["-", "terminated"]
+
+
+# -- found after issue 22, by a sweep of every command's bad inputs ----------------------
+
+
+def _cli_error(capsys, argv: list[str]) -> str:
+    from abslab import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("abslab: error: "), err
+    return err.removeprefix("abslab: error: ").strip()
+
+
+@pytest.mark.parametrize("command", [["simulate", "paper"], ["export", "paper", "--format", "c"],
+                                     ["reproduce"]])
+def test_an_unusable_out_names_the_option(tmp_path, capsys, command):
+    # W: `--out afile` said `afile: exists and is not a directory`, naming no option
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    assert _cli_error(capsys, [*command, "--out", str(afile)]) == (
+        f"--out = '{afile}': exists and is not a directory")
+    # below a file: the system's reason, after the option
+    assert _cli_error(capsys, [*command, "--out", str(afile / "run")]) == (
+        f"--out = '{afile / 'run'}': Not a directory")
+
+
+def test_a_scenario_file_is_named_in_its_errors_on_one_line(tmp_path, capsys):
+    # W: a scenario file's errors named no file, and several were joined as
+    # "invalid scenario:; road: ...; initial: ..."
+    from abslab.workflows.config import load_toml
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(builtin_toml("paper").replace("Ts = 0.0005", "Ts = -1"))
+    assert "Ts = -1" in bad.read_text()
+    with pytest.raises(ConfigError, match=r"^scenario file .*bad.toml: sim.Ts = -1: "):
+        load_toml(bad)
+    empty = tmp_path / "e.toml"
+    empty.write_text('name = "e"\n')
+    assert _cli_error(capsys, ["simulate", str(empty)]) == (
+        f"scenario file {empty}: road: required field is missing; initial: required field "
+        "is missing; controller: required field is missing")
+    assert _cli_error(capsys, ["simulate", str(bad), "--set", "sim.t_max=1"]).startswith(
+        f"scenario file {bad} with its --set values: sim.Ts = -1: ")
+    assert _cli_error(capsys, ["export", str(empty), "--format", "c"]).startswith(
+        f"scenario file {empty}: road: required field is missing; ")
+    # a built-in with several bad --set values: the header runs on into the first problem
+    assert _cli_error(capsys, ["simulate", "paper", "--set", "sim.Ts=-1", "--set",
+                               "sim.t_max=-2"]) == (
+        "invalid scenario: sim.Ts = -1: Input should be greater than 0; sim.t_max = -2: "
+        "Input should be greater than 0")
+
+
+def test_a_study_file_is_named_in_its_errors(tmp_path):
+    # W: `study.bases: required field is missing` named no file
+    from abslab.workflows.study import load_study
+
+    p = tmp_path / "st.toml"
+    p.write_text('name = "s"\n')
+    with pytest.raises(ConfigError, match=r"^study file .*st.toml: study.bases: required"):
+        load_study(p)
+
+
+def test_a_missing_network_file_names_its_scenario_field(tmp_path, capsys):
+    # W: `network file = 'nosuch.fis': cannot be read`, naming no field
+    from abslab import cli
+
+    assert cli.main(["simulate", "paper", "--set", "controller.network.initial='nosuch.fis'",
+                     "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == ("abslab: error: controller.network.initial = 'nosuch.fis': cannot be "
+                       "read (No such file or directory)")
+    garbage = tmp_path / "g.fis"
+    garbage.write_text("garbage\n")
+    with pytest.raises(ConfigError, match=r"^controller.network.initial = '.*g.fis': "):
+        run_scenario(scenario_from_dict(_with_network(str(garbage))))
+
+
+def _with_network(path: str) -> dict:
+    d = builtin_dict("paper")
+    d["controller"].setdefault("network", {})["initial"] = path
+    return d
+
+
+def test_objects_of_the_wrong_type_get_one_line_naming_the_argument():
+    # W: simulate("inteco", ...) raised AttributeError: 'str' object has no attribute
+    # 'n_wheels' from inside the loop; run_scenario(dict), get_scenario(None), export(5) too
+    road, rig = RoadProfile.constant("dry-asphalt"), IntecoRig()
+    cases = [
+        (lambda: simulate("inteco", road, Constant(10.0), speed=20.0),
+         "plant = 'inteco': must be a Plant object"),
+        (lambda: simulate(rig, "dry-asphalt", Constant(10.0), speed=20.0),
+         "road = 'dry-asphalt': must be a RoadProfile object"),
+        (lambda: simulate(rig, road, Constant(10.0), sensors="ideal", speed=20.0),
+         "sensors = 'ideal': must be a SensorModel object"),
+        (lambda: simulate(rig, road, 5, speed=20.0),
+         r"controller = 5: must be a controller \(an object with reset\(\) and step\(\)"),
+        (lambda: get_scenario(None), "scenario = None: must be a built-in scenario's name"),
+        (lambda: run_scenario(5), "scenario = 5: must be a Scenario, its plain data"),
+        (lambda: export(5, "c", "unused"), "source = 5: must be a scenario's name"),
+    ]
+    for call, message in cases:
+        with pytest.raises(TypeError, match=f"^{message}") as exc:
+            call()
+        assert "\n" not in str(exc.value)
+
+
+def test_a_scenario_as_plain_data_or_name_runs_and_one_string_is_one_name(tmp_path):
+    # W: run_scenario(dict) raised AttributeError; compare(tests="stop-20-...") was
+    # refused as `test = 's'`, Result.save(formats="csv") as `format = 'c'`
+    from abslab.workflows.compare import compare
+
+    d = builtin_dict("paper")
+    d["sim"]["t_max"] = 0.01
+    a, b = run_scenario(d), run_scenario(scenario_from_dict(d))
+    assert np.array_equal(a["slip"], b["slip"]) and a.n_samples == 20
+    assert run_scenario("relay-demo", trace=False).n_samples > 0
+    saved = a.save(tmp_path / "run", formats="csv")
+    assert sorted(p.name for p in saved) == ["signals.csv", "signals_manifest.json"]
+    df = compare(tmp_path / "cmp", tests="stop-20-dry-asphalt", controllers="pid",
+                 workers=1, progress=False)
+    assert list(df["test"]) == ["stop-20-dry-asphalt"] and list(df["controller"]) == ["pid"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 import tomllib
@@ -18,6 +19,7 @@ from abslab.core.roads import SURFACE_SETS
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
     controller_kinds,
+    problems_in,
     read_scenario_toml,
     scenario_from_dict,
     set_dotted,
@@ -60,10 +62,15 @@ def _parse_value(text: str) -> Any:
 def _scenario_dict(name_or_path: str) -> dict[str, Any]:
     from abslab.workflows.scenarios import builtin_dict
 
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return read_scenario_toml(p)
+    if _is_scenario_file(name_or_path):
+        return read_scenario_toml(name_or_path)
     return builtin_dict(name_or_path)
+
+
+def _is_scenario_file(name_or_path: str) -> bool:
+    """Whether a scenario argument names a file (else a built-in scenario)."""
+    p = Path(name_or_path)
+    return p.suffix == ".toml" or p.exists()
 
 
 def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
@@ -126,7 +133,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             set_dotted(data, k.strip(), _parse_value(v.strip()))
         except ConfigError as exc:
             raise ConfigError(f"--set {exc}") from None
-    sc = scenario_from_dict(data)
+    try:
+        sc = scenario_from_dict(data)
+    except ConfigError as exc:
+        if not _is_scenario_file(args.scenario):
+            raise
+        with_set = " with its --set values" if args.set else ""
+        raise problems_in(f"scenario file {args.scenario}{with_set}", exc) from None
     out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
     prepare_output_dir(out)  # an unusable --out fails before the run, not after it
     # the scenario line first: it says what is running while it runs
@@ -601,7 +614,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if args.debug:
             raise
-        print(f"abslab: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"abslab: error: {_one_line(exc, out=getattr(args, 'out', None))}",
+              file=sys.stderr)
         return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1
     finally:
         warnings.showwarning = previous
@@ -617,19 +631,34 @@ def _one_line_warning(message: Warning | str, category: type[Warning], filename:
     print(f"abslab: warning: {text}", file=file if file is not None else sys.stderr)
 
 
-def _one_line(exc: BaseException) -> str:
+def _one_line(exc: BaseException, out: str | None = None) -> str:
     """The error as one line.
 
-    An OS error names its path; a multi-problem config error is joined with '; '; an
-    unexpected one names its type and points to --debug.
+    An OS error names its path, and the option ``--out`` when the path is that folder or
+    one above it (``afile: exists and is not a directory`` named no option); a
+    multi-problem config error is joined with '; '; an unexpected one names its type and
+    points to --debug.
     """
     if isinstance(exc, OSError) and exc.filename is not None:
         msg = f"{exc.filename}: {exc.strerror or exc}"
+        if out and _is_at_or_above(Path(str(exc.filename)), Path(out)):
+            msg = (f"--out = {out!r}: {exc.strerror or exc}" if Path(str(exc.filename))
+                   == Path(out) else f"--out = {out!r}: {msg}")
     elif isinstance(exc, AbslabError | ValueError):
         msg = str(exc)
     else:
         msg = f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"
-    return "; ".join(line.strip() for line in msg.splitlines() if line.strip())
+    lines = [line.strip() for line in msg.splitlines() if line.strip()]
+    # a header ("invalid study:") runs on into its first problem, the rest are '; '-joined
+    out = lines[0] if lines else ""
+    for prev, ln in itertools.pairwise(lines):
+        out += (" " if prev.endswith(":") else "; ") + ln
+    return out
+
+
+def _is_at_or_above(path: Path, target: Path) -> bool:
+    """Whether ``path`` is ``target`` or one of the folders above it (as given, unresolved)."""
+    return path == target or path in target.parents
 
 
 if __name__ == "__main__":  # pragma: no cover

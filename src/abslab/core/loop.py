@@ -848,6 +848,7 @@ def simulate(
         Every plant signal of :data:`PLANT_SIGNALS` and the controller's internal signals
         (prefixed ``ctrl.``) at each sampling instant, and the run's accumulated metrics.
     """
+    check_run_objects(plant, road, sensors)
     sim, init = run_settings(speed=speed, slip0=slip0, Ts=Ts, substeps=substeps, t_max=t_max,
                              v_stop=v_stop, wall_limit=wall_limit)
     Ts, substeps, t_max, v_stop = sim.Ts, sim.substeps, sim.t_max, sim.v_stop
@@ -967,17 +968,43 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
     return vectors, layouts
 
 
+def check_run_objects(plant: object, road: object, sensors: object) -> None:
+    """A one-line error for a run's objects of the wrong type (a name where an object goes).
+
+    ``simulate("inteco", ...)`` raised ``AttributeError: 'str' object has no attribute
+    'n_wheels'`` from inside the loop.
+    """
+    name_of = {"plant": "Plant", "road": "RoadProfile", "sensors": "SensorModel"}
+    for name, value, kind, example in (
+            ("plant", plant, Plant, "IntecoRig() or build_plant(scenario)"),
+            ("road", road, RoadProfile, "RoadProfile.constant('dry-asphalt')"),
+            ("sensors", sensors, (SensorModel, type(None)), "SensorModel() or None")):
+        if not isinstance(value, kind):
+            raise TypeError(f"{name} = {short_repr(value)}: must be a "
+                            f"{name_of[name]} object, e.g. "
+                            f"{example}")
+
+
 def wheel_controllers(controller: Controller | Sequence[Controller],
                       plant: Plant) -> list[Controller]:
-    """One controller per wheel channel of ``plant``: those given, or copies of the one given."""
+    """One controller per wheel channel of ``plant``: those given, or copies of the one given.
+
+    Any object with ``reset()`` and ``step()`` is a controller; anything else is refused
+    in one line naming it.
+    """
     n = plant.n_wheels
     if isinstance(controller, Sequence) and not isinstance(controller, str):
         given = list(controller)
         if len(given) != n:
             raise ConfigError(f"controller: {len(given)} controllers for the {n} wheel "
                               f"channels of the {plant.name} ({', '.join(plant.wheel_names)})")
-        return given
-    return [controller] + [copy.deepcopy(controller) for _ in range(n - 1)]
+    else:
+        given = [controller] + [copy.deepcopy(controller) for _ in range(n - 1)]
+    for ctl in given:
+        if not (callable(getattr(ctl, "reset", None)) and callable(getattr(ctl, "step", None))):
+            raise TypeError(f"controller = {short_repr(ctl)}: must be a controller (an object "
+                            "with reset() and step(), e.g. Constant(10.0))")
+    return given
 
 
 def compiled_specs(controllers: list[Controller]) -> tuple[Any, ...] | None:

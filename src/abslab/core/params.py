@@ -331,3 +331,12 @@ def check_regular_file(p: Path, what: str) -> None:
     if st.st_size > MAX_FILE_BYTES:
         raise ConfigError(f"{what} {p}: {st.st_size:,} bytes, above the limit of "
                           f"{MAX_FILE_BYTES:,}")
+
+
+def names_of(value: str | Iterable[str]) -> list[str]:
+    """A name or names as a list: one string is one name.
+
+    ``compare(tests="stop-20-dry-asphalt")`` was iterated into its letters and refused as
+    ``test = 's'``.
+    """
+    return [value] if isinstance(value, str) else list(value)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from abslab.core.params import names_of
 from abslab.core.provenance import provenance
 from abslab.errors import AbslabError
 
@@ -156,6 +157,7 @@ class Result:
         stem (its :func:`output_names`) and that this save does not rewrite are removed, and
         listed in the returned object's ``removed``.
         """
+        formats = tuple(names_of(formats))  # "csv" is one format, not three letters
         for fmt in formats:
             if fmt not in ("parquet", "csv"):
                 raise ValueError(f"format = {fmt!r}: must be 'parquet' or 'csv'")
@@ -216,6 +218,25 @@ def prepare_output_dir(directory: str | Path) -> Path:
 #: The suffix of :func:`atomic_write`'s temporary files (``.NAME.PID.RANDOM.abslab-tmp``).
 TMP_SUFFIX = ".abslab-tmp"
 
+#: The process's file-creation mask, read once (``os.umask`` can only be read by setting it).
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def _new_temporary(folder: Path, name: str, suffix: str) -> Path:
+    """An empty file ``.NAME.PID.RANDOM{suffix}`` in ``folder``, made with ``O_EXCL``.
+
+    :func:`tempfile.mkstemp` makes it readable by its owner only (0600); it is given the
+    mode any new file of this process gets (0666 less the umask, 0644 by default), since it
+    becomes the output itself: a run's signals, an export or an FMU that others read.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=suffix, dir=folder)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+    finally:
+        os.close(fd)
+    return Path(tmp)
+
 
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """Write ``path`` through ``write(tmp)`` to a temporary file in its folder, then rename.
@@ -228,10 +249,7 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """
     path = Path(path)
     remove_stale_temporaries(path)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX,
-                                dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
+    tmp = _new_temporary(path.parent, path.name, TMP_SUFFIX)
     try:
         write(tmp)
         os.replace(tmp, path)
@@ -270,12 +288,10 @@ def commit_files(folder: Path, writes: dict[str, Callable[[Path], object]], *,
     staged: dict[str, str] = {}
     try:
         for name, write in writes.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=STAGED_SUFFIX,
-                                       dir=folder)
-            os.close(fd)
-            staged[Path(tmp).name] = name
-            write(Path(tmp))
-            _fsync(Path(tmp))
+            tmp = _new_temporary(folder, name, STAGED_SUFFIX)
+            staged[tmp.name] = name
+            write(tmp)
+            _fsync(tmp)
         journal = folder / f".{_plain_name(tag)}{JOURNAL_SUFFIX}"
         text = json.dumps({"rename": staged, "remove": list(remove)})
 
@@ -284,9 +300,9 @@ def commit_files(folder: Path, writes: dict[str, Callable[[Path], object]], *,
             _fsync(p)
         atomic_write(journal, write_journal)
     except BaseException:
-        for tmp in staged:
+        for staged_name in staged:
             with contextlib.suppress(OSError):
-                (folder / tmp).unlink()
+                (folder / staged_name).unlink()
         raise
     _fsync(folder)
     _apply_commit(folder, journal)

@@ -364,15 +364,20 @@ def from_fis(text: str, *, e_scale: float | None = None, de_scale: float | None 
 
 
 def import_network(path: str | Path, *, e_scale: float | None = None,
-                   de_scale: float | None = None) -> FuzzyNetwork:
-    """Read an ``.fll`` or ``.fis`` file into a network (scales from its abslab comment)."""
+                   de_scale: float | None = None, field: str | None = None) -> FuzzyNetwork:
+    """Read an ``.fll`` or ``.fis`` file into a network (scales from its abslab comment).
+
+    ``field`` names the setting the path came from in every error
+    (``controller.network.initial = 'net.fis': ...``); without it the file is named.
+    """
     p = Path(path)
+    name = f"{field or 'network file'} = '{p}'"
     if p.suffix.lower() not in (".fll", ".fis"):
-        raise ConfigError(f"network file = '{p}': must end in .fll or .fis")
-    check_regular_file(p, f"network file = '{p}':")
+        raise ConfigError(f"{name}: must end in .fll or .fis")
+    check_regular_file(p, f"{name}:")
     try:
         text = p.read_text()
     except OSError as exc:
-        raise ConfigError(f"network file = '{p}': cannot be read ({exc.strerror})") from exc
+        raise ConfigError(f"{name}: cannot be read ({exc.strerror})") from exc
     read = from_fll if p.suffix.lower() == ".fll" else from_fis
-    return read(text, e_scale=e_scale, de_scale=de_scale, where=str(p))
+    return read(text, e_scale=e_scale, de_scale=de_scale, where=name if field else str(p))

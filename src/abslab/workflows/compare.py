@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from abslab.core.metrics import R13H_STEER_EARLY, R13H_STEER_TOTAL, standard_test_metrics
+from abslab.core.params import names_of
 from abslab.core.plants.registry import plant_entry, plant_kinds
 from abslab.core.result import Result, atomic_write, output_lock, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS, get_surface
@@ -153,14 +154,14 @@ def compare(
     all_tests = standard_tests(None)
     if tests is None and plant == "vehicle" and surfaces == "paper":  # the default: the car's
         surfaces = CAR_TESTS
-    tests = list(tests or (
+    tests = names_of(tests or (
         [n for s in SURFACE_SETS for n in standard_tests(s)] if surfaces == "both"
         else standard_tests(surfaces)))
     for t in tests:
         if t not in all_tests:
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
     known = plant_presets(plant)
-    controllers = list(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
+    controllers = names_of(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
     d = prepare_output_dir(out)
     with output_lock(d, "compare"):
         return _compare_locked(d, tests=tests, controllers=controllers, plant=plant,

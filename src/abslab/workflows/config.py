@@ -321,8 +321,27 @@ def read_scenario_toml(path: str | Path) -> dict[str, Any]:
 
 
 def load_toml(path: str | Path) -> Scenario:
-    """Load and validate a scenario TOML file (its file paths relative to it)."""
-    return scenario_from_dict(read_scenario_toml(path))
+    """Load and validate a scenario TOML file (its file paths relative to it).
+
+    Its problems are said as the file's: ``scenario file s.toml: sim.Ts = -1: ...``.
+    """
+    data = read_scenario_toml(path)
+    try:
+        return scenario_from_dict(data)
+    except ConfigError as exc:
+        raise problems_in(f"scenario file {path}", exc) from None
+
+
+def problems_in(where: str, exc: ConfigError) -> ConfigError:
+    """``exc``'s problems on one line, headed by where the scenario came from.
+
+    ``invalid scenario:`` and its indented lines become ``WHERE: a; b``; a scenario read
+    from a file or a manifest named neither before.
+    """
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    if lines and lines[0].startswith("invalid ") and lines[0].endswith(":"):
+        lines = lines[1:]
+    return ConfigError(f"{where}: {'; '.join(lines)}")
 
 
 _INDEX = re.compile(r"\[(\d+)\]")

@@ -15,7 +15,7 @@ from abslab.core.controllers import Controller
 from abslab.core.controllers.registry import build_controller as _build_from_config
 from abslab.core.loop import simulate
 from abslab.core.plants import Plant
-from abslab.core.result import Result
+from abslab.core.result import Result, short_repr
 from abslab.core.roads import RoadProfile
 from abslab.core.sensors import SensorModel
 from abslab.core.stepping import Stepper
@@ -56,6 +56,9 @@ def builtin_dict(name: str) -> dict[str, Any]:
 
 def get_scenario(name_or_path: str | Path) -> Scenario:
     """A built-in scenario by name, or a scenario TOML file by path."""
+    if not isinstance(name_or_path, str | Path):
+        raise TypeError(f"scenario = {name_or_path!r}: must be a built-in scenario's name or "
+                        "a TOML file's path (str or Path)")
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():
@@ -99,11 +102,21 @@ def build_stepper(sc: Scenario) -> Stepper:
                    v_stop=s.v_stop, seed=sc.seed)
 
 
-def run_scenario(sc: Scenario, *, seed: int | None = None, trace: bool = True) -> Result:
+def run_scenario(sc: Scenario | dict[str, Any] | str | Path, *, seed: int | None = None,
+                 trace: bool = True) -> Result:
     """Simulate a scenario; ``seed`` overrides the scenario's own.
 
-    ``trace=False`` keeps only the metrics accumulated during the run (no per-sample memory).
+    ``sc`` is a validated :class:`Scenario`, its plain data (validated here), a built-in
+    scenario's name or a TOML file's path.  ``trace=False`` keeps only the metrics
+    accumulated during the run (no per-sample memory).
     """
+    if isinstance(sc, dict):
+        sc = scenario_from_dict(sc)
+    elif isinstance(sc, str | Path):
+        sc = get_scenario(sc)
+    elif not isinstance(sc, Scenario):
+        raise TypeError(f"scenario = {short_repr(sc)}: must be a Scenario, its plain data "
+                        "(a dict), a built-in scenario's name or a TOML file's path")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise ConfigError(f"seed = {seed!r}: must be an integer >= 0")
     s = sc.sim

@@ -65,6 +65,7 @@ from abslab.core.result import (
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
     Scenario,
+    problems_in,
     read_scenario_toml,
     read_toml,
     scenario_from_dict,
@@ -171,9 +172,12 @@ class StudyConfig(ParamModel):
 
 
 def load_study(path: str | Path) -> StudyConfig:
-    """Load and validate a study file."""
+    """Load and validate a study file; its problems are said as the file's."""
     data = read_toml(path, "study file")
-    return study_from_dict(data, base_dir=Path(path).parent)
+    try:
+        return study_from_dict(data, base_dir=Path(path).parent)
+    except ConfigError as exc:
+        raise problems_in(f"study file {path}", exc) from None
 
 
 def study_from_dict(data: dict[str, Any], base_dir: Path | None = None) -> StudyConfig:
@@ -343,9 +347,7 @@ def _check_files(sc: Scenario, base_name: str, checked: set[str]) -> None:
     try:
         NetworkSpec.from_config(net)
     except AbslabError as exc:
-        msg = _one_line(str(exc)).replace("network file = ", "network.initial = ", 1)
-        msg = f"controller.{msg}" if msg.startswith("network.") else msg
-        raise ConfigError(f"base {base_name}: {msg}") from None
+        raise ConfigError(f"base {base_name}: {_one_line(str(exc))}") from None
     checked.add(key)
 
 

@@ -148,16 +148,22 @@ class NetworkSpec:
                    theta0=theta0, freeze_when_saturated=n.freeze_when_saturated)
 
 
+#: The scenario field of the network file (its errors name it).
+INITIAL_NETWORK_FIELD = "controller.network.initial"
+
+
 def _network_file(n: NetworkConfig) -> Array:
     """θ of ``network.initial``: its memberships, in physical units, on this scaling."""
     from abslab.interop.fuzzy_files import import_network
 
     assert n.initial is not None
-    net = import_network(n.initial, e_scale=n.e_scale, de_scale=n.de_scale)
+    net = import_network(n.initial, e_scale=n.e_scale, de_scale=n.de_scale,
+                         field=INITIAL_NETWORK_FIELD)
     if (net.layout.I, net.layout.J) != (n.I, n.J):
         raise ConfigError(
-            f"network.initial = '{n.initial}': a {net.layout.I}x{net.layout.J} network; "
-            f"network.I = {n.I}, network.J = {n.J} must match it")
+            f"{INITIAL_NETWORK_FIELD} = '{n.initial}': a {net.layout.I}x{net.layout.J} "
+            f"network; controller.network.I = {n.I}, controller.network.J = {n.J} must "
+            "match it")
     return net.theta
 
 

@@ -22,7 +22,7 @@ from abslab.core.controllers.scheme import NetworkSpec, NeuroFuzzyConfig, PIDCon
 from abslab.core.fuzzy import Layout
 from abslab.core.result import finish_commits
 from abslab.errors import ConfigError
-from abslab.workflows.config import Scenario, scenario_from_dict
+from abslab.workflows.config import Scenario, problems_in, scenario_from_dict
 from abslab.workflows.scenarios import build_plant, get_scenario
 
 Array = NDArray[np.float64]
@@ -114,6 +114,9 @@ def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
     """The controller of a scenario (name, TOML path or dict) or of a saved run's folder."""
     if isinstance(source, dict):
         return _from_scenario_dict(source, "scenario", None)
+    if not isinstance(source, str | Path):
+        raise TypeError(f"source = {source!r}: must be a scenario's name, a TOML file's path, "
+                        "a saved run's folder or a scenario's plain data (a dict)")
     p = Path(source)
     if p.is_dir():
         return _from_run(p)
@@ -148,10 +151,8 @@ def _from_run(folder: Path) -> ControllerSource:
     try:
         sc = scenario_from_dict(d)
     except ConfigError as exc:  # a damaged scenario: said as the manifest's, on one line
-        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-        lines = lines[1:] if lines and lines[0] == "invalid scenario:" else lines
-        raise ConfigError(f"source = '{m}': the manifest's scenario is not valid: "
-                          f"{'; '.join(lines)}") from None
+        raise problems_in(f"source = '{m}': the manifest's scenario is not valid",
+                          exc) from None
     return _from_scenario(sc, "run", theta)
 
 
