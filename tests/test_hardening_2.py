@@ -527,7 +527,18 @@ def test_a_changed_network_file_changes_the_run_key(tmp_path):
     first = run_key(scenario_from_dict(d))
     assert run_key(scenario_from_dict(d)) == first  # the same file: the same key
     fis.write_text(to_fis(trained_like(4)))
-    assert run_key(scenario_from_dict(d)) != first
+    second = run_key(scenario_from_dict(d))
+    assert second != first
+    # the digest is cached by path, inode, size and mtime: an edit of the same size, one
+    # second later, is still seen
+    import os
+
+    text = fis.read_text()
+    i = next(i for i, c in enumerate(text) if c.isdigit() and c != "9")
+    fis.write_text(text[:i] + str(int(text[i]) + 1) + text[i + 1:])
+    st = fis.stat()
+    os.utime(fis, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    assert run_key(scenario_from_dict(d)) not in (first, second)
 
 
 def test_a_huge_grid_is_refused_from_its_size_before_it_is_built():
@@ -1053,3 +1064,29 @@ def test_a_scenario_as_plain_data_or_name_runs_and_one_string_is_one_name(tmp_pa
     df = compare(tmp_path / "cmp", tests="stop-20-dry-asphalt", controllers="pid",
                  workers=1, progress=False)
     assert list(df["test"]) == ["stop-20-dry-asphalt"] and list(df["controller"]) == ["pid"]
+
+
+def test_tune_refuses_a_held_out_test_it_trains_on_and_names_given_twice():
+    # S: `--train stop-20-dry-asphalt --holdout stop-20-dry-asphalt` was accepted, and the
+    # held-out table then reported a test the tuning had seen; a controller named twice was
+    # tuned twice
+    from abslab.workflows.tune import TuneConfig
+
+    with pytest.raises(ConfigError, match=r"^tune.holdout = 'stop-20-dry-asphalt': also in "
+                                          r"tune.train; a held-out test must be one"):
+        TuneConfig(train=["stop-20-dry-asphalt"], holdout=["stop-20-dry-asphalt"])
+    with pytest.raises(ConfigError, match=r"^tune.controllers\[1\] = 'pid': appears twice"):
+        TuneConfig(controllers=["pid", "pid"])
+    with pytest.raises(ConfigError, match=r"^tune.holdout\[2\] = 'stop-20-rough-ice': appears"):
+        TuneConfig(holdout=["stop-20-rough-ice", "mujump-low-high", "stop-20-rough-ice"])
+    TuneConfig()  # the defaults are disjoint
+
+
+def test_input_ranges_for_a_format_without_them_are_refused(tmp_path):
+    # S: `export paper --format c --range e=-1,1` wrote the C files and ignored the range
+    with pytest.raises(ConfigError, match=r"^range e: only the network formats \(fll, fis\) "
+                                          r"take input ranges; format = 'c' has none"):
+        export("paper", "c", tmp_path / "c", ranges={"e": (-1.0, 1.0)})
+    assert not (tmp_path / "c").exists()
+    (fll,) = export("paper", "fll", tmp_path / "f", ranges={"e": (-1.0, 1.0)})
+    assert "range: -1.0 1.0" in fll.read_text()

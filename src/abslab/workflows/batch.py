@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -185,10 +186,23 @@ def referenced_files_fingerprint(sc: Scenario) -> str:
     if not path:
         return ""
     try:
-        data = Path(path).read_bytes()
+        st = os.stat(path)
+        stamp = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+        digest = _FILE_DIGESTS.get(stamp)
+        if digest is None:  # read once per version of the file, not once per run key
+            digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            if len(_FILE_DIGESTS) >= _MAX_FILE_DIGESTS:
+                _FILE_DIGESTS.clear()
+            _FILE_DIGESTS[stamp] = digest
     except OSError:
         return f"|file {path} unreadable"
-    return f"|file {hashlib.sha256(data).hexdigest()}"
+    return f"|file {digest}"
+
+
+#: The SHA-256 of the files runs refer to, by path, inode, size and modification time (a
+#: study of 100,000 runs on one network file read and hashed it 100,000 times).
+_FILE_DIGESTS: dict[tuple[str, int, int, int], str] = {}
+_MAX_FILE_DIGESTS = 1024
 
 
 #: What every row says about the code that produced it.

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 import pandas as pd
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from abslab.core.controllers.registry import tuning_spaces
 from abslab.core.params import ParamModel
@@ -99,6 +99,22 @@ class TuneConfig(ParamModel):
         "hydraulic", description="the brake of the tuning and held-out runs: the lagged "
                                  "hydraulic, or the valve modulator (torque commands through "
                                  "its valve driver)")
+
+    @model_validator(mode="after")
+    def _held_out_is_held_out(self) -> TuneConfig:
+        # a name twice was tuned or held out twice; a held-out test that is also trained on
+        # is no held-out test (its row in the held-out table would flatter the tuned gains)
+        for name in ("controllers", "train", "holdout"):
+            items: list[str] = getattr(self, name)
+            for i, item in enumerate(items):
+                if item in items[:i]:
+                    raise ValueError(f"tune.{name}[{i}] = {item!r}: appears twice (first as "
+                                     f"item {items.index(item)}); give each once")
+        both = [t for t in self.holdout if t in self.train]
+        if both:
+            raise ValueError(f"holdout = {both[0]!r}: also in tune.train; a held-out test "
+                             "must be one the tuning did not see")
+        return self
 
 
 def ideal_stop_distance(sc: Scenario) -> float:

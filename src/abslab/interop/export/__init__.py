@@ -53,7 +53,7 @@ class Exporter:
         One line for ``abslab export --help`` and the docs.
     needs_network
         Whether it exports the neuro-fuzzy network only (FLL, FIS) rather than the whole
-        slip-control scheme.
+        slip-control scheme; only these formats take input ranges (``--range``).
     write
         ``write(source, out) -> files``.
     extra
@@ -139,6 +139,10 @@ def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
     if fmt not in EXPORTERS:
         raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(EXPORTERS)}")
     checked = check_ranges(ranges)
+    if checked and not EXPORTERS[fmt].needs_network:  # they were ignored, silently
+        takes = [n for n, e in EXPORTERS.items() if e.needs_network]
+        raise ConfigError(f"range {', '.join(checked)}: only the network formats "
+                          f"({', '.join(takes)}) take input ranges; format = {fmt!r} has none")
     src = source if isinstance(source, ControllerSource) else load_source(source)
     if checked:
         src = dataclasses.replace(src, ranges={**src.ranges, **checked})
