@@ -471,6 +471,14 @@ def test_a_second_writer_of_an_output_folder_is_refused_naming_the_holder(tmp_pa
                                               r"another --out"):
             compare(out, tests=["stop-20-dry-asphalt"], controllers=["pid"], workers=1,
                     progress=False)
+        # (found after issue 22) tune wrote its holdout/rows store unlocked too
+        from abslab.workflows.tune import TuneConfig, tune
+
+        with pytest.raises(AbslabError, match=r"another abslab is writing this folder .*give "
+                                              r"this tune another --out"):
+            tune(TuneConfig(controllers=["pid"], trials=2), out, executor="local",
+                 progress=False, say=None)
+        assert not (out / "holdout").exists()
     finally:
         holder.kill()
         holder.wait()
@@ -1090,3 +1098,24 @@ def test_input_ranges_for_a_format_without_them_are_refused(tmp_path):
     assert not (tmp_path / "c").exists()
     (fll,) = export("paper", "fll", tmp_path / "f", ranges={"e": (-1.0, 1.0)})
     assert "range: -1.0 1.0" in fll.read_text()
+
+
+def test_draws_that_can_only_repeat_one_run_are_said():
+    # S: a study with draws = 200, no distribution factor and ideal sensors ran every grid
+    # point 200 times, the same run each time (only the unused seed differed)
+    import warnings
+
+    from abslab.workflows.study import expand, study_from_dict
+
+    grid = {"bases": ["stop-20-dry-asphalt"], "controllers": ["pid"], "draws": 3,
+            "factors": [{"field": "initial.speed", "values": [15.0, 20.0]}]}
+    with pytest.warns(UserWarning, match=r"study.draws = 3 with no distribution factor and "
+                                         r"no sensor noise: .* the same run 3 times"):
+        runs = expand(study_from_dict(grid))
+    assert len(runs) == 6 and len({r.key for r in runs}) == 6  # the seeds differ, nothing else
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        expand(study_from_dict({**grid, "sensing": "realistic"}))  # noise: the draws differ
+        expand(study_from_dict({**grid, "draws": 1}))
+        expand(study_from_dict({**grid, "factors": [
+            {"field": "initial.speed", "dist": "uniform", "low": 15.0, "high": 20.0}]}))

@@ -46,6 +46,7 @@ import copy
 import functools
 import itertools
 import math
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, ClassVar, Literal
@@ -327,6 +328,13 @@ def expand(st: StudyConfig) -> list[Run]:
                             f"scenario: {_one_line(_no_header(str(exc)))}") from None
                     _check_files(sc, base_name, checked)
                     runs.append(Run(sc, run_key(sc), cols))
+    if st.draws > 1 and not dist_f and not any(
+            r.scenario.sensors.noisy or getattr(r.scenario.controller, "kind", "") == "python"
+            for r in runs):
+        warnings.warn(f"study.draws = {st.draws:,} with no distribution factor and no sensor "
+                      "noise: the draws of a grid point differ only in their seed, which "
+                      f"nothing draws from, so each is the same run {st.draws:,} times",
+                      stacklevel=2)
     return runs
 
 

@@ -40,7 +40,7 @@ from pydantic import Field, model_validator
 
 from abslab.core.controllers.registry import tuning_spaces
 from abslab.core.params import ParamModel
-from abslab.core.result import atomic_write, prepare_output_dir, strict_json
+from abslab.core.result import atomic_write, output_lock, prepare_output_dir, strict_json
 from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, run_key
@@ -219,7 +219,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
     the held-out study (``holdout/``, with ``summary.md`` and box plots) into ``out``.
     Returns the tuned gains, the best training objectives and the held-out table.
     """
-    import optuna
+    import optuna  # noqa: F401  (without abslab[study]: refused before the folder is made)
 
     cfg = cfg or TuneConfig()
     say = say or (lambda _s: None)
@@ -234,6 +234,18 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
         holdout_mass(cfg)  # refuse a mixed hold-out before the tuning runs
         check_holdout_size(cfg)  # and one too large (it was refused after the tuning)
     d = prepare_output_dir(out)
+    with output_lock(d, "tune"):  # a second tune on this folder: refused, naming the holder
+        return _tune_locked(d, cfg, spaces, scheduler=scheduler, workers=workers,
+                            progress=progress, say=say, executor=executor)
+
+
+def _tune_locked(d: Path, cfg: TuneConfig,
+                 spaces: dict[str, dict[str, tuple[float, float, bool]]], *,
+                 scheduler: str | None, workers: int | None, progress: bool,
+                 say: Callable[[str], None], executor: ExecutorName | Executor
+                 ) -> dict[str, Any]:
+    import optuna
+
     train = [_test_dict(t, cfg) for t in cfg.train]
     train_sc = [scenario_from_dict(t) for t in train]
     ideal = [ideal_stop_distance(sc) for sc in train_sc]
