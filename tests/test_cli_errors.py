@@ -62,7 +62,8 @@ def test_files_that_are_not_scenarios(capsys, tmp_path):
 def test_an_unusable_out_is_refused_before_the_run(capsys, tmp_path):
     (tmp_path / "afile").write_text("x")
     code, out, err = run(capsys, "simulate", "paper", "--out", str(tmp_path / "afile"))
-    assert code == 2 and "afile: exists and is not a directory" in one_line_error(err)
+    assert code == 2 and one_line_error(err).endswith(
+        f"--out = '{tmp_path / 'afile'}': exists and is not a directory")
     assert out == ""  # nothing ran
 
 
@@ -152,7 +153,7 @@ def test_filesystem_errors_while_writing_are_one_line(capsys, tmp_path, monkeypa
 
     monkeypatch.setattr(result.os, "access", lambda *_a: False)
     code, _, err = run(capsys, "simulate", "paper", "--out", str(tmp_path / "ro"))
-    assert code == 2 and "ro: not writable" in one_line_error(err)
+    assert code == 2 and one_line_error(err).endswith("ro': not writable")  # --out = .../ro'
     monkeypatch.undo()
 
     def full_disk(self, *a, **k):

@@ -221,7 +221,8 @@ def test_a_fis_file_can_be_a_scenarios_initial_network(tmp_path):
     trained = manifest["vectors"]["ctrl.theta"]["final"]
     assert np.array_equal(ctrl.network.theta0, trained)  # type: ignore[union-attr]
     d["controller"]["network"]["I"] = 4
-    with pytest.raises(ConfigError, match=r"network.initial = .*a 3x3 network; network.I = 4"):
+    with pytest.raises(ConfigError, match=r"^controller.network.initial = .*a 3x3 network; "
+                                          r"controller.network.I = 4"):
         build_controller(scenario_from_dict(d))
     d["controller"]["network"].update(I=3, initial=str(tmp_path / "missing.fis"))
     with pytest.raises(ConfigError, match=r"missing.fis': cannot be read"):

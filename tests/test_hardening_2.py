@@ -1119,3 +1119,22 @@ def test_draws_that_can_only_repeat_one_run_are_said():
         expand(study_from_dict({**grid, "draws": 1}))
         expand(study_from_dict({**grid, "factors": [
             {"field": "initial.speed", "dist": "uniform", "low": 15.0, "high": 20.0}]}))
+
+
+def test_an_unknown_surface_and_a_bad_list_index_name_their_field():
+    # W: `road.segments[0].surface = "lava"` was said as `surface = 'lava'` (no field);
+    # `road.segments[-1].surface` as `road.'segments[-1]': unknown key`
+    from abslab.workflows.config import set_dotted
+
+    for side in ("surface", "right"):
+        d = builtin_dict("paper")
+        d["road"]["segments"][1][side] = "lava"
+        with pytest.raises(ConfigError, match=rf"^road.segments\[1\].{side} = 'lava': unknown "
+                                              r"surface; known: .*dry-asphalt"):
+            scenario_from_dict(d)
+    for key in ("road.segments[-1].surface", "road.segments[x].surface"):
+        with pytest.raises(ConfigError, match=r"a list index must be a whole number >= 0"):
+            set_dotted(builtin_dict("paper"), key, "dry-asphalt")
+    d = builtin_dict("paper")
+    set_dotted(d, "road.segments[1].surface", "rough-ice")
+    assert scenario_from_dict(d).road.segments[1].surface == "rough-ice"

@@ -23,6 +23,7 @@ from pydantic import (
     Field,
     Tag,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -40,7 +41,7 @@ from abslab.core.plants.actuators import (
     Hydraulic,
     accepted_actuators,
 )
-from abslab.core.roads import RoadProfile
+from abslab.core.roads import SURFACES, RoadProfile
 from abslab.core.sensors import SENSOR_MODELS, SensorModel
 from abslab.core.sensors import on_change as on_sensor_change
 from abslab.errors import ConfigError
@@ -171,6 +172,15 @@ class SegmentConfig(ParamModel):
     surface: str
     right: str | None = Field(None, description="the right side's surface (split μ)")
     start: float = Field(0.0, ge=0)
+
+    @field_validator("surface", "right")
+    @classmethod
+    def _known_surface(cls, v: str | None, info: ValidationInfo) -> str | None:
+        # named by its field (road.segments[0].surface = 'lava'), not as a bare `surface`
+        if v is not None and v not in SURFACES:
+            raise ValueError(f"{info.field_name} = {v!r}: unknown surface; known: "
+                             f"{', '.join(sorted(SURFACES))}")
+        return v
 
 
 class RoadConfig(ParamModel):
@@ -356,6 +366,9 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     parts = _INDEX.sub(r".\1", key).split(".")
     if not all(p.strip() for p in parts):
         raise ConfigError(f"{key!r}: the key must be a dotted field name, e.g. sim.t_max")
+    if any("[" in p or "]" in p for p in parts):  # [-1], [x]: taken for a key's name before
+        raise ConfigError(f"{key}: a list index must be a whole number >= 0 in brackets, e.g. "
+                          "road.segments[1].start")
     cur: Any = data
     for i, p in enumerate(parts):
         last = i == len(parts) - 1
