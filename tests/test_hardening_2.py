@@ -1138,3 +1138,31 @@ def test_an_unknown_surface_and_a_bad_list_index_name_their_field():
     d = builtin_dict("paper")
     set_dotted(d, "road.segments[1].surface", "rough-ice")
     assert scenario_from_dict(d).road.segments[1].surface == "rough-ice"
+
+
+def test_a_controller_whose_reset_fails_is_named_in_one_line():
+    # W: `def reset(self)` (no keywords) was "internal error: TypeError: BadReset.reset()
+    # got an unexpected keyword argument 'Ts'", naming no controller
+    class BadReset:
+        def reset(self):
+            pass
+
+        def step(self, m):
+            return 1.0
+
+    with pytest.raises(ConfigError, match=r"^controller BadReset: reset\(\*, Ts, "
+                                          r"command_range, rng\) raised TypeError: .*'Ts'$"):
+        simulate(IntecoRig(), RoadProfile.constant("dry-asphalt"), BadReset(), speed=20.0,
+                 t_max=0.01)
+
+
+def test_a_reward_callable_that_returns_no_number_is_named():
+    # W: float()'s "could not convert string to float: 'a'", naming no reward
+    env = abslab.interop.gym.BrakingEnv("paper", reward=lambda sample: "a")
+    env.reset(seed=0)
+    with pytest.raises(ConfigError, match=r"^reward = <function .*>: returned 'a', not a real "
+                                          r"number$"):
+        env.step(np.array([0.0]))
+    env = abslab.interop.gym.BrakingEnv("paper", reward=lambda sample: 2)
+    env.reset(seed=0)
+    assert env.step(np.array([0.0]))[1] == 2.0

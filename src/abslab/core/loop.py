@@ -92,7 +92,7 @@ from abslab.core.sensors import (
     sense,
     sensor_functions,
 )
-from abslab.errors import ConfigError
+from abslab.errors import AbslabError, ConfigError
 
 Array = NDArray[np.float64]
 
@@ -865,7 +865,7 @@ def simulate(
                     block if paused else 0)
     buf = sensor_model.buffers(block, rng, n_ch)
     for ctl in controllers:
-        ctl.reset(Ts=Ts, command_range=plant.command_range, rng=rng)
+        _reset_controller(ctl, Ts, plant.command_range, rng)
     road_k = road.kernel()
     check_stiffness(plant, road_k, Ts, v_stop, speed)
     x = plant.settle(plant.initial_state(speed, slip0), road_k)
@@ -966,6 +966,22 @@ def trace_vectors(plant: Plant, controllers: list[Controller],
             if final is not None and np.shape(final) == (len(cols),):
                 layouts[key]["final"] = [float(v) for v in np.asarray(final, dtype=float)]
     return vectors, layouts
+
+
+def _reset_controller(ctl: Controller, Ts: float, command_range: tuple[float, float],
+                      rng: np.random.Generator) -> None:
+    """``ctl.reset(...)``; a user's reset that fails is said as its, in one line.
+
+    ``def reset(self)`` (no keywords) was an "internal error: TypeError" naming no controller.
+    """
+    try:
+        ctl.reset(Ts=Ts, command_range=command_range, rng=rng)
+    except AbslabError:
+        raise
+    except Exception as exc:
+        raise ConfigError(f"controller {type(ctl).__name__}: reset(*, Ts, command_range, rng) "
+                          f"raised {type(exc).__name__}: {' '.join(str(exc).split())}"
+                          ) from exc
 
 
 def check_run_objects(plant: object, road: object, sensors: object) -> None:

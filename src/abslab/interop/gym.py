@@ -238,7 +238,12 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
             d = float(st.x[StateSlot.DISTANCE])
             reward, self._dist = -(d - self._dist), d
         else:
-            reward = float(self.reward_kind(st.sample()))  # type: ignore[operator]
+            value = self.reward_kind(st.sample())  # type: ignore[operator]
+            try:
+                reward = float(value)
+            except (TypeError, ValueError):  # was float()'s message, naming no reward
+                raise ConfigError(f"reward = {short_repr(self.reward_kind)}: returned "
+                                  f"{short_repr(value)}, not a real number") from None
         info: dict[str, Any] = {"t": st.k * st.timing.Ts, "command": u}
         if status is None:
             return self._obs(), reward, False, False, info
