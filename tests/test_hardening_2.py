@@ -1160,7 +1160,7 @@ def test_a_reward_callable_that_returns_no_number_is_named():
     # W: float()'s "could not convert string to float: 'a'", naming no reward
     env = abslab.interop.gym.BrakingEnv("paper", reward=lambda sample: "a")
     env.reset(seed=0)
-    with pytest.raises(ConfigError, match=r"^reward = <function .*>: returned 'a', not a real "
+    with pytest.raises(ConfigError, match=r"^reward = <function .*: returned 'a', not a real "
                                           r"number$"):
         env.step(np.array([0.0]))
     env = abslab.interop.gym.BrakingEnv("paper", reward=lambda sample: 2)
