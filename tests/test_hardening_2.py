@@ -777,7 +777,9 @@ def test_a_study_value_error_is_said_once_not_per_union_branch(tmp_path):
 
         expand(study_from_dict({"bases": [str(base)]}))
     msg = str(exc.value)
-    assert msg.count("invalid scenario") == 1 and "give an invalid scenario: road:" in msg
+    assert msg.count("invalid scenario") == 1 and msg.startswith(f"base {base} (controller "
+                                                                 "its own, draw 0) is an "
+                                                                 "invalid scenario: road:")
     assert "\n" not in msg
 
 
@@ -1166,3 +1168,25 @@ def test_a_reward_callable_that_returns_no_number_is_named():
     env = abslab.interop.gym.BrakingEnv("paper", reward=lambda sample: 2)
     env.reset(seed=0)
     assert env.step(np.array([0.0]))[1] == 2.0
+
+
+def test_a_study_names_its_own_fields_not_the_scenarios():
+    # W: `plant = "bike"` was said as the scenario's `plant.kind = 'bike'`; a bad fixed value
+    # as "factor values (none) ... give an invalid scenario"; a missing base file named no
+    # study field
+    from abslab.workflows.study import expand, study_from_dict
+
+    with pytest.raises(ConfigError, match=r"^study.plant = 'bike': unknown plant kind; one of "
+                                          r"inteco, quarter_car, vehicle$"):
+        study_from_dict({"bases": ["paper"], "plant": "bike"})
+    with pytest.raises(ConfigError, match=r"^study.fixed \(base paper, controller its own, "
+                                          r"draw 0\) gives an invalid scenario: sim.nope: "):
+        expand(study_from_dict({"bases": ["paper"], "fixed": {"sim.nope": 1}}))
+    with pytest.raises(ConfigError, match=r"^factor values initial.speed = 10.0 with "
+                                          r"study.fixed \(base paper, .* give an invalid "
+                                          r"scenario: sim.t_max = -1"):
+        expand(study_from_dict({"bases": ["paper"], "fixed": {"sim.t_max": -1},
+                                "factors": [{"field": "initial.speed", "values": [10.0]}]}))
+    with pytest.raises(ConfigError, match=r"^study.bases: scenario file nosuch.toml: does not "
+                                          r"exist$"):
+        expand(study_from_dict({"bases": ["nosuch.toml"]}))

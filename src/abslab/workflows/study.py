@@ -53,9 +53,10 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from abslab.core.params import ParamModel, format_validation_error
+from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import (
     atomic_write,
     output_lock,
@@ -156,6 +157,15 @@ class StudyConfig(ParamModel):
     factors: list[Factor] = Field(default_factory=list)
     max_runs: int = Field(1_000_000, ge=1, description="refuse studies larger than this")
 
+    @field_validator("plant")
+    @classmethod
+    def _known_plant(cls, v: str | None) -> str | None:
+        # was said as the scenario's `plant.kind = 'bike'` when the first run was built
+        if v is not None and v not in plant_kinds():
+            raise ValueError(f"plant = {v!r}: unknown plant kind; one of "
+                             f"{', '.join(plant_kinds())}")
+        return v
+
     @model_validator(mode="after")
     def _no_duplicates(self) -> StudyConfig:
         # a field twice kept only the first (both runs identical); two bases of one name were
@@ -220,7 +230,10 @@ def _base_dict(name: str) -> dict[str, Any]:
     from abslab.workflows.scenarios import builtin_dict
 
     if name.endswith(".toml") or Path(name).exists():
-        return read_scenario_toml(name)
+        try:
+            return read_scenario_toml(name)
+        except ConfigError as exc:  # said as the study's base, not a bare scenario file
+            raise ConfigError(f"study.bases: {exc}") from None
     try:
         return builtin_dict(name)
     except ConfigError:
@@ -322,10 +335,15 @@ def expand(st: StudyConfig) -> list[Run]:
                         sc = scenario_from_dict(d)
                     except AbslabError as exc:
                         vals = ", ".join(f"{f.field} = {v!r}" for f, v in setting)
-                        raise ConfigError(
-                            f"factor values {vals or '(none)'} (base {base_name}, "
-                            f"controller {ctrl or 'its own'}, draw {j}) give an invalid "
-                            f"scenario: {_one_line(_no_header(str(exc)))}") from None
+                        fixed = " with study.fixed" if st.fixed else ""
+                        # without factors it was "factor values (none) ... give"
+                        where = f"controller {ctrl or 'its own'}, draw {j}"
+                        head = (f"factor values {vals}{fixed} (base {base_name}, {where}) give"
+                                if setting else
+                                f"study.fixed (base {base_name}, {where}) gives" if st.fixed
+                                else f"base {base_name} ({where}) is")
+                        raise ConfigError(f"{head} an invalid scenario: "
+                                          f"{_one_line(_no_header(str(exc)))}") from None
                     _check_files(sc, base_name, checked)
                     runs.append(Run(sc, run_key(sc), cols))
     if st.draws > 1 and not dist_f and not any(
