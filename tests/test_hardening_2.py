@@ -1190,3 +1190,12 @@ def test_a_study_names_its_own_fields_not_the_scenarios():
     with pytest.raises(ConfigError, match=r"^study.bases: scenario file nosuch.toml: does not "
                                           r"exist$"):
         expand(study_from_dict({"bases": ["nosuch.toml"]}))
+
+
+def test_a_batch_metrics_fn_that_is_no_function_is_refused():
+    # W: run_batch(["paper"], metrics_fn=5) raised AttributeError: 'int' object has no
+    # attribute '__module__'
+    from abslab import run_batch
+
+    with pytest.raises(ConfigError, match=r"^metrics_fn = 5: must be a function"):
+        run_batch(["paper"], metrics_fn=5)  # type: ignore[arg-type]

@@ -277,7 +277,7 @@ def cmd_friction(args: argparse.Namespace) -> int:
     if out.is_dir() or not out.suffix:  # a folder: the file goes inside it
         out = prepare_output_dir(out) / "friction.png"
     elif out.suffix.lower() != ".png":
-        raise AbslabError(f"--out {args.out}: must be a folder or a .png file")
+        raise AbslabError(f"--out = {args.out!r}: must be a folder or a .png file")
     else:
         prepare_output_dir(out.parent)
     fig = plot_friction(names)

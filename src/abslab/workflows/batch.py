@@ -328,6 +328,9 @@ def run_batch(
                           "automatic)")
     if isinstance(scenarios, str | dict | Scenario):
         raise ConfigError("scenarios: give a list of scenarios (a single one in a list)")
+    if metrics_fn is not None and not callable(metrics_fn):  # was an AttributeError
+        raise ConfigError(f"metrics_fn = {short_repr(metrics_fn)}: must be a function "
+                          "(result, scenario) -> dict of metrics, or None")
     ex = make_executor(executor, workers=workers)
     salt = f"{'full' if with_trace else 'metrics'}|{decimate}|" + (
         "" if metrics_fn is None else f"{metrics_fn.__module__}.{metrics_fn.__qualname__}")
