@@ -650,10 +650,10 @@ def _one_line(exc: BaseException, out: str | None = None) -> str:
         msg = f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"
     lines = [line.strip() for line in msg.splitlines() if line.strip()]
     # a header ("invalid study:") runs on into its first problem, the rest are '; '-joined
-    out = lines[0] if lines else ""
+    text = lines[0] if lines else ""
     for prev, ln in itertools.pairwise(lines):
-        out += (" " if prev.endswith(":") else "; ") + ln
-    return out
+        text += (" " if prev.endswith(":") else "; ") + ln
+    return text
 
 
 def _is_at_or_above(path: Path, target: Path) -> bool:

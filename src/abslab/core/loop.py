@@ -990,15 +990,13 @@ def check_run_objects(plant: object, road: object, sensors: object) -> None:
     ``simulate("inteco", ...)`` raised ``AttributeError: 'str' object has no attribute
     'n_wheels'`` from inside the loop.
     """
-    name_of = {"plant": "Plant", "road": "RoadProfile", "sensors": "SensorModel"}
     for name, value, kind, example in (
             ("plant", plant, Plant, "IntecoRig() or build_plant(scenario)"),
             ("road", road, RoadProfile, "RoadProfile.constant('dry-asphalt')"),
-            ("sensors", sensors, (SensorModel, type(None)), "SensorModel() or None")):
-        if not isinstance(value, kind):
-            raise TypeError(f"{name} = {short_repr(value)}: must be a "
-                            f"{name_of[name]} object, e.g. "
-                            f"{example}")
+            ("sensors", sensors, SensorModel, "SensorModel() or None")):
+        if not (isinstance(value, kind) or (name == "sensors" and value is None)):
+            raise TypeError(f"{name} = {short_repr(value)}: must be a {kind.__name__} "
+                            f"object, e.g. {example}")
 
 
 def wheel_controllers(controller: Controller | Sequence[Controller],

@@ -57,8 +57,8 @@ def builtin_dict(name: str) -> dict[str, Any]:
 def get_scenario(name_or_path: str | Path) -> Scenario:
     """A built-in scenario by name, or a scenario TOML file by path."""
     if not isinstance(name_or_path, str | Path):
-        raise TypeError(f"scenario = {name_or_path!r}: must be a built-in scenario's name or "
-                        "a TOML file's path (str or Path)")
+        raise TypeError(f"scenario = {short_repr(name_or_path)}: must be a built-in scenario's "
+                        "name or a TOML file's path (str or Path)")
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from abslab.core.controllers.scheme import NetworkSpec, NeuroFuzzyConfig, PIDConfig
 from abslab.core.fuzzy import Layout
-from abslab.core.result import finish_commits
+from abslab.core.result import finish_commits, short_repr
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, problems_in, scenario_from_dict
 from abslab.workflows.scenarios import build_plant, get_scenario
@@ -115,8 +115,8 @@ def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
     if isinstance(source, dict):
         return _from_scenario_dict(source, "scenario", None)
     if not isinstance(source, str | Path):
-        raise TypeError(f"source = {source!r}: must be a scenario's name, a TOML file's path, "
-                        "a saved run's folder or a scenario's plain data (a dict)")
+        raise TypeError(f"source = {short_repr(source)}: must be a scenario's name, a TOML "
+                        "file's path, a saved run's folder or a scenario's plain data (a dict)")
     p = Path(source)
     if p.is_dir():
         return _from_run(p)
