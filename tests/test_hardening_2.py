@@ -893,7 +893,7 @@ def test_a_study_whose_network_file_is_missing_or_damaged_is_refused_before_it_r
     base.write_text('name = "b"\n[road]\nsegments = [{ surface = "rig", start = 0.0 }]\n'
                     '[initial]\nspeed = 20.0\n[controller]\nkind = "neurofuzzy"\n'
                     '[controller.network]\ninitial = "net.fis"\n')
-    st = study_from_dict({"bases": [str(base)], "draws": 2,
+    st = study_from_dict({"bases": [str(base)], "draws": 2, "sensing": "realistic",
                           "factors": [{"field": "seed", "values": [1, 2]}]})
     with pytest.raises(ConfigError, match=r"^base .*b.toml: controller.network.initial"
                                           r".*net.fis.*(does not exist|cannot be read)"):
@@ -1199,3 +1199,14 @@ def test_a_batch_metrics_fn_that_is_no_function_is_refused():
 
     with pytest.raises(ConfigError, match=r"^metrics_fn = 5: must be a function"):
         run_batch(["paper"], metrics_fn=5)  # type: ignore[arg-type]
+
+
+def test_a_command_line_integer_is_bounded_where_its_config_field_is(capsys, tmp_path):
+    # W: `tune --trials 1` passed argparse's `>= 1` and was refused as `tune.trials >= 2`
+    # (two ranges for one field); `study --draws 0` raised pydantic's multi-line report
+    assert _cli_error(capsys, ["tune", "--trials", "0"]) == (
+        "tune.trials = 0: Input should be greater than or equal to 2")
+    study = tmp_path / "st.toml"
+    study.write_text('name = "s"\nbases = ["paper"]\n')
+    assert _cli_error(capsys, ["study", str(study), "--draws", "2000000"]) == (
+        "study.draws = 2000000: Input should be less than or equal to 1000000")

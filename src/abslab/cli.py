@@ -52,6 +52,18 @@ def _int_at_least(lo: int) -> Callable[[str], int]:
 _nonnegative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
+def _integer(text: str) -> int:
+    """An argparse type: an integer whose range its config field checks.
+
+    One place for the range: ``--trials 1`` passed ``>= 1`` here and was refused as
+    ``tune.trials >= 2`` there.
+    """
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer") from None
+
+
 def _parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -368,14 +380,15 @@ def cmd_study(args: argparse.Namespace) -> int:
     _needs_study_extra(args)
     _check_html(args)
     from abslab.core.result import safe_filename
-    from abslab.workflows.study import load_study, run_study
+    from abslab.workflows.study import load_study, run_study, study_from_dict
 
     st = load_study(args.study)
     if args.sensing:
-        st = type(st).model_validate(st.model_dump() | {"sensing": args.sensing})
+        st = study_from_dict(st.model_dump() | {"sensing": args.sensing})
     draws = args.draws if args.draws is not None else _env_draws()
     if draws is not None and draws != st.draws:
-        st = type(st).model_validate(st.model_dump() | {"draws": draws})
+        # validated as the study's own field (its range in one place): `study.draws = 0: ...`
+        st = study_from_dict(st.model_dump() | {"draws": draws})
         print(f"study {st.name}: {draws} draws instead of the file's (a reduced run)",
               file=sys.stderr)
     out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
@@ -528,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local cluster worker processes, >= 1 (default: all cores)")
     s.add_argument("--chunk", type=_positive_int, default=None,
                    help="runs per task (default: automatic)")
-    s.add_argument("--draws", type=_positive_int, default=None,
+    s.add_argument("--draws", type=_integer, default=None,
                    help="run this many draws instead of the file's, for a quick look "
                         f"(default: ${STUDY_DRAWS_ENV} if set)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -544,10 +557,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="abslab-tune", help="output directory")
     s.add_argument("--controllers", nargs="+", metavar="NAME",
                    help="controllers to tune (default: pid neurofuzzy smc bang_bang)")
-    s.add_argument("--trials", type=_positive_int, default=40,
+    s.add_argument("--trials", type=_integer, default=40,
                    help="evaluations per controller (default 40)")
     s.add_argument("--sampler", choices=["tpe", "cmaes"], default="tpe")
-    s.add_argument("--seed", type=_nonnegative_int, default=0)
+    s.add_argument("--seed", type=_integer, default=0)
     s.add_argument("--train", nargs="+", metavar="TEST", help="training tests")
     s.add_argument("--holdout", nargs="+", metavar="TEST", help="held-out tests")
     _sensing_option(s, "realistic: tone wheel, noise, delay, a ground-speed sensor")
@@ -555,7 +568,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the brake: the lagged hydraulic (default) or the valve modulator")
     s.add_argument("--w-switch", type=float, default=None, metavar="W",
                    help="objective weight of 100 valve changes per second (default 0)")
-    s.add_argument("--holdout-draws", type=_positive_int, default=20,
+    s.add_argument("--holdout-draws", type=_integer, default=20,
                    help="perturbed cars per held-out test (default 20)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")
     _executor_option(s, "dask")
