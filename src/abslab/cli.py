@@ -389,8 +389,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     if draws is not None and draws != st.draws:
         # validated as the study's own field (its range in one place): `study.draws = 0: ...`
         st = study_from_dict(st.model_dump() | {"draws": draws})
-        print(f"study {st.name}: {draws} draws instead of the file's (a reduced run)",
-              file=sys.stderr)
+        print(f"study {st.name}: {draws:,} draw{'s' if draws != 1 else ''} instead of the "
+              "file's (a reduced run)", file=sys.stderr)
     out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
     df = run_study(st, out, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
                    progress=not args.no_progress, executor=args.executor)
