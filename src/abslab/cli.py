@@ -19,6 +19,7 @@ from abslab.core.roads import SURFACE_SETS
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
     controller_kinds,
+    names_a_file,
     problems_in,
     read_scenario_toml,
     scenario_from_dict,
@@ -74,15 +75,9 @@ def _parse_value(text: str) -> Any:
 def _scenario_dict(name_or_path: str) -> dict[str, Any]:
     from abslab.workflows.scenarios import builtin_dict
 
-    if _is_scenario_file(name_or_path):
+    if names_a_file(name_or_path):
         return read_scenario_toml(name_or_path)
     return builtin_dict(name_or_path)
-
-
-def _is_scenario_file(name_or_path: str) -> bool:
-    """Whether a scenario argument names a file (else a built-in scenario)."""
-    p = Path(name_or_path)
-    return p.suffix == ".toml" or p.exists()
 
 
 def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
@@ -148,7 +143,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         sc = scenario_from_dict(data)
     except ConfigError as exc:
-        if not _is_scenario_file(args.scenario):
+        if not names_a_file(args.scenario):
             raise
         with_set = " with its --set values" if args.set else ""
         raise problems_in(f"scenario file {args.scenario}{with_set}", exc) from None

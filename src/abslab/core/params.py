@@ -12,7 +12,7 @@ This module sits at the bottom of the package: it imports nothing of abslab but 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar, get_args, get_type_hints
 
@@ -331,6 +331,20 @@ def check_regular_file(p: Path, what: str) -> None:
     if st.st_size > MAX_FILE_BYTES:
         raise ConfigError(f"{what} {p}: {st.st_size:,} bytes, above the limit of "
                           f"{MAX_FILE_BYTES:,}")
+
+
+def check_unique(items: list[str], where: Callable[[int], str]) -> None:
+    """A :class:`ValueError` for the first item given twice, named by ``where(index)``.
+
+    ``where(1)`` is the field's name in the message: ``bases[1] = 'paper': appears twice
+    (first as item 0); give each once``.
+    """
+    first: dict[str, int] = {}
+    for i, item in enumerate(items):
+        if item in first:
+            raise ValueError(f"{where(i)} = {item!r}: appears twice (first as item "
+                             f"{first[item]}); give each once")
+        first[item] = i
 
 
 def names_of(value: str | Iterable[str]) -> list[str]:

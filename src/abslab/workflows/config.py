@@ -325,6 +325,12 @@ def resolve_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     return data
 
 
+def names_a_file(name_or_path: str | Path) -> bool:
+    """Whether a scenario argument names a TOML file (else a built-in scenario or test)."""
+    p = Path(name_or_path)
+    return p.suffix == ".toml" or p.exists()
+
+
 def read_scenario_toml(path: str | Path) -> dict[str, Any]:
     """A scenario file's plain data, its file paths made absolute (:func:`resolve_files`)."""
     return resolve_files(read_toml(path), Path(path).resolve().parent)
@@ -342,7 +348,7 @@ def load_toml(path: str | Path) -> Scenario:
         raise problems_in(f"scenario file {path}", exc) from None
 
 
-def problems_in(where: str, exc: ConfigError) -> ConfigError:
+def problems_in(where: str, exc: Exception) -> ConfigError:
     """``exc``'s problems on one line, headed by where the scenario came from.
 
     ``invalid scenario:`` and its indented lines become ``WHERE: a; b``; a scenario read

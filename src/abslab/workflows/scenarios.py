@@ -20,7 +20,7 @@ from abslab.core.roads import RoadProfile
 from abslab.core.sensors import SensorModel
 from abslab.core.stepping import Stepper
 from abslab.errors import ConfigError
-from abslab.workflows.config import Scenario, load_toml, scenario_from_dict
+from abslab.workflows.config import Scenario, load_toml, names_a_file, scenario_from_dict
 
 
 def _files() -> dict[str, Any]:
@@ -60,7 +60,7 @@ def get_scenario(name_or_path: str | Path) -> Scenario:
         raise TypeError(f"scenario = {short_repr(name_or_path)}: must be a built-in scenario's "
                         "name or a TOML file's path (str or Path)")
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if names_a_file(p):
         if not p.exists():
             raise ConfigError(f"scenario file {p} does not exist")
         return load_toml(p)

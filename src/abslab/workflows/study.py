@@ -55,7 +55,7 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from abslab.core.params import ParamModel, format_validation_error
+from abslab.core.params import ParamModel, check_unique, format_validation_error
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import (
     atomic_write,
@@ -67,6 +67,7 @@ from abslab.core.result import (
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
     Scenario,
+    names_a_file,
     problems_in,
     read_scenario_toml,
     read_toml,
@@ -170,15 +171,9 @@ class StudyConfig(ParamModel):
     def _no_duplicates(self) -> StudyConfig:
         # a field twice kept only the first (both runs identical); two bases of one name were
         # pooled into one summary row
-        for key, names in (("factors", [f.field for f in self.factors]),
-                           ("bases", list(self.bases)), ("controllers", list(self.controllers))):
-            first: dict[str, int] = {}
-            for i, n in enumerate(names):
-                if n in first:
-                    where = f"{key}[{i}].field" if key == "factors" else f"{key}[{i}]"
-                    raise ValueError(f"{where} = {n!r}: appears twice (first as item "
-                                     f"{first[n]}); give each once")
-                first[n] = i
+        check_unique([f.field for f in self.factors], lambda i: f"factors[{i}].field")
+        check_unique(list(self.bases), lambda i: f"bases[{i}]")
+        check_unique(list(self.controllers), lambda i: f"controllers[{i}]")
         return self
 
 
@@ -229,7 +224,7 @@ def preset_tables(st: StudyConfig, plant_kind: str) -> dict[str, dict[str, Any]]
 def _base_dict(name: str) -> dict[str, Any]:
     from abslab.workflows.scenarios import builtin_dict
 
-    if name.endswith(".toml") or Path(name).exists():
+    if names_a_file(name):
         try:
             return read_scenario_toml(name)
         except ConfigError as exc:  # said as the study's base, not a bare scenario file
@@ -342,8 +337,7 @@ def expand(st: StudyConfig) -> list[Run]:
                                 if setting else
                                 f"study.fixed (base {base_name}, {where}) gives" if st.fixed
                                 else f"base {base_name} ({where}) is")
-                        raise ConfigError(f"{head} an invalid scenario: "
-                                          f"{_one_line(_no_header(str(exc)))}") from None
+                        raise problems_in(f"{head} an invalid scenario", exc) from None
                     _check_files(sc, base_name, checked)
                     runs.append(Run(sc, run_key(sc), cols))
     if st.draws > 1 and not dist_f and not any(
@@ -373,22 +367,13 @@ def _check_files(sc: Scenario, base_name: str, checked: set[str]) -> None:
     try:
         NetworkSpec.from_config(net)
     except AbslabError as exc:
-        raise ConfigError(f"base {base_name}: {_one_line(str(exc))}") from None
+        raise problems_in(f"base {base_name}", exc) from None
     checked.add(key)
 
 
 def _no_field(msg: str, field: str) -> str:
     """``set_dotted``'s message without the leading key it names (said before it)."""
     return msg.removeprefix(f"{field}: ")
-
-
-def _no_header(msg: str) -> str:
-    """A validation message without its "invalid scenario:" header (it would be said twice)."""
-    return msg.removeprefix("invalid scenario:")
-
-
-def _one_line(msg: str) -> str:
-    return "; ".join(x.strip() for x in msg.splitlines() if x.strip())
 
 
 def chatter(command_tv_per_s: Any, scale: Any) -> Any:

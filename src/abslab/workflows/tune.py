@@ -39,7 +39,7 @@ import pandas as pd
 from pydantic import Field, model_validator
 
 from abslab.core.controllers.registry import tuning_spaces
-from abslab.core.params import ParamModel
+from abslab.core.params import ParamModel, check_unique
 from abslab.core.result import atomic_write, output_lock, prepare_output_dir, strict_json
 from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
@@ -104,12 +104,9 @@ class TuneConfig(ParamModel):
     def _held_out_is_held_out(self) -> TuneConfig:
         # a name twice was tuned or held out twice; a held-out test that is also trained on
         # is no held-out test (its row in the held-out table would flatter the tuned gains)
-        for name in ("controllers", "train", "holdout"):
-            items: list[str] = getattr(self, name)
-            for i, item in enumerate(items):
-                if item in items[:i]:
-                    raise ValueError(f"tune.{name}[{i}] = {item!r}: appears twice (first as "
-                                     f"item {items.index(item)}); give each once")
+        check_unique(self.controllers, lambda i: f"tune.controllers[{i}]")
+        check_unique(self.train, lambda i: f"tune.train[{i}]")
+        check_unique(self.holdout, lambda i: f"tune.holdout[{i}]")
         both = [t for t in self.holdout if t in self.train]
         if both:
             raise ValueError(f"holdout = {both[0]!r}: also in tune.train; a held-out test "
