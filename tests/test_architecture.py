@@ -122,7 +122,12 @@ def test_the_tree_shows_the_architecture():
     # every module but the root's few lives in one of the four subpackages
     root = {m for m in import_graph() if m.count(".") == 1}
     assert root == {"abslab._version", "abslab.errors", "abslab.cli", "abslab.core",
-                    "abslab.workflows", "abslab.interop", "abslab.reporting"}
+                    "abslab.workflows", "abslab.interop", "abslab.reporting",
+                    "abslab.__main__", "abslab._interrupts"}
+    # the console script's entry and what it imports before the command line: stdlib only
+    graph = import_graph()
+    assert graph["abslab.__main__"] == {"abslab._interrupts", "abslab.cli"}
+    assert graph["abslab._interrupts"] == set()
     # the function abslab.simulate is no longer hiding a module of the same name
     assert callable(abslab.simulate) and not hasattr(abslab.simulate, "__path__")
     import importlib.util

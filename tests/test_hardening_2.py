@@ -853,6 +853,88 @@ def test_a_cluster_without_workers_is_noticed_and_said(monkeypatch):
         assert time.monotonic() - t0 < 30
 
 
+@pytest.mark.slow  # starts a Dask cluster
+def test_a_ctrl_c_inside_a_dask_call_is_raised_after_the_call(monkeypatch):
+    # T: a Ctrl-C that landed inside one of distributed's blocking calls (its sync() before
+    # the call's future existed) made Tornado log a NameError traceback under the one line
+    # (the clean-clone CI on 133a490 caught it in test_ctrl_c_on_a_study_prints_one_line)
+    import os
+    import signal
+    import time
+
+    import external
+
+    external.module("distributed")
+    import abslab.workflows.executors as ex
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(ex, "WORKER_CHECK", 0.0)  # ask for the workers on every poll
+    with ex.DaskExecutor(workers=1) as dask_ex:
+        real = dask_ex.client.nthreads
+        finished = []
+
+        def nthreads(*args, **kwargs):
+            os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C lands inside the call
+            time.sleep(0.1)
+            out = real(*args, **kwargs)
+            finished.append(out)
+            return out
+
+        monkeypatch.setattr(dask_ex.client, "nthreads", nthreads)
+        with pytest.raises(KeyboardInterrupt):
+            list(dask_ex.map_unordered(_slow_task, [1, 2, 3]))
+        assert len(finished) == 1  # the call ran to its end; the interrupt came after it
+        monkeypatch.setattr(dask_ex.client, "nthreads", real)
+        # the executor still works, and a Ctrl-C outside its calls is Python's again
+        assert sorted(dask_ex.map_unordered(_slow_task, [4, 5])) == [4, 5]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.slow  # starts Dask clusters
+def test_a_ctrl_c_while_the_local_cluster_starts_is_taken_after_the_start(monkeypatch):
+    # SIGINT was ignored while the local cluster started (so that its workers inherited
+    # that): a Ctrl-C in those seconds was lost and the study ran on to exit 0
+    import os
+    import signal
+    import sys
+    import time
+
+    import external
+
+    distributed = external.module("distributed")
+    import abslab.workflows.executors as ex
+
+    real = distributed.LocalCluster
+    started = []
+
+    def cluster(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C lands as the cluster starts
+        time.sleep(0.1)
+        c = real(*args, **kwargs)
+        started.append(c)
+        return c
+
+    monkeypatch.setattr(distributed, "LocalCluster", cluster)
+    dask_ex = ex.DaskExecutor(workers=1)
+    with pytest.raises(KeyboardInterrupt):
+        dask_ex.__enter__()
+    assert len(started) == 1 and started[0].status.name == "closed"  # started, then closed
+    assert dask_ex.client is None
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(distributed, "LocalCluster", real)
+    # the workers of a cluster started so ignore SIGINT: a terminal's Ctrl-C reaches the
+    # whole process group, and each worker printed its own traceback
+    if sys.platform.startswith("linux"):
+        with ex.DaskExecutor(workers=1) as dask_ex:
+            pids = list(dask_ex.client.run(os.getpid).values())
+            for pid in pids:
+                status = open(f"/proc/{pid}/status").read()
+                ignored = int(next(line.split()[1] for line in status.splitlines()
+                                   if line.startswith("SigIgn:")), 16)
+                assert ignored & (1 << (signal.SIGINT - 1)), pid
+        assert pids
+
+
 def test_tune_with_an_unknown_held_out_test_is_refused_before_the_tuning(monkeypatch):
     # W: `tune --holdout` with an unknown test was refused only after the whole tuning ran
     import abslab.workflows.tune as tune_mod
@@ -1210,3 +1292,18 @@ def test_a_command_line_integer_is_bounded_where_its_config_field_is(capsys, tmp
     study.write_text('name = "s"\nbases = ["paper"]\n')
     assert _cli_error(capsys, ["study", str(study), "--draws", "2000000"]) == (
         "study.draws = 2000000: Input should be less than or equal to 1000000")
+
+
+def test_a_sensing_preset_that_is_no_string_names_its_field():
+    # T (found by the fuzz suite, 2026-12-23): a damaged manifest whose sensors.preset was a
+    # list raised "TypeError: unhashable type: 'list'" out of an export
+    d = builtin_dict("paper")
+    for bad in ([], {}, ["ideal"]):
+        d["sensors"] = {"preset": bad}
+        with pytest.raises(ConfigError, match=r"^sensors\.preset = .*: Input should be 'ideal', "
+                                              r"'realistic' or 'production'"):
+            scenario_from_dict(d)
+    d["controller"] = {"kind": ["pid"]}  # and a controller kind that is a list
+    from abslab.workflows.standard import on_actuator
+
+    assert on_actuator(d, d["controller"], "valves")["plant"]["actuator"] == "valves"

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from abslab._interrupts import came_of_an_interrupt, lost_interrupts
 from abslab._version import __version__
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
@@ -610,18 +611,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario, option or output path), 130 interrupted.  Every error is one line on stderr;
     ``--debug`` shows the traceback instead.
     """
-    args = build_parser().parse_args(argv)
+    with lost_interrupts() as lost:
+        try:
+            args = build_parser().parse_args(argv)  # imports the exporters' modules
+            if lost:
+                raise KeyboardInterrupt
+        except BaseException as exc:  # argparse's SystemExit goes on
+            if not came_of_an_interrupt(exc):
+                raise
+            print("abslab: interrupted", file=sys.stderr)
+            return 130
+        return _run(args, lost)
+
+
+def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
+    """The command of ``args``, its errors in one line; ``lost``: dropped Ctrl-Cs."""
     previous = warnings.showwarning
     if not args.debug:  # one line per warning, no internal path or source line
         warnings.showwarning = _one_line_warning
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        if lost:
+            raise KeyboardInterrupt
+        return code
     except KeyboardInterrupt as exc:
         print(f"abslab: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     except Exception as exc:
         if args.debug:
             raise
+        if lost or came_of_an_interrupt(exc):  # a Ctrl-C dropped by a callback, or turned
+            print("abslab: interrupted", file=sys.stderr)  # into another error on its way
+            return 130
         print(f"abslab: error: {_one_line(exc, out=getattr(args, 'out', None))}",
               file=sys.stderr)
         return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1

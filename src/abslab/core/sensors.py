@@ -148,8 +148,11 @@ class SensorModel(ParamModel):
     @model_validator(mode="before")
     @classmethod
     def _apply_preset(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("preset") in SENSING_PRESETS:
-            return SENSING_PRESETS[data["preset"]] | data
+        # a preset that is no string (a damaged manifest's list) is left to the field's
+        # own check, which names it: `in` on the dict raised "unhashable type: 'list'"
+        preset = data.get("preset") if isinstance(data, dict) else None
+        if isinstance(preset, str) and preset in SENSING_PRESETS:
+            return SENSING_PRESETS[preset] | data
         return data
 
     @property

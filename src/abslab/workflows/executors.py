@@ -194,6 +194,7 @@ class DaskExecutor:
         self.workers = _check_workers(workers) or os.cpu_count() or 1
         self.client: Any = None
         self._cluster: Any = None
+        self._config: Any = None  # the Dask setting held while the local cluster lives
 
     def __repr__(self) -> str:
         where = self.scheduler or f"a local cluster of {self.workers}"
@@ -206,18 +207,54 @@ class DaskExecutor:
             raise ConfigError("executor = 'dask': needs dask.distributed; install it with "
                               "pip install 'abslab[study]', or use executor = 'local'") from None
         warm_up()  # write the compile cache once, here, before any worker loads it
-        if self.scheduler is None:
-            # "127.0.0.1:0": the scheduler's HTTP endpoints on a free port of this machine
-            # only (":0" listened on every interface, unauthenticated), so that a second
-            # cluster (or a scheduler already on 8787) does not collide either
-            # the workers ignore SIGINT: a terminal's Ctrl-C reaches the whole process group,
-            # and each worker printed its own KeyboardInterrupt traceback (67 lines for a
-            # study); this process takes the Ctrl-C and closes the cluster
-            with _sigint_ignored():
-                self._cluster = dist.LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                                  processes=True, host="127.0.0.1",
-                                                  dashboard_address="127.0.0.1:0",
-                                                  silence_logs=40)
+        with _sigint_deferred() as pressed:  # Dask's calls are not interrupted (see below)
+            try:
+                if self.scheduler is None:
+                    # "127.0.0.1:0": the scheduler's HTTP endpoints on a free port of this
+                    # machine only (":0" listened on every interface, unauthenticated), so
+                    # that a second cluster (or a scheduler already on 8787) does not collide
+                    with self._quiet_workers():
+                        self._cluster = dist.LocalCluster(
+                            n_workers=self.workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                            silence_logs=50)
+                self._connect(dist)
+            except BaseException:
+                self.__exit__()
+                raise
+        if pressed.is_set():
+            self.__exit__()
+            raise KeyboardInterrupt
+        return self
+
+    def _quiet_workers(self) -> contextlib.AbstractContextManager[Any]:
+        """Have the local cluster's workers ignore SIGINT; the context to start it in.
+
+        A terminal's Ctrl-C reaches the whole process group, and each worker printed its own
+        KeyboardInterrupt traceback (67 lines for a study); this process takes the Ctrl-C and
+        closes the cluster.  Where it can, the workers are forked from a fork server started
+        ignoring SIGINT, which its children inherit, so this process keeps its own Ctrl-C
+        while the cluster starts.  Elsewhere SIGINT is ignored while the cluster starts (the
+        workers inherit that), and a Ctrl-C in those seconds is lost (the study ran on).
+        """
+        import multiprocessing
+        import multiprocessing.forkserver
+
+        if ("forkserver" not in multiprocessing.get_all_start_methods()
+                or threading.current_thread() is not threading.main_thread()):
+            return _sigint_ignored()
+        dask: Any = importlib.import_module("dask")
+        utils: Any = importlib.import_module("distributed.utils")
+        self._config = dask.config.set({"distributed.worker.multiprocessing-method":
+                                        "forkserver"})
+        utils.get_mp_context()  # the fork server's preload, set before it starts
+        with _sigint_ignored():  # milliseconds: the server's own start
+            multiprocessing.forkserver.ensure_running()
+        return contextlib.nullcontext()
+
+    def _connect(self, dist: Any) -> None:
+        """The client, its worker plugin and the number of workers."""
+        if self._cluster is not None:
             self.client = dist.Client(self._cluster)
             watch: int | None = os.getpid()
         else:
@@ -232,14 +269,21 @@ class DaskExecutor:
         plugin = _warm_up_plugin(watch)
         self.client.register_plugin(plugin, name=plugin.name)
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
-        return self
 
     def __exit__(self, *exc: object) -> None:
-        with contextlib.suppress(Exception):
-            self.client.close()
-        if self._cluster is not None:
-            with contextlib.suppress(Exception):
-                self._cluster.close()
+        with _sigint_deferred() as pressed:  # a Ctrl-C while the cluster closes: after it
+            if self.client is not None:
+                with contextlib.suppress(Exception):
+                    self.client.close()
+            if self._cluster is not None:
+                with contextlib.suppress(Exception):
+                    self._cluster.close()
+        self.client = self._cluster = None
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
+        if pressed.is_set() and (not exc or exc[0] is None):
+            raise KeyboardInterrupt
 
     def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
         """Each task's result as it finishes; Ctrl-C cancels the pending tasks.
@@ -253,34 +297,85 @@ class DaskExecutor:
         as_completed: Any = importlib.import_module("distributed").as_completed
         futures = self.client.map(fn, list(tasks), pure=False)
         ac = as_completed(futures)
-        left = len(futures)
-        idle_since: float | None = None
-        checked = 0.0
+        watch = _WorkerWatch(self.scheduler or self.client.scheduler.address, len(futures))
         try:
             while not ac.is_empty():
-                if ac.has_ready():
-                    for fut in ac.next_batch(block=False):
-                        left -= 1
-                        yield fut.result()
-                    continue
-                time.sleep(_POLL)
-                now = time.monotonic()
-                if now - checked < WORKER_CHECK:
-                    continue
-                checked = now
-                if self.client.nthreads():
-                    idle_since = None
-                    continue
-                idle_since = now if idle_since is None else idle_since
-                if now - idle_since >= NO_WORKERS_TIMEOUT:
-                    addr = self.scheduler or self.client.scheduler.address
-                    raise AbslabError(
-                        f"scheduler = {addr!r}: the cluster has had no workers for "
-                        f"{NO_WORKERS_TIMEOUT:g} s with {left} of {len(futures)} tasks left; "
-                        f"what finished is kept: start workers (dask worker {addr}) and "
-                        "run it again to resume")
+                # Dask's blocking calls are made with Ctrl-C deferred: a KeyboardInterrupt
+                # raised inside one (distributed's sync() before its future exists) made
+                # Tornado log a NameError traceback on the way out; it is raised here instead
+                with _sigint_deferred() as pressed:
+                    results = self._next_results(ac, watch, pressed)
+                if pressed.is_set():
+                    raise KeyboardInterrupt
+                yield from results
         finally:
-            self.client.cancel(futures)
+            with _sigint_deferred():
+                self.client.cancel(futures)
+
+    def _next_results(self, ac: Any, watch: _WorkerWatch, pressed: threading.Event) -> list[Any]:
+        """The results of the next finished tasks; none once Ctrl-C was pressed."""
+        while not pressed.is_set():
+            if ac.has_ready():
+                done = [fut.result() for fut in ac.next_batch(block=False)]
+                watch.left -= len(done)
+                return done
+            time.sleep(_POLL)
+            watch.check(self.client)
+        return []
+
+
+class _WorkerWatch:
+    """Ends a map whose cluster has had no workers for :data:`NO_WORKERS_TIMEOUT` seconds."""
+
+    def __init__(self, address: str, tasks: int) -> None:
+        self.address = address
+        self.tasks = tasks
+        self.left = tasks
+        self.idle_since: float | None = None
+        self.checked = 0.0
+
+    def check(self, client: Any) -> None:
+        """Ask for the workers every :data:`WORKER_CHECK` seconds; raise after the timeout."""
+        now = time.monotonic()
+        if now - self.checked < WORKER_CHECK:
+            return
+        self.checked = now
+        if client.nthreads():
+            self.idle_since = None
+            return
+        self.idle_since = now if self.idle_since is None else self.idle_since
+        if now - self.idle_since >= NO_WORKERS_TIMEOUT:
+            raise AbslabError(
+                f"scheduler = {self.address!r}: the cluster has had no workers for "
+                f"{NO_WORKERS_TIMEOUT:g} s with {self.left} of {self.tasks} tasks left; what "
+                f"finished is kept: start workers (dask worker {self.address}) and run it "
+                "again to resume")
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[threading.Event]:
+    """A Ctrl-C while the block runs is noted in the event it yields, not raised in it.
+
+    The caller raises :class:`KeyboardInterrupt` after the block, at a point of its choosing.
+    A second Ctrl-C raises at once (the way out of a block that hangs).  Only in the main
+    thread and only over Python's default handler; anything else is left as it is.
+    """
+    pressed = threading.Event()
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield pressed
+        return
+
+    def note(signum: int, frame: object) -> None:
+        if pressed.is_set():
+            raise KeyboardInterrupt
+        pressed.set()
+
+    signal.signal(signal.SIGINT, note)
+    try:
+        yield pressed
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @contextlib.contextmanager

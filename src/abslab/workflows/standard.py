@@ -58,7 +58,8 @@ def plant_presets(plant_kind: str) -> dict[str, dict[str, Any]]:
     accepted = accepted_actuators(plant_kind, entry.actuators)
 
     def fits(table: dict[str, Any]) -> bool:
-        kind = CONTROLLERS.get(table.get("kind", ""))
+        name = table.get("kind")
+        kind = CONTROLLERS.get(name) if isinstance(name, str) else None
         need = kind.plant if kind is not None else None
         return need is None or need.get("actuator") in accepted
     return {n: t for n, t in presets(entry.preset_kind).items() if fits(t)}
@@ -252,8 +253,8 @@ def on_actuator(d: dict[str, Any], controller: dict[str, Any],
     (``actuator_params.command = "torque"``).  ``None``: the scenario's own.
     """
     d = copy.deepcopy(d)
-    need = CONTROLLERS[controller["kind"]].plant if controller.get("kind") in CONTROLLERS \
-        else None
+    kind = controller.get("kind")
+    need = CONTROLLERS[kind].plant if isinstance(kind, str) and kind in CONTROLLERS else None
     if need is not None:
         fields = copy.deepcopy(need)
     elif actuator == "valves":
