@@ -7,7 +7,7 @@ take to load is one line and exit code 130, like a Ctrl-C later, not an import's
 import sys
 from collections.abc import Sequence
 
-from abslab._interrupts import came_of_an_interrupt, lost_interrupts
+from abslab._interrupts import came_of_an_interrupt, lost_interrupts, say_interrupted
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -21,8 +21,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BaseException as exc:
             if not came_of_an_interrupt(exc):
                 raise
-            print("abslab: interrupted", file=sys.stderr)
-            return 130
+            return say_interrupted()
     return run(argv)
 
 

@@ -10,6 +10,15 @@ import sys
 from collections.abc import Iterator
 from typing import Any
 
+#: The exit code of an interrupted command (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
+
+
+def say_interrupted(message: str = "") -> int:
+    """The one line of an interrupted command on stderr; returns :data:`INTERRUPTED`."""
+    print(f"abslab: {message or 'interrupted'}", file=sys.stderr)
+    return INTERRUPTED
+
 
 @contextlib.contextmanager
 def lost_interrupts() -> Iterator[list[BaseException]]:

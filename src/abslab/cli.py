@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from abslab._interrupts import came_of_an_interrupt, lost_interrupts
+from abslab._interrupts import came_of_an_interrupt, lost_interrupts, say_interrupted
 from abslab._version import __version__
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
@@ -619,8 +619,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BaseException as exc:  # argparse's SystemExit goes on
             if not came_of_an_interrupt(exc):
                 raise
-            print("abslab: interrupted", file=sys.stderr)
-            return 130
+            return say_interrupted()
         return _run(args, lost)
 
 
@@ -635,14 +634,12 @@ def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
             raise KeyboardInterrupt
         return code
     except KeyboardInterrupt as exc:
-        print(f"abslab: {str(exc) or 'interrupted'}", file=sys.stderr)
-        return 130
+        return say_interrupted(str(exc))
     except Exception as exc:
         if args.debug:
             raise
         if lost or came_of_an_interrupt(exc):  # a Ctrl-C dropped by a callback, or turned
-            print("abslab: interrupted", file=sys.stderr)  # into another error on its way
-            return 130
+            return say_interrupted()  # into another error on its way
         print(f"abslab: error: {_one_line(exc, out=getattr(args, 'out', None))}",
               file=sys.stderr)
         return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1
