@@ -1303,6 +1303,10 @@ def test_a_sensing_preset_that_is_no_string_names_its_field():
         with pytest.raises(ConfigError, match=r"^sensors\.preset = .*: Input should be 'ideal', "
                                               r"'realistic' or 'production'"):
             scenario_from_dict(d)
+    d["sensors"] = {"kind": []}  # a sensor kind that is a list (the fuzz suite, again)
+    with pytest.raises(ConfigError, match=r"sensors\.kind = \[\]: unknown; one of "):
+        scenario_from_dict(d)
+    d["sensors"] = {}
     d["controller"] = {"kind": ["pid"]}  # and a controller kind that is a list
     from abslab.workflows.standard import on_actuator
 

@@ -220,7 +220,7 @@ class Scenario(ParamModel):
     @classmethod
     def _sensor_kind(cls, v: Any) -> Any:
         kind = v.get("kind", "standard") if isinstance(v, dict) else None
-        if kind is not None and kind not in SENSOR_MODELS:
+        if kind is not None and (not isinstance(kind, str) or kind not in SENSOR_MODELS):
             raise ValueError(f"sensors.kind = {kind!r}: unknown; one of "
                              f"{', '.join(repr(k) for k in SENSOR_MODELS)}")
         return v
