@@ -1,10 +1,18 @@
 import os
+import signal
 
 import matplotlib
 import pytest
 from hypothesis import HealthCheck, settings
 
 matplotlib.use("Agg")
+
+# A suite started in the background (``pytest &``, nohup, some CI runners) starts with SIGINT
+# ignored, and every child it starts would inherit that: the Ctrl-C tests, which play a
+# terminal's Ctrl-C, need the disposition a terminal's program has. A handler (not SIG_IGN)
+# here also makes each exec'd child start with SIGINT at its default.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 settings.register_profile(
     "ci", max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow]

@@ -153,31 +153,66 @@ def paper_run():
     return run_scenario(get_scenario("paper"))
 
 
+def build_and_drive(tool, flags, folder, run, src=None, name="demo"):
+    src = src or folder / "abslab_paper.c"
+    exe = folder / name
+    res = subprocess.run([tool, *flags, "-o", str(exe), str(folder / "main.c"), str(src), "-lm"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    return drive(exe, folder, run["slip_ref"], run["slip_meas"])
+
+
+@pytest.mark.parametrize("opt", ["-O2", "-O3"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_march_native_stays_bit_exact_under_gcc_and_clang(tmp_path, cc, paper_run):
+def test_march_native_stays_bit_exact_under_gcc_and_clang(tmp_path, cc, opt, paper_run):
     # -march=native makes FMA available; GCC in its GNU mode and clang then fuse a*b + c
-    # unless the source says not to (issue 21: 1.4e-9 off on the paper run)
+    # unless the source says not to (issue 21: 1.4e-9 off on the paper run). On an AVX-512
+    # machine GCC 12 also miscompiled the old per-field reset loops (issue 32: theta[12] = 1
+    # instead of 0, every command off, by up to 34.6 N m).
     from abslab.interop.export.c_code import NO_CONTRACTION
 
     tool = executable(cc)
-    run = paper_run
     export("paper", "c", tmp_path)
-    src = tmp_path / "abslab_paper.c"
-    flags = ["-O3", "-march=native", "-Wall", "-Wextra", "-Werror"]  # no -std: GNU mode
-
-    def commands(exe):
-        res = subprocess.run([tool, *flags, "-o", str(exe), str(tmp_path / "main.c"), str(src),
-                              "-lm"], capture_output=True, text=True, timeout=120)
-        assert res.returncode == 0, res.stderr
-        return drive(exe, tmp_path, run["slip_ref"], run["slip_meas"])
-
-    assert np.array_equal(commands(tmp_path / "demo"), run["command"])
-    if has_fma():  # the check can fail: without the pragma the commands differ
+    flags = [opt, "-march=native", "-Wall", "-Wextra", "-Werror"]  # no -std: GNU mode
+    assert np.array_equal(build_and_drive(tool, flags, tmp_path, paper_run),
+                          paper_run["command"])
+    # and the frozen variant of the same export: as built with the portable flags
+    frozen = build_and_drive(tool, [*flags, "-DFROZEN"], tmp_path, paper_run,
+                             src=tmp_path / "abslab_paper_frozen.c", name="frozen")
+    portable = drive(compile_export(tmp_path, "abslab_paper", frozen=True), tmp_path,
+                     paper_run["slip_ref"], paper_run["slip_meas"])
+    assert frozen.size == paper_run.n_samples and np.array_equal(frozen, portable)
+    if has_fma() and opt == "-O3":  # the check can fail: without the pragma the commands differ
+        src = tmp_path / "abslab_paper.c"
         text = src.read_text()
         for line in NO_CONTRACTION:
             text = text.replace(line + "\n", "")
         src.write_text(text)
-        assert not np.array_equal(commands(tmp_path / "fused"), run["command"])
+        assert not np.array_equal(build_and_drive(tool, flags, tmp_path, paper_run, name="fused"),
+                                  paper_run["command"])
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_the_export_is_clean_under_address_and_undefined_behaviour_sanitizers(tmp_path, cc,
+                                                                            paper_run):
+    tool = executable(cc)
+    export("paper", "c", tmp_path)
+    flags = ["-std=c99", "-O1", "-g", "-fsanitize=undefined,address",
+             "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-Wall", "-Wextra", "-Werror"]
+    # any report ends the program with a non-zero status, so drive() (check=True) fails
+    assert np.array_equal(build_and_drive(tool, flags, tmp_path, paper_run), paper_run["command"])
+
+
+def test_the_reset_is_one_struct_assignment():
+    # no loop for a vectoriser to get wrong: the state comes from a static initial state
+    for name in ("paper", "stop-20-dry-asphalt"):
+        files = generate(load_source(name))
+        body = next(text for file, text in files.items() if file.endswith(".c")
+                    and file != "main.c")
+        start = body.index("_reset(")
+        reset = body[body.index("{", start):body.index("\n}\n", start)]
+        assert reset.strip("{} \n") == "*s = INITIAL;", reset
+        assert "static const" in body[:start] and "INITIAL = {" in body[:start]
 
 
 def test_a_cpp_host_links_the_c_controller(tmp_path):

@@ -140,14 +140,11 @@ def generate(src: ControllerSource, *, learning: bool = True,
     if net is not None:
         assert src.theta is not None
         c += [f"static const double E_SCALE = {_num(net.e_scale)};",
-              f"static const double DE_SCALE = {_num(net.de_scale)};",
-              f"static const double THETA0[{up}_N_THETA] = {_array(list(src.theta))};"]
+              f"static const double DE_SCALE = {_num(net.de_scale)};"]
     if learn and law is not None:
-        c += [f"static const double ALPHA0 = {_num(law.alpha)};"]
         if law.variant != "gradient":
             c.append(f"static const double EPS = {_num(law.eps)};")
-        c += [
-              f"static const double SIGMA_MIN = {_num(law.sigma_min)};",
+        c += [f"static const double SIGMA_MIN = {_num(law.sigma_min)};",
               f"static const double B_SIGMA = {_num(law.B_sigma)};",
               f"static const double B_C = {_num(law.B_c)};",
               f"static const double B_F = {_num(law.B_f)};"]
@@ -158,22 +155,20 @@ def generate(src: ControllerSource, *, learning: bool = True,
                   f"static const double NU = {_num(law.nu)};"]
         if law.variant == "gradient":
             c.append(f"static const double ETA = {_num(law.eta)};")
-    c += ["", f"void {p}_reset({p}_state *s)", "{", "    int k;",
-          "    s->e_prev = 0.0;", "    s->de = 0.0;", "    s->integral = 0.0;", "    s->u = 0.0;",
-          "    s->tau_c = 0.0;", "    s->tau_n = 0.0;", "    s->tau = 0.0;",
-          "    s->have_prev = 0;", "    s->faults = 0;"]
+    # The reset is one struct assignment from a static initial state (every field not named
+    # is zero by C99 6.7.8): GCC 12 at -O2/-O3 with AVX-512 (-march=native on an AVX-512
+    # machine, -mavx512f, -march=x86-64-v4) turned the per-field copy and zero loops this
+    # used to be into overlapping vector stores that left theta[12] = 1.0 instead of 0.
+    init = []
     if net is not None:
-        c += [f"    for (k = 0; k < {up}_N_THETA; ++k) s->theta[k] = THETA0[k];",
-              f"    for (k = 0; k < {up}_I * {up}_J; ++k) s->wbar[k] = 0.0;",
-              f"    for (k = 0; k < {up}_I; ++k) s->a[k] = 0.0;",
-              f"    for (k = 0; k < 2 * {up}_J; ++k) s->b[k] = 0.0;"]
-        if learn:
-            c += ["    s->x2_prev = 0.0;", "    s->alpha = ALPHA0;",
-                  f"    for (k = 0; k < {up}_N_THETA; ++k) s->rates[k] = 0.0;",
-                  f"    for (k = 0; k < {len(COUNTER_NAMES)}; ++k) s->counts[k] = 0;",
-                  "    s->frozen = 0;"]
-    else:
-        c.append("    (void)k;")
+        assert src.theta is not None
+        init.append(f"    .theta = {_array(list(src.theta))},  /* the exported parameters */")
+        if learn and law is not None:
+            init.append(f"    .alpha = {_num(law.alpha)},  /* the initial learning gain */")
+    c += ["", "/* The state of a new run: the exported parameters, everything else zero. */",
+          f"static const {p}_state INITIAL = {{"]
+    c += init or ["    .e_prev = 0.0  /* and every other field zero */"]
+    c += ["};", "", f"void {p}_reset({p}_state *s)", "{", "    *s = INITIAL;"]
     c += ["}", "", f"void {p}_init({p}_state *s)", "{", f"    {p}_reset(s);", "}", ""]
     if net is not None:
         c += _network_c(p, up, I, J)
