@@ -20,11 +20,24 @@ import pytest
 REQUIRED = os.environ.get("ABSLAB_REQUIRE_EXTERNAL") == "1"
 
 
-def missing(what: str) -> None:
+#: The system tools the suite uses and the Debian packages that bring them (the README's
+#: "Tests" section gives the one apt-get line; ``.ci/run`` installs them all).
+PACKAGES = {
+    "cc": "gcc",
+    "gcc": "gcc",
+    "g++": "g++",
+    "clang": "clang",
+    "fuzzylite": "fuzzylite",
+    "octave": "octave octave-fuzzy-logic-toolkit",
+    "chromium": "chromium",
+}
+
+
+def missing(what: str, *, why: str = "not available") -> None:
     """Skip (or, in CI, fail) a test whose independent tool is not there."""
     if REQUIRED:
-        pytest.fail(f"{what} is required (ABSLAB_REQUIRE_EXTERNAL=1) but not available")
-    pytest.skip(f"{what} not available", allow_module_level=True)
+        pytest.fail(f"{what} is required (ABSLAB_REQUIRE_EXTERNAL=1) but {why}")
+    pytest.skip(f"{what} {why}", allow_module_level=True)
 
 
 def module(name: str) -> Any:
@@ -36,15 +49,21 @@ def module(name: str) -> Any:
     try:
         return importlib.import_module(name)
     except ImportError as exc:
-        missing(f"the Python module {name!r} ({exc})")
+        missing(f"the Python module {name!r} ({exc}; pip install -e '.[test]' brings it)")
         raise  # pragma: no cover - missing() always raises
+
+
+def tool_missing(name: str) -> str:
+    """The one line that names a missing command and the package that brings it."""
+    package = PACKAGES.get(name)
+    return f"the {name!r} command" + (f" (apt-get install {package})" if package else "")
 
 
 def executable(name: str) -> str:
     """The path of a command-line tool (e.g. the Debian ``fuzzylite``)."""
     path = shutil.which(name)
     if path is None:
-        missing(f"the {name!r} command")
+        missing(tool_missing(name))
     assert path is not None
     return path
 

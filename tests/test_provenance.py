@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -134,26 +135,56 @@ def test_an_edit_anywhere_recompiles_and_recomputes(tmp_path: Path) -> None:
 def test_compiling_is_said_when_numba_compiles_and_only_then(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # the compiler's own events, not a guess from the cache's index (issue 21: a cold
-    # reproduce printed nothing for 30-50 s)
+    # reproduce printed nothing for 30-50 s), whatever stderr is (issue 32: silent into a
+    # file or a pipe)
     import numba
 
-    from abslab.core.loop import COMPILE_NOTICE, watch_compilation
+    from abslab.core._jit import COMPILE_AGAIN, COMPILE_NOTICE, watch_compilation
 
     said: list[str] = []
-    monkeypatch.setenv("ABSLAB_COMPILE_NOTICE", "1")
+    monkeypatch.delenv("ABSLAB_COMPILE_NOTICE", raising=False)
 
-    @numba.njit(cache=False)  # type: ignore[misc]
-    def fresh(x: float) -> float:
-        return x * 2.0 + 1.0
+    def fresh() -> Any:
+        @numba.njit(cache=False)  # type: ignore[misc]
+        def f(x: float) -> float:
+            return x * 2.0 + 1.0
+        return f
 
-    with watch_compilation(said.append):
-        assert fresh(1.5) == 4.0
+    one, two = fresh(), fresh()
+    with watch_compilation(said.append, after=0.0):
+        assert one(1.5) == 4.0
+        assert two(1.5) == 4.0
     assert said[0] == COMPILE_NOTICE and said[1].startswith("compiled in ")
+    assert said[2] == COMPILE_AGAIN and said[3].startswith("compiled in "), said
     said.clear()
-    with watch_compilation(said.append):  # compiled already: nothing to say
-        assert fresh(2.5) == 6.0
+    with watch_compilation(said.append, after=0.0):  # compiled already: nothing to say
+        assert one(2.5) == 6.0
     assert said == []
-    monkeypatch.delenv("ABSLAB_COMPILE_NOTICE")
-    with watch_compilation(said.append):  # not a terminal: silent
-        assert fresh(2) == 5
+    with watch_compilation(said.append, after=60.0):  # shorter than the mark: unsaid
+        assert fresh()(2.5) == 6.0
     assert said == []
+    monkeypatch.setenv("ABSLAB_COMPILE_NOTICE", "0")
+    with watch_compilation(said.append, after=0.0):  # silenced
+        assert fresh()(2) == 5
+    assert said == []
+
+
+@pytest.mark.slow  # a cold compile of the quarter car's loop
+def test_a_cold_command_says_it_compiles_into_a_file(tmp_path: Path) -> None:
+    # a cold compile cache, stderr a file: the notice and its time are there, on stderr only
+    import re
+
+    from abslab.core._jit import COMPILE_NOTICE
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("ABSLAB_COMPILE_NOTICE", None)
+    with open(tmp_path / "err.txt", "w") as err:
+        proc = subprocess.run([sys.executable, "-m", "abslab", "simulate", "stop-20-dry-asphalt",
+                               "--out", str(tmp_path / "run")], stdout=subprocess.PIPE,
+                              stderr=err, text=True, timeout=600, env=env)
+    assert proc.returncode == 0
+    lines = (tmp_path / "err.txt").read_text().splitlines()
+    assert lines[0] == COMPILE_NOTICE, lines
+    assert any(re.fullmatch(r"compiled in \d+\.\d s; cached for the next runs", ln)
+               for ln in lines), lines
+    assert "compil" not in proc.stdout

@@ -96,12 +96,16 @@ def _check_html(args: argparse.Namespace) -> None:
 
 
 def _say(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    """One line on stderr, above a progress bar if one is drawn."""
+    from tqdm import tqdm
+
+    tqdm.write(msg, file=sys.stderr)
+    sys.stderr.flush()
 
 
 def _watch_compilation() -> Any:
-    """Say on stderr when the run compiles the core, and for how long (a terminal only)."""
-    from abslab.core.loop import watch_compilation
+    """Say on stderr when the command compiles the core, and for how long (any stderr)."""
+    from abslab.core._jit import watch_compilation
 
     return watch_compilation(_say)
 
@@ -154,8 +158,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
           f"{sc.plant.params_name}, {sc.plant.actuator_name} actuator; up to "
           f"{sc.sim.n_samples:,} samples of {sc.sim.Ts * 1e3:g} ms)", flush=True)
-    with _watch_compilation():
-        res = run_scenario(sc, seed=args.seed)
+    res = run_scenario(sc, seed=args.seed)
     paths = res.save(out, formats=tuple(args.format))
     m = braking_metrics(res)
     if res.status == "failed":
@@ -298,8 +301,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study and write figures, metrics and report."""
     from abslab.workflows.reproduce import reproduce
 
-    with _watch_compilation():
-        reproduce(args.out, large_error=not args.no_large_error, html=args.html)
+    reproduce(args.out, large_error=not args.no_large_error, html=args.html)
     return 0
 
 
@@ -629,7 +631,8 @@ def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
     if not args.debug:  # one line per warning, no internal path or source line
         warnings.showwarning = _one_line_warning
     try:
-        code = int(args.func(args))
+        with _watch_compilation():  # every command: a cold compile is never silent
+            code = int(args.func(args))
         if lost:
             raise KeyboardInterrupt
         return code

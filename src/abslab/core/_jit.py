@@ -22,9 +22,13 @@ Three decorators, chosen by measurement (docs/architecture.md, "Speed"):
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 import types
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any, Generic, TypeVar, cast
 
 import numba
@@ -134,3 +138,82 @@ class TypeRegistry(Generic[V]):
             raise TypingError(f"{numba_type}: not a registered {self.what} "
                               f"({self.register_name})")
         return value
+
+
+#: Environment variable: ``0`` silences :func:`watch_compilation` (it speaks on any stderr).
+COMPILE_NOTICE_ENV = "ABSLAB_COMPILE_NOTICE"
+
+#: Seconds a compilation runs before :func:`watch_compilation` says so: shorter ones (a
+#: helper typed for a new argument) pass unsaid.
+COMPILE_NOTICE_AFTER = 0.5
+
+COMPILE_NOTICE = ("compiling the simulation core: the first run after installing or editing "
+                  "abslab takes 10-60 s more; later runs load it from the cache")
+COMPILE_AGAIN = ("compiling more of the simulation core (a plant, controller or sensor not "
+                 "cached yet)")
+
+
+@contextmanager
+def watch_compilation(say: Callable[[str], None], *,
+                      after: float = COMPILE_NOTICE_AFTER) -> Iterator[None]:
+    """Say when numba compiles in the block, and for how long; nothing when all is cached.
+
+    Each compilation (numba's outermost ``numba:compile`` event, which it raises on a cache
+    miss only) that runs longer than ``after`` seconds is said when it passes that mark,
+    :data:`COMPILE_NOTICE` the first time and :data:`COMPILE_AGAIN` after, and ends with
+    ``compiled in N s``.  It speaks whatever stderr is (a terminal, a file, a pipe: issue
+    32, a cold ``reproduce`` into a log was silent for 26-42 s); ``ABSLAB_COMPILE_NOTICE=0``
+    silences it.  ``say`` may be called from a timer thread.
+    """
+    from numba.core import event
+
+    if os.environ.get(COMPILE_NOTICE_ENV) == "0":
+        yield
+        return
+    lock = threading.Lock()
+    state: dict[str, Any] = {"depth": 0, "since": 0.0, "said": 0, "this": False, "timer": None}
+
+    def announce() -> None:
+        with lock:
+            if state["depth"] == 0 or state["this"]:
+                return
+            state["this"] = True
+            state["said"] += 1
+            first = state["said"] == 1
+        say(COMPILE_NOTICE if first else COMPILE_AGAIN)
+
+    class _Listener(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            with lock:
+                state["depth"] += 1
+                if state["depth"] > 1:
+                    return
+                state["since"], state["this"] = time.perf_counter(), False
+            if after <= 0:
+                announce()
+            else:
+                timer = threading.Timer(after, announce)
+                timer.daemon = True
+                state["timer"] = timer
+                timer.start()
+
+        def on_end(self, ev: Any) -> None:
+            with lock:
+                state["depth"] -= 1
+                if state["depth"] > 0:
+                    return
+                said, busy = state["this"], time.perf_counter() - state["since"]
+                timer, state["timer"] = state["timer"], None
+            if timer is not None:
+                timer.cancel()
+            if said:
+                say(f"compiled in {busy:.1f} s; cached for the next runs")
+
+    listener = _Listener()
+    event.register("numba:compile", listener)  # type: ignore[no-untyped-call]
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)  # type: ignore[no-untyped-call]
+        if state["timer"] is not None:
+            state["timer"].cancel()

@@ -33,8 +33,7 @@ import math
 import numbers
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -1075,59 +1074,6 @@ def trace_signals(plant: Plant, plant_rows: Array, ctrl_rows: Array,
         out.update({f"ctrl.{n}{suffix}": ctrl[:, i] for i, n in enumerate(names)})
     out.update(plant.derived_signals(out))
     return out
-
-
-#: Environment variable: ``1`` makes :func:`watch_compilation` speak when stderr is no terminal.
-COMPILE_NOTICE_ENV = "ABSLAB_COMPILE_NOTICE"
-
-
-COMPILE_NOTICE = ("compiling the simulation core: the first run after installing or editing "
-                  "abslab takes 20-40 s more; later runs load it from the cache")
-
-
-@contextmanager
-def watch_compilation(say: Callable[[str], None]) -> Iterator[None]:
-    """Say when numba compiles in the block, and for how long; nothing when all is cached.
-
-    :data:`COMPILE_NOTICE` at the first compilation, the time spent at the end.  Listens
-    to numba's ``numba:compile`` events, so it also speaks for a cache made stale by an
-    edit, or for the car's or the noise's functions when the rig's loop was cached.  On a
-    terminal, or with ``ABSLAB_COMPILE_NOTICE=1``: never into a pipe or a log the user
-    compares.
-    """
-    import os
-    import sys
-    import time
-
-    from numba.core import event
-
-    if not (sys.stderr.isatty() or os.environ.get(COMPILE_NOTICE_ENV) == "1"):
-        yield
-        return
-    state = {"depth": 0, "busy": 0.0, "since": 0.0, "said": False}
-
-    class _Listener(event.Listener):
-        def on_start(self, ev: Any) -> None:
-            if state["depth"] == 0:
-                state["since"] = time.perf_counter()
-                if not state["said"]:
-                    say(COMPILE_NOTICE)
-                    state["said"] = True
-            state["depth"] += 1
-
-        def on_end(self, ev: Any) -> None:
-            state["depth"] -= 1
-            if state["depth"] == 0:
-                state["busy"] += time.perf_counter() - state["since"]
-
-    listener = _Listener()
-    event.register("numba:compile", listener)  # type: ignore[no-untyped-call]
-    try:
-        yield
-    finally:
-        event.unregister("numba:compile", listener)  # type: ignore[no-untyped-call]
-        if state["said"]:
-            say(f"compiled in {state['busy']:.0f} s; cached for the next runs")
 
 
 def estimator_nominal(plant: Plant) -> dict[str, float]:

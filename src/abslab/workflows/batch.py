@@ -238,6 +238,34 @@ Done = list[tuple[dict[str, Any], Result | None]]
 _Task = tuple[list[tuple[int, _Item]], bool, int, "MetricsFn | None"]
 
 
+def compile_first(scenarios: Iterable[Scenario | None], *, trace: bool) -> None:
+    """Run a few samples of each kind of loop the batch needs, here, before its first cell.
+
+    A kind is the plant, its actuator, the sensors and the controller: each compiles a loop
+    of its own.  So a cold compile happens in this process, said by the command's notice
+    before any progress bar (issue 32: a car compare sat at 0/120 for 1 min 48 s while its
+    workers compiled), and the workers load the cache instead of compiling it each.  A kind
+    that fails here fails again in its own cell, which reports it; nothing is raised.
+    """
+    from abslab.workflows.scenarios import run_scenario
+
+    seen: set[tuple[str, ...]] = set()
+    for sc in scenarios:
+        if sc is None or getattr(sc.controller, "kind", None) == "python":
+            continue  # a user's controller is not compiled here, and runs only in its cell
+        kind = (sc.plant.kind, sc.plant.actuator_name, type(sc.sensors).__name__,
+                str(getattr(sc.controller, "kind", type(sc.controller).__name__)))
+        if kind in seen:
+            continue
+        seen.add(kind)
+        short = sc.model_copy(update={"sim": sc.sim.model_copy(
+            update={"t_max": min(sc.sim.t_max, 20 * sc.sim.Ts)})})
+        try:
+            run_scenario(short, trace=trace)
+        except Exception:  # the cell itself says what is wrong
+            pass
+
+
 def _run_task(task: _Task) -> Done:
     """One executor task of a batch: a chunk of items, run in order."""
     chunk, trace, decimate, metrics_fn = task
@@ -365,6 +393,9 @@ def run_batch(
 
     interrupted = False
     try:
+        if len(todo) > 1:
+            compile_first((it.scenario for _, it in todo), trace=with_trace or
+                          metrics_fn is not None)
         with ex, progress_bar(len(todo), progress) as tick:
             chunk = chunksize or max(1, len(todo) // (8 * ex.workers))
             tasks: list[_Task] = [(todo[i:i + chunk], with_trace, decimate, metrics_fn)

@@ -26,7 +26,7 @@ from typing import Any
 import pandas as pd
 
 from abslab._version import __version__
-from abslab.workflows.batch import BatchResult, _Item, run_one, scenario_key
+from abslab.workflows.batch import BatchResult, _Item, compile_first, run_one, scenario_key
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName, make_executor
 from abslab.workflows.progress import progress as progress_bar
@@ -125,6 +125,8 @@ class Engine:
         size = chunk or chunk_size(len(todo), self.workers)
         chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
         new: list[dict[str, Any]] = []
+        if len(todo) > 1:  # compile here, said before the bar, not silently in each worker
+            compile_first((r.scenario for r in todo), trace=False)
         with progress_bar(len(todo), progress) as tick:
             for rows in self.executor.map_unordered(run_chunk, chunks):
                 if rs is not None:
