@@ -14,6 +14,11 @@ matplotlib.use("Agg")
 if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
+# The compile notice depends on what the cache holds and how long a compile takes, so
+# whether it appears in a test's stderr would depend on the tests before it: off for the
+# suite (subprocesses inherit it); the tests of the notice itself turn it back on.
+os.environ["ABSLAB_COMPILE_NOTICE"] = "0"
+
 settings.register_profile(
     "ci", max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )

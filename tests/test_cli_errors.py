@@ -124,7 +124,7 @@ def test_names_from_configs_are_sanitised(capsys, tmp_path, monkeypatch):
                        "sim.t_max=0.05")
     assert code == 0
     written = list(tmp_path.rglob("signals_manifest.json"))
-    assert len(written) == 1 and written[0].parent == tmp_path / "runs" / "x"
+    assert len(written) == 1 and written[0].parent == tmp_path / "abslab-out" / "simulate" / "x"
     from abslab.core.result import safe_filename
 
     assert [safe_filename(n) for n in ("a/b", ".hidden", "..", "", "ok-1.2")] == [
@@ -163,3 +163,42 @@ def test_filesystem_errors_while_writing_are_one_line(capsys, tmp_path, monkeypa
     code, _, err = run(capsys, "simulate", "paper", "--set", "sim.t_max=0.05", "--out",
                        str(tmp_path / "d"))
     assert code == 2 and "x.csv: No space left on device" in one_line_error(err)
+
+
+def test_a_folder_is_never_taken_for_a_scenario_file(capsys, tmp_path, monkeypatch):
+    # `simulate split-mu-100 --out split-mu-100`, then `simulate split-mu-100`: the second
+    # failed with "scenario file split-mu-100: is a directory" (issue 32)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()
+    code, out, err = run(capsys, "simulate", "paper", "--set", "sim.t_max=0.05", "--out", "o")
+    assert code == 0 and out.startswith("scenario   paper "), err
+    (tmp_path / "mine").mkdir()
+    code, _, err = run(capsys, "simulate", "mine")
+    assert code == 2
+    assert "scenario = 'mine': not a built-in scenario nor a file (mine is a folder, not a " \
+           "scenario file)" in one_line_error(err)
+
+
+def test_every_command_writes_under_one_default_folder(capsys, tmp_path, monkeypatch):
+    from abslab.core.result import default_out
+
+    monkeypatch.chdir(tmp_path)
+    assert run(capsys, "simulate", "paper", "--set", "sim.t_max=0.05")[0] == 0
+    assert (tmp_path / "abslab-out" / "simulate" / "paper" / "signals_manifest.json").exists()
+    assert run(capsys, "export", "--format", "fll", "paper")[0] == 0
+    assert (tmp_path / "abslab-out" / "export" / "paper" / "paper.fll").exists()
+    parser = cli.build_parser()
+    for command in ("reproduce", "compare", "tune"):
+        sub = parser._subparsers._group_actions[0].choices[command]
+        assert sub.get_default("out") == str(default_out(command)) == f"abslab-out/{command}"
+
+
+def test_a_reader_that_leaves_the_pipe_ends_the_command_quietly(tmp_path):
+    # the scenario line is flushed before the run, so head has left when the summary comes:
+    # that was "abslab: error: internal error: BrokenPipeError"
+    proc = subprocess.run(f"{sys.executable} -m abslab simulate paper --set sim.t_max=0.05 "
+                          f"--out {tmp_path / 'o'} | head -n 1; echo \"${{PIPESTATUS[0]}}\" >&2",
+                          shell=True, capture_output=True, text=True, timeout=300,
+                          executable="/bin/bash")
+    assert proc.stdout.startswith("scenario   paper"), proc.stdout
+    assert proc.stderr.splitlines() == ["141"], proc.stderr

@@ -15,7 +15,7 @@ from typing import Any, NoReturn
 from abslab._interrupts import came_of_an_interrupt, lost_interrupts, say_interrupted
 from abslab._version import __version__
 from abslab.core.plants.registry import plant_kinds
-from abslab.core.result import atomic_write, prepare_output_dir, safe_filename
+from abslab.core.result import atomic_write, default_out, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS
 from abslab.errors import AbslabError, ConfigError
 from abslab.workflows.config import (
@@ -152,7 +152,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise
         with_set = " with its --set values" if args.set else ""
         raise problems_in(f"scenario file {args.scenario}{with_set}", exc) from None
-    out = Path(args.out) if args.out else Path("runs") / safe_filename(sc.name)
+    out = Path(args.out) if args.out else default_out("simulate", sc.name)
     prepare_output_dir(out)  # an unusable --out fails before the run, not after it
     # the scenario line first: it says what is running while it runs
     print(f"scenario   {sc.name}  ({getattr(sc.controller, 'kind', '?')} on {sc.plant.kind}/"
@@ -326,7 +326,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Export a scenario's controller, or a saved run's trained network, to a file format."""
     from abslab.interop.export import export
 
-    out = args.out or str(Path("exports") / safe_filename(Path(args.source).stem))
+    out = args.out or str(default_out("export", Path(args.source).stem))
     ranges: dict[str, tuple[float, float]] = {}
     for item in args.range or []:
         name, sep, pair = item.partition("=")
@@ -377,7 +377,6 @@ def cmd_study(args: argparse.Namespace) -> int:
     """Run a study file on the distributed engine and write its dataset and summaries."""
     _needs_study_extra(args)
     _check_html(args)
-    from abslab.core.result import safe_filename
     from abslab.workflows.study import load_study, run_study, study_from_dict
 
     st = load_study(args.study)
@@ -389,7 +388,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         st = study_from_dict(st.model_dump() | {"draws": draws})
         print(f"study {st.name}: {draws:,} draw{'s' if draws != 1 else ''} instead of the "
               "file's (a reduced run)", file=sys.stderr)
-    out = Path(args.out) if args.out else Path("studies") / safe_filename(st.name)
+    out = Path(args.out) if args.out else default_out("study", st.name)
     df = run_study(st, out, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
                    progress=not args.no_progress, executor=args.executor)
     bad = int((~df["status"].isin(["terminated", "truncated"])).sum())
@@ -507,7 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "nf_smooth nf_gradient)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
-    s.add_argument("--out", default="abslab-compare", help="output directory")
+    s.add_argument("--out", default=str(default_out("compare")),
+                   help=f"output directory (default {default_out('compare')})")
     s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both", "car"], default="paper",
                    help="the surface set of the default tests: the paper's flat-topped "
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
@@ -552,7 +552,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "hydraulic brake, noisy sensors); write tuned.toml; compare "
                                    "tuned and preset controllers on held-out tests with "
                                    "perturbed cars (docs/study.md).")
-    s.add_argument("--out", default="abslab-tune", help="output directory")
+    s.add_argument("--out", default=str(default_out("tune")),
+                   help=f"output directory (default {default_out('tune')})")
     s.add_argument("--controllers", nargs="+", metavar="NAME",
                    help="controllers to tune (default: pid neurofuzzy smc bang_bang)")
     s.add_argument("--trials", type=_integer, default=40,
@@ -597,8 +598,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "
                                    "scenario; write fig3_slip.png, fig4_control.png, "
                                    "fig5_phase.png, signals, metrics.json and report.md.")
-    s.add_argument("--out", default="abslab-reproduce",
-                   help="output directory (default abslab-reproduce)")
+    s.add_argument("--out", default=str(default_out("reproduce")),
+                   help=f"output directory (default {default_out('reproduce')})")
     s.add_argument("--no-large-error", action="store_true",
                    help="skip the large-initial-error variant")
     _html_option(s, "report.html")
@@ -638,6 +639,10 @@ def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
         return code
     except KeyboardInterrupt as exc:
         return say_interrupted(str(exc))
+    except BrokenPipeError:  # `abslab ... | head`: the reader left; end quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the exit's flush does not fail again
+        return 141  # 128 + SIGPIPE, what a shell reports for a pipe's writer
     except Exception as exc:
         if args.debug:
             raise

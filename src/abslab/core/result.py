@@ -204,6 +204,20 @@ def output_names(stem: str = "signals") -> tuple[str, ...]:
     return (f"{stem}.parquet", f"{stem}.csv", f"{stem}_manifest.json", "run.png", "run.html")
 
 
+#: The folder every command writes under when no ``--out`` (or ``out=``) is given.
+DEFAULT_OUT_ROOT = "abslab-out"
+
+
+def default_out(command: str, name: str | None = None) -> Path:
+    """Where ``command`` writes by default: ``abslab-out/COMMAND`` or ``abslab-out/COMMAND/NAME``.
+
+    The one rule for every command (issue 32: five commands had five folders); ``name`` (a
+    scenario's, a study's, an export's source) is made safe as one path component.
+    """
+    root = Path(DEFAULT_OUT_ROOT) / command
+    return root if name is None else root / safe_filename(name)
+
+
 def prepare_output_dir(directory: str | Path) -> Path:
     """``directory``, created if needed; an :class:`OSError` naming it if it cannot be used."""
     d = Path(directory)

@@ -22,7 +22,13 @@ import pandas as pd
 from abslab.core.metrics import R13H_STEER_EARLY, R13H_STEER_TOTAL, standard_test_metrics
 from abslab.core.params import names_of
 from abslab.core.plants.registry import plant_entry, plant_kinds
-from abslab.core.result import Result, atomic_write, output_lock, prepare_output_dir
+from abslab.core.result import (
+    Result,
+    atomic_write,
+    default_out,
+    output_lock,
+    prepare_output_dir,
+)
 from abslab.core.roads import SURFACE_SETS, get_surface
 from abslab.core.sensors import SENSING_PRESETS
 from abslab.workflows.batch import run_batch
@@ -121,7 +127,7 @@ def _plot(df: pd.DataFrame, out: Path) -> list[Path]:
 
 
 def compare(
-    out: str | Path = "abslab-compare",
+    out: str | Path | None = None,
     *,
     plant: str = "quarter_car",
     tests: Sequence[str] | None = None,
@@ -162,7 +168,7 @@ def compare(
             raise ValueError(f"test = {t!r}: unknown; known: {', '.join(all_tests)}")
     known = plant_presets(plant)
     controllers = names_of(controllers or [c for c in DEFAULT_CONTROLLERS if c in known])
-    d = prepare_output_dir(out)
+    d = prepare_output_dir(default_out("compare") if out is None else out)
     with output_lock(d, "compare"):
         return _compare_locked(d, tests=tests, controllers=controllers, plant=plant,
                                sensing=sensing, actuator=actuator, workers=workers,

@@ -326,9 +326,13 @@ def resolve_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 
 def names_a_file(name_or_path: str | Path) -> bool:
-    """Whether a scenario argument names a TOML file (else a built-in scenario or test)."""
+    """Whether a scenario argument names a TOML file (else a built-in scenario or test).
+
+    A folder is never a scenario file: ``simulate split-mu-100 --out split-mu-100`` leaves a
+    folder of the built-in's name, and the next ``simulate split-mu-100`` runs the built-in.
+    """
     p = Path(name_or_path)
-    return p.suffix == ".toml" or p.exists()
+    return p.suffix == ".toml" or (p.exists() and not p.is_dir())
 
 
 def read_scenario_toml(path: str | Path) -> dict[str, Any]:

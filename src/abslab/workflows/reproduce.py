@@ -16,7 +16,14 @@ import matplotlib.pyplot as plt
 from abslab.core.controllers.scheme import NeuroFuzzyConfig
 from abslab.core.fuzzy import Layout
 from abslab.core.metrics import braking_metrics, learning_metrics, sliding_line_distance
-from abslab.core.result import Result, atomic_write, md_cell, prepare_output_dir, strict_json
+from abslab.core.result import (
+    Result,
+    atomic_write,
+    default_out,
+    md_cell,
+    prepare_output_dir,
+    strict_json,
+)
 from abslab.reporting.plotting import plot_control, plot_network, plot_phase, plot_slip
 from abslab.workflows.config import Scenario
 from abslab.workflows.scenarios import get_scenario, run_scenario
@@ -353,7 +360,7 @@ def _draw_figures(d: Path, figures: list[tuple[str, Callable[..., Any], tuple[An
                 _draw(d, *f)
 
 
-def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
+def reproduce(out: str | Path | None = None, *, large_error: bool = True,
               progress: Callable[[str], None] | None = print,
               html: bool = False) -> dict[str, Any]:
     """Run PID alone and the neuro-fuzzy scheme on the paper scenario and write all outputs.
@@ -366,7 +373,7 @@ def reproduce(out: str | Path = "abslab-reproduce", *, large_error: bool = True,
         from abslab.reporting.html_report import plotly_go
 
         plotly_go()  # fail before the runs if Plotly is missing
-    d = prepare_output_dir(out)
+    d = prepare_output_dir(default_out("reproduce") if out is None else out)
     say = progress or (lambda _s: None)
     nf_sc = get_scenario("paper")
     plan = {"PID alone": get_scenario("paper-pid"), "neuro-fuzzy": nf_sc}

@@ -37,8 +37,9 @@ def builtin_toml(name: str) -> str:
     """The TOML text of a built-in scenario."""
     files = _files()
     if name not in files:
+        folder = f" ({name} is a folder, not a scenario file)" if Path(name).is_dir() else ""
         raise ConfigError(
-            f"scenario = {name!r}: not a built-in scenario nor a file; built-ins: "
+            f"scenario = {name!r}: not a built-in scenario nor a file{folder}; built-ins: "
             f"{', '.join(sorted(files))}; standard tests: see 'abslab scenarios'"
         )
     return str(files[name].read_text())

@@ -59,9 +59,9 @@ from abslab.core.params import ParamModel, check_unique, format_validation_error
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import (
     atomic_write,
+    default_out,
     output_lock,
     prepare_output_dir,
-    safe_filename,
     strict_json,
 )
 from abslab.errors import AbslabError, ConfigError
@@ -532,9 +532,9 @@ def summarise(df: pd.DataFrame, st: StudyConfig, out: Path) -> dict[str, Path]:
     return paths
 
 
-def default_out(st: StudyConfig) -> Path:
-    """Where a study writes by default: ``studies/NAME`` (the name made safe as a path)."""
-    return Path("studies") / safe_filename(st.name)
+def study_out(st: StudyConfig) -> Path:
+    """Where a study writes by default: ``abslab-out/study/NAME`` (:func:`default_out`)."""
+    return default_out("study", st.name)
 
 
 def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
@@ -553,7 +553,7 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     in the dataset are not run again.  Returns this study's rows.
     """
     st = load_study(study) if isinstance(study, str | Path) else study
-    d = prepare_output_dir(out if out is not None else default_out(st))
+    d = prepare_output_dir(out if out is not None else study_out(st))
     with output_lock(d, "study"):
         return _run_study_locked(st, d, scheduler=scheduler, workers=workers, chunk=chunk,
                                  progress=progress, executor=executor)

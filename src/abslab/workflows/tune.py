@@ -40,7 +40,13 @@ from pydantic import Field, model_validator
 
 from abslab.core.controllers.registry import tuning_spaces
 from abslab.core.params import ParamModel, check_unique
-from abslab.core.result import atomic_write, output_lock, prepare_output_dir, strict_json
+from abslab.core.result import (
+    atomic_write,
+    default_out,
+    output_lock,
+    prepare_output_dir,
+    strict_json,
+)
 from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, run_key
@@ -205,7 +211,7 @@ def _preset_params(name: str, space: dict[str, tuple[float, float, bool]]) -> di
     return out
 
 
-def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
+def tune(cfg: TuneConfig | None = None, out: str | Path | None = None, *,
          scheduler: str | None = None, workers: int | None = None, progress: bool = True,
          say: Callable[[str], None] | None = print,
          executor: ExecutorName | Executor = "dask") -> dict[str, Any]:
@@ -230,7 +236,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path = "abslab-tune", *,
     if cfg.holdout:
         holdout_mass(cfg)  # refuse a mixed hold-out before the tuning runs
         check_holdout_size(cfg)  # and one too large (it was refused after the tuning)
-    d = prepare_output_dir(out)
+    d = prepare_output_dir(default_out("tune") if out is None else out)
     with output_lock(d, "tune"):  # a second tune on this folder: refused, naming the holder
         return _tune_locked(d, cfg, spaces, scheduler=scheduler, workers=workers,
                             progress=progress, say=say, executor=executor)
