@@ -5,6 +5,7 @@ The controller was tuned on the manual parameter set and runs on the Simulink se
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,8 +97,37 @@ def test_no_nan_or_inf_in_any_signal(kp, kd, k_out, k_int, alpha, slip0, speed, 
         assert np.all(np.isfinite(v)), k
 
 
-def test_reproduce_writes_figures_metrics_and_report(tmp_path):
-    payload = reproduce(tmp_path, progress=None)
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    return out, reproduce(out, progress=None)
+
+
+def test_the_docs_figures_are_what_reproduce_writes(reproduced):
+    # the README's fig4 was an older layout (issue 32); scripts/update_figures.py writes them
+    from figures import check_image
+
+    tmp_path, _ = reproduced
+    root = Path(__file__).resolve().parents[1]
+    for name in ("fig3_slip.png", "fig4_control.png", "fig5_phase.png",
+                 "fig6_quarter_car_slip.png", "fig7_network.png"):
+        check_image(root / "docs" / "img" / name, tmp_path / name)
+
+
+def test_the_image_check_can_fail(reproduced, tmp_path):
+    from matplotlib import image
+
+    from figures import differing_share
+
+    out, _ = reproduced
+    pixels = image.imread(out / "fig3_slip.png").copy()
+    pixels[:40, :200, :3] = 0.0  # a label painted over
+    image.imsave(tmp_path / "changed.png", pixels)
+    assert differing_share(out / "fig3_slip.png", tmp_path / "changed.png") > 0.002
+
+
+def test_reproduce_writes_figures_metrics_and_report(reproduced):
+    tmp_path, payload = reproduced
     for f in ("fig3_slip.png", "fig4_control.png", "fig5_phase.png", "fig7_network.png",
               "metrics.json", "report.md", "signals_paper.parquet", "signals_paper_pid.csv",
               "signals_paper_manifest.json"):
