@@ -289,8 +289,12 @@ def test_a_saturated_command_is_said(tmp_path, capsys):
 
     assert cli.main(["simulate", "paper", "--controller", "constant", "--set",
                      "controller.value=1e12", "--out", str(tmp_path / "a")]) == 0
-    assert "saturated  100.0 % of samples: the command was clamped to the plant's range " \
-           "[0, 100]" in capsys.readouterr().out
+    assert "saturated  100.0 % of samples clamped to [0, 100]: 100.0 % above 100, the " \
+           "brake's limit" in capsys.readouterr().out
+    # the paper's headline run: the scheme's releases (issue 32: said without what or why)
+    assert cli.main(["simulate", "paper", "--out", str(tmp_path / "p")]) == 0
+    assert "saturated  2.4 % of samples clamped to [0, 100]: 2.4 % below 0, a release, " \
+           "which a brake gives as no torque" in capsys.readouterr().out
     r = run_scenario(get_scenario("relay-demo"))
     assert command_saturation(r) == 0.0
 

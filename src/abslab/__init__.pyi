@@ -54,7 +54,7 @@ from .core.sensors import SensorModel
 from .errors import AbslabError, ConfigError, NoInteriorPeakError, SensorError
 from .workflows.batch import BatchResult, run_batch, simulate_batch
 from .workflows.config import Scenario, load_toml, scenario_from_dict
-from .workflows.scenarios import builtin_names, get_scenario, run_scenario
+from .workflows.scenarios import builtin_names, configure, get_scenario, run_scenario
 
 __all__ = [
     "PAPER_SURFACES",
@@ -100,6 +100,7 @@ __all__ = [
     "__version__",
     "braking_metrics",
     "builtin_names",
+    "configure",
     "get_scenario",
     "get_surface",
     "learning_metrics",

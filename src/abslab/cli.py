@@ -114,29 +114,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario, write its signals and manifest, print a summary."""
     _check_html(args)
     from abslab.core.metrics import braking_metrics, command_saturation
-    from abslab.workflows.scenarios import run_scenario
+    from abslab.workflows.scenarios import configured_dict, run_scenario
 
-    data = _scenario_dict(args.scenario)
-    if args.controller:
-        import copy
-
-        from abslab.core.plants import PLANTS
-        from abslab.workflows.standard import plant_presets
-
-        kind = data.get("plant", {}).get("kind", "inteco")
-        preset = "none" if args.controller == "constant" else args.controller
-        tables = plant_presets(kind) if kind in PLANTS else {}
-        if preset in tables:
-            data["controller"] = copy.deepcopy(tables[preset])
-        elif args.controller in controller_kinds():
-            data["controller"] = {"kind": args.controller}
-        else:
-            raise ConfigError(f"--controller {args.controller!r}: a preset the {kind} plant "
-                              f"does not have; its presets: {', '.join(sorted(tables))}")
-    if args.sensing:
-        from abslab.workflows.standard import on_sensing
-
-        data = on_sensing(data, args.sensing)
+    try:  # the controller's preset, sensing and brake as configure() and compare set them
+        data = configured_dict(_scenario_dict(args.scenario), controller=args.controller,
+                               sensing=args.sensing, actuator=args.actuator)
+    except ConfigError as exc:
+        raise ConfigError(f"--{exc}" if str(exc).startswith("controller = ") else str(exc)) \
+            from None
     for item in args.set or []:
         if "=" not in item:
             raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")
@@ -172,9 +157,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"slip error IAE {m['iae']:.5f} s   RMSE {m['rmse']:.5f}")
     sat = command_saturation(res)
     if sat > 0:  # a command clamped on every sample was reported as a normal run
-        lo, hi = res.command_range
-        print(f"saturated  {100 * sat:.1f} % of samples: the command was clamped to the "
-              f"plant's range [{lo:g}, {hi:g}]")
+        print(_saturation_line(res, sat))
     for p in paths:
         print(f"wrote      {p}")
     if args.plot and res.n_samples > 0:
@@ -211,6 +194,20 @@ def _controller_choices() -> list[str]:
     return names
 
 
+def _default_controllers() -> tuple[str, ...]:
+    """``compare --controllers``' default: the ones compare runs (from its own constant)."""
+    from abslab.workflows.compare import DEFAULT_CONTROLLERS
+
+    return DEFAULT_CONTROLLERS
+
+
+def _actuator_choices() -> list[str]:
+    """``simulate --actuator``: the registered brakes."""
+    from abslab.core.plants.actuators import ACTUATORS
+
+    return list(ACTUATORS)
+
+
 def _toml_lines(table: dict[str, Any], name: str) -> list[str]:
     """A table's scalars as TOML, then its sub-tables as ``[name.sub]`` (for --show)."""
     import json
@@ -237,6 +234,31 @@ def _toml_lines(table: dict[str, Any], name: str) -> list[str]:
     for k, v in subs:
         lines += ["", *_toml_lines(v, f"{name}.{k}")]
     return lines
+
+
+def _saturation_line(res: Any, share: float) -> str:
+    """What was clipped, to which bound, and whether that is expected (issue 32)."""
+    import numpy as np
+
+    lo, hi = res.command_range
+    line = (f"saturated  {100 * share:.1f} % of samples: the command was clamped to the "
+            f"plant's range [{lo:g}, {hi:g}]")
+    if not res.has_traces:
+        return line
+    asked = [np.asarray(res[n]) for n in res.signals
+             if n == "command" or n.startswith("command.")]
+    below = float(np.mean([np.mean(a < lo) for a in asked])) if asked else 0.0
+    above = float(np.mean([np.mean(a > hi) for a in asked])) if asked else 0.0
+    parts = []
+    if below > 0:
+        parts.append(f"{100 * below:.1f} % below {lo:g}, a release, which a brake gives as "
+                     "no torque (expected where the road or the reference changes abruptly "
+                     "and the slip overshoots)")
+    if above > 0:
+        parts.append(f"{100 * above:.1f} % above {hi:g}, the brake's limit (the wheel got less "
+                     "torque than the controller asked)")
+    return (f"saturated  {100 * share:.1f} % of samples clamped to [{lo:g}, {hi:g}]: "
+            + "; ".join(parts)) if parts else line
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -463,13 +485,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "reference; nf_smooth, nf_gradient, ...: the presets of abslab "
                         "compare)")
     _sensing_option(s, "the scenario's own")
+    s.add_argument("--actuator", choices=_actuator_choices(),
+                   help="the brake: hydraulic, torque, or valves (torque commands through "
+                        "the valve driver); a controller that needs the valve modulator "
+                        "(rule_based, five_phase) gets it whatever is given, as in compare")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario field, e.g. --set sim.t_max=2 "
                         "--set controller.kp=2 (repeatable; TOML values)")
     s.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="override the scenario's seed (an integer >= 0)")
-    s.add_argument("--out", help="output directory (default runs/SCENARIO_NAME); files an "
-                                 "earlier run wrote there are replaced or removed")
+    s.add_argument("--out", help=f"output directory (default {default_out('simulate')}/"
+                                 "SCENARIO_NAME); files an earlier run wrote there are "
+                                 "replaced or removed")
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
                    default=["parquet", "csv"], help="signal file formats (default both)")
     s.add_argument("--plot", action="store_true", help="also write run.png")
@@ -502,8 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tests", nargs="+", metavar="TEST",
                    help="tests to run (default all; see 'abslab scenarios')")
     s.add_argument("--controllers", nargs="+", metavar="NAME",
-                   help="controllers (default: none relay bang_bang smc pid neurofuzzy "
-                        "nf_smooth nf_gradient)")
+                   help=f"controllers (default: {' '.join(_default_controllers())})")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     s.add_argument("--out", default=str(default_out("compare")),
@@ -576,19 +602,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_tune)
 
-    s = sub.add_parser("export", help="the controller as FLL, FIS, C or FMUs",
-                       description="Export the controller of a scenario (as configured) or of "
-                                   "a saved run's folder (the network as trained at its end): "
-                                   "fll (fuzzylite), fis (MATLAB), c (C99, learning and "
-                                   "frozen, with main.c), fmu (FMI 2.0 plant and controller; "
-                                   "needs abslab[fmi]). See docs/export-*.md.")
-    s.add_argument("source", help="built-in scenario, scenario .toml, or a folder written by "
-                                  "'abslab simulate'")
     from abslab.interop.export import EXPORTERS
 
+    s = sub.add_parser("export", help=f"the controller as {', '.join(EXPORTERS)}",
+                       description="Export the controller of a scenario (as configured) or of "
+                                   "a saved run's folder (the network as trained at its end) "
+                                   "to one of the formats below. See docs/export-*.md.")
+    s.add_argument("source", help="built-in scenario, scenario .toml, or a folder written by "
+                                  "'abslab simulate'")
     s.add_argument("--format", required=True, choices=list(EXPORTERS),
                    help="; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values()))
-    s.add_argument("--out", help="output directory (default exports/SOURCE)")
+    s.add_argument("--out", help=f"output directory (default {default_out('export')}/SOURCE)")
     s.add_argument("--range", action="append", metavar="NAME=LO,HI",
                    help="fll/fis: an input's range (e or de, repeatable; default its physical "
                         "range: e in [-1, 1], |de| <= 2/(derivative_tf + Ts))")
@@ -596,8 +620,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
                        description="Run PID alone and the neuro-fuzzy scheme on the paper "
-                                   "scenario; write fig3_slip.png, fig4_control.png, "
-                                   "fig5_phase.png, signals, metrics.json and report.md.")
+                                   "scenario (and from a large initial slip error) on the rig, "
+                                   "and the same study on the quarter car; write "
+                                   "fig3_slip.png, fig4_control.png, fig5_phase.png, "
+                                   "fig6_quarter_car_slip.png, fig7_network.png, every run's "
+                                   "signals, metrics.json and report.md, and print each of "
+                                   "the paper's claims with the number that tests it.")
     s.add_argument("--out", default=str(default_out("reproduce")),
                    help=f"output directory (default {default_out('reproduce')})")
     s.add_argument("--no-large-error", action="store_true",

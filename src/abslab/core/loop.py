@@ -786,6 +786,7 @@ def simulate(
     controller: Controller | Sequence[Controller],
     *,
     sensors: SensorModel | None = None,
+    sensing: str | None = None,
     speed: float,
     slip0: float = 0.0,
     Ts: float = 5e-4,
@@ -808,6 +809,10 @@ def simulate(
         ``plant.wheel_names``), or one controller that is copied for each wheel.
     sensors
         What the measurements go through; default ideal (the paper's assumption).
+    sensing
+        Or a sensing preset by name, ``"ideal"``, ``"realistic"`` or ``"production"``
+        (:data:`abslab.core.sensors.SENSING_PRESETS`), as ``--sensing`` on the command line;
+        give ``sensors`` or ``sensing``, not both.
     speed
         Initial car (road-wheel rim) speed [m/s].
     slip0
@@ -847,6 +852,10 @@ def simulate(
         Every plant signal of :data:`PLANT_SIGNALS` and the controller's internal signals
         (prefixed ``ctrl.``) at each sampling instant, and the run's accumulated metrics.
     """
+    if sensing is not None:
+        if sensors is not None:
+            raise ConfigError(f"sensing = {sensing!r}: give sensors= or sensing=, not both")
+        sensors = SensorModel(preset=sensing)
     check_run_objects(plant, road, sensors)
     sim, init = run_settings(speed=speed, slip0=slip0, Ts=Ts, substeps=substeps, t_max=t_max,
                              v_stop=v_stop, wall_limit=wall_limit)

@@ -68,6 +68,108 @@ def get_scenario(name_or_path: str | Path) -> Scenario:
     return scenario_from_dict(builtin_dict(str(name_or_path)))
 
 
+def scenario_dict(scenario: Scenario | dict[str, Any] | str | Path) -> dict[str, Any]:
+    """A scenario's plain data: a validated one's, a dict's copy, a built-in's or a file's."""
+    import copy
+
+    from abslab.workflows.config import read_scenario_toml
+
+    if isinstance(scenario, Scenario):
+        return scenario.model_dump(mode="json", exclude_none=True)
+    if isinstance(scenario, dict):
+        return copy.deepcopy(scenario)
+    if not isinstance(scenario, str | Path):
+        raise TypeError(f"scenario = {short_repr(scenario)}: must be a Scenario, a dict, a "
+                        "built-in scenario's name or a TOML file's path")
+    if names_a_file(scenario):
+        if not Path(scenario).exists():
+            raise ConfigError(f"scenario file {scenario} does not exist")
+        return read_scenario_toml(scenario)
+    return builtin_dict(str(scenario))
+
+
+def configured_dict(scenario: Scenario | dict[str, Any] | str | Path, *,
+                    controller: str | None = None, plant: str | None = None,
+                    sensing: str | None = None, actuator: str | None = None) -> dict[str, Any]:
+    """The plain data :func:`configure` validates (for callers that change it further)."""
+    import copy
+
+    from abslab.core.controllers import CONTROLLERS
+    from abslab.core.plants.actuators import accepted_actuators
+    from abslab.core.plants.registry import plant_entry, plant_kinds
+    from abslab.workflows.config import controller_kinds
+    from abslab.workflows.standard import on_actuator, on_plant, on_sensing, plant_presets
+
+    d = on_sensing(on_plant(scenario_dict(scenario), plant), sensing)
+    if controller is not None:
+        kind = d.get("plant", {}).get("kind", "inteco")
+        tables = plant_presets(kind)
+        preset = "none" if controller == "constant" else controller
+        if preset in tables:
+            d["controller"] = copy.deepcopy(tables[preset])
+        elif controller in controller_kinds():
+            d["controller"] = {"kind": controller}
+            need = (CONTROLLERS[controller].plant or {}).get("actuator")
+            entry = plant_entry(kind)
+            if need is not None and need not in accepted_actuators(kind, entry.actuators):
+                takes = [k for k in plant_kinds()
+                         if need in accepted_actuators(k, plant_entry(k).actuators)]
+                raise ConfigError(f"controller = {controller!r}: runs on the {need} "
+                                  f"actuator, which the {kind} plant does not take; plants "
+                                  f"that do: {', '.join(takes)}")
+        else:
+            raise ConfigError(f"controller = {controller!r}: neither a controller kind nor a "
+                              f"preset of the {kind} plant; its presets: "
+                              f"{', '.join(sorted(tables))}")
+    return on_actuator(d, d.get("controller") or {}, actuator)
+
+
+def configure(scenario: Scenario | dict[str, Any] | str | Path, *,
+              controller: str | None = None, plant: str | None = None,
+              sensing: str | None = None, actuator: str | None = None,
+              overrides: dict[str, Any] | None = None) -> Scenario:
+    """A scenario or standard test, with a controller, a plant, sensing and a brake: validated.
+
+    The one function behind ``abslab simulate --controller ... --sensing ... --set ...`` and
+    ``abslab compare``'s cells, for the Python API.
+
+    Parameters
+    ----------
+    scenario
+        A :class:`Scenario`, its plain data, a built-in scenario or standard test by name
+        (``abslab scenarios``), or a TOML file's path.
+    controller
+        A preset of the plant (``pid``, ``nf_smooth``, ``rule_based``, ...: the plant's preset
+        gains) or a bare controller kind (its defaults); ``constant`` is the full-brake "no
+        ABS" reference.  ``None``: the scenario's own.
+    plant
+        Another plant kind for the same road (``"inteco"``, ``"quarter_car"``; a car test stays
+        on ``"vehicle"``).
+    sensing
+        A sensing preset, ``"ideal"``, ``"realistic"`` or ``"production"``
+        (:data:`abslab.core.sensors.SENSING_PRESETS`).
+    actuator
+        The brake (``"hydraulic"``, ``"torque"``, ``"valves"``: torque commands through the
+        ECU's valve driver).  A controller that needs the valve modulator (the rule-based
+        ABS) gets it whatever is given, as in ``abslab compare``.
+    overrides
+        Dotted fields set last, as ``--set`` does: ``{"sim.t_max": 2.0}``.
+
+    Examples
+    --------
+    >>> sc = configure("stop-100-dry-asphalt", controller="rule_based", sensing="production")
+    >>> sc.plant.actuator, sc.sensors.preset
+    ('valves', 'production')
+    """
+    from abslab.workflows.config import set_dotted
+
+    d = configured_dict(scenario, controller=controller, plant=plant, sensing=sensing,
+                        actuator=actuator)
+    for key, value in (overrides or {}).items():
+        set_dotted(d, key, value)
+    return scenario_from_dict(d)
+
+
 def build_plant(sc: Scenario) -> Plant:
     """The plant object of a scenario."""
     pc = sc.plant

@@ -280,13 +280,14 @@ def with_controller(test: dict[str, Any], controller: str, plant_kind: str | Non
     ``actuator`` the brake (:func:`on_actuator`; a kind that needs the valve modulator gets it
     whatever is given).
     """
-    d = on_sensing(on_plant(test, plant_kind), sensing)
-    tables = plant_presets(d["plant"]["kind"])
+    from abslab.workflows.scenarios import configured_dict
+
+    tables = plant_presets(on_plant(test, plant_kind)["plant"]["kind"])
     if controller not in tables:
         raise ValueError(
             f"controller = {controller!r}: no preset; known: {', '.join(tables)}"
         )
-    d["controller"] = copy.deepcopy(tables[controller])
-    d = on_actuator(d, d["controller"], actuator)
+    d = configured_dict(test, controller=controller, plant=plant_kind, sensing=sensing,
+                        actuator=actuator)
     d["name"] = f"{d['name']}/{controller}"
     return scenario_from_dict(d)
