@@ -45,7 +45,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--seeds", type=int, default=5, help="evaluation episodes per policy")
     ap.add_argument("--env", default="abslab/RigBraking-v0", help="the environment's id")
+    ap.add_argument("--json", help="also write the figures, the seeds and the versions here")
     args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)  # one thread: the same run gives the same policy
 
     def make() -> Any:
         return gym.make(args.env, dtype="float32")
@@ -70,10 +74,24 @@ def main() -> None:
         "full brake": lambda o: np.array([1.0], np.float32),
     }
     print(f"PPO trained for {args.steps:,} steps in {wall:.0f} s; {args.seeds} episodes each:")
+    table: dict[str, dict[str, float]] = {}
     for name, act in policies.items():
         res = np.array([episode(env, act, s) for s in range(args.seeds)])
+        table[name] = {"return": float(res[:, 0].mean()), "distance_m": float(res[:, 1].mean()),
+                       "locked_s": float(res[:, 2].mean())}
         print(f"{name:>10}: return {res[:, 0].mean():10.1f}   distance {res[:, 1].mean():6.2f} m"
               f"   locked {res[:, 2].mean():5.2f} s")
+    if args.json:
+        import json
+        from importlib.metadata import version
+
+        record = {"env": args.env, "steps": args.steps, "train_seed": 0,
+                  "eval_seeds": list(range(args.seeds)), "wall_s": wall,
+                  "versions": {p: version(p) for p in ("abslab", "gymnasium",
+                                                       "stable-baselines3", "torch", "numpy")},
+                  "policies": table}
+        with open(args.json, "w") as f:
+            json.dump(record, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from abslab.workflows.scenarios import builtin_dict, get_scenario, run_scenario
 external.module("pythonfmu")
 external.module("fmpy")
 DRIVER = Path(__file__).with_name("fmu_driver.py")
+ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = ("omega_wheel", "v_car", "v_wheel", "slip", "mu", "torque", "distance",
            "omega_meas", "v_meas", "slip_meas", "slip_ref")
 NOISY = {"wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1, "teeth": 48}
@@ -251,3 +252,41 @@ def test_the_fixed_parameters_set_before_initialisation_take_effect(tmp_path):
                              start_values={"command": 0.0, "initial_speed": 12.5},
                              stop_time=0.01)
     assert plant_run["v_car"][0] == 12.5
+
+
+@pytest.mark.slow  # libcosim steps the PythonFMU plant 2,400 times in a process of its own
+def test_libcosim_a_jacobi_master_is_abslabs_loop_with_the_command_one_sample_late(case,
+                                                                                  tmp_path):
+    # issue 32: in libcosim the two FMUs gained one sample of delay (+0.16 % distance on the
+    # paper run) and the docs gave no recipe; examples/libcosim_loop.py is the recipe
+    external.module("libcosimpy")
+    sc, folder, run = case
+    if sc.name != "paper":
+        pytest.skip("the paper run is the documented case")
+    n = 2400
+    res = subprocess.run([sys.executable, str(ROOT / "examples" / "libcosim_loop.py"),
+                          str(folder / "AbslabPlant.fmu"), str(folder / "AbslabControllerC.fmu"),
+                          "--ts", repr(sc.sim.Ts), "--steps", str(n), "--out",
+                          str(tmp_path / "lc.json")], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = json.loads((tmp_path / "lc.json").read_text())["rows"]
+    applied = np.array([r["applied"] for r in rows])
+    command = np.array([r["command"] for r in rows])
+    # Jacobi: each step integrates the command computed one step before (0 at the start)
+    assert applied[0] == 0.0 and np.array_equal(applied[1:], command[:-1])
+    # the controller is abslab's: driven by what it read, the same commands bit for bit
+    (tmp_path / "m.json").write_text(json.dumps([r["read"] for r in rows]))
+    again = fmpy(tmp_path, "controller", folder / "AbslabControllerC.fmu", tmp_path / "m.json",
+                 sc.sim.Ts)
+    assert np.array_equal(again, command)
+    # the plant is abslab's: driven by the commands it was given, the same trajectory
+    (tmp_path / "u.json").write_text(json.dumps(applied.tolist()))
+    out = fmpy(tmp_path, "plant", folder / "AbslabPlant.fmu", tmp_path / "u.json", sc.sim.Ts)
+    for name in ("v_car", "distance"):
+        ours = out[1:, OUTPUTS.index(name)]
+        theirs = np.array([r[name] for r in rows])
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * max(1.0, np.max(np.abs(theirs))), name
+    # what the sample of delay costs: a slightly longer stop than abslab's own run
+    longer = rows[-1]["distance"] / run.stop_distance - 1.0
+    assert 0.0 < longer < 0.005, longer

@@ -252,3 +252,28 @@ def test_float32_spaces_pass_the_checker_and_the_spec_has_the_episode_length():
     assert gym.spec("abslab/CarBraking-v0").max_episode_steps == car.n_samples
     with pytest.raises(ConfigError, match=r"dtype = 'float16': must be one of float64, float32"):
         abslab.interop.gym.BrakingEnv("paper", dtype="float16")
+
+
+def test_the_ppo_table_says_what_the_script_wrote():
+    # issue 32: the table gave 41.96 m, which no rerun gave; it is now the --json output of
+    # examples/sb3_ppo_smoke.py, kept in benchmarks/results (torch is not in CI)
+    import json
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "gym.md").read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| `abslab/")
+            and "Braking-v0` (" in ln and "locked" in ln]
+    assert len(rows) == 2
+    for env, line in zip(("QuarterCarBraking-v0", "RigBraking-v0"), rows, strict=True):
+        d = json.loads((root / "benchmarks" / "results" / f"ppo_{env}.json").read_text())
+        assert line.startswith(f"| `{d['env']}`") and f"{d['steps']:,}" in line
+        cells = line.strip("|").split(" | ")[1:]
+        for name, cell in zip(("PPO", "random", "no brake", "full brake"), cells, strict=True):
+            dist, locked, ret = re.fullmatch(
+                r"\s*([\d.]+) m, locked ([\d.]+) s, return (-?[\d,]+)\s*", cell).groups()
+            p = d["policies"][name]
+            assert float(dist) == round(p["distance_m"], 2), (env, name)
+            assert float(locked) == round(p["locked_s"], 2), (env, name)
+            assert int(ret.replace(",", "")) == round(p["return"]), (env, name)
