@@ -68,6 +68,7 @@ nav:
       - "The car's tests: every controller": vehicle-results.md
   - The paper: paper.md
   - Architecture: architecture.md
+  - "Benchmarks: speed and its history": benchmarks.md
   - Examples:
       - gallery/index.md
       - A controller of your own: gallery/custom_controller.md

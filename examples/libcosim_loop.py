@@ -11,8 +11,8 @@ passes outputs to inputs (a Jacobi master): the plant integrates each sample wit
 the controller computed from the *previous* sample's measurements, one sample later than in
 abslab's loop (controller first, then the plant: a Gauss-Seidel order).  Writes, for every
 macro step, the command the plant integrated, the measurements the controller read, the
-command it computed and the plant's outputs at the step's end, so the run can be checked against abslab
-(tests/test_export_fmu.py does; docs/export-fmu.md says what it found).
+command it computed and the plant's outputs at the step's end, so the run can be checked
+against abslab (tests/test_export_fmu.py does; docs/export-fmu.md says what it found).
 """
 
 from __future__ import annotations
