@@ -67,3 +67,11 @@ def test_simulate_on_the_command_line_uses_the_same_surface(capsys, tmp_path):
                      "--sensing", "production", "--set", "sim.t_max=0.05", "--out", str(out)])
     assert code == 0
     assert "rule_based on quarter_car/passenger-car, valves actuator" in capsys.readouterr().out
+
+
+def test_the_sensing_preset_type_names_every_preset():
+    import typing
+
+    from abslab.core.sensors import SENSING_PRESETS, SensingPreset
+
+    assert list(typing.get_args(SensingPreset)) == list(SENSING_PRESETS)

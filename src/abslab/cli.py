@@ -22,7 +22,6 @@ from abslab.workflows.config import (
     controller_kinds,
     names_a_file,
     problems_in,
-    read_scenario_toml,
     scenario_from_dict,
     set_dotted,
 )
@@ -73,14 +72,6 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-def _scenario_dict(name_or_path: str) -> dict[str, Any]:
-    from abslab.workflows.scenarios import builtin_dict
-
-    if names_a_file(name_or_path):
-        return read_scenario_toml(name_or_path)
-    return builtin_dict(name_or_path)
-
-
 def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
     """The --html flag of a command that writes ``page``."""
     parser.add_argument("--html", action="store_true",
@@ -117,7 +108,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from abslab.workflows.scenarios import configured_dict, run_scenario
 
     try:  # the controller's preset, sensing and brake as configure() and compare set them
-        data = configured_dict(_scenario_dict(args.scenario), controller=args.controller,
+        data = configured_dict(args.scenario, controller=args.controller,
                                sensing=args.sensing, actuator=args.actuator)
     except ConfigError as exc:
         raise ConfigError(f"--{exc}" if str(exc).startswith("controller = ") else str(exc)) \

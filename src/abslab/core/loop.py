@@ -84,6 +84,7 @@ from abslab.core.plants.kernel import (
 from abslab.core.result import Result, short_repr
 from abslab.core.roads import RoadKernel, RoadProfile, segment_index, segment_slip_ref
 from abslab.core.sensors import (
+    SensingPreset,
     SensorBuffers,
     SensorKernel,
     SensorModel,
@@ -786,7 +787,7 @@ def simulate(
     controller: Controller | Sequence[Controller],
     *,
     sensors: SensorModel | None = None,
-    sensing: str | None = None,
+    sensing: SensingPreset | None = None,
     speed: float,
     slip0: float = 0.0,
     Ts: float = 5e-4,

@@ -86,6 +86,9 @@ GRAVITY = 9.81
 #: 0.05 m/s² (a MEMS sensor after the ECU's temperature compensation) and a 2 % grade the
 #: plant does not have (the error an unmodelled slope makes), of which the ECU learnt 90 %
 #: while the car cruised before the stop (0.025 m/s² left); the fused reference speed.
+#: The names of :data:`SENSING_PRESETS`, as a type.
+SensingPreset = Literal["ideal", "realistic", "production"]
+
 SENSING_PRESETS: dict[str, dict[str, Any]] = {
     "ideal": {},
     "realistic": {"teeth": 48, "wheel_noise": 0.3, "vehicle_noise": 0.05, "delay": 1},
@@ -110,7 +113,7 @@ class SensorModel(ParamModel):
     wheel_noise: float = Field(0.0, ge=0, description="wheel-speed noise std [rad/s]")
     vehicle_noise: float = Field(0.0, ge=0, description="vehicle-speed noise std [m/s]")
     delay: int = Field(0, ge=0, le=1000, description="measurement delay [samples]")
-    preset: Literal["ideal", "realistic", "production"] | None = Field(
+    preset: SensingPreset | None = Field(
         None, description="a named sensing preset (SENSING_PRESETS); fields given beside it "
                           "override its values")
     vehicle_speed: Literal["measured", "estimated", "fused"] = Field(

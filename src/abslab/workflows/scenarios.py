@@ -82,8 +82,6 @@ def scenario_dict(scenario: Scenario | dict[str, Any] | str | Path) -> dict[str,
         raise TypeError(f"scenario = {short_repr(scenario)}: must be a Scenario, a dict, a "
                         "built-in scenario's name or a TOML file's path")
     if names_a_file(scenario):
-        if not Path(scenario).exists():
-            raise ConfigError(f"scenario file {scenario} does not exist")
         return read_scenario_toml(scenario)
     return builtin_dict(str(scenario))
 
