@@ -90,36 +90,10 @@ def configured_dict(scenario: Scenario | dict[str, Any] | str | Path, *,
                     controller: str | None = None, plant: str | None = None,
                     sensing: str | None = None, actuator: str | None = None) -> dict[str, Any]:
     """The plain data :func:`configure` validates (for callers that change it further)."""
-    import copy
+    from abslab.workflows.standard import configured
 
-    from abslab.core.controllers import CONTROLLERS
-    from abslab.core.plants.actuators import accepted_actuators
-    from abslab.core.plants.registry import plant_entry, plant_kinds
-    from abslab.workflows.config import controller_kinds
-    from abslab.workflows.standard import on_actuator, on_plant, on_sensing, plant_presets
-
-    d = on_sensing(on_plant(scenario_dict(scenario), plant), sensing)
-    if controller is not None:
-        kind = d.get("plant", {}).get("kind", "inteco")
-        tables = plant_presets(kind)
-        preset = "none" if controller == "constant" else controller
-        if preset in tables:
-            d["controller"] = copy.deepcopy(tables[preset])
-        elif controller in controller_kinds():
-            d["controller"] = {"kind": controller}
-            need = (CONTROLLERS[controller].plant or {}).get("actuator")
-            entry = plant_entry(kind)
-            if need is not None and need not in accepted_actuators(kind, entry.actuators):
-                takes = [k for k in plant_kinds()
-                         if need in accepted_actuators(k, plant_entry(k).actuators)]
-                raise ConfigError(f"controller = {controller!r}: runs on the {need} "
-                                  f"actuator, which the {kind} plant does not take; plants "
-                                  f"that do: {', '.join(takes)}")
-        else:
-            raise ConfigError(f"controller = {controller!r}: neither a controller kind nor a "
-                              f"preset of the {kind} plant; its presets: "
-                              f"{', '.join(sorted(tables))}")
-    return on_actuator(d, d.get("controller") or {}, actuator)
+    return configured(scenario_dict(scenario), controller=controller, plant=plant,
+                      sensing=sensing, actuator=actuator)
 
 
 def configure(scenario: Scenario | dict[str, Any] | str | Path, *,

@@ -26,11 +26,11 @@ from typing import Any
 
 from abslab.core.controllers.registry import CONTROLLERS, presets
 from abslab.core.plants.actuators import accepted_actuators
-from abslab.core.plants.registry import plant_entry
+from abslab.core.plants.registry import plant_entry, plant_kinds
 from abslab.core.roads import SURFACE_SETS
 from abslab.core.sensors import SENSING_PRESETS
 from abslab.errors import ConfigError
-from abslab.workflows.config import Scenario, scenario_from_dict
+from abslab.workflows.config import Scenario, controller_kinds, scenario_from_dict
 
 #: The paper set's stop surfaces.
 SURFACES = SURFACE_SETS["paper"][0]
@@ -271,6 +271,39 @@ def on_actuator(d: dict[str, Any], controller: dict[str, Any],
     return d
 
 
+def configured(test: dict[str, Any], *, controller: str | None = None,
+               plant: str | None = None, sensing: str | None = None,
+               actuator: str | None = None) -> dict[str, Any]:
+    """A copy of a scenario dict on ``plant``, with ``sensing``, ``controller`` and its brake.
+
+    The dict-level half of :func:`abslab.workflows.scenarios.configure` (which see): the plant
+    (:func:`on_plant`), the sensing preset (:func:`on_sensing`), the controller as the plant's
+    preset of that name or as a bare kind, then the brake it needs (:func:`on_actuator`).
+    """
+    d = on_sensing(on_plant(test, plant), sensing)
+    if controller is not None:
+        kind = d.get("plant", {}).get("kind", "inteco")
+        tables = plant_presets(kind)
+        preset = "none" if controller == "constant" else controller
+        if preset in tables:
+            d["controller"] = copy.deepcopy(tables[preset])
+        elif controller in controller_kinds():
+            d["controller"] = {"kind": controller}
+            need = (CONTROLLERS[controller].plant or {}).get("actuator")
+            entry = plant_entry(kind)
+            if need is not None and need not in accepted_actuators(kind, entry.actuators):
+                takes = [k for k in plant_kinds()
+                         if need in accepted_actuators(k, plant_entry(k).actuators)]
+                raise ConfigError(f"controller = {controller!r}: runs on the {need} "
+                                  f"actuator, which the {kind} plant does not take; plants "
+                                  f"that do: {', '.join(takes)}")
+        else:
+            raise ConfigError(f"controller = {controller!r}: neither a controller kind nor a "
+                              f"preset of the {kind} plant; its presets: "
+                              f"{', '.join(sorted(tables))}")
+    return on_actuator(d, d.get("controller") or {}, actuator)
+
+
 def with_controller(test: dict[str, Any], controller: str, plant_kind: str | None = None,
                     sensing: str | None = None, actuator: str | None = None) -> Scenario:
     """A test (scenario dict) with a preset controller, as a validated scenario.
@@ -280,14 +313,12 @@ def with_controller(test: dict[str, Any], controller: str, plant_kind: str | Non
     ``actuator`` the brake (:func:`on_actuator`; a kind that needs the valve modulator gets it
     whatever is given).
     """
-    from abslab.workflows.scenarios import configured_dict
-
     tables = plant_presets(on_plant(test, plant_kind)["plant"]["kind"])
     if controller not in tables:
         raise ValueError(
             f"controller = {controller!r}: no preset; known: {', '.join(tables)}"
         )
-    d = configured_dict(test, controller=controller, plant=plant_kind, sensing=sensing,
-                        actuator=actuator)
+    d = configured(test, controller=controller, plant=plant_kind, sensing=sensing,
+                   actuator=actuator)
     d["name"] = f"{d['name']}/{controller}"
     return scenario_from_dict(d)
