@@ -36,7 +36,8 @@ def test_configure_takes_names_files_dicts_and_scenarios(tmp_path):
         == base.model_copy(update={"sim": base.sim.model_copy(update={"t_max": 1.0})})
     assert abslab.configure(tmp_path / "p.toml", sensing="production").sensors.preset \
         == "production"
-    with pytest.raises(ConfigError, match="controller = 'nope': neither a controller kind"):
+    with pytest.raises(ConfigError, match="controller = 'nope': a preset the inteco plant "
+                                          "does not have, and no controller kind"):
         abslab.configure("paper", controller="nope")
     with pytest.raises(TypeError, match="scenario = 3"):
         abslab.configure(3)  # type: ignore[arg-type]

@@ -110,9 +110,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:  # the controller's preset, sensing and brake as configure() and compare set them
         data = configured_dict(args.scenario, controller=args.controller,
                                sensing=args.sensing, actuator=args.actuator)
-    except ConfigError as exc:
-        raise ConfigError(f"--{exc}" if str(exc).startswith("controller = ") else str(exc)) \
-            from None
+    except ConfigError as exc:  # said as the option: --controller 'x': ...
+        text = str(exc)
+        raise ConfigError(f"--controller {text.removeprefix('controller = ')}"
+                          if text.startswith("controller = ") else text) from None
     for item in args.set or []:
         if "=" not in item:
             raise AbslabError(f"--set {item!r}: expected KEY=VALUE, e.g. sim.t_max=2.0")

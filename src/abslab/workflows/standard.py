@@ -298,8 +298,8 @@ def configured(test: dict[str, Any], *, controller: str | None = None,
                                   f"actuator, which the {kind} plant does not take; plants "
                                   f"that do: {', '.join(takes)}")
         else:
-            raise ConfigError(f"controller = {controller!r}: neither a controller kind nor a "
-                              f"preset of the {kind} plant; its presets: "
+            raise ConfigError(f"controller = {controller!r}: a preset the {kind} plant does "
+                              f"not have, and no controller kind; its presets: "
                               f"{', '.join(sorted(tables))}")
     return on_actuator(d, d.get("controller") or {}, actuator)
 
