@@ -188,3 +188,19 @@ def test_a_cold_command_says_it_compiles_into_a_file(tmp_path: Path) -> None:
     assert any(re.fullmatch(r"compiled in \d+\.\d s; cached for the next runs", ln)
                for ln in lines), lines
     assert "compil" not in proc.stdout
+
+
+@pytest.mark.slow  # cold compiles of two controllers' loops
+def test_a_cold_compare_compiles_before_its_first_cell(tmp_path: Path) -> None:
+    # issue 32: a cold car compare sat at 0/120 for 1 min 48 s while its workers compiled
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("ABSLAB_COMPILE_NOTICE", None)
+    proc = subprocess.run([sys.executable, "-m", "abslab", "compare", "--tests",
+                           "stop-20-dry-asphalt", "--controllers", "pid", "rule_based",
+                           "--workers", "2", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=900, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    err = proc.stderr
+    assert "compiled in" in err and "run/s" in err, err
+    # every compile (the client's, and none left for the workers) is said before the bar
+    assert err.rindex("compiled in") < err.index("run/s"), err

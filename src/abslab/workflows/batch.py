@@ -43,7 +43,7 @@ from abslab.core.result import Result, short_repr, strict_json
 from abslab.core.roads import surface_fingerprint
 from abslab.errors import ConfigError
 from abslab.workflows.config import Scenario, scenario_from_dict
-from abslab.workflows.executors import Executor, ExecutorName, make_executor
+from abslab.workflows.executors import Executor, ExecutorName, make_executor, warm_up
 from abslab.workflows.progress import progress as progress_bar
 from abslab.workflows.store import RETRY_STATUSES, RowStore
 
@@ -246,9 +246,12 @@ def compile_first(scenarios: Iterable[Scenario | None], *, trace: bool) -> None:
     before any progress bar (issue 32: a car compare sat at 0/120 for 1 min 48 s while its
     workers compiled), and the workers load the cache instead of compiling it each.  A kind
     that fails here fails again in its own cell, which reports it; nothing is raised.
+    The paper's loop, which each worker loads when it starts (:func:`warm_up`), comes first,
+    so that a cold cache is not compiled again in every worker.
     """
     from abslab.workflows.scenarios import run_scenario
 
+    warm_up()
     seen: set[tuple[str, ...]] = set()
     for sc in scenarios:
         if sc is None or getattr(sc.controller, "kind", None) == "python":
