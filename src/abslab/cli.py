@@ -72,6 +72,12 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def _out_option(parser: argparse.ArgumentParser, command: str) -> None:
+    """--out with the one default rule (:func:`abslab.core.result.default_out`)."""
+    parser.add_argument("--out", default=str(default_out(command)),
+                        help=f"output directory (default {default_out(command)})")
+
+
 def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
     """The --html flag of a command that writes ``page``."""
     parser.add_argument("--html", action="store_true",
@@ -524,8 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"controllers (default: {' '.join(_default_controllers())})")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
-    s.add_argument("--out", default=str(default_out("compare")),
-                   help=f"output directory (default {default_out('compare')})")
+    _out_option(s, "compare")
     s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both", "car"], default="paper",
                    help="the surface set of the default tests: the paper's flat-topped "
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
@@ -570,8 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "hydraulic brake, noisy sensors); write tuned.toml; compare "
                                    "tuned and preset controllers on held-out tests with "
                                    "perturbed cars (docs/study.md).")
-    s.add_argument("--out", default=str(default_out("tune")),
-                   help=f"output directory (default {default_out('tune')})")
+    _out_option(s, "tune")
     s.add_argument("--controllers", nargs="+", metavar="NAME",
                    help="controllers to tune (default: pid neurofuzzy smc bang_bang)")
     s.add_argument("--trials", type=_integer, default=40,
@@ -618,8 +622,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "fig6_quarter_car_slip.png, fig7_network.png, every run's "
                                    "signals, metrics.json and report.md, and print each of "
                                    "the paper's claims with the number that tests it.")
-    s.add_argument("--out", default=str(default_out("reproduce")),
-                   help=f"output directory (default {default_out('reproduce')})")
+    _out_option(s, "reproduce")
     s.add_argument("--no-large-error", action="store_true",
                    help="skip the large-initial-error variant")
     _html_option(s, "report.html")
