@@ -21,7 +21,7 @@ REQUIRED = os.environ.get("ABSLAB_REQUIRE_EXTERNAL") == "1"
 
 
 #: The system tools the suite uses and the Debian packages that bring them (the README's
-#: "Tests" section gives the one apt-get line; ``.ci/run`` installs them all).
+#: Quick start gives the one apt-get line; ``.ci/run`` installs them all).
 PACKAGES = {
     "cc": "gcc",
     "gcc": "gcc",
