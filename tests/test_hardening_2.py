@@ -690,9 +690,9 @@ def test_a_scenario_and_a_study_run_fail_at_the_wall_limit(tmp_path, monkeypatch
     d["sim"]["wall_limit"] = 0.5
     from abslab.workflows.batch import simulate_batch
 
-    res = run_scenario(get_scenario("paper").model_validate(d))
+    res = run_scenario(d, allow_python=True)
     assert res.status == "failed" and "wall_limit" in res.reason and res.n_samples == 0
-    batch = simulate_batch([d, d | {"name": "again"}], workers=2)
+    batch = simulate_batch([d, d | {"name": "again"}], workers=2, allow_python=True)
     assert [r["status"] for r in batch.rows] == ["failed", "failed"]
     assert all("wall_limit" in r["reason"] for r in batch.rows)
 
@@ -727,21 +727,22 @@ def test_a_study_whose_runs_all_errored_summarises_and_completes_once_fixed(tmp_
     st = study_from_dict({"name": "errs", "bases": [str(base)], "draws": 1,
                           "factors": [{"field": "seed", "values": [1, 2, 3]}]})
     out = tmp_path / "study"
-    df = run_study(st, out, workers=1, executor="local", progress=False)
+    df = run_study(st, out, workers=1, executor="local", progress=False, allow_python=True)
     assert list(df["status"]) == ["error"] * 3
     assert "later.flag" in df["reason"].iloc[0]
     assert "3 did not complete" in (out / "summary.md").read_text()
     # the cause fixed (the file is there; the code and so the keys unchanged): the resumed
     # study runs the three again
     (tmp_path / "later.flag").write_text("5.0")
-    df = run_study(st, out, workers=1, executor="local", progress=False)
+    df = run_study(st, out, workers=1, executor="local", progress=False, allow_python=True)
     assert list(df["status"]) == ["truncated"] * 3
     assert np.isfinite(df["command_tv_per_s"]).all()
     assert "0 did not complete" in (out / "summary.md").read_text()
     store = RowStore(out / "rows")
     assert len(store.read()) == 3 and set(store.read()["status"]) == {"truncated"}
     # and once done, a third run resumes everything
-    again = run_study(st, out, workers=1, executor="local", progress=False)
+    again = run_study(st, out, workers=1, executor="local", progress=False,
+                     allow_python=True)
     assert len(RowStore(out / "rows").parts()) == len(store.parts())
     assert list(again["status"]) == ["truncated"] * 3
 

@@ -59,6 +59,7 @@ def user_module(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     path.write_text(textwrap.dedent(USER_MODULE))
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "user_abs_demo", raising=False)  # this test's file
+    monkeypatch.setenv("ABSLAB_ALLOW_PYTHON", "user_abs_demo")  # the module is trusted
     return path
 
 
@@ -123,7 +124,7 @@ def test_python_controller_errors_name_the_field(user_module):
         d = scenario_dict()
         d["controller"] = {**d["controller"], **ctrl}
         with pytest.raises(ConfigError, match=pattern):
-            scenario_from_dict(d)
+            scenario_from_dict(d, allow_python=True)
     with pytest.raises(ConfigError, match=r"controller.options = \{'bogus': 1\}: "
                                           r"user_abs_demo:Threshold refused them"):
         run_scenario(scenario_from_dict(scenario_dict(options={"bogus": 1})))

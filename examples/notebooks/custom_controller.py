@@ -38,7 +38,8 @@ class SlipPI(abslab.Controller):
 # %% [markdown]
 # The scenario's plant, road, sensors, seed and timing, with our controller in place of its
 # own: `kind = "python"` names the class (`module:Class`; here this notebook's own namespace,
-# `__main__`) and its keyword arguments. Hand-wiring `abslab.simulate(plant, road, ...)`
+# `__main__`) and its keyword arguments; `allow_python=True` says that this data may name code
+# to run (a file that names code is refused without it). Hand-wiring `abslab.simulate(plant, road, ...)`
 # works too, but then every setting of the scenario (sensors, seed, sub-steps) must be
 # passed again by hand.
 
@@ -47,7 +48,7 @@ sc = abslab.get_scenario("paper")
 ours = sc.model_dump(mode="json") | {"controller": {
     "kind": "python", "object": "__main__:SlipPI", "options": {"kp": 60.0, "ki": 2000.0}}}
 runs = {
-    "slip PI (ours)": abslab.run_scenario(abslab.scenario_from_dict(ours)),
+    "slip PI (ours)": abslab.run_scenario(ours, allow_python=True),
     "PID alone (paper)": abslab.run_scenario(abslab.get_scenario("paper-pid")),
 }
 for name, r in runs.items():

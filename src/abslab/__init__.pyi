@@ -18,6 +18,7 @@ from .core.controllers import (
     SlidingMode,
     SlipControlScheme,
 )
+from .core.controllers.user import allow_python, controller_factory
 from .core.friction import Burckhardt, FrictionCurve, MagicFormula, RigCurve, register_curve
 from .core.learning import LearningLaw
 from .core.loop import simulate
@@ -98,9 +99,11 @@ __all__ = [
     "Vehicle",
     "VehicleParams",
     "__version__",
+    "allow_python",
     "braking_metrics",
     "builtin_names",
     "configure",
+    "controller_factory",
     "get_scenario",
     "get_surface",
     "learning_metrics",

@@ -78,6 +78,14 @@ def _out_option(parser: argparse.ArgumentParser, command: str) -> None:
                         help=f"output directory (default {default_out(command)})")
 
 
+def _allow_python_option(parser: argparse.ArgumentParser) -> None:
+    """--allow-python: the files this command reads may name Python code to run."""
+    parser.add_argument("--allow-python", action="store_true",
+                        help="let the files read name a Python controller (kind = "
+                             "\"python\", object = \"module:Class\"), whose module is then "
+                             "imported and run; without it such a file is refused")
+
+
 def _html_option(parser: argparse.ArgumentParser, page: str) -> None:
     """The --html flag of a command that writes ``page``."""
     parser.add_argument("--html", action="store_true",
@@ -498,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
                    default=["parquet", "csv"], help="signal file formats (default both)")
     s.add_argument("--plot", action="store_true", help="also write run.png")
+    _allow_python_option(s)
     _html_option(s, "run.html")
     s.set_defaults(func=cmd_simulate)
 
@@ -567,6 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"(default: ${STUDY_DRAWS_ENV} if set)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     _html_option(s, "report.html")
+    _allow_python_option(s)
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("tune", help="equal-budget tuning of every controller, then held out",
@@ -612,6 +622,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--range", action="append", metavar="NAME=LO,HI",
                    help="fll/fis: an input's range (e or de, repeatable; default its physical "
                         "range: e in [-1, 1], |de| <= 2/(derivative_tf + Ts))")
+    _allow_python_option(s)
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("reproduce", help="reproduce the paper's simulation study",
@@ -655,8 +666,10 @@ def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
     if not args.debug:  # one line per warning, no internal path or source line
         warnings.showwarning = _one_line_warning
     try:
-        with _watch_compilation():  # every command: a cold compile is never silent
-            code = int(args.func(args))
+        from abslab.core.controllers.user import allow_python
+
+        with _watch_compilation(), allow_python(getattr(args, "allow_python", False)):
+            code = int(args.func(args))  # a cold compile is never silent; code only if asked
         if lost:
             raise KeyboardInterrupt
         return code

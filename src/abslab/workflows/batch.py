@@ -42,6 +42,7 @@ from abslab.core.provenance import SOURCE_FINGERPRINT
 from abslab.core.result import Result, short_repr, strict_json
 from abslab.core.roads import surface_fingerprint
 from abslab.errors import ConfigError
+from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.workflows.config import Scenario, scenario_from_dict
 from abslab.workflows.executors import Executor, ExecutorName, make_executor, warm_up
 from abslab.workflows.progress import progress as progress_bar
@@ -301,6 +302,7 @@ def run_batch(
     metrics_fn: MetricsFn | None = None,
     mode: Mode | None = None,
     jsonl: object = None,
+    allow_python: bool = False,
 ) -> BatchResult:
     """Run many scenarios in parallel over all cores.
 
@@ -336,6 +338,9 @@ def run_batch(
         ``f(result, scenario) -> dict`` for each row (a module-level function, so that worker
         processes can receive it; runs with traces); default: slip errors, stop time and
         distance, lock-up, command total variation, and with ``trace=True`` learning.
+    allow_python
+        Plain data and files may name Python controllers (``kind = "python"``); without it
+        such an item is an ``error`` row and nothing of it is imported.
     mode
         The former name of the switch: ``"metrics"`` is ``trace=False``, ``"full"`` is
         ``trace=True`` (deprecated).
@@ -365,7 +370,8 @@ def run_batch(
     ex = make_executor(executor, workers=workers)
     salt = f"{'full' if with_trace else 'metrics'}|{decimate}|" + (
         "" if metrics_fn is None else f"{metrics_fn.__module__}.{metrics_fn.__qualname__}")
-    items = [_prepare(raw, salt) for raw in scenarios]
+    with allow_python_code(allow_python):
+        items = [_prepare(raw, salt) for raw in scenarios]
     rs = store if isinstance(store, RowStore) or store is None else RowStore(store)
     if rs is not None:
         rs.prepare()

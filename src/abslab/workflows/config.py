@@ -31,6 +31,7 @@ from pydantic.fields import FieldInfo
 
 from abslab.core.controllers import CONTROLLERS
 from abslab.core.controllers.registry import on_change
+from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.core.loop import InitialConfig, SimConfig
 from abslab.core.params import ParamModel, check_regular_file, format_validation_error
 from abslab.core.plants import PLANTS, PlantEntry, plant_entry
@@ -262,14 +263,16 @@ on_change(_refresh_schema)
 on_sensor_change(_refresh_schema)
 
 
-def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+def scenario_from_dict(data: dict[str, Any], *, allow_python: bool = False) -> Scenario:
     """Validate a plain dict (e.g. parsed TOML) into a :class:`Scenario`.
 
     Besides the schema this checks what needs the components: the parameter set and its
-    overrides, the road's surfaces and their peaks.
+    overrides, the road's surfaces and their peaks.  A controller of ``kind = "python"`` is
+    refused unless ``allow_python`` (or :func:`~abslab.core.controllers.user.allow_python`).
     """
     try:
-        sc = Scenario.model_validate(data)
+        with allow_python_code(allow_python):
+            sc = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, model=Scenario)) from None
     sc.plant.parameter_set()
@@ -340,14 +343,15 @@ def read_scenario_toml(path: str | Path) -> dict[str, Any]:
     return resolve_files(read_toml(path), Path(path).resolve().parent)
 
 
-def load_toml(path: str | Path) -> Scenario:
+def load_toml(path: str | Path, *, allow_python: bool = False) -> Scenario:
     """Load and validate a scenario TOML file (its file paths relative to it).
 
     Its problems are said as the file's: ``scenario file s.toml: sim.Ts = -1: ...``.
+    ``allow_python``: as :func:`scenario_from_dict`'s.
     """
     data = read_scenario_toml(path)
     try:
-        return scenario_from_dict(data)
+        return scenario_from_dict(data, allow_python=allow_python)
     except ConfigError as exc:
         raise problems_in(f"scenario file {path}", exc) from None
 

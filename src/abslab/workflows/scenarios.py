@@ -55,8 +55,10 @@ def builtin_dict(name: str) -> dict[str, Any]:
     return tomllib.loads(builtin_toml(name))
 
 
-def get_scenario(name_or_path: str | Path) -> Scenario:
-    """A built-in scenario by name, or a scenario TOML file by path."""
+def get_scenario(name_or_path: str | Path, *, allow_python: bool = False) -> Scenario:
+    """A built-in scenario by name, or a scenario TOML file by path.
+
+    ``allow_python``: a file may name a Python controller (:func:`scenario_from_dict`)."""
     if not isinstance(name_or_path, str | Path):
         raise TypeError(f"scenario = {short_repr(name_or_path)}: must be a built-in scenario's "
                         "name or a TOML file's path (str or Path)")
@@ -64,7 +66,7 @@ def get_scenario(name_or_path: str | Path) -> Scenario:
     if names_a_file(p):
         if not p.exists():
             raise ConfigError(f"scenario file {p} does not exist")
-        return load_toml(p)
+        return load_toml(p, allow_python=allow_python)
     return scenario_from_dict(builtin_dict(str(name_or_path)))
 
 
@@ -178,17 +180,18 @@ def build_stepper(sc: Scenario) -> Stepper:
 
 
 def run_scenario(sc: Scenario | dict[str, Any] | str | Path, *, seed: int | None = None,
-                 trace: bool = True) -> Result:
+                 trace: bool = True, allow_python: bool = False) -> Result:
     """Simulate a scenario; ``seed`` overrides the scenario's own.
 
     ``sc`` is a validated :class:`Scenario`, its plain data (validated here), a built-in
     scenario's name or a TOML file's path.  ``trace=False`` keeps only the metrics
-    accumulated during the run (no per-sample memory).
+    accumulated during the run (no per-sample memory).  ``allow_python``: plain data or a
+    file may name a Python controller (``kind = "python"``; refused otherwise).
     """
     if isinstance(sc, dict):
-        sc = scenario_from_dict(sc)
+        sc = scenario_from_dict(sc, allow_python=allow_python)
     elif isinstance(sc, str | Path):
-        sc = get_scenario(sc)
+        sc = get_scenario(sc, allow_python=allow_python)
     elif not isinstance(sc, Scenario):
         raise TypeError(f"scenario = {short_repr(sc)}: must be a Scenario, its plain data "
                         "(a dict), a built-in scenario's name or a TOML file's path")

@@ -42,6 +42,7 @@ Example::
 
 from __future__ import annotations
 
+import contextvars
 import copy
 import functools
 import itertools
@@ -55,6 +56,7 @@ import numpy as np
 import pandas as pd
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.core.params import ParamModel, check_unique, format_validation_error
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import (
@@ -178,7 +180,10 @@ class StudyConfig(ParamModel):
 
 
 def load_study(path: str | Path) -> StudyConfig:
-    """Load and validate a study file; its problems are said as the file's."""
+    """Load and validate a study file; its problems are said as the file's.
+
+    Its bases and presets are read when the study expands (:func:`expand`), where a Python
+    controller in them is refused unless allowed (``run_study(allow_python=True)``)."""
     data = read_toml(path, "study file")
     try:
         return study_from_dict(data, base_dir=Path(path).parent)
@@ -540,7 +545,8 @@ def study_out(st: StudyConfig) -> Path:
 def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
               scheduler: str | None = None, workers: int | None = None,
               chunk: int | None = None, progress: bool = True,
-              executor: ExecutorName | Executor = "dask") -> pd.DataFrame:
+              executor: ExecutorName | Executor = "dask",
+              allow_python: bool = False) -> pd.DataFrame:
     """Run a study (a :class:`StudyConfig` or a study file) and write its results.
 
     The runs go to ``executor``: ``"dask"`` (a local Dask cluster, or ``scheduler``'s),
@@ -550,11 +556,12 @@ def run_study(study: StudyConfig | str | Path, out: str | Path | None = None, *,
     ``out`` (default ``studies/NAME``) gets ``rows/`` (the Parquet dataset, one part file per
     finished chunk), ``runs.parquet`` (this study's rows), ``summary.md``, ``summary.csv``,
     ``sensitivity.csv``, box plots and ``study.json``.  Running it again resumes: runs already
-    in the dataset are not run again.  Returns this study's rows.
+    in the dataset are not run again.  Returns this study's rows.  ``allow_python``: its
+    bases and presets may name Python controllers (``kind = "python"``; refused otherwise).
     """
     st = load_study(study) if isinstance(study, str | Path) else study
     d = prepare_output_dir(out if out is not None else study_out(st))
-    with output_lock(d, "study"):
+    with output_lock(d, "study"), allow_python_code(allow_python):
         return _run_study_locked(st, d, scheduler=scheduler, workers=workers, chunk=chunk,
                                  progress=progress, executor=executor)
 
@@ -565,7 +572,7 @@ def _run_study_locked(st: StudyConfig, d: Path, *, scheduler: str | None, worker
     cfg = strict_json(st.model_dump(mode="json"), indent=2)
     # validate every run while the cluster starts (a bad study still fails before any run)
     with ThreadPoolExecutor(1) as pool:
-        planned = pool.submit(expand, st)
+        planned = pool.submit(contextvars.copy_context().run, expand, st)  # its permissions
         with Engine(scheduler, workers, executor=executor) as eng:
             runs = planned.result()
             # only a study whose runs all validate replaces study.json (a failing second

@@ -15,6 +15,16 @@ if it takes a ``plant`` keyword, it gets the scenario's plant object (for model-
 controllers).  A :class:`~abslab.core.controllers.base.CompiledController` runs in the compiled
 loop; any other controller is stepped from Python by the same per-sample functions.
 
+**Code runs only when asked** (issue 33: ``object = "os:system"`` with ``options = { command
+= "..." }`` ran a shell command from a data file).  A scenario, study or presets file that names
+a Python object is refused, before anything is imported, unless the user allowed it: the
+command line's ``--allow-python``, ``allow_python=True`` on the API's loaders and runners, the
+:func:`allow_python` context manager, or the environment variable ``ABSLAB_ALLOW_PYTHON``
+(``1``: every module; else a comma-separated list of trusted top-level modules, ``my_abs,lab``).
+Allowed, the object must then be a controller class (a :class:`Controller` subclass, or a class
+with ``reset`` and ``step`` methods) or a function marked :func:`controller_factory`; anything
+else (``os:system``, ``subprocess:run``, ``builtins:__import__``) is refused before it is called.
+
 The module is imported when the scenario is read, so a wrong path or a failing import is an
 error naming ``controller.object`` at once.  It is found on ``sys.path``, else in the current
 folder.  Run keys include a hash of the module's source file
@@ -24,13 +34,16 @@ or study recomputes its rows after the controller's code is edited.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import hashlib
 import importlib
 import inspect
 import math
 import os
 import sys
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeVar
 
 from pydantic import Field, field_validator
 
@@ -45,9 +58,84 @@ if TYPE_CHECKING:
 #: ``module.sub:attribute.sub`` (Python identifiers).
 OBJECT_PATTERN = r"^[A-Za-z_][\w]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$"
 
+#: The environment variable that allows Python objects in data files: ``1`` (or ``all``) for
+#: every module, else a comma-separated list of trusted top-level module names.
+ALLOW_ENV = "ABSLAB_ALLOW_PYTHON"
+
+#: Whether this context allows a data file to name Python code (``allow_python``).
+_ALLOWED: contextvars.ContextVar[bool] = contextvars.ContextVar("abslab_allow_python",
+                                                                default=False)
+
+#: The attribute :func:`controller_factory` sets on a function.
+FACTORY_MARK = "__abslab_controller_factory__"
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+@contextlib.contextmanager
+def allow_python(enabled: bool = True) -> Iterator[None]:
+    """Within the block, scenario, study and presets data may name Python objects.
+
+    ``allow_python(False)`` leaves the permission as it is (it never revokes one given
+    outside), so entry points can pass their ``allow_python=`` argument straight through.
+    """
+    token = _ALLOWED.set(True) if enabled else None
+    try:
+        yield
+    finally:
+        if token is not None:
+            _ALLOWED.reset(token)
+
+
+def python_allowed(module: str) -> bool:
+    """Whether data may name an object of ``module`` here (the context, then the environment)."""
+    if _ALLOWED.get():
+        return True
+    env = os.environ.get(ALLOW_ENV, "").strip()
+    if env.lower() in ("1", "all", "true", "yes"):
+        return True
+    trusted = {m.strip() for m in env.split(",") if m.strip()}
+    return module.split(".")[0] in trusted
+
+
+def controller_factory(fn: _F) -> _F:
+    """Mark ``fn`` as a function that returns a controller, so a scenario may name it.
+
+    A scenario's ``object`` may be a controller class or a function marked so; any other
+    callable is refused before it is called (a data file must not call ``os.system``)."""
+    setattr(fn, FACTORY_MARK, True)
+    return fn
+
+
+def check_allowed(path: str) -> None:
+    """ValueError unless the user allowed data to name Python code (nothing is imported)."""
+    mod_name = path.partition(":")[0]
+    if not python_allowed(mod_name):
+        raise ValueError(
+            f"object = {path!r}: a data file may run Python code only when you allow it: give "
+            f"--allow-python (Python: allow_python=True, or abslab.allow_python()), or trust "
+            f"the module with {ALLOW_ENV}={mod_name.split('.')[0]}; nothing was imported")
+
+
+def check_controller_object(path: str, obj: Any) -> None:
+    """ValueError unless ``obj`` is a controller class or a marked factory (nothing is called)."""
+    if isinstance(obj, type):
+        if issubclass(obj, Controller) or (callable(getattr(obj, "reset", None))
+                                           and callable(getattr(obj, "step", None))):
+            return
+        raise ValueError(f"object = {path!r}: the class {obj.__qualname__} is not a controller "
+                         "(no abslab.Controller subclass, no reset and step methods)")
+    if getattr(obj, FACTORY_MARK, False) is True:
+        return
+    raise ValueError(f"object = {path!r}: a {type(obj).__name__} that is neither a controller "
+                     "class nor a function marked @abslab.controller_factory; nothing was "
+                     "called")
+
 
 def resolve(path: str) -> Any:
     """The object ``module:attribute`` names, importing the module (ValueError if it cannot).
+
+    It must be a controller class or a :func:`controller_factory` (:func:`check_controller_object`).
 
     The module is looked up on ``sys.path``; if it is not found there, the current folder is
     added to ``sys.path`` (as ``python -m`` would have it) and it is looked up once more.
@@ -76,6 +164,7 @@ def resolve(path: str) -> Any:
     if not callable(obj):
         raise ValueError(f"object = {path!r}: {type(obj).__name__} is not callable; give a "
                          "controller class or a function that returns a controller")
+    check_controller_object(path, obj)
     return obj
 
 
@@ -92,6 +181,7 @@ class PythonControllerConfig(ParamModel):
     @field_validator("object")
     @classmethod
     def _importable(cls, v: str) -> str:
+        check_allowed(v)  # before the import: importing a module runs its code
         resolve(v)
         return v
 

@@ -1,0 +1,161 @@
+"""Issue 33, the third round of hardening: each case reproduced from its description.
+
+Each test is the case's reproduction from the issue, written to fail before its fix.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abslab import cli
+from abslab.errors import ConfigError
+from abslab.workflows.config import scenario_from_dict
+from abslab.workflows.scenarios import builtin_dict, run_scenario
+
+# --- 1. code runs only when asked -------------------------------------------------------
+
+HOSTILE = [
+    ("os:system", "command = 'touch {flag}'"),
+    ("subprocess:run", "args = ['touch', '{flag}']"),
+    ("builtins:__import__", "name = 'antigravity'"),
+]
+
+
+def _hostile_scenario(tmp_path: Path, obj: str, options: str) -> tuple[Path, Path]:
+    flag = tmp_path / "PWNED"
+    path = tmp_path / "evil.toml"
+    path.write_text(builtin_dict_toml("paper-quarter-car-pid") + textwrap.dedent(f'''
+        [controller]
+        kind = "python"
+        object = "{obj}"
+        options = {{ {options.format(flag=flag)} }}
+    '''))
+    return path, flag
+
+
+def builtin_dict_toml(name: str) -> str:
+    """A built-in scenario's TOML without its controller table."""
+    from abslab.workflows.scenarios import builtin_toml
+
+    return builtin_toml(name).split("[controller]")[0]
+
+
+@pytest.mark.parametrize(("obj", "options"), HOSTILE, ids=[h[0] for h in HOSTILE])
+def test_a_scenario_file_runs_no_code_unless_allowed_and_then_only_a_controller(
+        tmp_path, capsys, obj, options):
+    # S: object = "os:system" with options = { command = "touch PWNED" } created PWNED
+    path, flag = _hostile_scenario(tmp_path, obj, options)
+    assert cli.main(["simulate", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-python" in err and "nothing was imported" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not flag.exists()
+    # allowed, it is still no controller class nor a marked factory: refused before the call
+    assert cli.main(["simulate", str(path), "--allow-python", "--out",
+                     str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "neither a controller class nor a function marked @abslab.controller_factory" in err
+    assert not flag.exists()
+
+
+def test_a_study_and_a_presets_file_run_no_code_unless_allowed(tmp_path, capsys):
+    # S: a study listing such a file as a base ran it and exited 0; so did a presets file of
+    # the kind `abslab tune` writes, when a study named its preset
+    path, flag = _hostile_scenario(tmp_path, *HOSTILE[0])
+    study = tmp_path / "st.toml"
+    study.write_text(f'name = "evil"\nbases = ["{path}"]\n')
+    assert cli.main(["study", str(study), "--executor", "local", "--out",
+                     str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-python" in err and not flag.exists()
+    presets = tmp_path / "tuned.toml"
+    presets.write_text(f'[evil]\nkind = "python"\nobject = "os:system"\n'
+                       f'options = {{ command = "touch {flag}" }}\n')
+    study.write_text('name = "evil2"\nbases = ["stop-20-dry-asphalt"]\n'
+                     'controllers = ["evil"]\npresets = "tuned.toml"\n')
+    assert cli.main(["study", str(study), "--executor", "local", "--out",
+                     str(tmp_path / "s2")]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-python" in err and not flag.exists()
+    assert cli.main(["study", str(study), "--executor", "local", "--allow-python", "--out",
+                     str(tmp_path / "s3")]) == 2
+    assert "neither a controller class" in capsys.readouterr().err and not flag.exists()
+
+
+def test_an_untrusted_module_is_not_even_imported(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "side_effect_mod", raising=False)
+    monkeypatch.delenv("ABSLAB_ALLOW_PYTHON", raising=False)
+    flag = tmp_path / "imported"
+    (tmp_path / "side_effect_mod.py").write_text(
+        f"import pathlib\npathlib.Path({str(flag)!r}).write_text('x')\n"
+        "class C:\n    def reset(self, **kw): pass\n    def step(self, m): return 0.0\n")
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["controller"] = {"kind": "python", "object": "side_effect_mod:C"}
+    with pytest.raises(ConfigError, match=r"controller.object = 'side_effect_mod:C': a data "
+                                          r"file may run Python code only when you allow it"):
+        scenario_from_dict(d)
+    assert not flag.exists() and "side_effect_mod" not in sys.modules
+    # the API argument, the context manager and the environment's trusted list each allow it
+    assert scenario_from_dict(d, allow_python=True).controller.object == "side_effect_mod:C"
+    assert flag.exists()
+    import abslab
+
+    with abslab.allow_python():
+        scenario_from_dict(d)
+    monkeypatch.setenv("ABSLAB_ALLOW_PYTHON", "other_mod, side_effect_mod")
+    scenario_from_dict(d)
+    monkeypatch.setenv("ABSLAB_ALLOW_PYTHON", "other_mod")
+    with pytest.raises(ConfigError, match="ABSLAB_ALLOW_PYTHON=side_effect_mod"):
+        scenario_from_dict(d)
+
+
+def test_only_controller_classes_and_marked_factories_are_named(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "factories_mod", raising=False)
+    (tmp_path / "factories_mod.py").write_text(textwrap.dedent('''
+        import abslab
+
+        calls = []
+
+        class Brake:
+            def __init__(self, u=100.0):
+                self.u = u
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                return self.u
+
+        class NotAController:
+            def __init__(self, **kw):
+                calls.append("NotAController")
+
+        def plain(**kw):
+            calls.append("plain")
+            return Brake()
+
+        @abslab.controller_factory
+        def marked(u=200.0):
+            return Brake(u)
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["sim"]["t_max"] = 0.01
+    for obj, ok in (("Brake", True), ("marked", True), ("plain", False),
+                    ("NotAController", False)):
+        d["controller"] = {"kind": "python", "object": f"factories_mod:{obj}"}
+        if ok:
+            res = run_scenario(copy.deepcopy(d), allow_python=True)
+            assert res.status == "truncated", obj
+        else:
+            with pytest.raises(ConfigError, match=f"factories_mod:{obj}"):
+                scenario_from_dict(d, allow_python=True)
+    import factories_mod
+
+    assert factories_mod.calls == []  # nothing refused was called
+    assert np.isfinite(res["command"]).all()
