@@ -159,3 +159,72 @@ def test_only_controller_classes_and_marked_factories_are_named(tmp_path, monkey
 
     assert factories_mod.calls == []  # nothing refused was called
     assert np.isfinite(res["command"]).all()
+
+
+# --- 4. run keys cover the code a controller runs ---------------------------------------
+
+
+def test_editing_a_module_the_controller_imports_changes_the_run_key(tmp_path, monkeypatch):
+    # S: only the named module's file was hashed, so a resumed study reused rows after an
+    # imported helper changed
+    from abslab.workflows.batch import scenario_key
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for m in ("keyed_ctrl", "keyed_helper", "keyed_other", "keyed_pkg", "keyed_pkg.gains"):
+        monkeypatch.delitem(sys.modules, m, raising=False)
+    (tmp_path / "keyed_helper.py").write_text("GAIN = 100.0\n")
+    (tmp_path / "keyed_other.py").write_text("def level():\n    return 1.0\n")
+    (tmp_path / "keyed_pkg").mkdir()
+    (tmp_path / "keyed_pkg" / "__init__.py").write_text("")
+    (tmp_path / "keyed_pkg" / "gains.py").write_text("K = 2.0\n")
+    (tmp_path / "keyed_ctrl.py").write_text(textwrap.dedent('''
+        import json                       # the standard library: not the user's
+        import numpy                      # an installed package: not the user's
+        import keyed_helper
+        from keyed_other import level
+        from keyed_pkg import gains
+
+        class C:
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                return keyed_helper.GAIN * level() * gains.K
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["controller"] = {"kind": "python", "object": "keyed_ctrl:C"}
+    sc = scenario_from_dict(d, allow_python=True)
+    from abslab.core.controllers.user import user_modules
+
+    assert set(user_modules("keyed_ctrl")) == {"keyed_ctrl", "keyed_helper", "keyed_other",
+                                               "keyed_pkg", "keyed_pkg.gains"}
+    keys = {scenario_key(sc)}
+    for f, text in (("keyed_helper.py", "GAIN = 101.0\n"),
+                    ("keyed_other.py", "def level():\n    return 2.0\n"),
+                    ("keyed_pkg/gains.py", "K = 3.0\n")):
+        (tmp_path / f).write_text(text)
+        key = scenario_key(sc)
+        assert key not in keys, f
+        keys.add(key)
+
+
+def test_two_bases_with_the_same_scenario_name_are_refused(tmp_path):
+    # S: two base files whose scenarios share a name were pooled into one summary row
+    # (18.3 m and 10.4 m averaged to 14.37 m, exit 0)
+    from abslab.workflows.study import expand, study_from_dict
+
+    text = builtin_dict_toml("paper-quarter-car-pid").replace(
+        'name = "paper-quarter-car-pid"', 'name = "same"')
+    (tmp_path / "a.toml").write_text(text)
+    (tmp_path / "b.toml").write_text(text.replace("speed = 20.0", "speed = 15.0"))
+    st = study_from_dict({"name": "pooled", "bases": ["a.toml", "b.toml"],
+                          "controllers": ["pid"]}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match=r"study.bases\[1\] = '.*b.toml': its scenario is "
+                                          r"named 'same', as that of study.bases\[0\]"):
+        expand(st)
+    # a built-in name and a file of that name are the same clash
+    st = study_from_dict({"name": "pooled", "bases": ["paper-quarter-car-pid", "a.toml"]},
+                         base_dir=tmp_path)
+    (tmp_path / "a.toml").write_text(text.replace('name = "same"',
+                                                  'name = "paper-quarter-car-pid"'))
+    with pytest.raises(ConfigError, match=r"study.bases\[1\]"):
+        expand(st)

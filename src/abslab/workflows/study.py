@@ -285,8 +285,17 @@ def expand(st: StudyConfig) -> list[Run]:
     dist_vals = [f.ppf(u[:, i]) for i, f in enumerate(dist_f)]
     grids = list(itertools.product(*[f.values or [] for f in grid_f]))
     runs: list[Run] = []
-    for base_name in st.bases:
+    named: dict[str, tuple[int, str]] = {}  # a base's scenario name -> its first base
+    for bi, base_name in enumerate(st.bases):
         base = _base_dict(base_name)
+        scenario_name = str(base.get("name", Path(base_name).stem))
+        if scenario_name in named:  # the summary groups by it: two would be pooled
+            j, first = named[scenario_name]
+            raise ConfigError(
+                f"study.bases[{bi}] = {base_name!r}: its scenario is named {scenario_name!r}, "
+                f"as that of study.bases[{j}] = {first!r} is; the summary would pool the two "
+                "into one row: give each base a name of its own")
+        named[scenario_name] = (bi, base_name)
         kind = st.plant or base.get("plant", {}).get("kind", "inteco")
         tables = preset_tables(st, kind) if st.controllers else {}
         for ctrl in st.controllers or [""]:

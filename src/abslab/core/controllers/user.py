@@ -27,9 +27,10 @@ else (``os:system``, ``subprocess:run``, ``builtins:__import__``) is refused bef
 
 The module is imported when the scenario is read, so a wrong path or a failing import is an
 error naming ``controller.object`` at once.  It is found on ``sys.path``, else in the current
-folder.  Run keys include a hash of the module's source file
-(:attr:`~abslab.core.controllers.registry.ControllerEntry.code_fingerprint`), so a resumed batch
-or study recomputes its rows after the controller's code is edited.
+folder.  Run keys include a hash of the module's source file and of the user's modules it imports
+(:attr:`~abslab.core.controllers.registry.ControllerEntry.code_fingerprint`,
+:func:`user_modules`), so a resumed batch or study recomputes its rows after the controller's
+code is edited.
 """
 
 from __future__ import annotations
@@ -227,20 +228,103 @@ def _build(cfg: PythonControllerConfig, plant: Plant) -> Controller:
     return ctrl  # type: ignore[no-any-return]
 
 
-def source_fingerprint(cfg: PythonControllerConfig) -> str:
-    """sha256 (16 hex) of the source file of the object's module ("" if it has none)."""
-    module = sys.modules.get(cfg.object.partition(":")[0])
-    if module is None:
-        resolve(cfg.object)
-        module = sys.modules[cfg.object.partition(":")[0]]
+def _library_dirs() -> tuple[str, ...]:
+    """The folders of the standard library, of installed packages and of abslab itself."""
+    import sysconfig
+
+    paths = {sysconfig.get_paths()[k] for k in ("stdlib", "platstdlib", "purelib", "platlib")}
+    paths.add(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # abslab/core
+    paths.add(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    return tuple(sorted(os.path.realpath(p) + os.sep for p in paths))
+
+
+def _user_file(module: Any, libraries: tuple[str, ...]) -> str | None:
+    """The module's source file if it is the user's (not the standard library, site-packages
+    or abslab), else None."""
     try:
         src = inspect.getsourcefile(module)
-    except TypeError:
-        src = None
+    except TypeError:  # a built-in module
+        return None
     if src is None or not os.path.isfile(src):
+        return None
+    real = os.path.realpath(src)
+    return None if real.startswith(libraries) else real
+
+
+def user_modules(module_name: str) -> dict[str, str]:
+    """The user's modules that a controller's module runs: name -> source file.
+
+    The module itself, every module of its top-level package that is loaded, and, followed
+    from each, the packages above it and every module it imported (``import helper`` and ``from helper import x``, as
+    the module's globals hold them) that is not of the standard library, an installed package
+    or abslab.  A module imported only inside a function, after the scenario was read, is not
+    seen (said where resume is described).
+    """
+    libraries = _library_dirs()
+    top = module_name.split(".")[0]
+    todo = [m for name, m in list(sys.modules.items())
+            if m is not None and (name == top or name.startswith(top + "."))]
+    found: dict[str, str] = {}
+    seen: set[str] = set()
+    while todo:
+        mod = todo.pop()
+        name = getattr(mod, "__name__", None)
+        if not isinstance(name, str) or name in seen:
+            continue
+        seen.add(name)
+        path = _user_file(mod, libraries)
+        if path is None:
+            continue
+        found[name] = path
+        parent = name.rpartition(".")[0]
+        if parent and sys.modules.get(parent) is not None:  # a package's __init__ runs too
+            todo.append(sys.modules[parent])
+        for value in list(vars(mod).values()):
+            if isinstance(value, type(sys)):
+                todo.append(value)
+            else:
+                owner = getattr(value, "__module__", None)
+                if isinstance(owner, str) and owner not in seen and owner in sys.modules:
+                    todo.append(sys.modules[owner])
+    return found
+
+
+#: sha256 of the user's source files by (path, inode, size, mtime): a study's run keys hash
+#: each file once per version, not once per run.
+_DIGESTS: dict[tuple[str, int, int, int], str] = {}
+
+
+def _digest(path: str) -> str:
+    st = os.stat(path)
+    stamp = (path, st.st_ino, st.st_size, st.st_mtime_ns)
+    if stamp not in _DIGESTS:
+        if len(_DIGESTS) > 4096:
+            _DIGESTS.clear()
+        with open(path, "rb") as fh:
+            _DIGESTS[stamp] = hashlib.sha256(fh.read()).hexdigest()
+    return _DIGESTS[stamp]
+
+
+def source_fingerprint(cfg: PythonControllerConfig) -> str:
+    """sha256 (16 hex) of the source of the object's module and of the user's modules it
+    imports (:func:`user_modules`); "" if none has a source file.
+
+    Issue 33: editing a module that the controller imports did not rerun its rows, since only
+    the named module's file was hashed.
+    """
+    mod_name = cfg.object.partition(":")[0]
+    if sys.modules.get(mod_name) is None:
+        resolve(cfg.object)
+    files = user_modules(mod_name)
+    if not files:
         return ""
-    with open(src, "rb") as fh:
-        return hashlib.sha256(fh.read()).hexdigest()[:16]
+    h = hashlib.sha256()
+    for name in sorted(files):
+        try:
+            h.update(f"{name}={_digest(files[name])};".encode())
+        except OSError:
+            h.update(f"{name}=unreadable;".encode())
+    return h.hexdigest()[:16]
 
 
 ENTRY = register(ControllerEntry("python", PythonControllerConfig, _build,
