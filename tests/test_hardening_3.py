@@ -228,3 +228,91 @@ def test_two_bases_with_the_same_scenario_name_are_refused(tmp_path):
                                                   'name = "paper-quarter-car-pid"'))
     with pytest.raises(ConfigError, match=r"study.bases\[1\]"):
         expand(st)
+
+
+# --- 2. the car starts where the scenario says ------------------------------------------
+
+
+def _car(name: str = "brake-in-turn-80") -> dict:
+    from abslab.workflows.standard import vehicle_tests
+
+    return copy.deepcopy(vehicle_tests()[name])
+
+
+@pytest.mark.parametrize("speed", [32.0, 40.0])
+def test_a_bend_too_fast_for_the_car_is_refused_with_its_limit_speed(speed):
+    # S: `--set initial.speed=40` on brake-in-turn-80 started at v_car = 116.5 m/s (vx 40,
+    # vy -109) and exited 0; 32 m/s started at 52.3
+    d = _car()
+    d["initial"]["speed"] = speed
+    with pytest.raises(ConfigError, match=r"initial.speed = .*does not reach steady cornering"
+                                          r".*limit speed is about √\(μ g R\) = 33.9 m/s"):
+        run_scenario(scenario_from_dict(d))
+
+
+def test_the_car_never_starts_above_its_initial_speed_and_corners_steadily():
+    d = _car()
+    res = run_scenario(scenario_from_dict(d))
+    v0 = d["initial"]["speed"]
+    assert res["v_car"][0] <= v0 * (1 + 1e-9)
+    assert res["v_car"][0] > 0.999 * v0
+    assert abs(res["yaw_rate"][0] * 100.0 / v0 - 1.0) < 0.05  # r = v / R at the start
+    assert abs(res["vy"][0]) < 0.05 * v0
+
+
+def test_a_bend_tighter_than_the_car_can_steer_is_refused(capsys, tmp_path):
+    # S: path_radius = -0.5 started at 1,082 m/s with wheel loads 30 times the car's weight
+    for radius in (-0.5, 0.001, 4.0):
+        d = _car()
+        d["plant"].setdefault("overrides", {})["path_radius"] = radius
+        with pytest.raises(ConfigError, match=rf"path_radius = {radius:g}: a bend must have "
+                                              r"\|path_radius\| >= 4.30 m"):
+            scenario_from_dict(d)
+    assert cli.main(["simulate", "brake-in-turn-80", "--set", "plant.overrides.path_radius=-0.5",
+                     "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "path_radius = -0.5" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_study_over_speed_on_a_bend_says_which_runs_cannot_corner(tmp_path):
+    # S: a study over initial.speed put a 673 m "stop" into its summary as a normal row
+    from abslab.workflows.study import run_study, study_from_dict
+
+    st = study_from_dict({"name": "bend", "bases": ["brake-in-turn-80"],
+                          "fixed": {"sim.t_max": 0.05},
+                          "factors": [{"field": "initial.speed", "values": [20.0, 40.0]}]})
+    df = run_study(st, tmp_path / "s", workers=1, executor="local", progress=False)
+    fast = df[df["f:initial.speed"] == 40.0].iloc[0]
+    assert fast["status"] == "error" and "steady cornering" in fast["reason"]
+    assert df[df["f:initial.speed"] == 20.0].iloc[0]["status"] == "truncated"
+
+
+def test_the_car_has_a_stiffness_check(capsys, tmp_path):
+    # S: plant.overrides.J = 1e-3 on the car ran RK4 unstable (slip 0.865 at zero torque),
+    # "truncated" with no reason; smaller values failed with a raw 25-number state vector
+    for j in (1e-3, 1e-6):
+        d = _car("car-stop-100-burckhardt-dry-asphalt")
+        d["plant"].setdefault("overrides", {})["J"] = j
+        with pytest.raises(ConfigError, match=r"plant: the slip dynamics are too stiff .* "
+                                              r"fixed sub-steps: use sim.substeps ≥"):
+            run_scenario(scenario_from_dict(d))
+    # the fix it names works: enough sub-steps for J = 0.05 kg m² run the stop
+    d = _car("car-stop-100-burckhardt-dry-asphalt")
+    d["plant"].setdefault("overrides", {})["J"] = 0.05
+    with pytest.raises(ConfigError, match=r"use sim.substeps ≥ (\d+)") as info:
+        run_scenario(scenario_from_dict(d))
+    import re
+
+    need = int(re.search(r"sim.substeps ≥ ([\d,]+)", str(info.value)).group(1).replace(",", ""))
+    d["sim"]["substeps"] = need
+    d["sim"]["t_max"] = 0.5
+    res = run_scenario(scenario_from_dict(d))
+    assert res.status == "truncated" and np.all(np.isfinite(res["slip.fl"]))
+    import gymnasium as gym
+
+    import abslab.interop.gym  # noqa: F401
+
+    d = _car("car-stop-100-burckhardt-dry-asphalt")
+    d["plant"].setdefault("overrides", {})["J"] = 1e-3
+    with pytest.raises(ConfigError, match="too stiff"):
+        gym.make("abslab/CarBraking-v0", scenario=d).reset(seed=0)

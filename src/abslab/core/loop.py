@@ -876,7 +876,7 @@ def simulate(
     for ctl in controllers:
         _reset_controller(ctl, Ts, plant.command_range, rng)
     road_k = road.kernel()
-    check_stiffness(plant, road_k, Ts, v_stop, speed)
+    check_stiffness(plant, road_k, Ts, v_stop, speed, substeps)
     x = plant.settle(plant.initial_state(speed, slip0), road_k)
     # any object with reset() and step() is a controller: signal names are optional
     ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]

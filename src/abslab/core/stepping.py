@@ -140,7 +140,7 @@ class Stepper:
         self._redraw = self.sensor_model.noisy and n_max > self.block
         self.timing = Timing(float(sim.Ts), int(sim.substeps), int(n_max), float(sim.v_stop), 0)
         road_k = road.kernel()
-        check_stiffness(plant, road_k, sim.Ts, sim.v_stop, init.speed)
+        check_stiffness(plant, road_k, sim.Ts, sim.v_stop, init.speed, sim.substeps)
         self._world = World(self.plant.kernel, road_k, self.timing,
                             self.sensor_model.kernel(estimator_nominal(self.plant)))
         self.command_range = (float(self.plant.command_range[0]),

@@ -88,7 +88,16 @@ MAX_SUBSTEPS = 10_000
 LOAD_MARGIN = 4.0
 
 
-def check_stiffness(plant: Plant, road: Any, Ts: float, v_stop: float, speed: float) -> None:
+#: RK4's stability limit on the real axis, h·k < 2.785: the bound for a plant that takes fixed
+#: sub-steps (the car), whose steps cannot grow near rest.
+RK4_EDGE = 2.785
+#: The load margin of the fixed-step check: the heaviest wheel's static load times this
+#: (braking moves load forward; 1.3 leaves every standard car test inside RK4's limit).
+FIXED_LOAD_MARGIN = 1.3
+
+
+def check_stiffness(plant: Plant, road: Any, Ts: float, v_stop: float, speed: float,
+                    substeps: int = 1) -> None:
     """Refuse a run whose slip dynamics need more RK4 sub-steps than :data:`MAX_SUBSTEPS`.
 
     :func:`stable_substeps` caps its steps at :data:`MAX_SUBSTEPS`; a wheel so light (or a
@@ -97,16 +106,34 @@ def check_stiffness(plant: Plant, road: Any, Ts: float, v_stop: float, speed: fl
     J = 1e-6 kg m² needs 100,756 steps per sample at 20 m/s and ran "truncated" with its
     slip frozen at 0.43 and its deceleration a fiftieth of its tyre force's.  The stiffness
     grows as 1/v, so the check is at ``v_stop``, the lowest speed a run simulates, with the
-    nominal load times :data:`LOAD_MARGIN` and the road's steepest slope.  A plant that
-    takes fixed sub-steps (``adaptive_substeps = False``: the four-wheel car) is not checked.
-    ``speed`` is the run's initial speed (a higher ``v_stop`` is suggested only below it).
+    nominal load times :data:`LOAD_MARGIN` and the road's steepest slope.  ``speed`` is the
+    run's initial speed (a higher ``v_stop`` is suggested only below it).
+
+    A plant that takes fixed sub-steps (``adaptive_substeps = False``: the four-wheel car)
+    has ``substeps`` RK4 steps per sample whatever the speed: it is refused when h·k at
+    ``v_stop`` exceeds :data:`RK4_EDGE` with its heaviest wheel's static load times
+    :data:`FIXED_LOAD_MARGIN` (issue 33: the car with J = 1e-3 kg m² ran unstable, slip
+    0.865 at zero torque, "truncated" with no reason).
     """
-    if not plant.adaptive_substeps:
-        return
     nominal = plant.nominal_model()
     slope = float(np.max(road.mu_slope)) if len(road.mu_slope) else 0.0
     # r²/J + 1/m of the nominal quarter car: inv_mass's factor (the rig's road wheel as m)
     im = nominal["r"] ** 2 / nominal["J"] + 1.0 / nominal["m"]
+    if not plant.adaptive_substeps:
+        load = max(float(plant.static_load(c)) for c in range(plant.n_wheels)) \
+            if hasattr(plant, "static_load") else abs(nominal["Fz"])
+        k_fixed = FIXED_LOAD_MARGIN * load * slope * im / v_stop
+        hk = Ts / substeps * k_fixed
+        if not hk <= RK4_EDGE:
+            need = math.ceil(Ts * k_fixed / RK4_EDGE) if math.isfinite(k_fixed) else math.inf
+            raise ConfigError(
+                f"plant: the slip dynamics are too stiff for Ts = {Ts:g} s with sim.substeps "
+                f"= {substeps}: at sim.v_stop = {v_stop:g} m/s an RK4 step has h·k = {hk:.3g}, "
+                f"above RK4's stable {RK4_EDGE:g} ({FIXED_LOAD_MARGIN:g} × the heaviest "
+                f"wheel's static load, the wheel J = {nominal['J']:g} kg m²); this plant "
+                f"takes fixed sub-steps: use sim.substeps ≥ {need:,}, a heavier wheel or a "
+                "higher sim.v_stop")
+        return
     k = LOAD_MARGIN * abs(nominal["Fz"]) * slope * im / v_stop
     need = math.ceil(Ts * k / STIFF_STEP) if math.isfinite(k) else math.inf
     if need > MAX_SUBSTEPS:

@@ -60,7 +60,7 @@ from typing import ClassVar, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from abslab.core._jit import jit_inline, kernel
 from abslab.core.friction import CurveKernel, mu_of
@@ -84,6 +84,7 @@ from abslab.core.plants.inteco import slip_and_sign
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
 from abslab.core.plants.registry import PlantEntry, register_plant
 from abslab.core.roads import LEFT, RIGHT, RoadKernel, segment_side_curve
+from abslab.errors import ConfigError
 
 G = 9.81
 #: The wheels, in channel order.
@@ -112,6 +113,8 @@ REAR_BRAKE_GAIN = (1.0 - 0.66) / 0.66
 #: build-up delay before its valves dump (below it they hold): the band keeps the valves from
 #: switching every sample at the allowance.
 YAW_DELAY_BAND = 50.0
+#: The largest front-wheel steering angle [rad] (``steer``'s bound; it bounds ``path_radius``).
+STEER_MAX = 0.6
 #: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
 _V_EPS = 1e-6
 
@@ -175,7 +178,7 @@ class VehicleParams(ParamModel):
         0.0, ge=0, le=10, description="the tyres' cornering stiffness degresses with load as "
                                       "Pacejka's sin(2 atan(Fz / (q Fz0))), q this, Fz0 the "
                                       "wheel's static load; 0: proportional to load [-]")
-    steer: float = Field(0.0, ge=-0.6, le=0.6,
+    steer: float = Field(0.0, ge=-STEER_MAX, le=STEER_MAX,
                          description="front-wheel steering angle at the start; held unless "
                                      "the driver follows the path [rad]")
     steering_ratio: float = Field(16.0, gt=0, le=50,
@@ -215,6 +218,22 @@ class VehicleParams(ParamModel):
     yaw_delay_rate: float = Field(
         1500.0, gt=0, le=1e6, description="yaw-moment build-up delay: the allowance's growth "
                                           "[N m/s]")
+
+    @model_validator(mode="after")
+    def _bend_the_car_can_take(self) -> VehicleParams:
+        """A bend no tighter than the car can steer round (issue 33: 0.5 m was accepted).
+
+        The kinematic steering angle of a bend of radius R is (a + b) / R; the steering is
+        bounded by :data:`STEER_MAX` (``steer``'s own bound), so |R| ≥ (a + b) / STEER_MAX
+        (4.3 m for the BMW 320i; a production car's turning circle is about 5 m in radius).
+        """
+        r_min = (self.a + self.b) / STEER_MAX
+        if self.path_radius != 0.0 and abs(self.path_radius) < r_min:
+            raise ValueError(
+                f"path_radius = {self.path_radius:g}: a bend must have |path_radius| >= "
+                f"{r_min:.2f} m (the wheelbase a + b = {self.a + self.b:.3f} m over the "
+                f"largest steering angle {STEER_MAX:g} rad), or be 0 for a straight line")
+        return self
 
     def kernel(self) -> VehicleKernel:
         """The parameters for the compiled core (with a fresh RK4 scratch)."""
@@ -616,20 +635,34 @@ register_plant_kernel(VehiclePlantKernel, PlantFunctions(
 #: How long the car is driven round the bend, at constant speed and unbraked, to reach
 #: steady cornering before a run starts on one [s], and the step it is driven with [s].
 SETTLE_TIME, SETTLE_TS = 4.0, 5e-4
+#: Steady cornering, as the pre-run must reach it (issue 33: on a bend too tight for the
+#: speed ``vy`` grew without bound and the run started at 116.5 m/s from 40): over the pre-run's
+#: last :data:`SETTLE_CHECK` seconds the lateral speed changes by at most
+#: :data:`STEADY_VY_CHANGE` of the speed, the side-slip angle stays within
+#: :data:`STEADY_SIDESLIP` and the yaw rate within :data:`STEADY_YAW_ERROR` of v / R.
+SETTLE_CHECK = 0.5
+STEADY_VY_CHANGE = 0.005
+STEADY_SIDESLIP = 0.15
+STEADY_YAW_ERROR = 0.05
 
 
 @kernel
 def _settle(plant: VehiclePlantKernel, road: object, x: NDArray[np.float64],
             drive: NDArray[np.float64], out: NDArray[np.float64], ua: NDArray[np.float64],
             ts: float, n: int) -> None:
-    """Drive the car ``n`` samples round its path, unbraked, its speed held at the start's."""
+    """Drive the car ``n`` samples round its path, unbraked, its speed over ground held at
+    the start's ``x[vx]`` (never above it: the run starts at the scenario's speed)."""
     speed = x[_V.VX]
     for _ in range(n):
         for c in range(4):
             ua[c] = 0.0
         vehicle_coordinate(plant, 1e9, x, ua, ts)
         vehicle_advance(plant, road, 0, x, drive, ts, 1, out)
-        x[_V.VX] = speed
+        v = math.sqrt(x[_V.VX] * x[_V.VX] + x[_V.VY] * x[_V.VY])
+        if not v > 0.0 or not math.isfinite(v):
+            return  # said by the caller's steadiness check
+        x[_V.VX] *= speed / v
+        x[_V.VY] *= speed / v
 
 
 class Vehicle(Plant):
@@ -755,14 +788,55 @@ class Vehicle(Plant):
         x[_V.STEER] = (prm.a + prm.b) / prm.path_radius
         x[_V.AY] = speed * speed / prm.path_radius
         x[wheels] = speed / prm.R
-        _settle(k._replace(params=driver), road, x, np.zeros((4, len(DriveSlot))),
-                np.zeros((4, len(ForceSlot))), np.zeros(4), SETTLE_TS,
-                round(SETTLE_TIME / SETTLE_TS))
+        scratch = (np.zeros((4, len(DriveSlot))), np.zeros((4, len(ForceSlot))), np.zeros(4))
+        _settle(k._replace(params=driver), road, x, *scratch, SETTLE_TS,
+                round((SETTLE_TIME - SETTLE_CHECK) / SETTLE_TS))
+        vy_before = float(x[_V.VY])
+        _settle(k._replace(params=driver), road, x, *scratch, SETTLE_TS,
+                round(SETTLE_CHECK / SETTLE_TS))
+        self._check_steady(x, speed, vy_before, road)
         for slot in (_V.X, _V.Y, _V.HEADING, _V.DISTANCE, _V.ANGLE_VX, _V.PATH_OFFSET,
                      _V.PATH_HEADING, *(wheel_slots(driver, c)[2] for c in range(4))):
             x[slot] = 0.0
         x[wheels] *= np.asarray(ratio)
         return x
+
+    def _check_steady(self, x: NDArray[np.float64], speed: float, vy_before: float,
+                      road: RoadKernel) -> None:
+        """ConfigError unless the pre-run ended in steady cornering (see :data:`SETTLE_CHECK`)."""
+        radius = self.params.path_radius
+        vx, vy, r = float(x[_V.VX]), float(x[_V.VY]), float(x[_V.YAW_RATE])
+        finite = all(math.isfinite(v) for v in (vx, vy, r))
+        sideslip = math.atan2(abs(vy), vx) if finite else math.inf
+        yaw_error = abs(r * radius / speed - 1.0) if finite else math.inf
+        change = abs(vy - vy_before) / speed if finite else math.inf
+        if (sideslip <= STEADY_SIDESLIP and yaw_error <= STEADY_YAW_ERROR
+                and change <= STEADY_VY_CHANGE):
+            return
+        mu = _peak_mu(road)
+        limit = (f"; the bend's limit speed is about √(μ g R) = "
+                 f"{math.sqrt(mu * G * abs(radius)):.1f} m/s (μ = {mu:.2f}, the road's peak)"
+                 if math.isfinite(mu) else "")
+        raise ConfigError(
+            f"initial.speed = {speed:g}: the car does not reach steady cornering on its bend "
+            f"(path_radius = {radius:g} m) in the {SETTLE_TIME:g} s pre-run: side slip "
+            f"{sideslip:.3g} rad (at most {STEADY_SIDESLIP:g}), yaw rate {yaw_error:.1%} off "
+            f"v/R (at most {STEADY_YAW_ERROR:.0%}), vy changing by {change:.2%} of the speed "
+            f"over its last {SETTLE_CHECK:g} s (at most {STEADY_VY_CHANGE:.1%}){limit}; start "
+            "slower or on a wider bend")
+
+
+def _peak_mu(road: RoadKernel) -> float:
+    """The lower of the first segment's two sides' peak μ (nan if it cannot be evaluated)."""
+    from abslab.core.friction import curve_mu
+
+    lam = np.linspace(0.0, 1.0, 1001)
+    try:
+        return float(min(np.max(curve_mu(int(kind[0]), params[0], lam))
+                         for kind, params in ((road.curve_kind, road.curve_params),
+                                              (road.right_kind, road.right_params))))
+    except Exception:  # a registered curve the vectorised evaluation does not know
+        return math.nan
 
 
 register_plant(PlantEntry(
