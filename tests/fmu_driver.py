@@ -5,6 +5,10 @@ usage: python fmu_driver.py plant FMU COMMANDS.json TS OUT.json
        python fmu_driver.py loop PLANT.fmu CONTROLLER.fmu N TS OUT.json
        python fmu_driver.py car FMU COMMANDS.json TS NAMES.json OUT.json
          (the car's plant: one command per wheel per step; the outputs NAMES lists)
+       python fmu_driver.py probe FMU CASES.json OUT.json
+         (each case {"inputs": {name: value}, "steps": [h, ...], "outputs": [names]} on a
+         fresh instance: per step the status, "ok", "warning" or "error", the outputs after
+         it, and the messages the unit logged)
 """
 
 import json
@@ -28,9 +32,61 @@ def open_fmu(path, name):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 
+def probe(path, cases):
+    """Each case on a fresh instance: the status of each step, its outputs and the log."""
+    import contextlib
+    import io
+
+    from fmpy.fmi1 import FMICallException
+
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    kinds = {v.name: v.type for v in md.modelVariables}
+    where = extract(path)
+    results = []
+    for case in cases:
+        log = io.StringIO()  # FMPy's default logger prints each message: "[ERROR] ..."
+        with contextlib.redirect_stdout(log):
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=where,
+                            modelIdentifier=md.coSimulation.modelIdentifier,
+                            instanceName="probe")
+            fmu.instantiate(loggingOn=True)
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            names = list(case["inputs"])
+            fmu.setReal([vr[n] for n in names], [float(case["inputs"][n]) for n in names])
+            steps, t = [], 0.0
+            for h in case["steps"]:
+                try:
+                    status = fmu.fmi2DoStep(fmu.component, t, h, 1)
+                    word = {0: "ok", 1: "warning"}.get(status, "error")
+                except FMICallException:
+                    word = "error"
+                outs = {}
+                for n in case["outputs"]:
+                    if kinds[n] == "Boolean":
+                        outs[n] = bool(fmu.getBoolean([vr[n]])[0])
+                    elif kinds[n] == "Integer":
+                        outs[n] = int(fmu.getInteger([vr[n]])[0])
+                    else:
+                        outs[n] = repr(float(fmu.getReal([vr[n]])[0]))
+                steps.append({"status": word, "outputs": outs})
+                if word == "error":
+                    break
+                t += h
+        results.append({"steps": steps, "log": log.getvalue()})
+    return results
+
+
 def main():
     mode = sys.argv[1]
     out = []
+    if mode == "probe":
+        out = probe(sys.argv[2], json.load(open(sys.argv[3])))
+        with open(sys.argv[-1], "w") as f:
+            json.dump(out, f)
+        return
     if mode == "plant":
         fmu, vr = open_fmu(sys.argv[2], "plant")
         ts = float(sys.argv[4])

@@ -316,3 +316,101 @@ def test_the_car_has_a_stiffness_check(capsys, tmp_path):
     d["plant"].setdefault("overrides", {})["J"] = 1e-3
     with pytest.raises(ConfigError, match="too stiff"):
         gym.make("abslab/CarBraking-v0", scenario=d).reset(seed=0)
+
+
+# --- 3. FMUs that fail loudly -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    import external
+
+    external.module("pythonfmu")
+    external.module("fmpy")
+    external.executable("cc")
+    from abslab.interop.export import export
+
+    out = {}
+    for case, name in (("rig", "paper"), ("car", "car-stop-100-burckhardt-dry-asphalt")):
+        d = copy.deepcopy(builtin_dict("paper") if case == "rig" else _car(name))
+        d["sim"]["t_max"] = 2.0
+        folder = tmp_path_factory.mktemp(f"fmu-{case}")
+        export(d, "fmu", folder)
+        if case == "rig":
+            export(d, "fmu-c", folder)
+        out[case] = folder
+    return out
+
+
+def _probe(tmp_path, fmu: Path, cases: list[dict]) -> list[dict]:
+    import json
+    import subprocess
+
+    (tmp_path / "cases.json").write_text(json.dumps(cases))
+    driver = Path(__file__).with_name("fmu_driver.py")
+    res = subprocess.run([sys.executable, str(driver), "probe", str(fmu),
+                          str(tmp_path / "cases.json"), str(tmp_path / "probe.json")],
+                         capture_output=True, text=True, timeout=600)
+    assert (tmp_path / "probe.json").exists(), res.stderr[-2000:]
+    return json.loads((tmp_path / "probe.json").read_text())
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
+def test_a_non_finite_command_into_a_plant_fmu_is_an_error_not_a_stop(fmus, tmp_path, bad):
+    # S: a NaN or inf command into the car's or the rig's plant FMU set stopped = true at
+    # 27 m/s and froze the state, every doStep OK and nothing logged
+    value = float(bad)
+    rig, car = fmus["rig"] / "AbslabPlant.fmu", fmus["car"] / "AbslabPlant.fmu"
+    ts = 5e-4
+    got = _probe(tmp_path, rig, [{"inputs": {"command": 0.0}, "steps": [ts, ts],
+                                  "outputs": ["v_car", "stopped"]},
+                                 {"inputs": {"command": value}, "steps": [ts],
+                                  "outputs": ["v_car", "stopped"]}])
+    assert [s["status"] for s in got[0]["steps"]] == ["ok", "ok"]
+    step = got[1]["steps"][0]
+    assert step["status"] == "error" and step["outputs"]["stopped"] is False
+    assert f"command = {value!r}: must be a finite number" in got[1]["log"]
+    wheels = {f"command.{w}": 0.0 for w in ("fl", "fr", "rl", "rr")}
+    got = _probe(tmp_path, car, [{"inputs": wheels | {"command.rl": value}, "steps": [ts],
+                                  "outputs": ["v_car", "stopped"]}])
+    step = got[0]["steps"][0]
+    assert step["status"] == "error" and step["outputs"]["stopped"] is False
+    assert f"command.rl = {value!r}: must be a finite number" in got[0]["log"]
+
+
+def test_a_doStep_longer_than_the_scenario_is_refused_by_every_fmu(fmus, tmp_path):
+    # H: a native doStep of 1e9 s was accepted (2e12 samples)
+    for name, inputs in (("AbslabPlant.fmu", {"command": 0.0}),
+                         ("AbslabController.fmu", {"slip_ref": 0.2, "slip": 0.1}),
+                         ("AbslabControllerC.fmu", {"slip_ref": 0.2, "slip": 0.1})):
+        got = _probe(tmp_path, fmus["rig"] / name, [{"inputs": inputs, "steps": [1e9],
+                                                     "outputs": ["command"]}])
+        assert got[0]["steps"][0]["status"] == "error", name
+        assert "longer than the scenario's t_max = 2 s (4,000 samples)" in got[0]["log"] \
+            or "longer than the scenario's t_max = 2 s (4000 samples)" in got[0]["log"], name
+
+
+def test_an_absurd_slip_never_makes_the_native_controller_output_nan(fmus, tmp_path):
+    # S: one finite but absurd slip sample (1e200) made the native fmu-c controller output
+    # NaN for ever with faults = 0 and every step OK
+    ts = 5e-4
+    outs = ["command", "faults"]
+    for fmu in ("AbslabControllerC.fmu", "AbslabControllerCFrozen.fmu"):
+        cases = [{"inputs": {"slip_ref": 0.2, "slip": bad}, "steps": [ts, ts],
+                  "outputs": outs} for bad in (1e200, -1e200, 3.0, float("nan"))]
+        for got in _probe(tmp_path, fmus["rig"] / fmu, cases):
+            for s in got["steps"]:
+                assert s["status"] == "warning", (fmu, got)
+                assert np.isfinite(float(s["outputs"]["command"]))
+            assert [s["outputs"]["faults"] for s in got["steps"]] == [1, 2]
+            assert "outside [-1, 2] or not finite" in got["log"]
+        # and a sane input after a failed one steps normally
+        got = _probe(tmp_path, fmus["rig"] / fmu, [{"inputs": {"slip_ref": 0.2, "slip": 0.1},
+                                                    "steps": [ts] * 3, "outputs": outs}])
+        assert [s["status"] for s in got[0]["steps"]] == ["ok"] * 3
+    # the Python controller FMU refuses the same inputs with an error naming them
+    got = _probe(tmp_path, fmus["rig"] / "AbslabController.fmu",
+                 [{"inputs": {"slip_ref": 0.2, "slip": 1e200}, "steps": [ts],
+                   "outputs": ["command"]}])
+    assert got[0]["steps"][0]["status"] == "error"
+    assert "slip = 1e+200: must be a finite number in [-1, 2]" in got[0]["log"]

@@ -11,8 +11,14 @@ initialisation mode).
 A sampled controller: a step is a whole number of samples of the scenario's period (the
 ``DefaultExperiment`` step), each sample taking the inputs held at the step's start, so a
 master that steps this FMU before the plant FMU (Gauss-Seidel) with the period as its step
-closes abslab's loop with no extra delay.  A step that is not a whole number of samples is
-refused with a logged error naming the period.
+closes abslab's loop with no extra delay.  A step that is not a whole number of samples, or
+longer than the scenario's ``t_max``, is refused with a logged error naming the period.
+
+An input that is not a finite number or lies outside its plausible range
+(:data:`~abslab.interop.export.fmu_xml.INPUT_RANGES`: a slip in [-1, 2]) is refused with
+``fmi2Error`` and a logged message naming it and its value, the controller's state unchanged;
+so is a step whose command would not be finite (after which, as after any ``fmi2Error``, the
+master may only reset or free the unit).
 """
 
 from __future__ import annotations
@@ -71,6 +77,7 @@ class AbslabController(Fmi2Slave):  # type: ignore[misc]
         if net is not None and self._theta is not None:
             net.theta0 = np.array(self._theta, dtype=float)
         self._Ts = sc.sim.Ts
+        self._n_max = sc.sim.n_samples
         self._ctrl.reset(Ts=self._Ts, command_range=plant.command_range,
                          rng=np.random.default_rng(sc.seed))
 
@@ -84,14 +91,34 @@ class AbslabController(Fmi2Slave):  # type: ignore[misc]
         """Whole samples, the inputs held: the command for [t, t + step)."""
         from abslab.core.controllers.base import Measurement
 
-        n = round(step_size / self._Ts)
+        from abslab.interop.export.fmu_xml import INPUT_RANGES
+
+        n = round(step_size / self._Ts) if math.isfinite(step_size) else 0
         if n < 1 or not math.isclose(n * self._Ts, step_size, rel_tol=1e-9):
             self.log(f"step {step_size!r} s: must be a whole number of the controller's "
                      f"samples of {self._Ts!r} s (DefaultExperiment stepSize)",
                      status=Fmi2Status.error)
             return False
+        if n > self._n_max:
+            self.log(f"step {step_size!r} s: longer than the scenario's t_max = "
+                     f"{self._n_max * self._Ts:g} s ({self._n_max:,} samples); take shorter "
+                     "steps", status=Fmi2Status.error)
+            return False
+        for name, (lo, hi) in INPUT_RANGES.items():
+            value = float(getattr(self, name))
+            if not lo <= value <= hi:  # NaN too
+                self.log(f"{name} = {value!r}: must be a finite number in [{lo:g}, {hi:g}] "
+                         "(a failed sensor?); the controller's state is unchanged",
+                         status=Fmi2Status.error)
+                return False
         for k in range(n):
             m = Measurement(float(current_time) + k * self._Ts, float(self.wheel_speed),
                             float(self.vehicle_speed), float(self.slip), float(self.slip_ref))
-            self.command = float(self._ctrl.step(m))
+            u = float(self._ctrl.step(m))
+            if not math.isfinite(u):  # after fmi2Error a master may only reset or free
+                self.log(f"the command at t = {float(current_time) + k * self._Ts:.6g} s is "
+                         f"{u!r}: the step is refused (reset the unit to go on)",
+                         status=Fmi2Status.error)
+                return False
+            self.command = u
         return True

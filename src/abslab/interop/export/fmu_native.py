@@ -11,8 +11,13 @@ builds FMUs from sources (``fmpy`` with ``compile``) can make a binary for anoth
 Variables: inputs ``slip_ref`` and ``slip`` (the measured slip), output ``command`` (the
 plant's command, saturated there), and ``tau_c``, ``tau_n`` and the ``faults`` count.  One
 step is a whole number of samples of the exported period, the inputs held (as the PythonFMU
-controller); another step size is refused with ``fmi2Error`` and a logged message naming the
-period.  The gains are compiled in, so the unit has no parameters: export again to change
+controller); another step size, or one longer than the scenario's ``t_max``, is refused with
+``fmi2Error`` and a logged message naming the period.  A failed sensor never makes a NaN
+command (issue 33: one slip sample of 1e200 did, for good, every step OK): an input that is
+not finite or lies outside [-1, 2] (:data:`~abslab.interop.export.fmu_xml.INPUT_RANGES`)
+holds the last command for the step, counts each of its samples in ``faults`` and logs a
+warning (the step returns ``fmi2Warning``); a sample whose command would not be finite is
+undone (the state put back), counted, and the last command held for the rest of the step.  The gains are compiled in, so the unit has no parameters: export again to change
 them.
 
 Building needs a C compiler (``$CC``, else ``cc``) and FMI 2.0's headers, which FMPy carries
@@ -35,7 +40,7 @@ from pathlib import Path
 
 from abslab.errors import AbslabError
 from abslab.interop.export.c_code import generate
-from abslab.interop.export.fmu_xml import complete_for, move_into_place, rezip
+from abslab.interop.export.fmu_xml import INPUT_RANGES, complete_for, move_into_place, rezip
 from abslab.interop.export.source import ControllerSource
 
 #: The C compiler's flags: the C export's bit-exact ones, position-independent.
@@ -104,7 +109,9 @@ def _build(src: ControllerSource, model: str, learning: bool, work: Path, folder
     files = generate(src, learning=learning, prefix=prefix)
     del files["main.c"]
     guid = str(uuid.UUID(hashlib.sha256("".join(files.values()).encode()).hexdigest()[:32]))
-    files["fmi2_wrapper.c"] = wrapper_c(prefix, guid, src.Ts)
+    sim = src.scenario["sim"]
+    files["fmi2_wrapper.c"] = wrapper_c(prefix, guid, src.Ts,
+                                        round(float(sim["t_max"]) / float(sim["Ts"])))
     t = work / model
     t.mkdir()
     for name, text in files.items():
@@ -166,10 +173,15 @@ def model_description(src: ControllerSource, model: str, guid: str, learning: bo
     return text
 
 
-def wrapper_c(p: str, guid: str, Ts: float) -> str:
-    """The FMI 2.0 co-simulation functions around ``p``'s state struct and step."""
-    return _WRAPPER.replace("@P@", p).replace("@GUID@", "{" + guid + "}").replace(
-        "@TS@", repr(float(Ts)))
+def wrapper_c(p: str, guid: str, Ts: float, n_max: int) -> str:
+    """The FMI 2.0 co-simulation functions around ``p``'s state struct and step.
+
+    ``n_max``: the most samples one ``fmi2DoStep`` may take (the scenario's ``t_max / Ts``).
+    """
+    lo, hi = INPUT_RANGES["slip"]
+    return (_WRAPPER.replace("@P@", p).replace("@GUID@", "{" + guid + "}")
+            .replace("@TS@", repr(float(Ts))).replace("@NMAX@", repr(float(n_max)))
+            .replace("@SLIP_LO@", repr(float(lo))).replace("@SLIP_HI@", repr(float(hi))))
 
 
 _WRAPPER = r"""/* fmi2_wrapper.c: FMI 2.0 co-simulation around abslab's generated controller @P@.
@@ -183,6 +195,9 @@ _WRAPPER = r"""/* fmi2_wrapper.c: FMI 2.0 co-simulation around abslab's generate
 
 #define GUID "@GUID@"
 static const double TS = @TS@;
+static const double N_MAX = @NMAX@;  /* the longest step: the scenario's t_max, in samples */
+/* an input beyond this range, or not finite, is a failed sensor: the last command is held */
+static const double SLIP_LO = @SLIP_LO@, SLIP_HI = @SLIP_HI@;
 enum { VR_SLIP_REF, VR_SLIP, VR_COMMAND, VR_TAU_C, VR_TAU_N, N_REAL };
 enum { VR_FAULTS, N_INTEGER };
 
@@ -407,9 +422,36 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
         say(m, fmi2Error, msg);
         return fmi2Error;
     }
+    if (n_real > N_MAX) {
+        snprintf(msg, sizeof msg, "step %.17g s: longer than the scenario's t_max = %.17g s "
+                 "(%.0f samples); take shorter steps", h, N_MAX * TS, N_MAX);
+        say(m, fmi2Error, msg);
+        return fmi2Error;
+    }
     n = (long)n_real;
-    for (k = 0; k < n; ++k)
-        m->command = @P@_step(&m->s, m->in_slip_ref, m->in_slip);
+    if (!(m->in_slip_ref >= SLIP_LO && m->in_slip_ref <= SLIP_HI)
+        || !(m->in_slip >= SLIP_LO && m->in_slip <= SLIP_HI)) {
+        m->s.faults += n;  /* a failed sensor: every sample of the step holds the command */
+        snprintf(msg, sizeof msg, "slip_ref = %.17g, slip = %.17g: an input outside [%g, %g] "
+                 "or not finite; the last command is held and faults counted", m->in_slip_ref,
+                 m->in_slip, SLIP_LO, SLIP_HI);
+        say(m, fmi2Warning, msg);
+        m->time = t + h;
+        return fmi2Warning;
+    }
+    for (k = 0; k < n; ++k) {
+        @P@_state before = m->s;
+        double u = @P@_step(&m->s, m->in_slip_ref, m->in_slip);
+        if (!isfinite(u)) {  /* never a NaN out: the sample is undone and counted */
+            m->s = before;
+            m->s.faults += 1;
+            say(m, fmi2Warning, "a sample's command was not finite; it was undone, the last "
+                "command held and a fault counted");
+            m->time = t + h;
+            return fmi2Warning;
+        }
+        m->command = u;
+    }
     m->time = t + h;
     return fmi2OK;
 }

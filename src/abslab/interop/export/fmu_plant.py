@@ -4,8 +4,17 @@ Packed by :func:`abslab.interop.export.fmu.write_fmus` with the scenario as ``sc
 FMU's resources.  Input ``command`` (the brake command, held over each step); outputs the
 state at the communication point: wheel speed, vehicle speed, wheel rim speed, slip, μ, brake
 torque, distance, and what the sensors measure there (``*_meas``, ``slip_ref``), which the
-controller FMU takes.  A step must be a whole number of the scenario's samples; once the car
-has stopped (``stopped`` = true) further steps change nothing.
+controller FMU takes.  A step must be a whole number of the scenario's samples, at most the
+scenario's ``t_max``; once the car has stopped (``stopped`` = true) further steps change
+nothing.
+
+Bad inputs fail loudly (issue 33: a NaN command set ``stopped`` = true at 27 m/s, every step
+OK and nothing logged): a command that is not a finite number is refused with ``fmi2Error``
+and a logged message naming the input, the state left as it was; a finite command outside
+the plant's range is clamped to it, as in ``simulate`` (its share is the run's saturation).
+A step in which a plausibility check of the plant fails (``failed`` in ``simulate``) ends
+with ``fmi2Error`` and the check's reason logged; ``stopped`` says only that the car stopped
+or the scenario's ``t_max`` was reached.
 
 A plant with several wheel channels (the two-track car) has one input per wheel,
 ``command.<wheel>``, and each wheel's outputs as ``<name>.<wheel>`` (:data:`WHEEL_OUTPUTS`),
@@ -145,18 +154,34 @@ class AbslabPlant(Fmi2Slave):  # type: ignore[misc]
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance ``step_size`` (whole samples) with the command held."""
         st = self._stepper
-        n = round(step_size / st.Ts)
+        n_max = st.timing.n_max
+        n = round(step_size / st.Ts) if math.isfinite(step_size) else 0
         if n < 1 or not math.isclose(n * st.Ts, step_size, rel_tol=1e-9):
             self.log(f"step {step_size!r} s: must be a whole number of the plant's samples "
                      f"of {st.Ts!r} s (DefaultExperiment stepSize)", status=Fmi2Status.error)
             return False
-        u: float | list[float] = (
-            [self._values[self._commands[w]] for w in self._wheels] if self._wheels
-            else float(self.command))
+        if n > n_max:
+            self.log(f"step {step_size!r} s: longer than the scenario's t_max = "
+                     f"{n_max * st.Ts:g} s ({n_max:,} samples); take shorter steps",
+                     status=Fmi2Status.error)
+            return False
+        named = ({self._commands[w]: self._values[self._commands[w]] for w in self._wheels}
+                 if self._wheels else {"command": float(self.command)})
+        for name, value in named.items():
+            if not math.isfinite(value):
+                self.log(f"{name} = {value!r}: must be a finite number (the brake command; "
+                         f"the plant's range is {list(st.plant.command_range)}); the state "
+                         "is unchanged", status=Fmi2Status.error)
+                return False
+        u: float | list[float] = list(named.values()) if self._wheels else named["command"]
         for _ in range(n):
             if st.status is not None:
                 break
             st.step(u)
+        if st.status is not None and st.status.outcome == "failed":
+            self.log(f"the plant's run failed at t = {st.k * st.Ts:.6g} s: "
+                     f"{st.status.message}", status=Fmi2Status.error)
+            return False
         if self._wheels:
             self._publish_car()
         else:

@@ -41,6 +41,17 @@ UNITS: dict[str, dict[str, int]] = {
 }
 
 
+#: The plausible range of the controllers' inputs: beyond it (or not a finite number) an input
+#: is a failed sensor.  A slip is a ratio in [0, 1] in every abslab plant (a measured one too);
+#: the margin leaves room for another tool's definition.  Speeds: 1,000 m/s; the wheel's
+#: rad/s beyond any rim.  Issue 33: one slip sample of 1e200 turned the native controller's
+#: command into NaN for good, every step OK.
+INPUT_RANGES: dict[str, tuple[float, float]] = {
+    "slip_ref": (-1.0, 2.0), "slip": (-1.0, 2.0),
+    "wheel_speed": (-1.0e4, 1.0e4), "vehicle_speed": (-1.0e3, 1.0e3),
+}
+
+
 @dataclass(frozen=True)
 class Var:
     """A variable's unit (``None``: not a Real, or no unit) and description."""
