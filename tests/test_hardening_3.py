@@ -414,3 +414,87 @@ def test_an_absurd_slip_never_makes_the_native_controller_output_nan(fmus, tmp_p
                    "outputs": ["command"]}])
     assert got[0]["steps"][0]["status"] == "error"
     assert "slip = 1e+200: must be a finite number in [-1, 2]" in got[0]["log"]
+
+
+# --- 5. bounded memory ------------------------------------------------------------------
+
+
+def test_a_traced_run_that_cannot_fit_in_memory_is_refused_with_its_estimate(monkeypatch):
+    # H: a car run inside the 1e8-sample budget grew about 170 MB/s (about 110 signals;
+    # 1e8 samples need ~40 GB on a 23 GB machine)
+    import abslab.core.loop as loop
+
+    d = _car("car-stop-100-burckhardt-dry-asphalt")
+    d["sim"]["t_max"] = 50_000.0  # 1e8 samples
+    sc = scenario_from_dict(d)
+    with pytest.raises(ConfigError, match=r"sim.t_max: a traced run of the vehicle records "
+                                          r"108 values per sample; its 100,000,000 samples "
+                                          r"would need about 161 GiB"):
+        run_scenario(sc)
+    assert run_scenario(sc, trace=False).status == "terminated"  # metrics only: nothing kept
+    # the limit is the machine's: on a machine of 64 GiB a 100 s car run is traced
+    d["sim"]["t_max"] = 100.0
+    monkeypatch.setattr(loop, "physical_memory", lambda: 1 << 20)
+    with pytest.raises(ConfigError, match=r"above 50% of this machine's memory \(512 KiB\)"):
+        run_scenario(scenario_from_dict(d))
+    monkeypatch.setattr(loop, "physical_memory", lambda: 64 << 30)
+    assert run_scenario(scenario_from_dict(d)).status == "terminated"
+
+
+def test_a_large_study_holds_its_keys_not_its_scenarios():
+    # H: a study of draws = 1,000,000 grew 55 MB/s to 3.5 GB before any run started: every
+    # run's validated scenario was held (about 3.5 kB each)
+    import tracemalloc
+
+    from abslab.workflows.study import expand, study_from_dict
+
+    def study(n):
+        return study_from_dict({"name": "big", "bases": ["stop-20-dry-asphalt"],
+                                "controllers": ["pid"], "draws": n,
+                                "factors": [{"field": "initial.speed", "dist": "uniform",
+                                             "low": 15, "high": 25}]})
+
+    expand(study(2))  # what it imports and caches once
+    n = 10_000
+    st = study(n)
+    tracemalloc.start()
+    runs = expand(st)
+    held = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert len(runs) == n and held / n < 400, held / n  # bytes a run
+    # a run built again is the validated one (its key), in order
+    for i in (0, 1, n // 2, n - 1):
+        assert runs[i].key == runs.keys[i] and runs[i].columns["draw"] == i
+    assert [r.key for r in runs[:3]] == runs.keys[:3]
+    speeds = [runs[i].scenario.initial.speed for i in range(5)]
+    assert len(set(speeds)) == 5 and all(15 <= v <= 25 for v in speeds)
+
+
+def test_a_map_builds_its_tasks_only_as_workers_free_up():
+    from abslab.workflows.engine import Chunks
+    from abslab.workflows.executors import IN_FLIGHT, LocalExecutor
+
+    built = []
+
+    class Lazy:
+        keys = [f"k{i}" for i in range(400)]
+
+        def __len__(self):
+            return 400
+
+        def __getitem__(self, i):
+            built.append(i)
+            return i
+
+    chunks = Chunks(Lazy(), list(range(400)), 4)  # 100 tasks
+    with LocalExecutor(workers=2) as ex:
+        results = ex.map_unordered(_square_all, chunks)
+        first = next(results)
+        assert len(first) == 4
+        assert len(built) <= (IN_FLIGHT * 2 + 2) * 4  # the tasks in flight, not all 100
+        rest = list(results)
+    assert sorted(x for r in [first, *rest] for x in r) == [i * i for i in range(400)]
+
+
+def _square_all(xs):
+    return [x * x for x in xs]

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import numbers
 import threading
 import time
@@ -196,6 +197,44 @@ class SimConfig(ParamModel):
                 f"of {MAX_SAMPLES:,} samples per run (recording them all would need about "
                 f"{_bytes(need)}); shorten sim.t_max or lengthen sim.Ts")
         return self
+
+
+#: The share of the machine's physical memory a traced run's recording may need
+#: (:func:`check_trace_memory`).
+TRACE_MEMORY_SHARE = 0.5
+#: Copies of a traced run's recording held at once at its end: the finished blocks and the
+#: signals made of them.
+TRACE_COPIES = 2
+
+
+def physical_memory() -> int:
+    """This machine's physical memory [bytes] (8 GiB where it cannot be read)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return 8 << 30
+
+
+def check_trace_memory(plant: Plant, n_max: int, n_ctrl: int) -> None:
+    """Refuse a traced run whose recording, at its sample budget, would not fit in memory.
+
+    The budget is in bytes, per plant: the plant's recorded columns (the car's four wheels
+    and body: about 110) and the controllers' signals, 8 bytes each, per sample, times
+    :data:`TRACE_COPIES`, against :data:`TRACE_MEMORY_SHARE` of the machine's memory
+    (issue 33: a car run inside the 10⁸-sample budget grew 170 MB/s, and its 10⁸ samples
+    needed about 40 GB on a 23 GB machine).  The check is at the budget, since a run may
+    use all of it; a metrics-only run (``trace=False``) records nothing per sample.
+    """
+    columns = N_BODY + plant.n_wheels * _N_WHEEL + len(plant.body_signals) + n_ctrl
+    need = TRACE_COPIES * 8 * columns * n_max
+    limit = TRACE_MEMORY_SHARE * physical_memory()
+    if need > limit:
+        raise ConfigError(
+            f"sim.t_max: a traced run of the {plant.name} records {columns} values per sample; "
+            f"its {n_max:,} samples would need about {_bytes(need)}, above "
+            f"{TRACE_MEMORY_SHARE:.0%} of this machine's memory ({_bytes(limit)}); shorten "
+            "sim.t_max, lengthen sim.Ts, or run it metrics-only (trace=False: what studies "
+            "and compare do)")
 
 
 def _bytes(n: float) -> str:
@@ -880,6 +919,8 @@ def simulate(
     x = plant.settle(plant.initial_state(speed, slip0), road_k)
     # any object with reset() and step() is a controller: signal names are optional
     ctrl_names = [tuple(getattr(ctl, "signal_names", ())) for ctl in controllers]
+    if trace:
+        check_trace_memory(plant, n_max, n_ch * max(map(len, ctrl_names), default=1))
     rows = block if trace else 1
     out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch,
                     len(plant.body_signals))

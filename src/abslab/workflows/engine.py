@@ -18,10 +18,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import pandas as pd
 
@@ -58,6 +58,39 @@ def chunk_size(n_runs: int, n_workers: int) -> int:
     (so a lost task costs little), at least 1.
     """
     return max(1, min(MAX_CHUNK, n_runs // max(1, TARGET_TASKS_PER_WORKER * n_workers)))
+
+
+class Chunks(Sequence[list[Run]]):
+    """The tasks of a map: the runs ``todo`` (indices into ``runs``) in chunks of ``size``,
+    each chunk built only when the executor takes it.
+
+    With a lazy ``runs`` (a study's) the client holds only the chunks in flight: the
+    executors take tasks as workers free up (issue 33: a study of 1,000,000 draws held every
+    run's scenario before the first ran).
+    """
+
+    def __init__(self, runs: Sequence[Run], todo: list[int], size: int) -> None:
+        self.runs, self.todo, self.size = runs, todo, size
+
+    def __len__(self) -> int:
+        return -(-len(self.todo) // self.size)
+
+    @overload
+    def __getitem__(self, k: int) -> list[Run]: ...
+
+    @overload
+    def __getitem__(self, k: slice) -> Sequence[list[Run]]: ...
+
+    def __getitem__(self, k: int | slice) -> list[Run] | Sequence[list[Run]]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        if not -len(self) <= k < len(self):
+            raise IndexError(k)
+        k %= len(self)
+        return [self.runs[j] for j in self.todo[k * self.size:(k + 1) * self.size]]
+
+    def __iter__(self) -> Iterator[list[Run]]:
+        return (self[k] for k in range(len(self)))
 
 
 def run_chunk(runs: list[Run]) -> list[dict[str, Any]]:
@@ -117,16 +150,20 @@ class Engine:
         if rs is not None:
             rs.prepare()
         seen = rs.keys() if rs is not None else set()
-        todo: list[Run] = []
-        for r in runs:
-            if r.key not in seen:
-                seen.add(r.key)
-                todo.append(r)
+        # a lazy sequence (a study's runs) gives its keys without building its runs
+        keys: Sequence[str] = getattr(runs, "keys", None) or [r.key for r in runs]
+        todo: list[int] = []
+        for i, key in enumerate(keys):
+            if key not in seen:
+                seen.add(key)
+                todo.append(i)
         size = chunk or chunk_size(len(todo), self.workers)
-        chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
+        chunks = Chunks(runs, todo, size)
         new: list[dict[str, Any]] = []
         if len(todo) > 1:  # compile here, said before the bar, not silently in each worker
-            compile_first((r.scenario for r in todo), trace=False)
+            firsts = getattr(runs, "firsts", None)
+            compile_first(firsts() if firsts is not None else (runs[i].scenario for i in todo),
+                          trace=False)
         with progress_bar(len(todo), progress) as tick:
             for rows in self.executor.map_unordered(run_chunk, chunks):
                 if rs is not None:

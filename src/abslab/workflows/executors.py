@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import itertools
 import os
 import signal
 import sys
@@ -52,6 +53,10 @@ class Executor(Protocol):
         """``fn(task)`` for every task, each result as it finishes."""
         ...
 
+
+#: Tasks submitted ahead per worker: enough to keep every worker busy, few enough that a map
+#: of many lazily built tasks holds only these in the client (and the scheduler).
+IN_FLIGHT = 4
 
 #: Local worker processes per core at most: more only adds processes (each with its own
 #: compiled core in memory) competing for the same cores.
@@ -159,10 +164,16 @@ class LocalExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init,
                                              initargs=(os.getpid(),))
-        pending: set[Future[R]] = {self._pool.submit(fn, t) for t in tasks}
+        # at most IN_FLIGHT tasks a worker are submitted: a task is taken from ``tasks`` (and
+        # a lazy one built) only as a worker frees up, so the client's memory is bounded
+        left = iter(tasks)
+        pending: set[Future[R]] = {self._pool.submit(fn, t)
+                                   for t in itertools.islice(left, IN_FLIGHT * self.workers)}
         try:
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for t in itertools.islice(left, len(finished)):
+                    pending.add(self._pool.submit(fn, t))
                 for fut in finished:
                     yield fut.result()
         finally:  # Ctrl-C, an error, or the caller stopped early: nothing is left running
@@ -295,9 +306,13 @@ class DaskExecutor:
         if self.client is None:
             raise RuntimeError("DaskExecutor: use it as a context manager (with ... as ex:)")
         as_completed: Any = importlib.import_module("distributed").as_completed
-        futures = self.client.map(fn, list(tasks), pure=False)
-        ac = as_completed(futures)
-        watch = _WorkerWatch(self.scheduler or self.client.scheduler.address, len(futures))
+        left = iter(tasks)
+        ahead = IN_FLIGHT * max(self.workers, 1)
+        with _sigint_deferred():  # tasks go out as workers free up (see LocalExecutor)
+            live = {f: None for f in self.client.map(fn, list(itertools.islice(left, ahead)),
+                                                     pure=False)}
+        ac = as_completed(list(live))
+        watch = _WorkerWatch(self.scheduler or self.client.scheduler.address, len(tasks))
         try:
             while not ac.is_empty():
                 # Dask's blocking calls are made with Ctrl-C deferred: a KeyboardInterrupt
@@ -305,18 +320,27 @@ class DaskExecutor:
                 # Tornado log a NameError traceback on the way out; it is raised here instead
                 with _sigint_deferred() as pressed:
                     results = self._next_results(ac, watch, pressed)
+                    if not pressed.is_set():
+                        for fut, _ in results:
+                            live.pop(fut, None)
+                        more = list(itertools.islice(left, len(results)))
+                        if more:
+                            for fut in self.client.map(fn, more, pure=False):
+                                live[fut] = None
+                                ac.add(fut)
                 if pressed.is_set():
                     raise KeyboardInterrupt
-                yield from results
+                yield from (value for _, value in results)
         finally:
             with _sigint_deferred():
-                self.client.cancel(futures)
+                self.client.cancel(list(live))
 
-    def _next_results(self, ac: Any, watch: _WorkerWatch, pressed: threading.Event) -> list[Any]:
-        """The results of the next finished tasks; none once Ctrl-C was pressed."""
+    def _next_results(self, ac: Any, watch: _WorkerWatch,
+                      pressed: threading.Event) -> list[tuple[Any, Any]]:
+        """The next finished tasks' futures and results; none once Ctrl-C was pressed."""
         while not pressed.is_set():
             if ac.has_ready():
-                done = [fut.result() for fut in ac.next_batch(block=False)]
+                done = [(fut, fut.result()) for fut in ac.next_batch(block=False)]
                 watch.left -= len(done)
                 return done
             time.sleep(_POLL)

@@ -45,12 +45,12 @@ from __future__ import annotations
 import contextvars
 import copy
 import functools
-import itertools
 import math
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from collections.abc import Iterator, Sequence
+from typing import Any, ClassVar, Literal, overload
 
 import numpy as np
 import pandas as pd
@@ -267,101 +267,182 @@ def study_size(st: StudyConfig) -> int:
             * st.draws)
 
 
-def expand(st: StudyConfig) -> list[Run]:
+def expand(st: StudyConfig) -> StudyRuns:
     """Every run of the study, validated, with its factor values as ``f:<field>`` columns.
 
     Raises :class:`ConfigError` naming the factors, their values and the field for the first
-    run that is not a valid scenario.
+    run that is not a valid scenario.  The runs are a :class:`StudyRuns`: validated once,
+    here, keeping only their keys, and built again when asked for, so that a study of
+    1,000,000 draws holds about 100 bytes a run, not its scenario (issue 33: 3.5 GB before
+    any run started).
     """
-    from abslab.workflows.standard import on_plant, on_sensing
+    return StudyRuns(st)
 
-    grid_f = [f for f in st.factors if f.values is not None]
-    dist_f = [f for f in st.factors if f.dist is not None]
-    n = study_size(st)
-    if n > st.max_runs:
-        raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
-    u = samples(st)
-    checked: set[str] = set()  # the network files read (by their network's settings)
-    dist_vals = [f.ppf(u[:, i]) for i, f in enumerate(dist_f)]
-    grids = list(itertools.product(*[f.values or [] for f in grid_f]))
-    runs: list[Run] = []
-    named: dict[str, tuple[int, str]] = {}  # a base's scenario name -> its first base
-    for bi, base_name in enumerate(st.bases):
-        base = _base_dict(base_name)
-        scenario_name = str(base.get("name", Path(base_name).stem))
-        if scenario_name in named:  # the summary groups by it: two would be pooled
-            j, first = named[scenario_name]
-            raise ConfigError(
-                f"study.bases[{bi}] = {base_name!r}: its scenario is named {scenario_name!r}, "
-                f"as that of study.bases[{j}] = {first!r} is; the summary would pool the two "
-                "into one row: give each base a name of its own")
-        named[scenario_name] = (bi, base_name)
-        kind = st.plant or base.get("plant", {}).get("kind", "inteco")
-        tables = preset_tables(st, kind) if st.controllers else {}
-        for ctrl in st.controllers or [""]:
-            if ctrl:
-                if ctrl not in tables:
-                    raise ConfigError(f"study.controllers: {ctrl!r} is no preset for {kind}; "
-                                      f"known: {', '.join(tables)}")
-                d0 = on_sensing(on_plant(base, st.plant), st.sensing)
-                d0["controller"] = copy.deepcopy(tables[ctrl])
-            else:
-                d0 = on_sensing(on_plant(base, st.plant), st.sensing)
-            d0["name"] = str(base.get("name", Path(base_name).stem))
-            for field, value in st.fixed.items():
-                try:
-                    set_dotted(d0, field, copy.deepcopy(value))
-                except ConfigError as exc:
-                    raise ConfigError(f"study.fixed.{exc}") from None
-            for gi, gvals in enumerate(grids):
-                for j in range(st.draws):
-                    d = copy.deepcopy(d0)
-                    cols: dict[str, Any] = {"base": str(d0.get("name", base_name)),
-                                            "controller": ctrl or str(
-                                                d0.get("controller", {}).get("kind", "")),
-                                            "grid": gi, "draw": j}
-                    setting = [(f, v) for f, v in zip(grid_f, gvals, strict=True)] + [
-                        (f, float(dist_vals[i][j])) for i, f in enumerate(dist_f)]
-                    for f, v in setting:
-                        try:
-                            set_dotted(d, f.field, v)
-                        except ConfigError as exc:
-                            i = st.factors.index(f)
-                            raise ConfigError(
-                                f"study.factors[{i}].field = {f.field!r}: cannot be set in "
-                                f"base {base_name}: {_no_field(str(exc), f.field)}") from None
-                        cols[f"f:{f.field}"] = v
-                    seed = d.get("seed", 0)
-                    if isinstance(seed, bool) or not (
-                            isinstance(seed, int) or (isinstance(seed, float)
-                                                      and seed.is_integer())):
-                        raise ConfigError(f"seed = {seed!r}: must be an integer (a factor or "
-                                          f"fixed value of base {base_name}; it was truncated "
-                                          "before)")
-                    d["seed"] = int(seed) + j
-                    d["name"] = f"{cols['base']}/{cols['controller']}/g{gi}d{j}"
-                    try:
-                        sc = scenario_from_dict(d)
-                    except AbslabError as exc:
-                        vals = ", ".join(f"{f.field} = {v!r}" for f, v in setting)
-                        fixed = " with study.fixed" if st.fixed else ""
-                        # without factors it was "factor values (none) ... give"
-                        where = f"controller {ctrl or 'its own'}, draw {j}"
-                        head = (f"factor values {vals}{fixed} (base {base_name}, {where}) give"
-                                if setting else
-                                f"study.fixed (base {base_name}, {where}) gives" if st.fixed
-                                else f"base {base_name} ({where}) is")
-                        raise problems_in(f"{head} an invalid scenario", exc) from None
-                    _check_files(sc, base_name, checked)
-                    runs.append(Run(sc, run_key(sc), cols))
-    if st.draws > 1 and not dist_f and not any(
-            r.scenario.sensors.noisy or getattr(r.scenario.controller, "kind", "") == "python"
-            for r in runs):
-        warnings.warn(f"study.draws = {st.draws:,} with no distribution factor and no sensor "
-                      "noise: the draws of a grid point differ only in their seed, which "
-                      f"nothing draws from, so each is the same run {st.draws:,} times",
-                      stacklevel=2)
-    return runs
+
+class StudyRuns(Sequence[Run]):
+    """The runs of a study in order, each built on demand (a sequence of :class:`Run`).
+
+    Run ``i`` is base ``i // (controllers × grid points × draws)``, then controller, grid
+    point and draw.  The constructor builds and validates every run once (the network
+    files they name are read once each), keeping its key (:attr:`keys`) and its brake's full
+    scale (:attr:`scales`); indexing builds a run again, identical to the validated one.
+    """
+
+    def __init__(self, st: StudyConfig) -> None:
+        self.st = st
+        n = study_size(st)
+        if n > st.max_runs:
+            raise ConfigError(f"study: {n:,} runs, above study.max_runs = {st.max_runs:,}")
+        self._grid_f = [f for f in st.factors if f.values is not None]
+        self._dist_f = [f for f in st.factors if f.dist is not None]
+        u = samples(st)
+        self._dist_vals = [f.ppf(u[:, i]) for i, f in enumerate(self._dist_f)]
+        self._grid_shape = [len(f.values or []) for f in self._grid_f]
+        self._n_grid = math.prod(self._grid_shape)
+        self._ctrls = list(st.controllers) or [""]
+        self._bases: list[tuple[str, dict[str, Any], str]] = []  # name, dict, plant kind
+        self._tables: dict[int, dict[str, dict[str, Any]]] = {}
+        self._d0: dict[tuple[int, int], dict[str, Any]] = {}
+        self._n = n
+        named: dict[str, tuple[int, str]] = {}  # a base's scenario name -> its first base
+        self.keys: list[str] = []
+        scales: list[float] = []
+        checked: set[str] = set()  # the network files read (by their network's settings)
+        varies = False  # noise or a user's controller: the draws of a grid point differ
+        for bi, base_name in enumerate(st.bases):
+            base = _base_dict(base_name)
+            scenario_name = str(base.get("name", Path(base_name).stem))
+            if scenario_name in named:  # the summary groups by it: two would be pooled
+                j, first = named[scenario_name]
+                raise ConfigError(
+                    f"study.bases[{bi}] = {base_name!r}: its scenario is named "
+                    f"{scenario_name!r}, as that of study.bases[{j}] = {first!r} is; the "
+                    "summary would pool the two into one row: give each base a name of its own")
+            named[scenario_name] = (bi, base_name)
+            self._bases.append((base_name, base,
+                                st.plant or base.get("plant", {}).get("kind", "inteco")))
+            per_base = len(self._ctrls) * self._n_grid * st.draws
+            for i in range(bi * per_base, (bi + 1) * per_base):
+                run = self._build(i)
+                _check_files(run.scenario, base_name, checked)
+                self.keys.append(run.key)
+                scales.append(torque_scale(run.scenario))
+                varies = varies or run.scenario.sensors.noisy or getattr(
+                    run.scenario.controller, "kind", "") == "python"
+        self.scales = np.asarray(scales, dtype=float)
+        if st.draws > 1 and not self._dist_f and not varies:
+            warnings.warn(f"study.draws = {st.draws:,} with no distribution factor and no "
+                          "sensor noise: the draws of a grid point differ only in their seed, "
+                          f"which nothing draws from, so each is the same run {st.draws:,} "
+                          "times", stacklevel=3)
+
+    def __len__(self) -> int:
+        return self._n
+
+    @overload
+    def __getitem__(self, i: int) -> Run: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[Run]: ...
+
+    def __getitem__(self, i: int | slice) -> Run | list[Run]:
+        if isinstance(i, slice):
+            return [self._build(j) for j in range(*i.indices(self._n))]
+        if not -self._n <= i < self._n:
+            raise IndexError(f"run {i} of a study of {self._n}")
+        return self._build(i % self._n)
+
+    def __iter__(self) -> Iterator[Run]:
+        return (self._build(i) for i in range(self._n))
+
+    def firsts(self) -> list[Scenario]:
+        """The first run's scenario of each base and controller (what compiles first)."""
+        per = self._n_grid * self.st.draws
+        return [self._build(i).scenario for i in range(0, self._n, per)]
+
+    def _table(self, bi: int) -> dict[str, dict[str, Any]]:
+        if bi not in self._tables:
+            self._tables[bi] = preset_tables(self.st, self._bases[bi][2])
+        return self._tables[bi]
+
+    def _base_run(self, bi: int, ci: int) -> dict[str, Any]:
+        """Base ``bi`` with controller ``ci`` and the study's fixed values (cached)."""
+        from abslab.workflows.standard import on_plant, on_sensing
+
+        if (bi, ci) in self._d0:
+            return self._d0[(bi, ci)]
+        st, ctrl = self.st, self._ctrls[ci]
+        base_name, base, kind = self._bases[bi]
+        d0 = on_sensing(on_plant(base, st.plant), st.sensing)
+        if ctrl:
+            tables = self._table(bi)
+            if ctrl not in tables:
+                raise ConfigError(f"study.controllers: {ctrl!r} is no preset for {kind}; "
+                                  f"known: {', '.join(tables)}")
+            d0["controller"] = copy.deepcopy(tables[ctrl])
+        d0["name"] = str(base.get("name", Path(base_name).stem))
+        for field, value in st.fixed.items():
+            try:
+                set_dotted(d0, field, copy.deepcopy(value))
+            except ConfigError as exc:
+                raise ConfigError(f"study.fixed.{exc}") from None
+        self._d0[(bi, ci)] = d0
+        return d0
+
+    def _build(self, i: int) -> Run:
+        """Run ``i``, validated (ConfigError naming its factors if it is not valid)."""
+        st = self.st
+        j = i % st.draws
+        rest = i // st.draws
+        gi = rest % self._n_grid
+        rest //= self._n_grid
+        ci = rest % len(self._ctrls)
+        bi = rest // len(self._ctrls)
+        base_name = self._bases[bi][0]
+        ctrl = self._ctrls[ci]
+        d0 = self._base_run(bi, ci)
+        gvals, g = [], gi
+        for size, f in zip(reversed(self._grid_shape), reversed(self._grid_f), strict=True):
+            gvals.append((f.values or [])[g % size])
+            g //= size
+        gvals.reverse()
+        d = copy.deepcopy(d0)
+        cols: dict[str, Any] = {"base": str(d0.get("name", base_name)),
+                                "controller": ctrl or str(
+                                    d0.get("controller", {}).get("kind", "")),
+                                "grid": gi, "draw": j}
+        setting = [(f, v) for f, v in zip(self._grid_f, gvals, strict=True)] + [
+            (f, float(self._dist_vals[k][j])) for k, f in enumerate(self._dist_f)]
+        for f, v in setting:
+            try:
+                set_dotted(d, f.field, v)
+            except ConfigError as exc:
+                k = st.factors.index(f)
+                raise ConfigError(
+                    f"study.factors[{k}].field = {f.field!r}: cannot be set in "
+                    f"base {base_name}: {_no_field(str(exc), f.field)}") from None
+            cols[f"f:{f.field}"] = v
+        seed = d.get("seed", 0)
+        if isinstance(seed, bool) or not (
+                isinstance(seed, int) or (isinstance(seed, float) and seed.is_integer())):
+            raise ConfigError(f"seed = {seed!r}: must be an integer (a factor or "
+                              f"fixed value of base {base_name}; it was truncated "
+                              "before)")
+        d["seed"] = int(seed) + j
+        d["name"] = f"{cols['base']}/{cols['controller']}/g{gi}d{j}"
+        try:
+            sc = scenario_from_dict(d)
+        except AbslabError as exc:
+            vals = ", ".join(f"{f.field} = {v!r}" for f, v in setting)
+            fixed = " with study.fixed" if st.fixed else ""
+            # without factors it was "factor values (none) ... give"
+            where = f"controller {ctrl or 'its own'}, draw {j}"
+            head = (f"factor values {vals}{fixed} (base {base_name}, {where}) give"
+                    if setting else
+                    f"study.fixed (base {base_name}, {where}) gives" if st.fixed
+                    else f"base {base_name} ({where}) is")
+            raise problems_in(f"{head} an invalid scenario", exc) from None
+        return Run(sc, run_key(sc), cols)
 
 
 def _check_files(sc: Scenario, base_name: str, checked: set[str]) -> None:
@@ -399,7 +480,7 @@ def chatter(command_tv_per_s: Any, scale: Any) -> Any:
     return command_tv_per_s / scale
 
 
-def add_derived(df: pd.DataFrame, runs: list[Run]) -> pd.DataFrame:
+def add_derived(df: pd.DataFrame, runs: Sequence[Run]) -> pd.DataFrame:
     """The columns the summaries derive.
 
     ``torque_scale`` (each run's brake full scale, :func:`torque_scale`) and ``chatter``
@@ -407,7 +488,9 @@ def add_derived(df: pd.DataFrame, runs: list[Run]) -> pd.DataFrame:
     """
     if df.empty:
         return df
-    scales = {r.key: torque_scale(r.scenario) for r in runs}
+    scales = (dict(zip(runs.keys, runs.scales.tolist(), strict=True))
+              if isinstance(runs, StudyRuns) else
+              {r.key: torque_scale(r.scenario) for r in runs})
     out = df.copy()
     out["torque_scale"] = out["key"].map(scales)
     # a study whose runs all errored has no metric columns (its summary crashed on them)
@@ -589,7 +672,7 @@ def _run_study_locked(st: StudyConfig, d: Path, *, scheduler: str | None, worker
             atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
             eng.run(runs, d / "rows", chunk=chunk, progress=progress)
     df = read_dataset(d / "rows")
-    keys = [r.key for r in runs]
+    keys = runs.keys
     df = df.set_index("key").loc[list(dict.fromkeys(keys))].reset_index()
     df = add_derived(df, runs)
     atomic_write(d / "runs.parquet", lambda tmp: df.to_parquet(tmp, index=False))
