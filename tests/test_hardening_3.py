@@ -498,3 +498,37 @@ def test_a_map_builds_its_tasks_only_as_workers_free_up():
 
 def _square_all(xs):
     return [x * x for x in xs]
+
+
+# --- 6. the traceback and the tune defect -----------------------------------------------
+
+
+def test_the_car_stepper_records_what_simulate_records_and_callable_rewards_work():
+    # T: any callable reward= on abslab/CarBraking-v0 failed on the first step with
+    # IndexError: index 72 is out of bounds (the stepper's trace had no body columns)
+    import gymnasium as gym
+
+    import abslab.interop.gym  # noqa: F401
+    from abslab.workflows.scenarios import build_stepper
+
+    d = _car("brake-in-turn-80")
+    d["sim"]["t_max"] = 0.2
+    sc = scenario_from_dict(d)
+    run = run_scenario(sc)
+    st = build_stepper(sc)
+    st.reset()
+    wheels = ("fl", "fr", "rl", "rr")
+    rows = []
+    for k in range(run.n_samples):
+        st.step([float(run[f"command.{w}"][k]) for w in wheels])
+        rows.append(st.sample())
+    assert {"vy", "yaw_rate", "heading", "steer"} <= set(rows[0])
+    for name in rows[0]:
+        assert np.array_equal([r[name] for r in rows], run[name]), name
+    for env_id, key in (("abslab/CarBraking-v0", "vy"), ("abslab/QuarterCarBraking-v0", "slip")):
+        seen: list[dict] = []
+        env = gym.make(env_id, reward=lambda s, seen=seen, key=key:
+                       seen.append(s) or -abs(s[key]))
+        env.reset(seed=0)
+        _, r, *_ = env.step(env.action_space.sample())
+        assert np.isfinite(r) and r == -abs(seen[-1][key]), env_id

@@ -151,7 +151,8 @@ class Stepper:
         #: Channels × :data:`abslab.core.loop.SampleSlot`: each wheel's next measurement.
         self.measurements = self._sample.meas
         self.obs = self.measurements[0]
-        self.trace = new_trace(False, 1, 0, len(road.names), self.n_wheels)
+        self.trace = new_trace(False, 1, 0, len(road.names), self.n_wheels,
+                               len(self.plant.body_signals))
         self.k = 0
         self.status: RunStatus | None = None
         self.x = np.zeros(0)
