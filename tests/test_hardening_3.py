@@ -532,3 +532,44 @@ def test_the_car_stepper_records_what_simulate_records_and_callable_rewards_work
         env.reset(seed=0)
         _, r, *_ = env.step(env.action_space.sample())
         assert np.isfinite(r) and r == -abs(seen[-1][key]), env_id
+
+
+@pytest.mark.parametrize("actuator", ["hydraulic", "valves"])
+def test_tune_runs_the_rule_based_kinds_on_the_valves(tmp_path, actuator):
+    # T: `abslab tune --controllers rule_based` (or five_phase) errored in every trial
+    # (tune's valves are torque mode), wrote tuned.toml anyway and ended with
+    # `internal error: KeyError: 'stop_distance'`
+    from abslab.workflows.tune import TuneConfig, tune
+
+    cfg = TuneConfig(controllers=["rule_based"], trials=2, batch=2, actuator=actuator,
+                     train=["stop-20-dry-asphalt"], holdout=["stop-20-compact-snow"],
+                     holdout_draws=1)
+    out = tune(cfg, tmp_path / "t", workers=1, executor="local", progress=False, say=None)
+    log = pd_read(tmp_path / "t" / "trials.csv")
+    assert (log["objective"] < 10.0).all()  # every trial stopped the car
+    assert "rule_based_tuned" in out["tuned"]
+    rows = pd_read(tmp_path / "t" / "holdout" / "runs.parquet")
+    assert set(rows["status"]) == {"terminated"}
+
+
+def test_a_tuning_whose_every_trial_errors_writes_nothing(tmp_path, monkeypatch):
+    import abslab.workflows.engine as engine
+    from abslab.workflows.tune import TuneConfig, tune
+
+    def broken(index, item, *args, **kwargs):  # every run errors where it runs (here)
+        return {"index": index, "name": item.name, "key": item.key, "status": "error",
+                "reason": "RuntimeError: the rig is on fire"}, None
+
+    monkeypatch.setattr(engine, "run_one", broken)
+    cfg = TuneConfig(controllers=["pid"], trials=2, batch=2, train=["stop-20-dry-asphalt"],
+                     holdout=["stop-20-compact-snow"], holdout_draws=1)
+    with pytest.raises(ConfigError, match=r"tune.controllers: 'pid': every run of its 2 "
+                                          r"trials errored, so nothing was tuned .*the rig is on fire"):
+        tune(cfg, tmp_path / "t", workers=1, executor="local", progress=False, say=None)
+    assert not (tmp_path / "t" / "tuned.toml").exists()
+
+
+def pd_read(path: Path):
+    import pandas as pd
+
+    return pd.read_csv(path) if path.suffix == ".csv" else pd.read_parquet(path)

@@ -367,7 +367,7 @@ class StudyRuns(Sequence[Run]):
 
     def _base_run(self, bi: int, ci: int) -> dict[str, Any]:
         """Base ``bi`` with controller ``ci`` and the study's fixed values (cached)."""
-        from abslab.workflows.standard import on_plant, on_sensing
+        from abslab.workflows.standard import on_actuator, on_plant, on_sensing
 
         if (bi, ci) in self._d0:
             return self._d0[(bi, ci)]
@@ -386,6 +386,8 @@ class StudyRuns(Sequence[Run]):
                 set_dotted(d0, field, copy.deepcopy(value))
             except ConfigError as exc:
                 raise ConfigError(f"study.fixed.{exc}") from None
+        if isinstance(d0.get("controller"), dict):  # a kind that commands the valves gets
+            d0 = on_actuator(d0, d0["controller"], None)  # the modulator, as in compare
         self._d0[(bi, ci)] = d0
         return d0
 

@@ -51,6 +51,7 @@ from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, run_key
 from abslab.workflows.executors import Executor, ExecutorName
+from abslab.workflows.standard import on_actuator
 from abslab.workflows.study import (
     Factor,
     StudyConfig,
@@ -266,6 +267,7 @@ def _tune_locked(d: Path, cfg: TuneConfig,
             study = optuna.create_study(direction="minimize", sampler=sampler)
             study.enqueue_trial(_preset_params(ctrl, space))
             done = 0
+            ran, first_error = False, ""
             while done < cfg.trials:
                 n = min(cfg.batch, cfg.trials - done)
                 trials = [study.ask() for _ in range(n)]
@@ -278,6 +280,8 @@ def _tune_locked(d: Path, cfg: TuneConfig,
                     for test in train:
                         sd = copy.deepcopy(test)
                         sd["controller"] = _controller_table(ctrl, params)
+                        # a kind that commands the valves gets the modulator, as in compare
+                        sd = on_actuator(sd, sd["controller"], cfg.actuator)
                         sd["name"] = f"{sd['name']}/{ctrl}/trial{tr.number}"
                         sc = scenario_from_dict(sd)
                         runs.append(Run(sc, run_key(sc), {}))
@@ -285,6 +289,9 @@ def _tune_locked(d: Path, cfg: TuneConfig,
                     per_trial.append(keys)
                 rows = eng.run(runs, None, progress=False).rows
                 by_key = {r["key"]: r for r in rows}
+                ran = ran or any(r.get("status") != "error" for r in rows)
+                if not ran and rows:
+                    first_error = str(rows[0].get("reason", ""))
                 for tr, keys in zip(trials, per_trial, strict=True):
                     # a repeated key (the same gains twice) ran once: its row serves both
                     js = [score(by_key[k], ideal[i], cfg, scale[i]) if k in by_key
@@ -296,6 +303,13 @@ def _tune_locked(d: Path, cfg: TuneConfig,
                                        **{f"J[{t}]": j for t, j in zip(cfg.train, js,
                                                                       strict=True)}})
                 done += n
+            if not ran:  # nothing was tuned: write no presets (they were written, then
+                # the held-out table crashed on KeyError: 'stop_distance')
+                from abslab.errors import ConfigError
+
+                raise ConfigError(f"tune.controllers: {ctrl!r}: every run of its {cfg.trials} "
+                                  f"trials errored, so nothing was tuned and nothing is "
+                                  f"written; the first: {first_error}")
             first = study.trials[0].value
             best[ctrl] = {"preset": float(first if first is not None else math.nan),
                           "tuned": float(study.best_value)}
