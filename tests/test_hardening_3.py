@@ -9,6 +9,7 @@ import copy
 import sys
 import textwrap
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -477,7 +478,7 @@ def test_a_map_builds_its_tasks_only_as_workers_free_up():
     built = []
 
     class Lazy:
-        keys = [f"k{i}" for i in range(400)]
+        keys: ClassVar[list[str]] = [f"k{i}" for i in range(400)]
 
         def __len__(self):
             return 400
@@ -564,7 +565,8 @@ def test_a_tuning_whose_every_trial_errors_writes_nothing(tmp_path, monkeypatch)
     cfg = TuneConfig(controllers=["pid"], trials=2, batch=2, train=["stop-20-dry-asphalt"],
                      holdout=["stop-20-compact-snow"], holdout_draws=1)
     with pytest.raises(ConfigError, match=r"tune.controllers: 'pid': every run of its 2 "
-                                          r"trials errored, so nothing was tuned .*the rig is on fire"):
+                                          r"trials errored, so nothing was tuned "
+                                          r".*the rig is on fire"):
         tune(cfg, tmp_path / "t", workers=1, executor="local", progress=False, say=None)
     assert not (tmp_path / "t" / "tuned.toml").exists()
 

@@ -365,7 +365,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             ranges[name.strip()] = (float(lo), float(hi))
         except ValueError:
             raise ConfigError(f"--range {item!r}: LO and HI must be numbers") from None
-    for path in export(args.source, args.format, out, ranges=ranges):
+    for path in export(args.source, args.format, out, ranges=ranges, wheel=args.wheel):
         print(f"wrote {path}")
     return 0
 
@@ -622,6 +622,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--range", action="append", metavar="NAME=LO,HI",
                    help="fll/fis: an input's range (e or de, repeatable; default its physical "
                         "range: e in [-1, 1], |de| <= 2/(derivative_tf + Ts))")
+    s.add_argument("--wheel", choices=["fl", "fr", "rl", "rr"],
+                   help="a car's saved run: the wheel whose trained network is exported "
+                        "(each wheel trains its own)")
     _allow_python_option(s)
     s.set_defaults(func=cmd_export)
 

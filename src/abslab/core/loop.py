@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import numbers
+import os
 import threading
 import time
 from collections.abc import Sequence
@@ -208,7 +208,7 @@ TRACE_COPIES = 2
 
 
 def physical_memory() -> int:
-    """This machine's physical memory [bytes] (8 GiB where it cannot be read)."""
+    """The machine's physical memory [bytes] (8 GiB where it cannot be read)."""
     try:
         return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (AttributeError, ValueError, OSError):

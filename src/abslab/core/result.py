@@ -229,6 +229,21 @@ def prepare_output_dir(directory: str | Path) -> Path:
     return d
 
 
+def own_subfolder(parent: Path, name: str) -> Path:
+    """``parent/name``, a folder abslab names inside an output folder, made if needed.
+
+    It must not be a link: a link planted at a study's ``rows/`` or compare's ``cells/``
+    sent their part files outside ``--out`` (issue 33).  An :class:`OSError` naming it and
+    where it points otherwise.
+    """
+    d = Path(parent) / name
+    if d.is_symlink():
+        raise FileExistsError(errno.EEXIST, f"a link (to {os.readlink(d)}), not a folder: "
+                              f"abslab writes only inside its output folder; remove the link",
+                              str(d))
+    return prepare_output_dir(d)
+
+
 #: The suffix of :func:`atomic_write`'s temporary files (``.NAME.PID.RANDOM.abslab-tmp``).
 TMP_SUFFIX = ".abslab-tmp"
 

@@ -168,20 +168,25 @@ def fig_phase(results: Mapping[str, Result], chi: float, t_until: float = 0.22,
                    "ė [1/s]")
 
 
-def fig_network(res: Result, title: str = "What the network learned") -> Any:
-    """Memberships before and after the run, and the parameters' trajectories."""
+def fig_network(res: Result, title: str = "What the network learned", wheel: str = "") -> Any:
+    """Memberships before and after the run, and the parameters' trajectories.
+
+    ``wheel``: on a car, whose network (``fl``, ...).
+    """
     go = plotly_go()
     from plotly.subplots import make_subplots
 
     from abslab.core.fuzzy import Layout
 
-    i_n, j_n, theta = network_parameters(res)
+    i_n, j_n, theta = network_parameters(res, wheel)
     lay = Layout(i_n, j_n)
     first, last = theta[0], theta[-1]
+    tail = f".{wheel}" if wheel else ""
     fig = make_subplots(rows=2, cols=2, vertical_spacing=0.15, subplot_titles=(
         "memberships of x1 = e / e_scale", "memberships of x2 = ė / de_scale",
         "centres and widths", "consequents f_ij"))
-    for col, (xs, group) in enumerate(((res["ctrl.x1"], 0), (res["ctrl.x2"], 2)), start=1):
+    for col, (xs, group) in enumerate(((res[f"ctrl.x1{tail}"], 0), (res[f"ctrl.x2{tail}"], 2)),
+                                      start=1):
         lo, hi = float(np.percentile(xs, 1)), float(np.percentile(xs, 99))
         span = max(hi - lo, 1e-6)
         xx = np.linspace(lo - 0.5 * span, hi + 0.5 * span, 300)
@@ -412,8 +417,12 @@ def run_report(res: Result, path: Path, *, title: str = "", files: Sequence[Path
     rep.figure(fig_car_run(res) if is_car_run(res) else fig_run(res),
                "Long traces are decimated for display (each bucket's extremes kept); the "
                "full data are in the files below.")
-    if any(k.startswith("ctrl.cA") for k in res.signals):
-        rep.figure(fig_network(res), "Dashed: before the run; solid: after it.")
+    from abslab.reporting.plotting import network_wheels
+
+    for wheel in network_wheels(res):  # a car: each wheel's own network
+        title = f"What the {wheel} wheel's network learned" if wheel else \
+            "What the network learned"
+        rep.figure(fig_network(res, title, wheel), "Dashed: before the run; solid: after it.")
     rep.heading("Metrics")
     m = braking_metrics(res)
     rep.table([{k: v for k, v in m.items() if not isinstance(v, dict | list)}])

@@ -287,25 +287,40 @@ def plot_run(res: Result, axes: Sequence[Axes] | None = None) -> Figure:
     return fig
 
 
-def network_parameters(res: Result) -> tuple[int, int, NDArray[np.float64]]:
+def network_wheels(res: Result) -> list[str]:
+    """The suffixes of a run's networks.
+
+    ``[""]`` for one wheel, the wheels' names (``fl``, ...) for a car whose every wheel has
+    its own network, ``[]`` without a network.
+    """
+    if "ctrl.theta" in res.vectors or "ctrl.cA0" in res.signals:
+        return [""]
+    return [k.removeprefix("ctrl.cA0.") for k in res.signals if k.startswith("ctrl.cA0.")]
+
+
+def network_parameters(res: Result, wheel: str = "") -> tuple[int, int, NDArray[np.float64]]:
     """(I, J, theta over time) of a neuro-fuzzy run: its ``ctrl.theta`` vector and layout.
 
     ``theta[k]`` is the flat parameter vector of :mod:`abslab.core.fuzzy` after sample ``k``.  A
-    result made without them (by hand) is read from its ``ctrl.`` column names.
+    result made without them (by hand) is read from its ``ctrl.`` column names.  ``wheel``:
+    the wheel whose network it is, for a car (its signals are ``ctrl.cA0.fl``, ...).
     """
     from abslab.core.fuzzy import Layout
 
-    meta = res.vector_layouts.get("ctrl.theta")
+    tail = f".{wheel}" if wheel else ""
+    meta = res.vector_layouts.get(f"ctrl.theta{tail}")
     if meta is not None and meta.get("layout") == "ts_network":
-        return int(meta["I"]), int(meta["J"]), res.vectors["ctrl.theta"]
+        return int(meta["I"]), int(meta["J"]), res.vectors[f"ctrl.theta{tail}"]
+    names = [k.removesuffix(tail) for k in res.signals if k.endswith(tail)] if tail else \
+        list(res.signals)
     try:
-        lay = Layout.from_names(res.signals, prefix="ctrl.")
+        lay = Layout.from_names(names, prefix="ctrl.")
     except ValueError as exc:
         raise ValueError(f"the run has {exc}") from None
-    return lay.I, lay.J, np.column_stack([res[f"ctrl.{c}"] for c in lay.names()])
+    return lay.I, lay.J, np.column_stack([res[f"ctrl.{c}{tail}"] for c in lay.names()])
 
 
-def plot_network(res: Result) -> Figure:
+def plot_network(res: Result, wheel: str = "") -> Figure:
     """What the network learned, from a neuro-fuzzy run's recorded signals.
 
     Membership functions and the rule surface τn(x1, x2) before (dashed, first sample) and
@@ -314,10 +329,11 @@ def plot_network(res: Result) -> Figure:
     """
     from abslab.core.fuzzy import Layout, output_grid
 
-    i_n, j_n, theta = network_parameters(res)
+    i_n, j_n, theta = network_parameters(res, wheel)
     lay = Layout(i_n, j_n)
     first, last = theta[0], theta[-1]
-    x1, x2 = res["ctrl.x1"], res["ctrl.x2"]
+    tail = f".{wheel}" if wheel else ""
+    x1, x2 = res[f"ctrl.x1{tail}"], res[f"ctrl.x2{tail}"]
     fig = plt.figure(figsize=(13, 8), layout="constrained")
     grid = fig.add_gridspec(2, 4)
     for col, (name, xs, group) in enumerate((("x1 (e)", x1, 0), ("x2 (ė)", x2, 2))):

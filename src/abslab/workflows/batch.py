@@ -37,12 +37,12 @@ import pandas as pd
 
 from abslab._version import __version__
 from abslab.core.controllers import CONTROLLERS
+from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.core.metrics import braking_metrics
 from abslab.core.provenance import SOURCE_FINGERPRINT
 from abslab.core.result import Result, short_repr, strict_json
 from abslab.core.roads import surface_fingerprint
 from abslab.errors import ConfigError
-from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.workflows.config import Scenario, scenario_from_dict
 from abslab.workflows.executors import Executor, ExecutorName, make_executor, warm_up
 from abslab.workflows.progress import progress as progress_bar

@@ -27,6 +27,7 @@ from abslab.core.result import (
     atomic_write,
     default_out,
     output_lock,
+    own_subfolder,
     prepare_output_dir,
 )
 from abslab.core.roads import SURFACE_SETS, get_surface
@@ -179,7 +180,7 @@ def _compare_locked(d: Path, *, tests: list[str], controllers: list[str], plant:
                     sensing: str | None, actuator: str | None, workers: int | None,
                     executor: ExecutorName | Executor, progress: bool,
                     all_tests: dict[str, dict[str, Any]]) -> pd.DataFrame:
-    cells_store = d / "cells"
+    cells_store = own_subfolder(d, "cells")
     cells = [with_controller(all_tests[t], c, plant, sensing, actuator) for t in tests
              for c in controllers]
     # finished cells are in the store, keyed by their scenario's content hash and the code:

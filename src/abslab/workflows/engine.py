@@ -61,8 +61,9 @@ def chunk_size(n_runs: int, n_workers: int) -> int:
 
 
 class Chunks(Sequence[list[Run]]):
-    """The tasks of a map: the runs ``todo`` (indices into ``runs``) in chunks of ``size``,
-    each chunk built only when the executor takes it.
+    """The tasks of a map, each chunk built only when the executor takes it.
+
+    The runs ``todo`` (indices into ``runs``) in chunks of ``size``.
 
     With a lazy ``runs`` (a study's) the client holds only the chunks in flight: the
     executors take tasks as workers free up (issue 33: a study of 1,000,000 draws held every

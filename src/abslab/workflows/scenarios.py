@@ -58,7 +58,8 @@ def builtin_dict(name: str) -> dict[str, Any]:
 def get_scenario(name_or_path: str | Path, *, allow_python: bool = False) -> Scenario:
     """A built-in scenario by name, or a scenario TOML file by path.
 
-    ``allow_python``: a file may name a Python controller (:func:`scenario_from_dict`)."""
+    ``allow_python``: a file may name a Python controller (:func:`scenario_from_dict`).
+    """
     if not isinstance(name_or_path, str | Path):
         raise TypeError(f"scenario = {short_repr(name_or_path)}: must be a built-in scenario's "
                         "name or a TOML file's path (str or Path)")

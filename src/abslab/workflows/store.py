@@ -17,10 +17,10 @@ Batches, comparisons, studies and tuning all keep their rows here (``RowStore(fo
 - **Rows as the store holds them.**  :meth:`RowStore.write` returns the rows as they read
   back (a NaN metric is ``None``, a column that another row of the part has is ``None`` in
   the rows that lack it), so a resumed row and a fresh one are alike.
-- **A damaged part file** (not Parquet, without a ``key`` column, or whose rows no longer
-  match the SHA-256 checksum written into its metadata with them) is moved aside to
-  ``<name>.damaged`` with a warning naming it, and its runs are run again.  Parts written
-  before the checksum are read as they are.
+- **A damaged part file** (not Parquet, without a ``key`` column, without the SHA-256
+  checksum abslab writes into its metadata, or whose rows no longer match it) is moved aside
+  to ``<name>.damaged`` with a warning naming it, and its runs are run again.  (A part
+  written before abslab wrote checksums is such a part: its runs are run once more.)
 
 The row table is a ``pandas.DataFrame`` with one row per key (:meth:`RowStore.read`); every
 workflow returns its rows in that shape.
@@ -121,7 +121,11 @@ class RowStore:
                 if "key" not in table.column_names:
                     raise ValueError("no 'key' column")
                 meta = table.schema.metadata or {}
-                if CHECKSUM_KEY in meta and meta[CHECKSUM_KEY].decode() != _digest(table):
+                if CHECKSUM_KEY not in meta:  # trusted before (issue 33): removing the
+                    # checksum with the metadata made any edit of a part pass
+                    raise ValueError("it has no checksum of its rows (its metadata was "
+                                     "removed, or another program wrote it)")
+                if meta[CHECKSUM_KEY].decode() != _digest(table):
                     # a flipped bit resumed silently before (212.80 m instead of 187.09 m)
                     raise ValueError("its rows do not match the checksum written with them")
                 if columns:  # those it has (a part of rows without a status has none)

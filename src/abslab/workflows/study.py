@@ -47,9 +47,9 @@ import copy
 import functools
 import math
 import warnings
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar, Literal, overload
 
 import numpy as np
@@ -63,6 +63,7 @@ from abslab.core.result import (
     atomic_write,
     default_out,
     output_lock,
+    own_subfolder,
     prepare_output_dir,
     strict_json,
 )
@@ -183,7 +184,8 @@ def load_study(path: str | Path) -> StudyConfig:
     """Load and validate a study file; its problems are said as the file's.
 
     Its bases and presets are read when the study expands (:func:`expand`), where a Python
-    controller in them is refused unless allowed (``run_study(allow_python=True)``)."""
+    controller in them is refused unless allowed (``run_study(allow_python=True)``).
+    """
     data = read_toml(path, "study file")
     try:
         return study_from_dict(data, base_dir=Path(path).parent)
@@ -672,7 +674,7 @@ def _run_study_locked(st: StudyConfig, d: Path, *, scheduler: str | None, worker
             # only a study whose runs all validate replaces study.json (a failing second
             # study overwrote the first's before it failed)
             atomic_write(d / "study.json", lambda tmp: tmp.write_text(cfg))
-            eng.run(runs, d / "rows", chunk=chunk, progress=progress)
+            eng.run(runs, own_subfolder(d, "rows"), chunk=chunk, progress=progress)
     df = read_dataset(d / "rows")
     keys = runs.keys
     df = df.set_index("key").loc[list(dict.fromkeys(keys))].reset_index()

@@ -44,6 +44,7 @@ from abslab.core.result import (
     atomic_write,
     default_out,
     output_lock,
+    own_subfolder,
     prepare_output_dir,
     strict_json,
 )
@@ -323,8 +324,8 @@ def _tune_locked(d: Path, cfg: TuneConfig,
         # held out: every tuned controller beside its preset, on perturbed cars
         holdout = _holdout_study(cfg, d / "tuned.toml")
         hruns = expand(holdout)
-        hdir = prepare_output_dir(d / "holdout")
-        eng.run(hruns, hdir / "rows", progress=progress)
+        hdir = own_subfolder(d, "holdout")
+        eng.run(hruns, own_subfolder(hdir, "rows"), progress=progress)
     from abslab.workflows.engine import read_dataset
 
     df = read_dataset(hdir / "rows")

@@ -103,7 +103,8 @@ def controller_factory(fn: _F) -> _F:
     """Mark ``fn`` as a function that returns a controller, so a scenario may name it.
 
     A scenario's ``object`` may be a controller class or a function marked so; any other
-    callable is refused before it is called (a data file must not call ``os.system``)."""
+    callable is refused before it is called (a data file must not call ``os.system``).
+    """
     setattr(fn, FACTORY_MARK, True)
     return fn
 
@@ -239,8 +240,10 @@ def _library_dirs() -> tuple[str, ...]:
 
 
 def _user_file(module: Any, libraries: tuple[str, ...]) -> str | None:
-    """The module's source file if it is the user's (not the standard library, site-packages
-    or abslab), else None."""
+    """The module's source file if it is the user's, else None.
+
+    Not the user's: the standard library's, an installed package's, abslab's.
+    """
     try:
         src = inspect.getsourcefile(module)
     except TypeError:  # a built-in module
@@ -255,10 +258,10 @@ def user_modules(module_name: str) -> dict[str, str]:
     """The user's modules that a controller's module runs: name -> source file.
 
     The module itself, every module of its top-level package that is loaded, and, followed
-    from each, the packages above it and every module it imported (``import helper`` and ``from helper import x``, as
-    the module's globals hold them) that is not of the standard library, an installed package
-    or abslab.  A module imported only inside a function, after the scenario was read, is not
-    seen (said where resume is described).
+    from each, the packages above it and every module it imported (``import helper`` and
+    ``from helper import x``, as the module's globals hold them) that is not of the standard
+    library, an installed package or abslab.  A module imported only inside a function,
+    after the scenario was read, is not seen (said where resume is described).
     """
     libraries = _library_dirs()
     top = module_name.split(".")[0]
@@ -306,8 +309,9 @@ def _digest(path: str) -> str:
 
 
 def source_fingerprint(cfg: PythonControllerConfig) -> str:
-    """sha256 (16 hex) of the source of the object's module and of the user's modules it
-    imports (:func:`user_modules`); "" if none has a source file.
+    """sha256 (16 hex) of the object's module and the user's modules it imports.
+
+    Those of :func:`user_modules`; "" if none has a source file.
 
     Issue 33: editing a module that the controller imports did not rerun its rows, since only
     the named module's file was hashed.

@@ -650,8 +650,11 @@ STEADY_YAW_ERROR = 0.05
 def _settle(plant: VehiclePlantKernel, road: object, x: NDArray[np.float64],
             drive: NDArray[np.float64], out: NDArray[np.float64], ua: NDArray[np.float64],
             ts: float, n: int) -> None:
-    """Drive the car ``n`` samples round its path, unbraked, its speed over ground held at
-    the start's ``x[vx]`` (never above it: the run starts at the scenario's speed)."""
+    """Drive the car ``n`` samples round its path, unbraked, at the start's speed.
+
+    Its speed over the ground is held at the start's ``x[vx]`` (never above it: the run
+    starts at the scenario's speed).
+    """
     speed = x[_V.VX]
     for _ in range(n):
         for c in range(4):

@@ -129,12 +129,13 @@ FORMATS = tuple(EXPORTERS)
 
 
 def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
-           out: str | Path, *, ranges: dict[str, tuple[float, float]] | None = None
-           ) -> list[Path]:
+           out: str | Path, *, ranges: dict[str, tuple[float, float]] | None = None,
+           wheel: str | None = None) -> list[Path]:
     """Export ``source``'s controller as ``fmt`` into the folder ``out``; returns the files.
 
     ``ranges`` sets the FIS/FLL input ranges (``{"e": (lo, hi), "de": (lo, hi)}``); by
     default they are the inputs' physical ranges (:mod:`abslab.interop.fuzzy_files`).
+    ``wheel``: the wheel whose trained network a car's saved run exports (``fl``, ...).
     """
     if fmt not in EXPORTERS:
         raise ConfigError(f"format = {fmt!r}: must be one of {', '.join(EXPORTERS)}")
@@ -143,7 +144,7 @@ def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
         takes = [n for n, e in EXPORTERS.items() if e.needs_network]
         raise ConfigError(f"range {', '.join(checked)}: only the network formats "
                           f"({', '.join(takes)}) take input ranges; format = {fmt!r} has none")
-    src = source if isinstance(source, ControllerSource) else load_source(source)
+    src = source if isinstance(source, ControllerSource) else load_source(source, wheel=wheel)
     if checked:
         src = dataclasses.replace(src, ranges={**src.ranges, **checked})
     return EXPORTERS[fmt].write(src, Path(out))

@@ -90,7 +90,6 @@ class AbslabController(Fmi2Slave):  # type: ignore[misc]
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Whole samples, the inputs held: the command for [t, t + step)."""
         from abslab.core.controllers.base import Measurement
-
         from abslab.interop.export.fmu_xml import INPUT_RANGES
 
         n = round(step_size / self._Ts) if math.isfinite(step_size) else 0

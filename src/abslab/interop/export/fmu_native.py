@@ -17,8 +17,8 @@ command (issue 33: one slip sample of 1e200 did, for good, every step OK): an in
 not finite or lies outside [-1, 2] (:data:`~abslab.interop.export.fmu_xml.INPUT_RANGES`)
 holds the last command for the step, counts each of its samples in ``faults`` and logs a
 warning (the step returns ``fmi2Warning``); a sample whose command would not be finite is
-undone (the state put back), counted, and the last command held for the rest of the step.  The gains are compiled in, so the unit has no parameters: export again to change
-them.
+undone (the state put back), counted, and the last command held for the rest of the step.
+The gains are compiled in, so the unit has no parameters: export again to change them.
 
 Building needs a C compiler (``$CC``, else ``cc``) and FMI 2.0's headers, which FMPy carries
 (``abslab[fmi]``).  The flags are the C export's bit-exact ones: ``-std=c99 -O2

@@ -110,20 +110,31 @@ def _from_scenario(sc: Scenario, origin: str, theta: Array | None) -> Controller
                             sc.model_dump(mode="json"))
 
 
-def load_source(source: str | Path | dict[str, Any]) -> ControllerSource:
-    """The controller of a scenario (name, TOML path or dict) or of a saved run's folder."""
+def load_source(source: str | Path | dict[str, Any], *,
+                wheel: str | None = None) -> ControllerSource:
+    """The controller of a scenario (name, TOML path or dict) or of a saved run's folder.
+
+    ``wheel``: for a car's run, whose every wheel trained a network of its own, the wheel
+    whose network is exported (``fl``, ``fr``, ``rl``, ``rr``); it must be given there and
+    only there.
+    """
     if isinstance(source, dict):
-        return _from_scenario_dict(source, "scenario", None)
-    if not isinstance(source, str | Path):
+        src = _from_scenario_dict(source, "scenario", None)
+    elif not isinstance(source, str | Path):
         raise TypeError(f"source = {short_repr(source)}: must be a scenario's name, a TOML "
                         "file's path, a saved run's folder or a scenario's plain data (a dict)")
-    p = Path(source)
-    if p.is_dir():
-        return _from_run(p)
-    return _from_scenario_dict(get_scenario(source).model_dump(mode="json"), "scenario", None)
+    elif Path(source).is_dir():
+        return _from_run(Path(source), wheel)
+    else:
+        src = _from_scenario_dict(get_scenario(source).model_dump(mode="json"), "scenario",
+                                  None)
+    if wheel is not None:
+        raise ConfigError(f"wheel = {wheel!r}: only a saved car run has a network per wheel; "
+                          "a scenario's controller is one (leave the wheel out)")
+    return src
 
 
-def _from_run(folder: Path) -> ControllerSource:
+def _from_run(folder: Path, wheel: str | None = None) -> ControllerSource:
     try:  # a save that a kill interrupted after its commit point is completed first
         finish_commits(folder)
     except OSError as exc:
@@ -140,7 +151,7 @@ def _from_run(folder: Path) -> ControllerSource:
     if not isinstance(d, dict):
         raise ConfigError(f"source = '{m}': the manifest has no scenario ('config')")
     try:
-        d, theta = _network_of(folder, m, manifest, d)
+        d, theta = _network_of(folder, m, manifest, d, wheel)
     except ConfigError:
         raise
     except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
@@ -156,13 +167,28 @@ def _from_run(folder: Path) -> ControllerSource:
     return _from_scenario(sc, "run", theta)
 
 
-def _network_of(folder: Path, m: Path, manifest: dict[str, Any], d: dict[str, Any]
-                ) -> tuple[dict[str, Any], Array | None]:
-    """The manifest's scenario with its network as the run left it, and θ (None for PID)."""
+def _network_of(folder: Path, m: Path, manifest: dict[str, Any], d: dict[str, Any],
+                wheel: str | None = None) -> tuple[dict[str, Any], Array | None]:
+    """The manifest's scenario with its network as the run left it, and θ (None for PID).
+
+    A car's run has one network a wheel (``ctrl.theta.fl``, ...): ``wheel`` picks one
+    (issue 33: every export of such a run blamed the signals file abslab had just written).
+    """
     theta = None
+    vectors = manifest.get("vectors", {})
+    per_wheel = sorted(k.removeprefix("ctrl.theta.") for k in vectors
+                       if k.startswith("ctrl.theta."))
+    if per_wheel and wheel is None:
+        raise ConfigError(f"source = '{folder}': a car's run trains a network per wheel "
+                          f"({', '.join(per_wheel)}); say which to export: --wheel "
+                          f"{per_wheel[0]} (Python: wheel={per_wheel[0]!r})")
+    if wheel is not None and wheel not in per_wheel:
+        raise ConfigError(f"wheel = {wheel!r}: this run has "
+                          + (f"the wheels {', '.join(per_wheel)}" if per_wheel
+                             else "one network, no wheels to choose from (leave it out)"))
     if d.get("controller", {}).get("kind") == "neurofuzzy":
         net = d["controller"].get("network", {})
-        meta = manifest.get("vectors", {}).get("ctrl.theta")
+        meta = vectors.get(f"ctrl.theta.{wheel}" if wheel else "ctrl.theta")
         if meta is not None and "I" in meta:
             net = {**net, "I": meta["I"], "J": meta["J"]}
         layout = Layout(int(net.get("I", 3)), int(net.get("J", 3)))
