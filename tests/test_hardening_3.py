@@ -575,3 +575,291 @@ def pd_read(path: Path):
     import pandas as pd
 
     return pd.read_csv(path) if path.suffix == ".csv" else pd.read_parquet(path)
+
+
+# --- 7. the weak cases ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def car_nf_run(tmp_path_factory):
+    d = _car("car-stop-100-burckhardt-dry-asphalt")
+    from abslab.workflows.standard import PRESETS
+
+    d["controller"] = copy.deepcopy(PRESETS["quarter_car"]["neurofuzzy"])
+    d["sim"]["t_max"] = 0.3
+    folder = tmp_path_factory.mktemp("car-nf")
+    res = run_scenario(scenario_from_dict(d))
+    res.save(folder)
+    return res, folder
+
+
+def test_a_car_run_with_the_network_reports_and_exports_each_wheels_network(car_nf_run,
+                                                                           tmp_path):
+    # W: car runs with the neuro-fuzzy controller failed --html and every export with a
+    # message that blamed the signals file abslab had just written
+    from abslab.interop.export import export, load_source
+    from abslab.reporting.html_report import run_report
+
+    res, folder = car_nf_run
+    page = run_report(res, tmp_path / "run.html").read_text()
+    for w in ("fl", "fr", "rl", "rr"):
+        assert f"What the {w} wheel&#x27;s network learned" in page or \
+            f"What the {w} wheel's network learned" in page
+    with pytest.raises(ConfigError, match=r"a car's run trains a network per wheel \(fl, fr, "
+                                          r"rl, rr\); say which to export: --wheel fl"):
+        export(folder, "fis", tmp_path / "x")
+    with pytest.raises(ConfigError, match=r"wheel = 'front': this run has the wheels"):
+        export(folder, "fis", tmp_path / "x", wheel="front")
+    import json
+
+    manifest = json.loads((folder / "signals_manifest.json").read_text())
+    theta = np.array(manifest["vectors"]["ctrl.theta.rr"]["final"])  # after its last step
+    assert np.allclose(theta, res.vectors["ctrl.theta.rr"][-1], rtol=0.05, atol=0.01)
+    src = load_source(folder, wheel="rr")
+    assert np.array_equal(src.theta, theta)  # the rear right wheel's network as trained
+    assert not np.array_equal(load_source(folder, wheel="fl").theta, theta)
+    files = export(folder, "fis", tmp_path / "x", wheel="rr")
+    assert files[0].suffix == ".fis"
+    with pytest.raises(ConfigError, match=r"wheel = 'fl': only a saved car run"):
+        load_source("paper", wheel="fl")
+
+
+def test_a_part_file_without_its_checksum_is_not_trusted(tmp_path):
+    # W: a row-store part whose checksum metadata was removed was trusted
+    import pyarrow.parquet as pq
+
+    from abslab.workflows.store import RowStore
+
+    rs = RowStore(tmp_path / "rows")
+    rs.write([{"key": "a", "status": "terminated", "stop_distance": 10.0}])
+    part = rs.parts()[0]
+    table = pq.read_table(part)
+    pq.write_table(table.replace_schema_metadata({}), part)
+    with pytest.warns(RuntimeWarning, match=r"it has no checksum of its rows"):
+        assert rs.keys() == set()
+    assert not part.exists() and part.with_name(part.name + ".damaged").exists()
+
+
+def test_a_link_planted_at_a_stores_folder_is_refused(tmp_path):
+    # W (D): a link planted at a study's rows/ or compare's cells/ sent part files outside
+    # --out
+    from abslab.workflows.compare import compare
+    from abslab.workflows.study import run_study, study_from_dict
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    for sub in ("study", "compare"):
+        (tmp_path / sub).mkdir()
+    (tmp_path / "study" / "rows").symlink_to(outside)
+    (tmp_path / "compare" / "cells").symlink_to(outside)
+    st = study_from_dict({"name": "l", "bases": ["stop-20-dry-asphalt"],
+                          "fixed": {"sim.t_max": 0.01}})
+    with pytest.raises(FileExistsError, match=r"a link \(to .*outside\), not a folder"):
+        run_study(st, tmp_path / "study", workers=1, executor="local", progress=False)
+    with pytest.raises(FileExistsError, match=r"a link \(to .*outside\), not a folder"):
+        compare(tmp_path / "compare", tests=["stop-20-dry-asphalt"], controllers=["pid"],
+                workers=1, progress=False)
+    assert list(outside.iterdir()) == []
+
+
+def test_parameters_that_would_be_ignored_are_refused():
+    # W: accepted and ignored without a word
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["road"]["segments"][0]["right"] = "rough-ice"
+    with pytest.raises(ConfigError, match=r"road.segments\[0\].right = 'rough-ice': split μ "
+                                          r"needs a plant with left and right wheels"):
+        scenario_from_dict(d)
+    for field, value, method in (("explore", 2.0, "rls"), ("tau_ref", 0.1, "rls"),
+                                 ("climb", 2.0, "slope"), ("probe_depth", 0.2, "probe")):
+        d = builtin_dict("stop-20-dry-asphalt")
+        other = "probe" if method != "probe" else "rls"
+        d["sensors"] = {"reference": "estimated",
+                        "estimator": {"method": other, field: value}}
+        with pytest.raises(ConfigError, match=rf"sensors.estimator.{field} = {value}: used by "
+                                              rf"the {method}"):
+            scenario_from_dict(d)
+        d["sensors"]["estimator"]["method"] = method
+        scenario_from_dict(d)  # its own method uses it
+    d["sensors"] = {"estimator": {"slip_min": 0.3, "slip_max": 0.2}}
+    with pytest.raises(ConfigError, match=r"slip_min = 0.3: must be below slip_max = 0.2"):
+        scenario_from_dict(d)
+    # a saved scenario lists every field at its default: it reads back
+    sc = scenario_from_dict(builtin_dict("stop-20-dry-asphalt"))
+    assert scenario_from_dict(sc.model_dump(mode="json")) == sc
+    from abslab.workflows.compare import compare
+
+    with pytest.raises(ValueError, match=r"surfaces = 'paper': the car runs its own tests"):
+        compare(plant="vehicle", surfaces="paper")
+
+
+def test_sensing_ideal_over_a_noisy_scenario_runs_ideal(tmp_path, capsys):
+    # W: --sensing ideal over a scenario with noise and delay ran noisy while the manifest
+    # said ideal
+    import json
+
+    path = tmp_path / "noisy.toml"
+    path.write_text(builtin_dict_toml("paper-quarter-car-pid").replace(
+        "[sim]", "[sensors]\nwheel_noise = 0.5\ndelay = 2\n\n[sim]").replace(
+        "t_max = 10.0", "t_max = 0.2"))
+    assert cli.main(["simulate", str(path), "--controller", "pid", "--sensing", "ideal",
+                     "--out", str(tmp_path / "o")]) == 0
+    m = json.loads((tmp_path / "o" / "signals_manifest.json").read_text())
+    assert m["config"]["sensors"]["wheel_noise"] == 0.0
+    assert m["config"]["sensors"]["delay"] == 0
+    import pandas as pd
+
+    df = pd.read_parquet(tmp_path / "o" / "signals.parquet")
+    assert np.array_equal(df["omega_meas"], df["omega_wheel"])
+
+
+def test_noise_has_an_upper_bound():
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["sensors"] = {"wheel_noise": 1e9}
+    with pytest.raises(ConfigError, match=r"sensors.wheel_noise = 1000000000.0: Input should "
+                                          r"be less than or equal to 100"):
+        scenario_from_dict(d)
+
+
+def test_cc_may_carry_arguments(tmp_path, monkeypatch):
+    # W: CC="gcc -O0" was refused as "not on PATH"
+    import external
+    from abslab.interop.export.fmu_native import compiler
+
+    gcc = external.executable("gcc")
+    monkeypatch.setenv("CC", "gcc -m64")
+    assert compiler() == [gcc, "-m64"]
+    monkeypatch.setenv("CC", "no-such-cc -O0")
+    from abslab.errors import AbslabError
+
+    with pytest.raises(AbslabError, match=r"'no-such-cc' \(from CC = 'no-such-cc -O0'\) is "
+                                          r"not on PATH"):
+        compiler()
+    external.module("fmpy")
+    monkeypatch.setenv("CC", "gcc -O0")  # the export's own -O2 comes after it
+    from abslab.interop.export import export
+
+    files = export("paper", "fmu-c", tmp_path / "fmu")
+    assert files[0].name == "AbslabControllerC.fmu"
+
+
+def test_a_controller_whose_init_raises_is_named(tmp_path, monkeypatch):
+    # W: a Python controller class whose __init__ raised was reported as "no calibration
+    # file", naming no controller
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "calib_mod", raising=False)
+    (tmp_path / "calib_mod.py").write_text(textwrap.dedent('''
+        class Calibrated:
+            def __init__(self):
+                open("/nonexistent/calibration.json")
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                return 0.0
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["controller"] = {"kind": "python", "object": "calib_mod:Calibrated"}
+    with pytest.raises(ConfigError, match=r"controller.object = 'calib_mod:Calibrated': "
+                                          r"building it with options \{\} raised "
+                                          r"FileNotFoundError: .*calibration.json"):
+        run_scenario(d, allow_python=True)
+
+
+def test_a_killed_local_worker_is_said_in_one_line_and_nothing_is_lost(tmp_path, monkeypatch,
+                                                                        capsys):
+    # W: the local executor's killed worker ended in `internal error: BrokenProcessPool`
+    from abslab.errors import WorkerLostError
+    from abslab.workflows.batch import run_batch
+    from abslab.workflows.store import RowStore
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    (tmp_path / "killer_mod.py").write_text(textwrap.dedent('''
+        import os, signal
+
+        class Killer:
+            def __init__(self, die=False):
+                self.die = die
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                if self.die:
+                    os.kill(os.getpid(), signal.SIGKILL)
+                return 0.0
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["sim"]["t_max"] = 0.01
+    items = [copy.deepcopy(d) | {"name": f"ok{i}", "seed": i} for i in range(3)]
+    killer = copy.deepcopy(d) | {"name": "killer"}
+    killer["controller"] = {"kind": "python", "object": "killer_mod:Killer",
+                            "options": {"die": True}}
+    with pytest.raises(WorkerLostError, match="a worker process died"):
+        run_batch([*items, killer], workers=2, chunksize=1, store=tmp_path / "rows",
+                  allow_python=True)
+    assert len(RowStore(tmp_path / "rows").keys()) <= 3  # what finished is kept
+    # the command line says it in one line and exits 1 (not bad input: 2)
+    import argparse
+
+    from abslab.cli import _run
+
+    def lost(args):
+        raise WorkerLostError("a worker process died (killed, or out of memory)")
+
+    assert _run(argparse.Namespace(func=lost, debug=False), []) == 1
+    assert capsys.readouterr().err == ("abslab: error: a worker process died (killed, or out "
+                                       "of memory)\n")
+
+
+def test_out_may_not_be_empty(capsys):
+    for argv in (["simulate", "paper", "--out", ""], ["compare", "--out", " "],
+                 ["study", "x.toml", "--out", ""]):
+        with pytest.raises(SystemExit) as info:
+            cli.main(argv)
+        assert info.value.code == 2
+        assert "argument --out: '" in capsys.readouterr().err
+
+
+def test_a_controller_that_changes_its_modules_state_is_warned_about(tmp_path, monkeypatch):
+    # W: a study that depended on --workers through a controller's module-level state ran
+    # unwarned
+    from abslab.workflows.batch import run_batch
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "stateful_mod", raising=False)
+    (tmp_path / "stateful_mod.py").write_text(textwrap.dedent('''
+        RUNS = []
+
+        class Counting:
+            def reset(self, **kw):
+                RUNS.append(1)  # the module's state: the next run starts elsewhere
+            def step(self, m):
+                return 100.0 * len(RUNS)
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["sim"]["t_max"] = 0.01
+    d["controller"] = {"kind": "python", "object": "stateful_mod:Counting"}
+    with pytest.warns(RuntimeWarning, match=r"changed their Python controller module's "
+                                            r"global state"):
+        run_batch([d, d | {"seed": 1}], workers=1, allow_python=True)
+
+
+def test_a_python_controller_has_a_wall_limit_by_default(tmp_path, monkeypatch):
+    # W: no default sim.wall_limit, so a Python controller that never returned hung a study
+    import abslab.core.loop as loop
+
+    monkeypatch.setattr(loop, "PYTHON_WALL_LIMIT", 0.5)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "forever_mod", raising=False)
+    (tmp_path / "forever_mod.py").write_text(textwrap.dedent('''
+        class Forever:
+            def reset(self, **kw):
+                pass
+            def step(self, m):
+                while True:
+                    pass
+    '''))
+    d = builtin_dict("stop-20-dry-asphalt")
+    d["controller"] = {"kind": "python", "object": "forever_mod:Forever"}
+    res = run_scenario(d, allow_python=True)
+    assert res.status == "failed"
+    assert "0.5 s (the default for a controller stepped from Python; set sim.wall_limit)" \
+        in res.reason

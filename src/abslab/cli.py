@@ -17,7 +17,7 @@ from abslab._version import __version__
 from abslab.core.plants.registry import plant_kinds
 from abslab.core.result import atomic_write, default_out, prepare_output_dir
 from abslab.core.roads import SURFACE_SETS
-from abslab.errors import AbslabError, ConfigError
+from abslab.errors import AbslabError, ConfigError, WorkerLostError
 from abslab.workflows.config import (
     controller_kinds,
     names_a_file,
@@ -53,6 +53,17 @@ def _int_at_least(lo: int) -> Callable[[str], int]:
 _nonnegative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
+def _out_path(text: str) -> str:
+    """An argparse type: an output path, never empty.
+
+    ``--out ''`` wrote into the current folder, or to the default, without a word.
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: empty; give a folder, or leave --out out "
+                                          "for the default")
+    return text
+
+
 def _integer(text: str) -> int:
     """An argparse type: an integer whose range its config field checks.
 
@@ -74,7 +85,7 @@ def _parse_value(text: str) -> Any:
 
 def _out_option(parser: argparse.ArgumentParser, command: str) -> None:
     """--out with the one default rule (:func:`abslab.core.result.default_out`)."""
-    parser.add_argument("--out", default=str(default_out(command)),
+    parser.add_argument("--out", type=_out_path, default=str(default_out(command)),
                         help=f"output directory (default {default_out(command)})")
 
 
@@ -500,7 +511,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "--set controller.kp=2 (repeatable; TOML values)")
     s.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="override the scenario's seed (an integer >= 0)")
-    s.add_argument("--out", help=f"output directory (default {default_out('simulate')}/"
+    s.add_argument("--out", type=_out_path,
+                   help=f"output directory (default {default_out('simulate')}/"
                                  "SCENARIO_NAME); files an earlier run wrote there are "
                                  "replaced or removed")
     s.add_argument("--format", nargs="+", choices=["parquet", "csv"],
@@ -519,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("friction", help="plot friction curves and their peaks",
                        description="Plot μ(λ) of named surfaces with their peaks to a PNG.")
     s.add_argument("surfaces", nargs="*", help="surface names (default: a representative set)")
-    s.add_argument("--out", default="friction.png",
+    s.add_argument("--out", type=_out_path, default="friction.png",
                    help="PNG file, or a folder to write friction.png into (default "
                         "friction.png)")
     s.add_argument("--list", action="store_true", help="list all surfaces, peaks and sources")
@@ -540,7 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes, >= 1 (default: all cores)")
     _out_option(s, "compare")
-    s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both", "car"], default="paper",
+    s.add_argument("--surfaces", choices=[*SURFACE_SETS, "both", "car"], default=None,
                    help="the surface set of the default tests: the paper's flat-topped "
                         "curves, the realistic set (measured Burckhardt and sharp-peaked "
                         "curves), or both (default paper; with --plant vehicle the car's "
@@ -563,7 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "dataset; running it again resumes.")
     s.add_argument("study", help="study TOML file")
     _sensing_option(s, "the study file's")
-    s.add_argument("--out", help="output directory (default studies/NAME)")
+    s.add_argument("--out", type=_out_path,
+                   help=f"output directory (default {default_out('study')}/NAME)")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="use this Dask scheduler (tcp://host:8786) instead of a local cluster")
     _executor_option(s, "dask")
@@ -618,7 +631,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   "'abslab simulate'")
     s.add_argument("--format", required=True, choices=list(EXPORTERS),
                    help="; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values()))
-    s.add_argument("--out", help=f"output directory (default {default_out('export')}/SOURCE)")
+    s.add_argument("--out", type=_out_path,
+                   help=f"output directory (default {default_out('export')}/SOURCE)")
     s.add_argument("--range", action="append", metavar="NAME=LO,HI",
                    help="fll/fis: an input's range (e or de, repeatable; default its physical "
                         "range: e in [-1, 1], |de| <= 2/(derivative_tf + Ts))")
@@ -689,6 +703,8 @@ def _run(args: argparse.Namespace, lost: list[BaseException]) -> int:
             return say_interrupted()  # into another error on its way
         print(f"abslab: error: {_one_line(exc, out=getattr(args, 'out', None))}",
               file=sys.stderr)
+        if isinstance(exc, WorkerLostError):
+            return 1
         return 2 if isinstance(exc, AbslabError | ValueError | OSError) else 1
     finally:
         warnings.showwarning = previous

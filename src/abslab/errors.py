@@ -19,5 +19,12 @@ class NoInteriorPeakError(AbslabError, ValueError):
     """A friction curve has no maximum inside the search interval (it is monotone there)."""
 
 
+class WorkerLostError(AbslabError, RuntimeError):
+    """A worker process died while it ran tasks (killed, out of memory); what finished is kept.
+
+    Not bad input: the command line exits 1 with it.
+    """
+
+
 class SensorError(AbslabError, ValueError):
     """A measurement handed to a controller is not finite."""

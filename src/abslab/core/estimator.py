@@ -77,7 +77,7 @@ from typing import Any, ClassVar, Literal, NamedTuple
 import numpy as np
 from numba.extending import overload
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from abslab.core._jit import jit_inline
 from abslab.core.friction import FrictionCurve
@@ -99,6 +99,16 @@ EstimatorSlot = slots("EstimatorSlot", (
     "probe_t", "probe_mu_lo", "probe_lam_lo", "probe_n_lo", "probe_mu_hi", "probe_lam_hi",
     "probe_n_hi", "probe_no_peak"))
 _E = EstimatorSlot
+
+
+#: The fields only some methods use, and which (the others are every method's).
+METHOD_FIELDS: dict[str, tuple[str, ...]] = {
+    "forgetting": ("rls",), "explore": ("rls",), "tau_ref": ("rls",),
+    "dither": ("rls", "slope"), "dither_hz": ("rls", "slope"),
+    "tau_slope": ("slope",), "climb": ("slope",),
+    **{f: ("probe",) for f in ("probe_period", "probe_depth", "probe_settle", "probe_gain",
+                               "probe_cap", "no_peak_slip")},
+}
 
 
 class PeakEstimator(ParamModel):
@@ -143,6 +153,27 @@ class PeakEstimator(ParamModel):
     no_peak_slip: float = Field(0.12, gt=0, lt=1,
                                 description="probe method: the reference on a curve without "
                                             "an interior peak [-]")
+
+    @model_validator(mode="after")
+    def _fields_the_method_uses(self) -> PeakEstimator:
+        """Refuse what the method would ignore (issue 33: accepted without a word).
+
+        A field of another method given a value other than its default (a saved scenario
+        lists every field, at its default), and a ``slip_min`` at or above ``slip_max`` (the
+        clamp of λ̂* would then pin it to ``slip_max``).
+        """
+        for field in sorted(self.model_fields_set):
+            users = METHOD_FIELDS.get(field)
+            default = type(self).model_fields[field].default
+            if users is not None and self.method not in users and getattr(self, field) != default:
+                raise ValueError(
+                    f"{field} = {getattr(self, field)!r}: used by the "
+                    f"{' and '.join(users)} method{'s' if len(users) > 1 else ''} only; this "
+                    f"estimator's method is {self.method!r} (leave it out, or set method)")
+        if self.lower >= self.slip_max:
+            raise ValueError(f"slip_min = {self.lower:g}: must be below slip_max = "
+                             f"{self.slip_max:g}")
+        return self
 
     @property
     def lower(self) -> float:

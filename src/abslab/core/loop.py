@@ -144,6 +144,10 @@ _X, _P, _A, _ES = StateSlot, PlantSignal, AccSlot, EstimatorSlot
 #: 300 per 0.5 ms sample at 0.01 m/s on dry asphalt, and the slip itself, (v − rω)/v, loses
 #: its meaning as v → 0.
 V_STOP_MIN = 0.01
+#: The wall-clock limit [s] of a run whose controller is stepped from Python when
+#: ``sim.wall_limit`` is not set (issue 33: such a controller that never returned hung a
+#: study for ever).  A compiled run needs none: its samples and sub-steps are bounded.
+PYTHON_WALL_LIMIT = 600.0
 #: The largest ``sim.wall_limit`` [s]: 30 days.
 MAX_WALL_LIMIT = 30 * 86_400.0
 #: The most samples one run may take (t_max / Ts): 100 million, 14 hours at 0.5 ms.  A
@@ -877,7 +881,8 @@ def simulate(
         Record every signal of every sample; ``False`` keeps only the metrics accumulated
         during the run (``Result.summary``; no per-sample memory).
     wall_limit
-        Wall-clock limit of the run [s] (``sim.wall_limit``); ``None``: none.  It counts
+        Wall-clock limit of the run [s] (``sim.wall_limit``); ``None``: none for a compiled
+        run, :data:`PYTHON_WALL_LIMIT` (10 min) for a controller stepped from Python.  It counts
         from this call, compiling included.  The run fails there with its samples kept
         (:attr:`RunStatus.WALL_LIMIT`).  It is checked before
         each sample of a controller stepped from Python, and a Python controller call that
@@ -900,7 +905,7 @@ def simulate(
     sim, init = run_settings(speed=speed, slip0=slip0, Ts=Ts, substeps=substeps, t_max=t_max,
                              v_stop=v_stop, wall_limit=wall_limit)
     Ts, substeps, t_max, v_stop = sim.Ts, sim.substeps, sim.t_max, sim.v_stop
-    deadline = math.inf if sim.wall_limit is None else time.monotonic() + sim.wall_limit
+    started = time.monotonic()
     speed, slip0 = init.speed, init.slip
     rng = np.random.default_rng(check_seed(seed))
     n_max = sim.n_samples
@@ -925,6 +930,10 @@ def simulate(
     out = new_trace(bool(trace), rows, max(map(len, ctrl_names)), len(road.names), n_ch,
                     len(plant.body_signals))
     specs = compiled_specs(controllers) if compiled else None
+    # a controller stepped from Python may never return: it gets a limit even if none is set
+    wall_limit = (sim.wall_limit if sim.wall_limit is not None or specs is not None
+                  else PYTHON_WALL_LIMIT)
+    deadline = math.inf if wall_limit is None else started + wall_limit
     plant_k = plant.kernel
     sens_k = sensor_model.kernel(estimator_nominal(plant))
     world = World(plant_k, road_k, timing, sens_k)
@@ -951,7 +960,9 @@ def simulate(
     if status is RunStatus.BAD_STATE:
         detail = str(x.tolist())
     elif status is RunStatus.WALL_LIMIT:
-        detail = f"{sim.wall_limit:g} s"
+        detail = f"{wall_limit:g} s" + (
+            "" if sim.wall_limit is not None else
+            " (the default for a controller stepped from Python; set sim.wall_limit)")
     reason = (f"{status.message} at t = {k * Ts:.6g} s" + (f": {detail}" if detail else "")
               if status.message else "")
     signals: dict[str, Array] = {}

@@ -110,8 +110,10 @@ class SensorModel(ParamModel):
                        description="tone-wheel teeth of the braked wheel; 0: no tone wheel")
     timer: float = Field(1e-6, gt=0, le=1e-3,
                          description="resolution of the tone wheel's edge time stamps [s]")
-    wheel_noise: float = Field(0.0, ge=0, description="wheel-speed noise std [rad/s]")
-    vehicle_noise: float = Field(0.0, ge=0, description="vehicle-speed noise std [m/s]")
+    # bounded where the signal drowns (issue 33: unbounded): 100 rad/s is 30 m/s at a car's
+    # rim, 20 m/s beside a run's speed of at most 150 m/s
+    wheel_noise: float = Field(0.0, ge=0, le=100, description="wheel-speed noise std [rad/s]")
+    vehicle_noise: float = Field(0.0, ge=0, le=20, description="vehicle-speed noise std [m/s]")
     delay: int = Field(0, ge=0, le=1000, description="measurement delay [samples]")
     preset: SensingPreset | None = Field(
         None, description="a named sensing preset (SENSING_PRESETS); fields given beside it "

@@ -37,6 +37,7 @@ import pandas as pd
 
 from abslab._version import __version__
 from abslab.core.controllers import CONTROLLERS
+from abslab.core.controllers.user import STATE_CHANGED, module_state, warn_state_changed
 from abslab.core.controllers.user import allow_python as allow_python_code
 from abslab.core.metrics import braking_metrics
 from abslab.core.provenance import SOURCE_FINGERPRINT
@@ -222,11 +223,16 @@ def run_one(index: int, item: _Item, trace: bool = False, decimate: int = 1,
     if item.scenario is None:
         return {**base, "status": "error", "reason": item.error, **CODE_COLUMNS}, None
     sc = item.scenario
+    user = getattr(sc.controller, "object", None) if getattr(
+        sc.controller, "kind", None) == "python" else None
+    before = module_state(user) if user else ""
     try:
         res = run_scenario(sc, trace=trace or metrics_fn is not None)
     except Exception as exc:  # a batch row records any failure of its scenario
         return {**base, "status": "error", "reason": f"{type(exc).__name__}: {exc}",
                 **CODE_COLUMNS}, None
+    if user and before and module_state(user) != before:
+        base[STATE_CHANGED] = True
     try:
         metrics = (metrics_fn or _flat_metrics)(res, sc)
     except Exception as exc:  # a metric that cannot be computed must not lose the run
@@ -414,6 +420,7 @@ def run_batch(
                 tick(len(done))
     except KeyboardInterrupt:
         interrupted = True
+    warn_state_changed(r for r in rows.values())
     # an item whose key an earlier item of this batch ran gets that row
     for i, it in enumerate(items):
         j = first_of.get(it.key)

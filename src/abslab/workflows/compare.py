@@ -136,15 +136,16 @@ def compare(
     workers: int | None = None,
     progress: bool = True,
     executor: ExecutorName | Executor = "local",
-    surfaces: str = "paper",
+    surfaces: str | None = None,
     sensing: str | None = None,
     actuator: str | None = None,
 ) -> pd.DataFrame:
     """Run the matrix, resuming from the store ``out/cells/``, and write the tables and plots.
 
     ``tests`` default to every standard test of the surface set ``surfaces`` (``"paper"``,
-    ``"realistic"``, or ``"both"``; :data:`abslab.core.roads.SURFACE_SETS`); any standard test
-    of any set may be named.  ``sensing`` runs every cell with that sensing preset
+    ``"realistic"``, or ``"both"``; :data:`abslab.core.roads.SURFACE_SETS`; default
+    ``"paper"``, and the car's own tests, ``"car"``, on the vehicle); any standard test of any
+    set may be named.  ``sensing`` runs every cell with that sensing preset
     (``"production"``: no ground-speed sensor; :data:`abslab.core.sensors.SENSING_PRESETS`);
     ``None``: the tests' own (ideal).  ``actuator`` puts every controller on that brake
     (``"valves"``: the valve modulator, torque commands through its valve driver); the
@@ -153,14 +154,18 @@ def compare(
     """
     if plant not in plant_kinds():
         raise ValueError(f"plant = {plant!r}: must be one of {', '.join(plant_kinds())}")
+    if surfaces is None:
+        surfaces = CAR_TESTS if plant == "vehicle" else "paper"
+    elif plant == "vehicle" and surfaces != CAR_TESTS and tests is None:
+        # it was replaced by the car's tests without a word (issue 33)
+        raise ValueError(f"surfaces = {surfaces!r}: the car runs its own tests ('car'); "
+                         "name other tests with tests= (--tests) to run them on the car")
     if surfaces not in (*TEST_SETS, "both"):
         raise ValueError(f"surfaces = {surfaces!r}: must be one of "
                          f"{', '.join((*TEST_SETS, 'both'))}")
     if sensing is not None and sensing not in SENSING_PRESETS:
         raise ValueError(f"sensing = {sensing!r}: must be one of {', '.join(SENSING_PRESETS)}")
     all_tests = standard_tests(None)
-    if tests is None and plant == "vehicle" and surfaces == "paper":  # the default: the car's
-        surfaces = CAR_TESTS
     tests = names_of(tests or (
         [n for s in SURFACE_SETS for n in standard_tests(s)] if surfaces == "both"
         else standard_tests(surfaces)))

@@ -233,6 +233,13 @@ class Scenario(ParamModel):
                 f"sim.v_stop = {self.sim.v_stop}: must be below initial.speed = "
                 f"{self.initial.speed}"
             )
+        wheels = PLANTS[self.plant.kind].n_wheels
+        for i, seg in enumerate(self.road.segments):
+            if seg.right is not None and wheels == 1:  # ignored without a word before
+                raise ValueError(
+                    f"road.segments[{i}].right = {seg.right!r}: split μ needs a plant with "
+                    f"left and right wheels (vehicle); the {self.plant.kind} has one wheel "
+                    "(leave right out)")
         return self
 
 

@@ -26,6 +26,7 @@ from typing import Any, overload
 import pandas as pd
 
 from abslab._version import __version__
+from abslab.core.controllers.user import warn_state_changed
 from abslab.workflows.batch import BatchResult, _Item, compile_first, run_one, scenario_key
 from abslab.workflows.config import Scenario
 from abslab.workflows.executors import Executor, ExecutorName, make_executor
@@ -173,4 +174,5 @@ class Engine:
                 if on_rows is not None:
                     on_rows(rows)
                 tick(len(rows))
+        warn_state_changed(new)
         return BatchResult(rows=new, resumed=len(runs) - len(todo))

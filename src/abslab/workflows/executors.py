@@ -29,9 +29,10 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, Protocol, TypeVar
 
-from abslab.errors import AbslabError, ConfigError
+from abslab.errors import AbslabError, ConfigError, WorkerLostError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -175,7 +176,16 @@ class LocalExecutor:
                 for t in itertools.islice(left, len(finished)):
                     pending.add(self._pool.submit(fn, t))
                 for fut in finished:
-                    yield fut.result()
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:  # it was "internal error: BrokenProcessPool"
+                        broken, self._pool = self._pool, None  # it takes no more tasks
+                        if broken is not None:
+                            broken.shutdown(wait=False, cancel_futures=True)
+                        raise WorkerLostError(
+                            "a worker process died (killed, or out of memory) while it ran; "
+                            "what finished is kept: run the command again to resume") from None
+                    yield result
         finally:  # Ctrl-C, an error, or the caller stopped early: nothing is left running
             for fut in pending:
                 fut.cancel()

@@ -222,6 +222,10 @@ def _build(cfg: PythonControllerConfig, plant: Plant) -> Controller:
     except TypeError as exc:
         raise ConfigError(f"controller.options = {cfg.options!r}: {cfg.object} refused them: "
                           f"{exc}") from None
+    except Exception as exc:  # the user's __init__ (issue 33: its FileNotFoundError read as
+        # abslab's own "no such file", naming no controller)
+        raise ConfigError(f"controller.object = {cfg.object!r}: building it with options "
+                          f"{cfg.options!r} raised {type(exc).__name__}: {exc}") from None
     if not (callable(getattr(ctrl, "reset", None)) and callable(getattr(ctrl, "step", None))):
         raise ConfigError(f"controller.object = {cfg.object!r}: returned a "
                           f"{type(ctrl).__name__}, which has no reset(*, Ts, command_range, "
@@ -290,6 +294,46 @@ def user_modules(module_name: str) -> dict[str, str]:
                 if isinstance(owner, str) and owner not in seen and owner in sys.modules:
                     todo.append(sys.modules[owner])
     return found
+
+
+def module_state(path: str) -> str:
+    """A digest of the module-level state of a Python controller's module (``module:attr``).
+
+    The module's own variables (not its functions, classes and imported modules), by their
+    ``repr``.  A run that changes it leaves the next run of the same worker process another
+    start: a study's results then depend on which runs each worker did before, and on
+    ``--workers`` (issue 33: unwarned).  "" if the module is not loaded.
+    """
+    module = sys.modules.get(path.partition(":")[0])
+    if module is None:
+        return ""
+    parts = []
+    for name, value in sorted(vars(module).items()):
+        if name.startswith("__") or callable(value) or isinstance(value, type(sys)):
+            continue
+        try:
+            text = repr(value)
+        except Exception:  # a value whose repr fails: its identity stands in
+            text = f"<{type(value).__name__} {id(value)}>"
+        parts.append(f"{name}={text[:10_000]}")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+
+
+#: The row column that says a run changed its controller module's state (:func:`module_state`).
+STATE_CHANGED = "controller_module_state_changed"
+
+
+def warn_state_changed(rows: Any) -> None:
+    """One warning if any row says that its run changed its controller module's state."""
+    import warnings
+
+    names = sorted({str(r.get("name", "")) for r in rows if r.get(STATE_CHANGED)})
+    if names:
+        warnings.warn(
+            f"{len(names)} run(s) changed their Python controller module's global state (the "
+            f"first: {names[0]}): a worker's next run then starts from another state, so the "
+            "results depend on which runs each worker did, and on the number of workers; keep "
+            "the state in the controller object (set in reset)", RuntimeWarning, stacklevel=3)
 
 
 #: sha256 of the user's source files by (path, inode, size, mtime): a study's run keys hash

@@ -75,14 +75,30 @@ def fmi2_headers() -> Path:
     return d
 
 
-def compiler() -> str:
-    """The C compiler: ``$CC``, else ``cc``; a one-line error if there is none."""
+def compiler() -> list[str]:
+    """The C compiler's command: ``$CC``, else ``cc``; a one-line error if there is none.
+
+    ``$CC`` may carry arguments, as make's does (``CC="ccache gcc"``, ``CC="gcc -m64"``;
+    issue 33: ``CC="gcc -O0"`` was refused as not on PATH); the export's own flags come after
+    them, so its bit-exact ``-O2 -ffp-contract=off`` hold.
+    """
+    import shlex
+
     cc = os.environ.get("CC") or "cc"
-    path = shutil.which(cc)
+    try:
+        words = shlex.split(cc)
+    except ValueError as exc:
+        raise AbslabError(f"CC = {cc!r}: not a command line ({exc})") from None
+    if not words:
+        raise AbslabError("CC = '': empty; unset it or name a C compiler (gcc, clang)")
+    path = shutil.which(words[0])
     if path is None:
-        raise AbslabError(f"export to fmu-c needs a C compiler: {cc!r} is not on PATH (install "
+        raise AbslabError(f"export to fmu-c needs a C compiler: {words[0]!r} (from CC = "
+                          f"{cc!r}) is not on PATH (install gcc or clang, or set CC)"
+                          if words[0] != cc else
+                          f"export to fmu-c needs a C compiler: {cc!r} is not on PATH (install "
                           "gcc or clang, or set CC)")
-    return path
+    return [path, *words[1:]]
 
 
 def write_native_fmus(src: ControllerSource, out: Path) -> list[Path]:
@@ -103,7 +119,7 @@ def write_native_fmus(src: ControllerSource, out: Path) -> list[Path]:
 
 
 def _build(src: ControllerSource, model: str, learning: bool, work: Path, folder: str,
-           suffix: str, headers: Path, cc: str) -> Path:
+           suffix: str, headers: Path, cc: list[str]) -> Path:
     """Compile and zip the unit ``model`` in the folder ``work``; returns the ``.fmu``."""
     prefix = "abslab_fmu_ctrl"
     files = generate(src, learning=learning, prefix=prefix)
@@ -117,11 +133,11 @@ def _build(src: ControllerSource, model: str, learning: bool, work: Path, folder
     for name, text in files.items():
         (t / name).write_text(text)
     lib = t / f"{model}{suffix}"
-    cmd = [cc, *CFLAGS, f"-I{headers}", "-o", str(lib),
+    cmd = [*cc, *CFLAGS, f"-I{headers}", "-o", str(lib),
            str(t / "fmi2_wrapper.c"), str(t / f"{prefix}.c"), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     if res.returncode != 0:
-        raise AbslabError(f"export to fmu-c: {Path(cc).name} failed (exit "
+        raise AbslabError(f"export to fmu-c: {Path(cc[0]).name} failed (exit "
                           f"{res.returncode}): {res.stderr.strip().splitlines()[-1:]}")
     entries = {"modelDescription.xml": model_description(src, model, guid, learning,
                                                          files),
