@@ -38,10 +38,10 @@ class SlipPI(abslab.Controller):
 # %% [markdown]
 # The scenario's plant, road, sensors, seed and timing, with our controller in place of its
 # own: `kind = "python"` names the class (`module:Class`; here this notebook's own namespace,
-# `__main__`) and its keyword arguments; `allow_python=True` says that this data may name code
-# to run (a file that names code is refused without it). Hand-wiring `abslab.simulate(plant, road, ...)`
-# works too, but then every setting of the scenario (sensors, seed, sub-steps) must be
-# passed again by hand.
+# `__main__`) and its keyword arguments; `allow_python=True` says that this data may name
+# code to run (a file that names code is refused without it). Hand-wiring
+# `abslab.simulate(plant, road, ...)` works too, but then every setting of the scenario
+# (sensors, seed, sub-steps) must be passed again by hand.
 
 # %%
 sc = abslab.get_scenario("paper")

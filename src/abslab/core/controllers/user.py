@@ -299,23 +299,30 @@ def user_modules(module_name: str) -> dict[str, str]:
 def module_state(path: str) -> str:
     """A digest of the module-level state of a Python controller's module (``module:attr``).
 
-    The module's own variables (not its functions, classes and imported modules), by their
-    ``repr``.  A run that changes it leaves the next run of the same worker process another
-    start: a study's results then depend on which runs each worker did before, and on
-    ``--workers`` (issue 33: unwarned).  "" if the module is not loaded.
+    The module's own variables (not its functions, classes and imported modules) and the
+    class attributes of the classes it defines, by their ``repr``.  A run that changes it
+    leaves the next run of the same worker process another start: a study's results then
+    depend on which runs each worker did before, and on ``--workers`` (issue 33: unwarned).
+    "" if the module is not loaded.
     """
     module = sys.modules.get(path.partition(":")[0])
     if module is None:
         return ""
-    parts = []
+    def values(namespace: dict[str, Any], prefix: str) -> None:
+        for name, value in sorted(namespace.items()):
+            if name.startswith("__") or callable(value) or isinstance(value, type(sys)):
+                continue
+            try:
+                text = repr(value)
+            except Exception:  # a value whose repr fails: its identity stands in
+                text = f"<{type(value).__name__} {id(value)}>"
+            parts.append(f"{prefix}{name}={text[:10_000]}")
+
+    parts: list[str] = []
+    values(vars(module), "")
     for name, value in sorted(vars(module).items()):
-        if name.startswith("__") or callable(value) or isinstance(value, type(sys)):
-            continue
-        try:
-            text = repr(value)
-        except Exception:  # a value whose repr fails: its identity stands in
-            text = f"<{type(value).__name__} {id(value)}>"
-        parts.append(f"{name}={text[:10_000]}")
+        if isinstance(value, type) and value.__module__ == module.__name__:
+            values(dict(vars(value)), f"{name}.")
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
 
 
