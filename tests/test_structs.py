@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any, NamedTuple, get_type_hints
 
 import pytest
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ValidationError, model_validator
 
 from abslab.core.estimator import EstimatorKernel
 from abslab.core.learning import LawKernel, LearningLaw
@@ -39,10 +39,21 @@ def distinct(model: type[BaseModel]) -> Any:
     return m
 
 
+class _EveryMethodsEstimator(PeakEstimator):
+    """The estimator without its cross-check, so that :func:`distinct` can move every field.
+
+    (A field of another method than the configured one is refused off its default.)
+    """
+
+    @model_validator(mode="after")
+    def _fields_the_method_uses(self) -> _EveryMethodsEstimator:
+        return self
+
+
 # (model, what makes the struct, the struct, struct fields that come from other values)
 PAIRS = [
     (LearningLaw, lambda m: m.kernel(), LawKernel, {"variant"}),
-    (PeakEstimator, lambda m: m.kernel(1.1, 0.3, 0.01, 4000.0, True), EstimatorKernel,
+    (_EveryMethodsEstimator, lambda m: m.kernel(1.1, 0.3, 0.01, 4000.0, True), EstimatorKernel,
      {"on", "gain", "J", "r", "d", "fz", "slope_method", "probe_method", "slip_min"}),
     (SensorModel, lambda m: m.kernel(), SensorKernel,
      {"speed_mode", "accel_error", "initial_bias", "est"}),

@@ -162,9 +162,11 @@ def test_a_split_mu_road_from_a_scenario():
     # each wheel's oracle reference is its own side's peak slip
     assert np.all(res["slip_ref.fl"] == dry) and np.all(res["slip_ref.rl"] == dry)
     assert np.all(res["slip_ref.fr"] == ice) and np.all(res["slip_ref.rr"] == ice)
-    # a one-wheel plant on the same road runs on its left side
-    sc1 = scenario_from_dict(sc.model_dump() | {"plant": {"kind": "quarter_car"}})
-    assert np.all(run_scenario(sc1)["slip_ref"] == dry)
+    # a one-wheel plant has no right side: refused, not run on the left side without a word
+    # (issue 33)
+    with pytest.raises(ConfigError, match=r"road.segments\[0\].right = 'mf-ice': split μ "
+                                          r"needs a plant with left and right wheels"):
+        scenario_from_dict(sc.model_dump() | {"plant": {"kind": "quarter_car"}})
     with pytest.raises(ConfigError, match=r"road: 2 right sides for 1 segments"):
         RoadProfile(("dry-asphalt",), (0.0,), right=("mf-ice", None))
     with pytest.raises(ConfigError, match=r"surface = 'nowhere': unknown surface"):

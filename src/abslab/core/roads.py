@@ -253,7 +253,8 @@ class RoadProfile:
     right
         Split μ: the surface of each segment's right side (the wheels on the vehicle's
         right), ``None`` where the segment has one surface; ``names`` are then the left
-        sides.  ``None``: no segment is split.  A one-wheel plant runs on the left side.
+        sides.  ``None``: no segment is split.  A one-wheel plant given this profile runs on
+        the left side (a scenario refuses the pair: ``road.segments[i].right``).
     """
 
     names: tuple[str, ...]
