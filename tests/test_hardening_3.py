@@ -492,7 +492,9 @@ def test_a_map_builds_its_tasks_only_as_workers_free_up():
         results = ex.map_unordered(_square_all, chunks)
         first = next(results)
         assert len(first) == 4
-        assert len(built) <= (IN_FLIGHT * 2 + 2) * 4  # the tasks in flight, not all 100
+        # the tasks in flight (IN_FLIGHT a worker), and as many again taken as the first
+        # finished: not all 100
+        assert len(built) <= 2 * IN_FLIGHT * 2 * 4 < 400
         rest = list(results)
     assert sorted(x for r in [first, *rest] for x in r) == [i * i for i in range(400)]
 
