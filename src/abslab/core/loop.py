@@ -103,7 +103,7 @@ Array = NDArray[np.float64]
 PLANT_SIGNALS = (
     "t", "omega_wheel", "y", "torque", "distance", "v_car", "v_wheel", "slip", "slip_ref",
     "mu", "Fn", "Ft", "command", "command_applied", "surface", "omega_meas", "v_meas",
-    "slip_meas", "mu_hat", "peak_slip_hat", "valve",
+    "slip_meas", "mu_hat", "peak_slip_hat", "valve", "inlet_open", "outlet_open",
 )
 #: The signals of the body, recorded once per sample, and those of each wheel channel.  A
 #: plant with several wheels names the latter ``<signal>.<wheel>`` (``slip.fl``); with one,
@@ -460,6 +460,8 @@ def record_start(trace: Trace, k: int, plant: PlantKernel, x: Array, sample: Sam
         rows[row, wheel_column(c, _W.MU_HAT)] = meas[_M.MU_HAT]
         rows[row, wheel_column(c, _W.PEAK_SLIP_HAT)] = meas[_M.PEAK_SLIP_HAT]
         rows[row, wheel_column(c, _W.VALVE)] = sample.drive[c, DriveSlot.DISCRETE]
+        rows[row, wheel_column(c, _W.INLET_OPEN)] = sample.drive[c, DriveSlot.INLET_OPEN]
+        rows[row, wheel_column(c, _W.OUTLET_OPEN)] = sample.drive[c, DriveSlot.OUTLET_OPEN]
 
 
 @jit_inline

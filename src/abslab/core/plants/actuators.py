@@ -41,13 +41,14 @@ from abslab.core.kinds import ActuatorKind, slots
 from abslab.core.params import ParamModel, kernel_struct
 
 #: A wheel channel's drive row: the applied command, the actuator's discrete state (valves:
-#: the duty of the sample, +1 build, 0 hold, −1 dump; always 0 for continuous actuators),
-#: then the actuator's own slots (:data:`DRIVE_OWN` of them; the valves' are named in
-#: :mod:`abslab.core.plants.valves`).
-DriveSlot = slots("DriveSlot", ("command", "discrete", "own0", "own1", "own2", "own3",
-                                "own4", "own5"))
+#: the commanded state of the sample, +1 build, 0 hold, −1 dump; always 0 for continuous
+#: actuators), the valves' mean openings over the sample (inlet and outlet, 0 to 1; 0 for an
+#: actuator without valves), then the actuator's own slots (:data:`DRIVE_OWN` of them; the
+#: valves' are named in :mod:`abslab.core.plants.valves`).
+DriveSlot = slots("DriveSlot", ("command", "discrete", "inlet_open", "outlet_open",
+                                *(f"own{i}" for i in range(12))))
 #: How many slots of the drive row an actuator may use for its own state.
-DRIVE_OWN = len(DriveSlot) - 2
+DRIVE_OWN = len(DriveSlot) - 4
 _D = DriveSlot
 
 

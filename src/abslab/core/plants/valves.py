@@ -65,6 +65,12 @@ _D = DriveSlot
 #: the sample's start [cm³] (for the accumulator's bookkeeping).
 DUTY, P_MASTER, P_ACC, V_ACC, V_START = (int(_D.OWN0), int(_D.OWN1), int(_D.OWN2),
                                          int(_D.OWN3), int(_D.OWN4))
+#: The solenoids' response (with ``pull_in_*``/``drop_out_*`` set): each valve's armature
+#: position (0: de-energised, at rest; 1: pulled in), the time since its energisation command
+#: last changed [s], and that command (0 or 1).  The inlet valve is normally open (pulled in:
+#: closed), the outlet normally closed (pulled in: open).
+A_IN, A_OUT, T_IN, T_OUT, C_IN, C_OUT = (int(_D.OWN5), int(_D.OWN6), int(_D.OWN7),
+                                         int(_D.OWN8), int(_D.OWN9), int(_D.OWN10))
 
 
 class ValveKernel(NamedTuple):
@@ -85,6 +91,11 @@ class ValveKernel(NamedTuple):
     acc_capacity: float
     pump_flow: float
     deadband: float
+    pull_in_delay: float
+    pull_in_stroke: float
+    drop_out_delay: float
+    drop_out_stroke: float
+    responsive: bool
 
 
 @jit_inline
@@ -109,10 +120,23 @@ def caliper_compliance(act: ValveKernel, p: float) -> float:
 
 @jit_inline
 def caliper_flow(act: ValveKernel, drive: Any, p: float) -> float:
-    """Net flow [cm³/s] into the caliper at pressure ``p`` under the drive row's valves."""
-    duty = drive[DUTY]
+    """Net flow [cm³/s] into the caliper at pressure ``p`` under the drive row's valves.
+
+    Instant valves: the duty's share of the sample; with the solenoids' response, each
+    valve's mean opening over the sample (``inlet_open``, ``outlet_open``).
+    """
     pm = drive[P_MASTER]
     q = 0.0
+    if act.responsive:
+        inlet, outlet = drive[_D.INLET_OPEN], drive[_D.OUTLET_OPEN]
+        if pm < p:  # back to the master cylinder (the inlet valve's check valve)
+            q += orifice(act.k_inlet, pm - p, act.dp_laminar)
+        elif inlet > 0.0:
+            q += inlet * orifice(act.k_inlet, pm - p, act.dp_laminar)
+        if outlet > 0.0 and drive[V_ACC] < act.acc_capacity and p > drive[P_ACC]:
+            q -= outlet * orifice(act.k_outlet, p - drive[P_ACC], act.dp_laminar)
+        return q
+    duty = drive[DUTY]
     if pm < p:  # back to the master cylinder (the inlet valve's check valve)
         q += orifice(act.k_inlet, pm - p, act.dp_laminar)
     elif duty > 0.0:
@@ -120,6 +144,53 @@ def caliper_flow(act: ValveKernel, drive: Any, p: float) -> float:
     if duty < 0.0 and drive[V_ACC] < act.acc_capacity and p > drive[P_ACC]:
         q += duty * orifice(act.k_outlet, p - drive[P_ACC], act.dp_laminar)
     return q
+
+
+@jit_inline
+def armature_segment(a: float, timer: float, energised: float, length: float, delay: float,
+                     stroke: float) -> tuple[float, float]:
+    """A solenoid's armature over ``length`` seconds of one command: (∫a dt, a at the end).
+
+    ``timer``: how long the command has stood at the segment's start.  The armature stays
+    until the command has stood ``delay`` (the magnetic force's build-up or decay), then moves
+    towards the commanded end (1 energised, 0 not) at 1/``stroke`` per second (0: at once).
+    """
+    target = energised
+    wait = max(delay - timer, 0.0)
+    if a == target or wait >= length:
+        return a * length, a
+    integral = a * wait
+    rest = length - wait
+    if stroke <= 0.0:
+        return integral + target * rest, target
+    need = abs(target - a) * stroke  # the time to the end of the stroke
+    if need >= rest:
+        end = a + (rest / stroke if target > a else -rest / stroke)
+        return integral + 0.5 * (a + end) * rest, end
+    return integral + 0.5 * (a + target) * need + target * (rest - need), target
+
+
+@jit_inline
+def solenoid_sample(act: ValveKernel, drive: Any, ia: int, it: int, ic: int,
+                    first: float, split: float, then: float, ts: float) -> float:
+    """One valve over the sample: energised ``first`` for ``split`` s, then ``then``.
+
+    Updates its armature, timer and command slots; returns its mean armature position.
+    """
+    total = 0.0
+    a, timer, c = drive[ia], drive[it], drive[ic]
+    for energised, length in ((first, split), (then, ts - split)):
+        if length <= 0.0:
+            continue
+        if energised != c:  # the command changed here
+            c, timer = energised, 0.0
+        delay = act.pull_in_delay if energised > 0.5 else act.drop_out_delay
+        stroke = act.pull_in_stroke if energised > 0.5 else act.drop_out_stroke
+        area, a = armature_segment(a, timer, energised, length, delay, stroke)
+        total += area
+        timer += length
+    drive[ia], drive[it], drive[ic] = a, timer, c
+    return total / ts
 
 
 @jit_inline
@@ -134,7 +205,8 @@ def valves_hold(act: ValveKernel, drive: Any, t: float, torque: float, ts: float
     """The sample at ``t``: the accumulator after the last sample, the pedal, the valve duty."""
     p = max(torque, 0.0) / act.torque_per_bar
     v_now = caliper_volume(act, p)
-    if drive[DUTY] < 0.0:  # the last sample dumped: what left the caliper is in the accumulator
+    dumped = drive[_D.OUTLET_OPEN] > 0.0 if act.responsive else drive[DUTY] < 0.0
+    if dumped:  # the last sample dumped: what left the caliper is in the accumulator
         drive[V_ACC] += max(drive[V_START] - v_now, 0.0)
     if t > 0.0:
         drive[V_ACC] = max(drive[V_ACC] - act.pump_flow * ts, 0.0)
@@ -157,6 +229,23 @@ def valves_hold(act: ValveKernel, drive: Any, t: float, torque: float, ts: float
         duty = min(max(u, -1.0), 1.0)
     drive[DUTY] = duty
     drive[_D.DISCRETE] = 1.0 if duty > 0.0 else (-1.0 if duty < 0.0 else 0.0)
+    if not act.responsive:  # instant valves: open for the duty's share of the sample
+        drive[_D.INLET_OPEN] = max(duty, 0.0)
+        drive[_D.OUTLET_OPEN] = max(-duty, 0.0)
+        return
+    # the commanded pulses, timed within the sample: build opens the (normally open) inlet
+    # for duty × ts, then holds (inlet pulled in); dump pulls the outlet in for |duty| × ts
+    if duty > 0.0:
+        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 0.0, duty * ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 0.0, ts, 0.0, ts)
+    elif duty < 0.0:
+        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 1.0, ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 1.0, -duty * ts, 0.0, ts)
+    else:
+        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 1.0, ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 0.0, ts, 0.0, ts)
+    drive[_D.INLET_OPEN] = 1.0 - a_in
+    drive[_D.OUTLET_OPEN] = a_out
 
 
 register_actuator_kernel(ValveKernel, ActuatorFunctions(valves_deriv, direct=False,
@@ -199,10 +288,24 @@ class Valves(Actuator):
                              description="return pump flow [cm^3/s]")
     deadband: float = Field(1.0, ge=0, le=50,
                             description="torque command: pressure error held [bar]")
+    pull_in_delay: float = Field(
+        0.0, ge=0, le=0.05, description="solenoid response: from energising to the armature's "
+                                        "first motion [s] (0 with the three others: instant "
+                                        "valves)")
+    pull_in_stroke: float = Field(0.0, ge=0, le=0.05,
+                                  description="solenoid response: the pulled-in stroke [s]")
+    drop_out_delay: float = Field(
+        0.0, ge=0, le=0.05, description="solenoid response: from de-energising to the "
+                                        "armature's first motion back [s]")
+    drop_out_stroke: float = Field(0.0, ge=0, le=0.05,
+                                   description="solenoid response: the stroke back [s]")
 
     def kernel(self) -> ValveKernel:  # noqa: D102
         return kernel_struct(ValveKernel, self, omit=("command",),
-                             torque_command=self.command == "torque")
+                             torque_command=self.command == "torque",
+                             responsive=(self.pull_in_delay, self.pull_in_stroke,
+                                         self.drop_out_delay, self.drop_out_stroke)
+                             != (0.0, 0.0, 0.0, 0.0))
 
     @property
     def command_range(self) -> tuple[float, float]:  # noqa: D102
