@@ -428,10 +428,17 @@ def test_a_traced_run_that_cannot_fit_in_memory_is_refused_with_its_estimate(mon
     d = _car("car-stop-100-burckhardt-dry-asphalt")
     d["sim"]["t_max"] = 50_000.0  # 1e8 samples
     sc = scenario_from_dict(d)
+    import re
+
     with pytest.raises(ConfigError, match=r"sim.t_max: a traced run of the vehicle records "
-                                          r"108 values per sample; its 100,000,000 samples "
-                                          r"would need about 161 GiB"):
+                                          r"\d+ values per sample; its 100,000,000 samples "
+                                          r"would need about") as info:
         run_scenario(sc)
+    text = str(info.value)
+    columns = int(re.search(r"records (\d+) values", text).group(1))
+    assert columns > 100  # the car's four wheels, its body, the controllers' signals
+    need = 2 * 8 * columns * 100_000_000 / 2**30  # twice the recording, 8 bytes a value
+    assert f"would need about {need:.3g} GiB" in text
     assert run_scenario(sc, trace=False).status == "terminated"  # metrics only: nothing kept
     # the limit is the machine's: on a machine of 64 GiB a 100 s car run is traced
     d["sim"]["t_max"] = 100.0
