@@ -71,6 +71,8 @@ DUTY, P_MASTER, P_ACC, V_ACC, V_START = (int(_D.OWN0), int(_D.OWN1), int(_D.OWN2
 #: closed), the outlet normally closed (pulled in: open).
 A_IN, A_OUT, T_IN, T_OUT, C_IN, C_OUT = (int(_D.OWN5), int(_D.OWN6), int(_D.OWN7),
                                          int(_D.OWN8), int(_D.OWN9), int(_D.OWN10))
+#: The valves, as :func:`solenoid_sample` takes them (each one's slots are the inlet's + it).
+INLET, OUTLET = 0, 1
 
 
 class ValveKernel(NamedTuple):
@@ -171,12 +173,14 @@ def armature_segment(a: float, timer: float, energised: float, length: float, de
 
 
 @jit_inline
-def solenoid_sample(act: ValveKernel, drive: Any, ia: int, it: int, ic: int,
-                    first: float, split: float, then: float, ts: float) -> float:
-    """One valve over the sample: energised ``first`` for ``split`` s, then ``then``.
+def solenoid_sample(act: ValveKernel, drive: Any, valve: int, first: float, split: float,
+                    then: float, ts: float) -> float:
+    """One valve (0 inlet, 1 outlet) over the sample: ``first`` for ``split`` s, then ``then``.
 
-    Updates its armature, timer and command slots; returns its mean armature position.
+    ``first`` and ``then`` are its energisation commands (0 or 1).  Updates its armature,
+    timer and command slots; returns its mean armature position.
     """
+    ia, it, ic = A_IN + valve, T_IN + valve, C_IN + valve
     total = 0.0
     a, timer, c = drive[ia], drive[it], drive[ic]
     for energised, length in ((first, split), (then, ts - split)):
@@ -236,14 +240,14 @@ def valves_hold(act: ValveKernel, drive: Any, t: float, torque: float, ts: float
     # the commanded pulses, timed within the sample: build opens the (normally open) inlet
     # for duty × ts, then holds (inlet pulled in); dump pulls the outlet in for |duty| × ts
     if duty > 0.0:
-        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 0.0, duty * ts, 1.0, ts)
-        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 0.0, ts, 0.0, ts)
+        a_in = solenoid_sample(act, drive, INLET, 0.0, duty * ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, OUTLET, 0.0, ts, 0.0, ts)
     elif duty < 0.0:
-        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 1.0, ts, 1.0, ts)
-        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 1.0, -duty * ts, 0.0, ts)
+        a_in = solenoid_sample(act, drive, INLET, 1.0, ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, OUTLET, 1.0, -duty * ts, 0.0, ts)
     else:
-        a_in = solenoid_sample(act, drive, A_IN, T_IN, C_IN, 1.0, ts, 1.0, ts)
-        a_out = solenoid_sample(act, drive, A_OUT, T_OUT, C_OUT, 0.0, ts, 0.0, ts)
+        a_in = solenoid_sample(act, drive, INLET, 1.0, ts, 1.0, ts)
+        a_out = solenoid_sample(act, drive, OUTLET, 0.0, ts, 0.0, ts)
     drive[_D.INLET_OPEN] = 1.0 - a_in
     drive[_D.OUTLET_OPEN] = a_out
 
