@@ -131,7 +131,7 @@ class TyreKernel(NamedTuple):
 
 
 def _c(default: float, what: str, lo: float = -1e3, hi: float = 1e3) -> float:
-    return Field(default, ge=lo, le=hi, description=what)  # type: ignore[no-any-return]
+    return Field(default, ge=lo, le=hi, description=what)
 
 
 class TyreParams(ParamModel):
