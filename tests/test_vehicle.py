@@ -115,7 +115,8 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
         i_w, i_t, _ = wheel_slots(car.kernel.params, c)
         x[i_w], x[i_t] = 0.0, 3000.0
     dx, out = np.zeros_like(x), np.zeros((4, 4))
-    vehicle_deriv(car.kernel, curve.kernel(), curve.kernel(), drive, x, dx, out, True)
+    vehicle_deriv(car.kernel, (curve.kernel(), curve.kernel(), 1.0, 1.0), drive, x, dx, out,
+                  True)
     speed = float(np.hypot(20.0, 3.0))
     mu1 = float(curve.mu(1.0))
     assert dx[VehicleSlot.VX] == pytest.approx(-mu1 * G * 20.0 / speed, rel=1e-9)
@@ -124,8 +125,8 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
     # gives the restoring yaw moment
     x = car.initial_state(20.0)
     x[VehicleSlot.VY] = 0.2
-    vehicle_deriv(car.kernel, curve.kernel(), curve.kernel(), new_drive(0.0, 4), x, dx, out,
-                  True)
+    vehicle_deriv(car.kernel, (curve.kernel(), curve.kernel(), 1.0, 1.0), new_drive(0.0, 4), x,
+                  dx, out, True)
     assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0
 
 
@@ -139,8 +140,8 @@ def test_split_mu_yaws_the_car_towards_the_high_mu_side():
         i_w, i_t, _ = wheel_slots(car.kernel.params, c)
         x[i_w], x[i_t] = 0.0, 3000.0
     dx, out = np.zeros_like(x), np.zeros((4, 4))
-    vehicle_deriv(car.kernel, dry.kernel(), ice.kernel(), new_drive(3000.0, 4), x, dx, out,
-                  True)
+    vehicle_deriv(car.kernel, (dry.kernel(), ice.kernel(), 1.0, 1.0), new_drive(3000.0, 4), x,
+                  dx, out, True)
     p = car.params
     dmu = float(dry.mu(1.0)) - float(ice.mu(1.0))
     expect = (0.5 * p.t_f * dmu * car.static_load(0)
@@ -174,11 +175,12 @@ def test_a_split_mu_road_from_a_scenario():
 
 
 def test_the_body_signals_are_recorded_as_the_state_goes():
-    from abslab.core.plants.vehicle import BODY_SIGNALS
+    from abslab.core.plants.vehicle import BODY_SIGNALS, vehicle_body_slot
 
-    # the recorded slots are consecutive (vehicle_body_slot counts from vy)
-    assert [VehicleSlot[n.upper()] for n in BODY_SIGNALS] == list(
-        range(VehicleSlot.VY, VehicleSlot.VY + len(BODY_SIGNALS)))
+    # each recorded body signal is read from its own state slot
+    k = Vehicle().kernel.params
+    assert [vehicle_body_slot(k, j) for j in range(len(BODY_SIGNALS))] == [
+        VehicleSlot[n.upper()] for n in BODY_SIGNALS]
     car = Vehicle(VehicleParams(steer=0.03), actuator="torque")
     road = RoadProfile.constant("dry-asphalt")
     res = simulate(car, road, Constant(0.0), speed=20.0, t_max=1.0, v_stop=0.5)

@@ -184,6 +184,9 @@ class RoadKernel(NamedTuple):
     elevation, elevation_dx
         A rough road's height [m] every ``elevation_dx`` metres of distance
         (:class:`~abslab.core.elevation.ElevationProfile`); no samples on a smooth road.
+    mu_peak, right_mu_peak
+        The highest μ of each segment's left and right side on λ ∈ [0, 1] (its peak, or μ(1)
+        on a curve that rises to the end): the friction a Magic Formula tyre is scaled to.
     """
 
     starts: NDArray[np.float64]
@@ -198,6 +201,17 @@ class RoadKernel(NamedTuple):
     registered_curves: int
     elevation: NDArray[np.float64]
     elevation_dx: float
+    mu_peak: NDArray[np.float64]
+    right_mu_peak: NDArray[np.float64]
+
+
+def highest_mu(curve: FrictionCurve) -> float:
+    """The highest μ of ``curve`` on λ ∈ [0, 1]: its peak, else its largest value on a grid."""
+    grid = float(np.max(np.asarray(curve.mu(np.linspace(0.0, 1.0, 2001)))))
+    try:
+        return max(grid, float(curve.peak[1]))
+    except NoInteriorPeakError:
+        return grid
 
 
 #: The sides of a road segment: a wheel channel is on one (split μ).
@@ -374,4 +388,6 @@ class RoadProfile:
             (np.zeros(0) if self.elevation is None
              else np.ascontiguousarray(self.elevation.samples(self.seed), dtype=float)),
             1.0 if self.elevation is None else float(self.elevation.dx),
+            np.array([highest_mu(s.curve) for s in surf], dtype=float),
+            np.array([highest_mu(s.curve) for s in right], dtype=float),
         )

@@ -56,7 +56,7 @@ build-up delay on the front axle) act once per sample on the commands; docs/vehi
 from __future__ import annotations
 
 import math
-from typing import ClassVar, NamedTuple, cast
+from typing import ClassVar, Literal, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,6 +84,7 @@ from abslab.core.plants.inteco import slip_and_sign
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
 from abslab.core.plants.registry import PlantEntry, register_plant
 from abslab.core.roads import LEFT, RIGHT, RoadKernel, segment_side_curve
+from abslab.core.tyre import TYRE_SETS, TyreKernel, TyreParams, mf_forces, mf_trail
 from abslab.errors import ConfigError
 
 G = 9.81
@@ -98,7 +99,7 @@ VehicleSlot = slots("VehicleSlot", (
     "omega_fl", "vx", "torque_fl", "distance", "angle_fl", "angle_vx",
     "omega_fr", "torque_fr", "angle_fr", "omega_rl", "torque_rl", "angle_rl",
     "omega_rr", "torque_rr", "angle_rr", "vy", "yaw_rate", "x", "y", "heading",
-    "steer", "path_offset", "path_heading", "ax", "ay"))
+    "steer", "path_offset", "path_heading", "ax", "ay", "handwheel"))
 _V = VehicleSlot
 N_STATES = len(VehicleSlot)
 #: Scratch rows of the RK4: the stage state, four stage derivatives, the start state.
@@ -117,6 +118,8 @@ YAW_DELAY_BAND = 50.0
 STEER_MAX = 0.6
 #: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
 _V_EPS = 1e-6
+#: ``VehicleParams.tyre``: the combined-slip-by-similarity tyre on the road's own curve.
+SIMILARITY_TYRE = "similarity"
 
 
 class VehicleKernel(NamedTuple):
@@ -149,6 +152,16 @@ class VehicleKernel(NamedTuple):
     yaw_delay_offset: float
     yaw_delay_rate: float
     g: float
+    tyre_mf: bool
+    tyre: TyreKernel
+    steering_ratio: float
+    steering_compliance: float
+    steering_damping: float
+    caster_trail: float
+    scrub_radius: float
+    ackermann: float
+    hold_torque: bool
+    steering_torque: float
     work: NDArray[np.float64]
 
 
@@ -218,6 +231,45 @@ class VehicleParams(ParamModel):
     yaw_delay_rate: float = Field(
         1500.0, gt=0, le=1e6, description="yaw-moment build-up delay: the allowance's growth "
                                           "[N m/s]")
+    tyre: str = Field(
+        SIMILARITY_TYRE,
+        description="the tyres: 'similarity' (combined slip by similarity on the road's own "
+                    "curve) or a Magic Formula set of abslab.core.tyre.TYRE_SETS, scaled to "
+                    "the road's peak μ")
+    steering_compliance: float = Field(
+        0.0, ge=0, le=1e-2,
+        description="the steering's compliance at the road wheels, steering wheel to rack "
+                    "[rad/(N m)]; 0: the road wheels are held rigidly at the driver's angle")
+    steering_damping: float = Field(
+        300.0, gt=0, le=1e5, description="the steering's damping at the road wheels "
+                                         "[N m s/rad] (with a compliance)")
+    caster_trail: float = Field(0.02, ge=-0.2, le=0.2,
+                                description="the kingpin's caster trail [m] (with a compliance)")
+    scrub_radius: float = Field(
+        0.0, ge=-0.2, le=0.2, description="the kingpin's scrub radius [m], positive with the "
+                                          "contact patch outboard of the kingpin axis's ground "
+                                          "point (with a compliance)")
+    ackermann: float = Field(
+        0.0, ge=0, le=1.5, description="the share of Ackermann geometry in the front wheels' "
+                                       "angles (0: both at the rack's angle; 1: full Ackermann)")
+    steering_hold: Literal["angle", "torque"] = Field(
+        "angle", description="with a compliance and no path to follow: the driver holds the "
+                             "steering wheel's angle, or holds it with steering_torque, hands "
+                             "loosely on")
+    steering_torque: float = Field(
+        0.0, ge=-100, le=100, description="the torque-holding driver's torque at the steering "
+                                          "wheel [N m] (positive to the left)")
+
+    @model_validator(mode="after")
+    def _known_tyre(self) -> VehicleParams:
+        """A tyre abslab has: 'similarity' or a Magic Formula set."""
+        if self.tyre != SIMILARITY_TYRE and self.tyre not in TYRE_SETS:
+            raise ValueError(f"tyre = {self.tyre!r}: unknown tyre; known: "
+                             f"{', '.join((SIMILARITY_TYRE, *TYRE_SETS))}")
+        if self.steering_hold == "torque" and self.steering_compliance == 0.0:
+            raise ValueError("steering_hold = 'torque' needs a steering_compliance > 0 (a rigid "
+                             "steering has no torque to hold)")
+        return self
 
     @model_validator(mode="after")
     def _bend_the_car_can_take(self) -> VehicleParams:
@@ -247,7 +299,12 @@ class VehicleParams(ParamModel):
             float(self.path_radius), float(self.pedal_time), float(self.rear_brake_gain),
             bool(self.rear_select_low),
             float(self.yaw_delay), float(self.yaw_delay_offset), float(self.yaw_delay_rate),
-            G, np.zeros((6, N_STATES)))
+            G, self.tyre != SIMILARITY_TYRE,
+            TyreParams.named(self.tyre if self.tyre in TYRE_SETS else "commonroad").kernel(),
+            float(self.steering_ratio), float(self.steering_compliance),
+            float(self.steering_damping), float(self.caster_trail), float(self.scrub_radius),
+            float(self.ackermann), self.steering_hold == "torque", float(self.steering_torque),
+            np.zeros((6, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -315,17 +372,59 @@ def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: 
 
 
 @jit_inline
-def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: CurveKernel,
+def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
+             fz: float) -> tuple[float, float, float, float]:
+    """(Fx_w, Fy_w, longitudinal slip, pneumatic trail) of one wheel on the Magic Formula tyre.
+
+    κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking; bounded to ±1 where the
+    MF's own |V_x| in the denominator would blow up at a spinning wheel), α = atan2(w, |u|).
+    """
+    rw = p.R * max(omega, 0.0)
+    lam, sign = slip_and_sign(u, rw)
+    denom = max(abs(u), rw)
+    if fz <= 0.0 or (denom < _V_EPS and abs(w) < _V_EPS):
+        return 0.0, 0.0, lam, 0.0
+    kappa = min(max((rw - u) / denom, -1.0), 1.0) if denom >= _V_EPS else 0.0
+    alpha = math.atan2(w, abs(u))
+    fx, fy = mf_forces(p.tyre, kappa, alpha, fz, lam_mu)
+    return fx, fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu)
+
+
+@jit_inline
+def front_angles(p: VehicleKernel, delta: float) -> tuple[float, float]:
+    """The front-left and front-right wheels' angles at the rack's angle ``delta``.
+
+    Ackermann's geometry (cot δ_outer − cot δ_inner = t_f / L, the rack's angle the mean of
+    tan) blended in by ``ackermann``: δ_l = atan(L tan δ / (L − ½ t_f tan δ)), δ_r = atan(L tan
+    δ / (L + ½ t_f tan δ)); equal to δ to first order, so the steering ratio holds at small
+    angles.
+    """
+    if p.ackermann == 0.0:
+        return delta, delta
+    wb = p.a + p.b
+    tn = math.tan(delta)
+    half = 0.5 * p.t_f * tn
+    dl = math.atan(wb * tn / (wb - half))
+    dr = math.atan(wb * tn / (wb + half))
+    return delta + p.ackermann * (dl - delta), delta + p.ackermann * (dr - delta)
+
+
+@jit_inline
+def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKernel, float,
+                                                          float],
                   drive: NDArray[np.float64], x: NDArray[np.float64],
                   dx: NDArray[np.float64], out: NDArray[np.float64], record: bool) -> None:
     """The state derivative ``dx`` at ``x``; each wheel's forces into ``out`` if ``record``.
 
-    ``curve_l``, ``curve_r``: the road under the left and the right wheels.
+    ``sides``: the road under the left and the right wheels (their curves) and each side's
+    Magic Formula scale λ_μ (the road's peak μ over the tyre's p_Dx1).
     """
     p = plant.params
+    curve_l, curve_r, lam_l, lam_r = sides
     vx, vy, r = x[_V.VX], x[_V.VY], x[_V.YAW_RATE]
     ax_l, ay_l = x[_V.AX], x[_V.AY]
-    cs, sn = math.cos(x[_V.STEER]), math.sin(x[_V.STEER])
+    d_l, d_r = front_angles(p, x[_V.STEER])
+    kingpin = 0.0  # the moment of the front tyres' forces about the kingpins [N m]
     fx_sum = 0.0
     fy_sum = 0.0
     mz = 0.0
@@ -333,14 +432,25 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
         i_w, i_t, i_a = wheel_slots(p, c)
         xi, yi = wheel_position(p, c)
         hx, hy = vx - r * yi, vy + r * xi  # the hub's velocity in the body frame
-        ca, sa = (cs, sn) if c < 2 else (1.0, 0.0)
+        if c < 2:
+            ang = d_l if c == 0 else d_r
+            ca, sa = math.cos(ang), math.sin(ang)
+        else:
+            ca, sa = 1.0, 0.0
         u, w = hx * ca + hy * sa, -hx * sa + hy * ca
         fz = wheel_loads(p, ax_l, ay_l, c)
         omega, torque = x[i_w], x[i_t]
-        kappa = (p.kappa_f if c < 2 else p.kappa_r) * load_factor(
-            p, fz, wheel_loads(p, 0.0, 0.0, c))
-        fxw, fyw, lam, _ = tyre_force(p, curve_l if c % 2 == 0 else curve_r, u, w, omega, fz,
-                                      kappa)
+        if p.tyre_mf:
+            fxw, fyw, lam, trail = mf_wheel(p, lam_l if c % 2 == 0 else lam_r, u, w, omega, fz)
+        else:
+            kappa = (p.kappa_f if c < 2 else p.kappa_r) * load_factor(
+                p, fz, wheel_loads(p, 0.0, 0.0, c))
+            fxw, fyw, lam, _ = tyre_force(p, curve_l if c % 2 == 0 else curve_r, u, w, omega,
+                                          fz, kappa)
+            trail = 0.0
+        if c < 2:  # the force at the contact patch, behind and outboard of the kingpin
+            outboard = p.scrub_radius if c == 0 else -p.scrub_radius
+            kingpin += -(p.caster_trail + trail) * fyw - outboard * fxw
         fxb, fyb = fxw * ca - fyw * sa, fxw * sa + fyw * ca
         fx_sum += fxb
         fy_sum += fyb
@@ -373,9 +483,28 @@ def vehicle_deriv(plant: VehiclePlantKernel, curve_l: CurveKernel, curve_r: Curv
     dx[_V.ANGLE_VX] = vx
     dx[_V.AX] = (ax - ax_l) / p.tau_load
     dx[_V.AY] = (ay - ay_l) / p.tau_load
-    dx[_V.STEER] = 0.0  # the driver's, held over the sample
+    dx[_V.STEER] = steer_rate(p, x, kingpin)
     dx[_V.PATH_OFFSET] = 0.0
     dx[_V.PATH_HEADING] = 0.0
+    dx[_V.HANDWHEEL] = 0.0  # the driver's, held over the sample
+
+
+@jit_inline
+def steer_rate(p: VehicleKernel, x: NDArray[np.float64], kingpin: float) -> float:
+    """δ' of the rack [rad/s]: the steering system's one state (0 when it is rigid).
+
+    Massless, damped by ``steering_damping`` c at the road wheels: c δ' = M_kp + M_col, with
+    the kingpins' moment M_kp and the column's moment at the road wheels M_col = (δ_sw / i −
+    δ) / C (the steering wheel δ_sw held by the driver, ratio i, compliance C), or M_col =
+    i τ_d for a driver holding the wheel with the torque τ_d.
+    """
+    if p.steering_compliance <= 0.0:
+        return 0.0  # the driver's, held over the sample
+    if p.hold_torque:
+        column = p.steering_ratio * p.steering_torque
+    else:
+        column = (x[_V.HANDWHEEL] / p.steering_ratio - x[_V.STEER]) / p.steering_compliance
+    return (kingpin + column) / p.steering_damping
 
 
 @jit_inline
@@ -432,8 +561,18 @@ def vehicle_coordinate(plant: VehiclePlantKernel, t: float, x: NDArray[np.float6
         left = -dxg * math.sin(psi) + dyg * math.cos(psi)
         target = math.atan(2.0 * (p.a + p.b) * left / max(fwd * fwd + left * left, 1e-9))
         step = p.steer_rate * ts
-        x[_V.STEER] = min(max(x[_V.STEER] + min(max(target - x[_V.STEER], -step), step),
-                              -0.6), 0.6)
+        if p.steering_compliance > 0.0:  # the driver turns the steering wheel
+            now = x[_V.HANDWHEEL] / p.steering_ratio
+            x[_V.HANDWHEEL] = p.steering_ratio * min(max(
+                now + min(max(target - now, -step), step), -STEER_MAX), STEER_MAX)
+        else:
+            x[_V.STEER] = min(max(x[_V.STEER] + min(max(target - x[_V.STEER], -step), step),
+                                  -STEER_MAX), STEER_MAX)
+    if p.steering_compliance <= 0.0:
+        x[_V.HANDWHEEL] = p.steering_ratio * x[_V.STEER]
+    elif p.hold_torque:  # where the column's twist puts the steering wheel
+        x[_V.HANDWHEEL] = p.steering_ratio * (
+            x[_V.STEER] + p.steering_compliance * p.steering_ratio * p.steering_torque)
     duty = plant.u_min < 0.0  # a valve duty in [-1, 1], not a torque
     if p.pedal_time > 0.0 and not duty:
         cap = plant.u_max * min(t / p.pedal_time, 1.0)
@@ -475,14 +614,15 @@ def vehicle_side(p: VehicleKernel, c: int) -> int:
 
 
 #: The body's state recorded in a run's signals, besides vx (``v_car``): consecutive slots.
-BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading", "steer", "path_offset", "path_heading")
-_FIRST_BODY_SLOT = int(_V.VY)
+BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading", "steer", "path_offset", "path_heading",
+                "handwheel")
+_BODY_SLOTS = tuple(int(VehicleSlot[n.upper()]) for n in BODY_SIGNALS)
 
 
 @jit_inline
 def vehicle_body_slot(p: VehicleKernel, j: int) -> int:
     """The state slot of body signal ``j`` of :data:`BODY_SIGNALS`."""
-    return _FIRST_BODY_SLOT + j
+    return _BODY_SLOTS[j]
 
 
 @jit_inline
@@ -530,21 +670,22 @@ def vehicle_advance(plant: VehiclePlantKernel, road: object, seg: int,
                     substeps: int, out: NDArray[np.float64]) -> tuple[bool, bool]:
     """Classical RK4 over the whole state, ``substeps`` steps, clipped after each."""
     p = plant.params
-    curve_l = segment_side_curve(road, seg, LEFT)  # type: ignore[arg-type]
-    curve_r = segment_side_curve(road, seg, RIGHT)  # type: ignore[arg-type]
+    sides = (segment_side_curve(road, seg, LEFT),  # type: ignore[arg-type]
+             segment_side_curve(road, seg, RIGHT),  # type: ignore[arg-type]
+             road.mu_peak[seg] / p.tyre.p_dx1,  # type: ignore[attr-defined]
+             road.right_mu_peak[seg] / p.tyre.p_dx1)  # type: ignore[attr-defined]
     wk = p.work
     h = ts / substeps
     n = x.size
     for sub in range(substeps):
         for i in range(n):
             wk[_START, i] = x[i]
-        vehicle_deriv(plant, curve_l, curve_r, drive, x, wk[_K1], out, sub == 0)
+        vehicle_deriv(plant, sides, drive, x, wk[_K1], out, sub == 0)
         for stage in range(1, 4):
             frac = 0.5 if stage < 3 else 1.0
             for i in range(n):
                 wk[_STAGE, i] = wk[_START, i] + frac * h * wk[_K1 + stage - 1, i]
-            vehicle_deriv(plant, curve_l, curve_r, drive, wk[_STAGE], wk[_K1 + stage], out,
-                          False)
+            vehicle_deriv(plant, sides, drive, wk[_STAGE], wk[_K1 + stage], out, False)
         for i in range(n):
             x[i] = wk[_START, i] + h / 6.0 * (wk[_K1, i] + 2.0 * wk[_K1 + 1, i]
                                               + 2.0 * wk[_K1 + 2, i] + wk[_K1 + 3, i])
@@ -718,6 +859,7 @@ class Vehicle(Plant):
         x = np.zeros(N_STATES)
         x[_V.VX] = speed
         x[_V.STEER] = self.params.steer
+        x[_V.HANDWHEEL] = self.params.steer * self.params.steering_ratio
         k = self.params.kernel()
         for c in range(4):
             x[wheel_slots(k, c)[0]] = speed * (1.0 - slip) / self.params.R
@@ -743,12 +885,14 @@ class Vehicle(Plant):
         """
         p = self.params
         vx, vy, r, steer = (float(x[i]) for i in (_V.VX, _V.VY, _V.YAW_RATE, _V.STEER))
+        angles = front_angles(p.kernel(), steer)
         out = []
         for c in range(4):
             xi = p.a if c < 2 else -p.b
             yi = (0.5 if c % 2 == 0 else -0.5) * (p.t_f if c < 2 else p.t_r)
             hx, hy = vx - r * yi, vy + r * xi
-            ca, sa = (math.cos(steer), math.sin(steer)) if c < 2 else (1.0, 0.0)
+            ang = angles[c] if c < 2 else 0.0
+            ca, sa = (math.cos(ang), math.sin(ang)) if c < 2 else (1.0, 0.0)
             lam, _ = slip_and_sign(hx * ca + hy * sa, p.R * max(float(x[WHEEL_SLOTS[c][0]]), 0.0))
             out.append(float(lam))
         return out
@@ -759,7 +903,8 @@ class Vehicle(Plant):
 
         ``ax`` = v̇x − r vy and ``ay`` = v̇y + r vx [m/s²] (the velocities' derivatives by
         second-order central differences, one-sided at the ends); ``steering_wheel`` [deg]
-        is the front wheels' angle times ``steering_ratio``.
+        is the driver's steering-wheel angle (the road wheels' angle times ``steering_ratio``
+        when the steering is rigid).
         """
         t, vx, vy, r = (signals[n] for n in ("t", "vx", "vy", "yaw_rate"))
         if len(t) > 2:
@@ -767,7 +912,7 @@ class Vehicle(Plant):
         else:
             dvx, dvy = np.zeros_like(vx), np.zeros_like(vy)
         return {"ax": dvx - r * vy, "ay": dvy + r * vx,
-                "steering_wheel": np.degrees(signals["steer"]) * self.params.steering_ratio}
+                "steering_wheel": np.degrees(signals["handwheel"])}
 
     def settle(self, x: NDArray[np.float64], road: RoadKernel) -> NDArray[np.float64]:
         """On a bend (``path_radius``), steady cornering on the road's first segment.
@@ -789,6 +934,7 @@ class Vehicle(Plant):
         ratio = [x[i] * prm.R / speed if speed > 0 else 1.0 for i in wheels]
         x[_V.YAW_RATE] = speed / prm.path_radius
         x[_V.STEER] = (prm.a + prm.b) / prm.path_radius
+        x[_V.HANDWHEEL] = x[_V.STEER] * prm.steering_ratio
         x[_V.AY] = speed * speed / prm.path_radius
         x[wheels] = speed / prm.R
         scratch = (np.zeros((4, len(DriveSlot))), np.zeros((4, len(ForceSlot))), np.zeros(4))
