@@ -92,8 +92,9 @@ class PlantConfig(ParamModel):
     @classmethod
     def _numbers(cls, v: dict[str, Any]) -> dict[str, Any]:
         for key, value in v.items():
-            if not isinstance(value, int | float):  # bool is an int
-                raise ValueError(f"{key} = {value!r}: must be a number (or true/false)")
+            if not isinstance(value, int | float | str):  # bool is an int
+                raise ValueError(f"{key} = {value!r}: must be a number, true/false or a name "
+                                 "(the car's tyre, its steering hold)")
         return v
 
     @field_validator("kind")

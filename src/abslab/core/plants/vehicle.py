@@ -162,6 +162,7 @@ class VehicleKernel(NamedTuple):
     ackermann: float
     hold_torque: bool
     steering_torque: float
+    roll_share_front: float
     work: NDArray[np.float64]
 
 
@@ -259,6 +260,10 @@ class VehicleParams(ParamModel):
     steering_torque: float = Field(
         0.0, ge=-100, le=100, description="the torque-holding driver's torque at the steering "
                                           "wheel [N m] (positive to the left)")
+    roll_share_front: float = Field(
+        0.0, ge=0, le=1, description="the front axle's share of the lateral load transfer "
+                                     "(its share of the roll stiffness); 0: the static weight "
+                                     "split b / (a + b)")
 
     @model_validator(mode="after")
     def _known_tyre(self) -> VehicleParams:
@@ -304,7 +309,7 @@ class VehicleParams(ParamModel):
             float(self.steering_ratio), float(self.steering_compliance),
             float(self.steering_damping), float(self.caster_trail), float(self.scrub_radius),
             float(self.ackermann), self.steering_hold == "torque", float(self.steering_torque),
-            np.zeros((6, N_STATES)))
+            float(self.roll_share_front), np.zeros((6, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -312,7 +317,21 @@ class VehicleParams(ParamModel):
         return named_set(VEHICLE_SETS, name, overrides, "vehicle")
 
 
-VEHICLE_SETS: dict[str, VehicleParams] = {"bmw-320i": VehicleParams()}
+#: The production car (``"sedan"``): the CommonRoad BMW 320i's body (mass, inertia, geometry)
+#: on the 205/60 R15 tyre of the MF 6.1 example set (that car's own tyre size; loaded radius
+#: 0.30 m), with what a production chassis adds and the CommonRoad set lacks, each abslab's
+#: choice within the usual range (docs/vehicle.md, "The production car"): a steering system
+#: of 1e-4 rad/(N m) compliance at the road wheels, 30 mm caster trail, a negative scrub
+#: radius of −10 mm (so that a front brake-force difference steers against the yaw it makes),
+#: half Ackermann; 65 % of the roll stiffness on the front axle; a fixed 70/30 brake split
+#: (the ideal distribution's at 0.65 g).  Understeer gradient 2.0 deg/g (measured on a
+#: 100 m bend, docs/vehicle.md), in the 1.5-3 deg/g of mid-size cars.
+SEDAN = VehicleParams(
+    tyre="mf61-205-60r15", R=0.30, steering_compliance=1e-4, steering_damping=300.0,
+    caster_trail=0.03, scrub_radius=-0.010, ackermann=0.5, roll_share_front=0.65,
+    rear_brake_gain=0.3 / 0.7)
+
+VEHICLE_SETS: dict[str, VehicleParams] = {"bmw-320i": VehicleParams(), "sedan": SEDAN}
 
 
 @jit_inline
@@ -329,12 +348,13 @@ def wheel_loads(p: VehicleKernel, ax: float, ay: float,
                 c: int) -> float:
     """Normal load [N] of wheel ``c`` under the (lagged) accelerations ``ax``, ``ay``."""
     L = p.a + p.b
+    front = p.roll_share_front if p.roll_share_front > 0.0 else p.b / L
     if c < 2:
         axle = p.m * (p.g * p.b - ax * p.h) / L
-        share, track = p.b / L, p.t_f
+        share, track = front, p.t_f
     else:
         axle = p.m * (p.g * p.a + ax * p.h) / L
-        share, track = p.a / L, p.t_r
+        share, track = 1.0 - front, p.t_r
     lateral = share * p.m * ay * p.h / track
     fz = 0.5 * axle - lateral if c % 2 == 0 else 0.5 * axle + lateral
     return max(fz, 0.0)
