@@ -145,8 +145,11 @@ def test_torque_hold_needs_a_compliant_steering():
 
 
 def _understeer(params: VehicleParams) -> float:
-    """The understeer gradient [deg/g] on a 100 m bend, from 8 to 20 m/s (SAE J266's
-    constant radius): the slope of the steering wheel's angle over the ratio against a_y."""
+    """The understeer gradient [deg/g] on a 100 m bend, from 8 to 20 m/s.
+
+    SAE J266's constant radius: the slope of the steering wheel's angle over the ratio
+    against a_y.
+    """
     radius = 100.0
     road = RoadProfile.constant("burckhardt-dry-asphalt")
     pts = []

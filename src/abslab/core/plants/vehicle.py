@@ -400,7 +400,7 @@ def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
     MF's own |V_x| in the denominator would blow up at a spinning wheel), α = atan2(w, |u|).
     """
     rw = p.R * max(omega, 0.0)
-    lam, sign = slip_and_sign(u, rw)
+    lam, _ = slip_and_sign(u, rw)
     denom = max(abs(u), rw)
     if fz <= 0.0 or (denom < _V_EPS and abs(w) < _V_EPS):
         return 0.0, 0.0, lam, 0.0
