@@ -63,10 +63,12 @@ def _linear_balance(car, slips, lam, handwheel=0.0):
     moment0, slope = 0.0, 0.0  # M_kp = moment0 + slope δ near δ = 0
     h = 1e-6
     for c, s in enumerate(slips):
+        m = -1.0 if c == 1 else 1.0  # the right tyre is mounted mirrored: Fy(α) = −Fy_MF(−α)
         fx, fy0 = mf_forces(t, -s, 0.0, fz, lam)
+        fy0 *= m
         dfy = (mf_forces(t, -s, h, fz, lam)[1] - mf_forces(t, -s, -h, fz, lam)[1]) / (2 * h)
         arm = p.caster_trail + mf_trail(t, 0.0, fz, lam)
-        darm = (mf_trail(t, h, fz, lam) - mf_trail(t, -h, fz, lam)) / (2 * h)
+        darm = m * (mf_trail(t, h, fz, lam) - mf_trail(t, -h, fz, lam)) / (2 * h)
         outboard = p.scrub_radius if c == 0 else -p.scrub_radius
         moment0 += -arm * fy0 - outboard * fx
         # α = −δ: d(−arm Fy)/dδ = arm dFy/dα + Fy darm/dα
@@ -90,6 +92,9 @@ def test_static_steer_against_the_linear_moment_balance(slips, handwheel):
         # a negative scrub radius steers the car away from the harder-braked side
         assert (got < 0) == (slips[0] > slips[1])
         assert abs(got) > 1e-4  # a tenth of a milliradian: the effect is there
+        # with the right tyre mirrored the car is symmetric: the mirrored case steers as much
+        mirrored, _ = _steer_balance(car, slips[::-1], handwheel)
+        assert mirrored == pytest.approx(-got, rel=1e-6)
     else:
         # the self-aligning torque (and the caster) takes steer off: δ < δ_sw / i
         assert 0 < got < handwheel / RATIO
@@ -175,7 +180,7 @@ def test_commonroads_model_with_its_own_tyre(validation_script):
     mod = validation_script
     real = mod.VehicleParams
     try:
-        mod.VehicleParams = lambda **kw: real(**kw, tyre="commonroad")
+        mod.VehicleParams = lambda **kw: real(**kw, tyre="commonroad", tyre_mirrored=False)
         cases = {c.name: mod.agreement(c) for c in mod.CASES}
     finally:
         mod.VehicleParams = real

@@ -37,7 +37,8 @@ def open_loop(car, road, x, torques, t_end, substeps=4):
 
 
 def test_four_locked_wheels_stop_as_the_point_mass_with_drag_and_rolling_resistance():
-    car = Vehicle(actuator="torque")
+    # the similarity tyre slides at the road's own μ(1) (the Magic Formula's at its own)
+    car = Vehicle("bmw-320i", actuator="torque")
     road = RoadProfile.constant("dry-asphalt")
     res = simulate(car, road, Constant(3000.0), speed=25.0, t_max=10.0, v_stop=0.5)
     mu1 = float(road.surfaces[0].curve.mu(1.0))

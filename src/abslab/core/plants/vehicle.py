@@ -163,6 +163,7 @@ class VehicleKernel(NamedTuple):
     hold_torque: bool
     steering_torque: float
     roll_share_front: float
+    tyre_mirrored: bool
     work: NDArray[np.float64]
 
 
@@ -260,6 +261,10 @@ class VehicleParams(ParamModel):
     steering_torque: float = Field(
         0.0, ge=-100, le=100, description="the torque-holding driver's torque at the steering "
                                           "wheel [N m] (positive to the left)")
+    tyre_mirrored: bool = Field(
+        True, description="the right wheels' Magic Formula tyres mounted mirrored, as on a "
+                          "car (their conicity and ply-steer cancel the left ones'); false: "
+                          "the same tyre on every wheel, as CommonRoad's model has it")
     roll_share_front: float = Field(
         0.0, ge=0, le=1, description="the front axle's share of the lateral load transfer "
                                      "(its share of the roll stiffness); 0: the static weight "
@@ -309,7 +314,7 @@ class VehicleParams(ParamModel):
             float(self.steering_ratio), float(self.steering_compliance),
             float(self.steering_damping), float(self.caster_trail), float(self.scrub_radius),
             float(self.ackermann), self.steering_hold == "torque", float(self.steering_torque),
-            float(self.roll_share_front), np.zeros((6, N_STATES)))
+            float(self.roll_share_front), bool(self.tyre_mirrored), np.zeros((6, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -393,11 +398,12 @@ def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: 
 
 @jit_inline
 def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
-             fz: float) -> tuple[float, float, float, float]:
+             fz: float, mirror: bool) -> tuple[float, float, float, float]:
     """(Fx_w, Fy_w, longitudinal slip, pneumatic trail) of one wheel on the Magic Formula tyre.
 
     κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking; bounded to ±1 where the
     MF's own |V_x| in the denominator would blow up at a spinning wheel), α = atan2(w, |u|).
+    A ``mirror`` tyre (mounted the other way round) gives Fy(α) = −Fy_MF(−α).
     """
     rw = p.R * max(omega, 0.0)
     lam, _ = slip_and_sign(u, rw)
@@ -405,9 +411,9 @@ def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
     if fz <= 0.0 or (denom < _V_EPS and abs(w) < _V_EPS):
         return 0.0, 0.0, lam, 0.0
     kappa = min(max((rw - u) / denom, -1.0), 1.0) if denom >= _V_EPS else 0.0
-    alpha = math.atan2(w, abs(u))
+    alpha = -math.atan2(w, abs(u)) if mirror else math.atan2(w, abs(u))
     fx, fy = mf_forces(p.tyre, kappa, alpha, fz, lam_mu)
-    return fx, fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu)
+    return fx, -fy if mirror else fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu)
 
 
 @jit_inline
@@ -461,7 +467,9 @@ def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKern
         fz = wheel_loads(p, ax_l, ay_l, c)
         omega, torque = x[i_w], x[i_t]
         if p.tyre_mf:
-            fxw, fyw, lam, trail = mf_wheel(p, lam_l if c % 2 == 0 else lam_r, u, w, omega, fz)
+            right = c % 2 == 1
+            fxw, fyw, lam, trail = mf_wheel(p, lam_r if right else lam_l, u, w, omega, fz,
+                                            right and p.tyre_mirrored)
         else:
             kappa = (p.kappa_f if c < 2 else p.kappa_r) * load_factor(
                 p, fz, wheel_loads(p, 0.0, 0.0, c))
@@ -835,7 +843,8 @@ class Vehicle(Plant):
     Parameters
     ----------
     params
-        ``"bmw-320i"`` or a :class:`VehicleParams`.
+        ``"sedan"`` (the production car, the default), ``"bmw-320i"`` (the CommonRoad set,
+        for the validation) or a :class:`VehicleParams`.
     actuator
         ``"hydraulic"`` (default), ``"torque"``, ``"valves"`` or an actuator object: one per
         wheel, each with its own state.
@@ -851,7 +860,7 @@ class Vehicle(Plant):
     body_signals = BODY_SIGNALS
     params: VehicleParams
 
-    def __init__(self, params: VehicleParams | str = "bmw-320i", *,
+    def __init__(self, params: VehicleParams | str = "sedan", *,
                  actuator: ActuatorName | Actuator = "hydraulic",
                  torque_limit: float | None = None) -> None:
         self.params = VehicleParams.named(params) if isinstance(params, str) else params
@@ -1009,9 +1018,10 @@ def _peak_mu(road: RoadKernel) -> float:
 
 
 register_plant(PlantEntry(
-    "vehicle", VehicleParams, dict(VEHICLE_SETS), "bmw-320i",
+    "vehicle", VehicleParams, dict(VEHICLE_SETS), "sedan",
     build=lambda prm, act, lim: Vehicle(prm, actuator=act, torque_limit=lim),
     actuators=("torque", "hydraulic"), default_actuator="hydraulic",
     standard_plant={"kind": "vehicle", "actuator": "hydraulic"}, presets_from="quarter_car",
     n_wheels=4,
-    description="a two-track car: four braked wheels, load transfer, combined slip"))
+    description="a two-track car: four braked wheels, Magic Formula tyres, a steering "
+                "system, load transfer"))
