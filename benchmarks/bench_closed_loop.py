@@ -373,7 +373,12 @@ def bench_memory(n: int) -> dict[str, Any]:
 
 
 def bench_vehicle(repeats: int) -> dict[str, Any]:
-    """Cost per sample of the car against the quarter car, and against CommonRoad's model."""
+    """Cost per sample of the car against the quarter car, and against CommonRoad's model.
+
+    ``vehicle`` is the default car (the production sedan: Magic Formula tyres, the steering
+    system); ``vehicle_bmw`` the CommonRoad set (similarity tyres, rigid steering), the car
+    before issue 35.
+    """
     from abslab.core.controllers import Constant
     from abslab.core.plants import QuarterCar, Vehicle
 
@@ -381,7 +386,8 @@ def bench_vehicle(repeats: int) -> dict[str, Any]:
     pid = get_scenario("paper-quarter-car-pid")
     road = RoadProfile.constant("dry-asphalt")
     per_sample = {}
-    for name, plant in (("quarter_car", QuarterCar()), ("vehicle", Vehicle())):
+    for name, plant in (("quarter_car", QuarterCar()), ("vehicle", Vehicle()),
+                        ("vehicle_bmw", Vehicle("bmw-320i"))):
         ctrl = build_controller(pid, plant)
         simulate(plant, road, ctrl, speed=30.0, t_max=0.05, trace=False)  # warm
 
@@ -392,6 +398,7 @@ def bench_vehicle(repeats: int) -> dict[str, Any]:
         per_sample[name] = dt / n
         out[name] = {"samples": n, "seconds": dt, "us_per_sample": 1e6 * dt / n}
     out["vehicle_over_quarter_car"] = per_sample["vehicle"] / per_sample["quarter_car"]
+    out["sedan_over_bmw"] = per_sample["vehicle"] / per_sample["vehicle_bmw"]
 
     # the same open-loop straight-line stop (fixed torques, 2 s) on both models
     from scipy.integrate import solve_ivp
@@ -404,7 +411,7 @@ def bench_vehicle(repeats: int) -> dict[str, Any]:
     u = [0.0, -6.0]
     tb = p.m * p.R_w * 6.0
     torques = [0.5 * p.T_sb * tb] * 2 + [0.5 * (1 - p.T_sb) * tb] * 2
-    car = Vehicle(actuator="torque")
+    car = Vehicle("bmw-320i", actuator="torque")  # CommonRoad's own car
     ctrls = [Constant(t) for t in torques]
     simulate(car, road, ctrls, speed=20.0, t_max=0.05, trace=False)  # warm
     ts, sub, t_end = 5e-4, 4, 2.0

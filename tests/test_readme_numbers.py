@@ -54,6 +54,7 @@ def test_the_speed_table_is_the_benchmark_file_it_names():
     assert f"{b['batch']['speedup']:.2f}×" in row("batch, 400 distinct runs")
     car = b["vehicle"]
     assert f"{car['vehicle_over_quarter_car']:.1f}×" in row("the two-track car per sample")
+    assert f"{car['sedan_over_bmw']:.2f}×" in row("the production car per sample")
     assert f"{car['open_loop_stop']['same_step_over_abslab']:.0f}×" in row("the same open-loop")
     hw = b["hardware"]
     ratios = (f"{hw['pid_production_over_ideal']:.2f}× / "

@@ -20,7 +20,13 @@ from abslab import simulate
 from abslab.core.controllers import Constant
 from abslab.core.plants import Vehicle, VehicleParams
 from abslab.core.plants.actuators import new_drive
-from abslab.core.plants.vehicle import VEHICLE_SETS, VehicleSlot, front_angles, vehicle_deriv
+from abslab.core.plants.vehicle import (
+    VEHICLE_SETS,
+    VehicleSlot,
+    WheelRoad,
+    front_angles,
+    vehicle_deriv,
+)
 from abslab.core.roads import RoadProfile
 from abslab.core.tyre import TyreParams, mf_forces, mf_trail
 from abslab.errors import ConfigError
@@ -49,7 +55,8 @@ def _steer_balance(car, slips, handwheel=0.0):
         x[VehicleSlot.STEER] = delta
         for c, slot in enumerate((VehicleSlot.OMEGA_FL, VehicleSlot.OMEGA_FR)):
             x[slot] = V * math.cos(delta) * (1.0 - slips[c]) / car.params.R
-        vehicle_deriv(k, (curve, curve, lam, lam), new_drive(0.0, 4), x, dx, out, False)
+        vehicle_deriv(k, WheelRoad(curve, curve, lam, lam, np.zeros(0), 1.0), new_drive(0.0, 4),
+                      x, dx, out, False)
         return dx[VehicleSlot.STEER]
 
     return brentq(rate, -0.05, 0.05, xtol=1e-14), lam
@@ -108,7 +115,8 @@ def test_a_rigid_steering_has_no_compliance_steer():
     dx, out = np.zeros_like(x), np.zeros((4, 4))
     curve = RoadProfile.constant("burckhardt-dry-asphalt").surfaces[0].curve.kernel()
     x[VehicleSlot.OMEGA_FL] *= 0.9
-    vehicle_deriv(k, (curve, curve, 1.0, 1.0), new_drive(0.0, 4), x, dx, out, False)
+    vehicle_deriv(k, WheelRoad(curve, curve, 1.0, 1.0, np.zeros(0), 1.0), new_drive(0.0, 4), x,
+                  dx, out, False)
     assert dx[VehicleSlot.STEER] == 0.0
 
 

@@ -13,7 +13,13 @@ from abslab.core.controllers import Constant
 from abslab.core.loop import simulate
 from abslab.core.plants import Vehicle, VehicleParams
 from abslab.core.plants.actuators import new_drive
-from abslab.core.plants.vehicle import VehicleSlot, vehicle_advance, vehicle_deriv, wheel_slots
+from abslab.core.plants.vehicle import (
+    VehicleSlot,
+    WheelRoad,
+    vehicle_advance,
+    vehicle_deriv,
+    wheel_slots,
+)
 from abslab.core.roads import RoadProfile
 from abslab.errors import ConfigError
 from abslab.workflows.config import scenario_from_dict
@@ -36,6 +42,11 @@ def open_loop(car, road, x, torques, t_end, substeps=4):
     return out
 
 
+def _road(left, right):
+    """The road under the car for :func:`vehicle_deriv`: two curves, no height."""
+    return WheelRoad(left.kernel(), right.kernel(), 1.0, 1.0, np.zeros(0), 1.0)
+
+
 def test_four_locked_wheels_stop_as_the_point_mass_with_drag_and_rolling_resistance():
     # the similarity tyre slides at the road's own μ(1) (the Magic Formula's at its own)
     car = Vehicle("bmw-320i", actuator="torque")
@@ -51,12 +62,15 @@ def test_four_locked_wheels_stop_as_the_point_mass_with_drag_and_rolling_resista
     assert all((res[f"slip.{w}"][200:] > 0.999).all() for w in car.wheel_names)
 
 
-def test_the_load_transfer_in_a_steady_deceleration_is_m_a_h_over_l():
-    car = Vehicle(actuator="torque")
+@pytest.mark.parametrize(("params", "settle"), [("bmw-320i", 1.0), ("sedan", 3.0)])
+def test_the_load_transfer_in_a_steady_deceleration_is_m_a_h_over_l(params, settle):
+    # the quasi-static transfer (bmw-320i) and the suspension's (sedan: its loads from the
+    # tyres' deflections) once the body has settled in pitch
+    car = Vehicle(params, actuator="torque")
     road = RoadProfile.constant("dry-asphalt")
     x = car.initial_state(25.0)
     p = car.params
-    out = open_loop(car, road, x, (500.0, 500.0, 300.0, 300.0), 1.0)
+    out = open_loop(car, road, x, (500.0, 500.0, 300.0, 300.0), settle)
     a = -x[VehicleSlot.AX]  # the lagged deceleration, settled after 20 time constants
     L = p.a + p.b
     front = out[0, 2] + out[1, 2]
@@ -116,7 +130,7 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
         i_w, i_t, _ = wheel_slots(car.kernel.params, c)
         x[i_w], x[i_t] = 0.0, 3000.0
     dx, out = np.zeros_like(x), np.zeros((4, 4))
-    vehicle_deriv(car.kernel, (curve.kernel(), curve.kernel(), 1.0, 1.0), drive, x, dx, out,
+    vehicle_deriv(car.kernel, _road(curve, curve), drive, x, dx, out,
                   True)
     speed = float(np.hypot(20.0, 3.0))
     mu1 = float(curve.mu(1.0))
@@ -126,7 +140,7 @@ def test_locked_wheels_at_a_slip_angle_brake_against_the_velocity_at_mu_1():
     # gives the restoring yaw moment
     x = car.initial_state(20.0)
     x[VehicleSlot.VY] = 0.2
-    vehicle_deriv(car.kernel, (curve.kernel(), curve.kernel(), 1.0, 1.0), new_drive(0.0, 4), x,
+    vehicle_deriv(car.kernel, _road(curve, curve), new_drive(0.0, 4), x,
                   dx, out, True)
     assert dx[VehicleSlot.VY] < 0 and dx[VehicleSlot.YAW_RATE] > 0
 
@@ -141,7 +155,7 @@ def test_split_mu_yaws_the_car_towards_the_high_mu_side():
         i_w, i_t, _ = wheel_slots(car.kernel.params, c)
         x[i_w], x[i_t] = 0.0, 3000.0
     dx, out = np.zeros_like(x), np.zeros((4, 4))
-    vehicle_deriv(car.kernel, (dry.kernel(), ice.kernel(), 1.0, 1.0), new_drive(3000.0, 4), x,
+    vehicle_deriv(car.kernel, _road(dry, ice), new_drive(3000.0, 4), x,
                   dx, out, True)
     p = car.params
     dmu = float(dry.mu(1.0)) - float(ice.mu(1.0))

@@ -246,10 +246,12 @@ class Scenario(ParamModel):
                 f"{self.initial.speed}"
             )
         wheels = PLANTS[self.plant.kind].n_wheels
-        if self.road.elevation is not None and self.plant.kind != "quarter_car":
+        if (self.road.elevation is not None and self.plant.kind != "quarter_car"
+                and not getattr(self.plant.parameter_set(), "suspension", False)):
             raise ValueError(
-                f"road.profile: a rough road needs the quarter car's vertical model; the "
-                f"{self.plant.kind} has none (the car's comes with its suspension)")
+                f"road.profile: a rough road needs a vertical model (the quarter car's, or "
+                f"the car's suspension: plant.overrides.suspension = true); the "
+                f"{self.plant.kind} here has none")
         for i, seg in enumerate(self.road.segments):
             if seg.right is not None and wheels == 1:  # ignored without a word before
                 raise ValueError(

@@ -63,6 +63,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from abslab.core._jit import jit_inline, kernel
+from abslab.core.elevation import elevation_at
 from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, named_set
@@ -99,11 +100,19 @@ VehicleSlot = slots("VehicleSlot", (
     "omega_fl", "vx", "torque_fl", "distance", "angle_fl", "angle_vx",
     "omega_fr", "torque_fr", "angle_fr", "omega_rl", "torque_rl", "angle_rl",
     "omega_rr", "torque_rr", "angle_rr", "vy", "yaw_rate", "x", "y", "heading",
-    "steer", "path_offset", "path_heading", "ax", "ay", "handwheel"))
+    "steer", "path_offset", "path_heading", "ax", "ay", "handwheel",
+    "heave", "pitch", "roll", "heave_rate", "pitch_rate", "roll_rate",
+    "hub_fl", "hub_fr", "hub_rl", "hub_rr", "hub_rate_fl", "hub_rate_fr", "hub_rate_rl",
+    "hub_rate_rr"))
 _V = VehicleSlot
 N_STATES = len(VehicleSlot)
-#: Scratch rows of the RK4: the stage state, four stage derivatives, the start state.
-_STAGE, _K1, _START = 0, 1, 5
+#: Scratch rows of the RK4: the stage state, four stage derivatives, the start state; and one
+#: row of per-wheel scratch for the suspension (each wheel's Fx, Fz, body force).
+_STAGE, _K1, _START, _WHEELS = 0, 1, 5, 6
+#: Each wheel's hub height and its rate in the state (the suspension's unsprung masses).
+HUB_SLOTS = (_V.HUB_FL, _V.HUB_FR, _V.HUB_RL, _V.HUB_RR)
+HUB_RATE_SLOTS = (_V.HUB_RATE_FL, _V.HUB_RATE_FR, _V.HUB_RATE_RL, _V.HUB_RATE_RR)
+_FIRST_SUSPENSION_SLOT = int(_V.HEAVE)
 #: Cornering over braking slip stiffness of the CommonRoad tyre (parameters_tire.yaml:
 #: p_Ky1 / p_Kx1 = 21.92 / 22.303), the default of both axles.
 KAPPA_COMMONROAD = 21.92 / 22.303
@@ -164,6 +173,20 @@ class VehicleKernel(NamedTuple):
     steering_torque: float
     roll_share_front: float
     tyre_mirrored: bool
+    suspension: bool
+    m_uf: float
+    m_ur: float
+    k_spring_front: float
+    k_spring_rear: float
+    c_damper_front: float
+    c_damper_rear: float
+    k_bar_front: float
+    k_bar_rear: float
+    k_tyre_vertical: float
+    I_roll: float
+    I_pitch: float
+    anti_dive: float
+    anti_lift: float
     work: NDArray[np.float64]
 
 
@@ -265,6 +288,40 @@ class VehicleParams(ParamModel):
         True, description="the right wheels' Magic Formula tyres mounted mirrored, as on a "
                           "car (their conicity and ply-steer cancel the left ones'); false: "
                           "the same tyre on every wheel, as CommonRoad's model has it")
+    suspension: bool = Field(
+        False, description="suspension states (bounce, pitch, roll, four hubs): the wheel "
+                           "loads from the tyres' deflections; false: the quasi-static load "
+                           "transfer with its lag")
+    unsprung_mass_front: float = Field(63.79, gt=0, le=500,
+                                       description="each front corner's unsprung mass [kg]")
+    unsprung_mass_rear: float = Field(63.79, gt=0, le=500,
+                                      description="each rear corner's unsprung mass [kg]")
+    k_spring_front: float = Field(24453.0, gt=0, le=1e7,
+                                  description="each front spring's rate at the wheel [N/m]")
+    k_spring_rear: float = Field(19636.0, gt=0, le=1e7,
+                                 description="each rear spring's rate at the wheel [N/m]")
+    c_damper_front: float = Field(1786.0, ge=0, le=1e6,
+                                  description="each front damper's rate at the wheel [N s/m]")
+    c_damper_rear: float = Field(1649.0, ge=0, le=1e6,
+                                 description="each rear damper's rate at the wheel [N s/m]")
+    k_bar_front: float = Field(0.0, ge=0, le=1e7,
+                               description="the front anti-roll bar's rate per metre of "
+                                           "left-right wheel travel difference [N/m]")
+    k_bar_rear: float = Field(0.0, ge=0, le=1e7,
+                              description="the rear anti-roll bar's rate [N/m]")
+    k_tyre_vertical: float = Field(158294.0, gt=0, le=1e8,
+                                   description="each tyre's vertical stiffness [N/m]")
+    I_roll: float = Field(207.27, gt=0, le=1e6,
+                          description="the sprung body's roll inertia [kg m^2]")
+    I_pitch: float = Field(1565.8, gt=0, le=1e7,
+                           description="the sprung body's pitch inertia [kg m^2]")
+    anti_dive: float = Field(0.0, ge=0, le=1.5,
+                             description="front anti-dive: the share of the pitch load "
+                                         "transfer of the front brakes' force carried by "
+                                         "the linkage, not the springs [-]")
+    anti_lift: float = Field(0.0, ge=0, le=1.5,
+                             description="rear anti-lift under braking, the same of the rear "
+                                         "brakes' force [-]")
     roll_share_front: float = Field(
         0.0, ge=0, le=1, description="the front axle's share of the lateral load transfer "
                                      "(its share of the roll stiffness); 0: the static weight "
@@ -276,6 +333,10 @@ class VehicleParams(ParamModel):
         if self.tyre != SIMILARITY_TYRE and self.tyre not in TYRE_SETS:
             raise ValueError(f"tyre = {self.tyre!r}: unknown tyre; known: "
                              f"{', '.join((SIMILARITY_TYRE, *TYRE_SETS))}")
+        if self.m <= 2.0 * (self.unsprung_mass_front + self.unsprung_mass_rear):
+            raise ValueError(f"unsprung_mass_front = {self.unsprung_mass_front:g}, "
+                             f"unsprung_mass_rear = {self.unsprung_mass_rear:g}: the four "
+                             f"must weigh less than the car (m = {self.m:g} kg)")
         if self.steering_hold == "torque" and self.steering_compliance == 0.0:
             raise ValueError("steering_hold = 'torque' needs a steering_compliance > 0 (a rigid "
                              "steering has no torque to hold)")
@@ -314,7 +375,12 @@ class VehicleParams(ParamModel):
             float(self.steering_ratio), float(self.steering_compliance),
             float(self.steering_damping), float(self.caster_trail), float(self.scrub_radius),
             float(self.ackermann), self.steering_hold == "torque", float(self.steering_torque),
-            float(self.roll_share_front), bool(self.tyre_mirrored), np.zeros((6, N_STATES)))
+            float(self.roll_share_front), bool(self.tyre_mirrored), bool(self.suspension),
+            float(self.unsprung_mass_front), float(self.unsprung_mass_rear),
+            float(self.k_spring_front), float(self.k_spring_rear), float(self.c_damper_front),
+            float(self.c_damper_rear), float(self.k_bar_front), float(self.k_bar_rear),
+            float(self.k_tyre_vertical), float(self.I_roll), float(self.I_pitch),
+            float(self.anti_dive), float(self.anti_lift), np.zeros((7, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -334,7 +400,8 @@ class VehicleParams(ParamModel):
 SEDAN = VehicleParams(
     tyre="mf61-205-60r15", R=0.30, steering_compliance=1e-4, steering_damping=300.0,
     caster_trail=0.03, scrub_radius=-0.010, ackermann=0.5, roll_share_front=0.65,
-    rear_brake_gain=0.3 / 0.7)
+    rear_brake_gain=0.3 / 0.7, suspension=True, k_bar_front=11000.0, k_bar_rear=3500.0,
+    anti_dive=0.3, anti_lift=0.2)
 
 VEHICLE_SETS: dict[str, VehicleParams] = {"bmw-320i": VehicleParams(), "sedan": SEDAN}
 
@@ -396,6 +463,86 @@ def tyre_force(p: VehicleKernel, curve: CurveKernel, u: float, w: float, omega: 
     return -f * vsx, -f * vsy, lam, s
 
 
+class WheelRoad(NamedTuple):
+    """The road under the car for one RK4 step: each side's curve and λ_μ, and its height."""
+
+    left: CurveKernel
+    right: CurveKernel
+    lam_left: float
+    lam_right: float
+    elevation: NDArray[np.float64]
+    elevation_dx: float
+
+
+@jit_inline
+def corner_travel(p: VehicleKernel, x: NDArray[np.float64], c: int) -> tuple[float, float]:
+    """(d, d') of corner ``c``: the body's corner height over its hub's, from rest [m, m/s]."""
+    xi, yi = wheel_position(p, c)
+    zc = x[_V.HEAVE] - xi * x[_V.PITCH] + yi * x[_V.ROLL]
+    vc = x[_V.HEAVE_RATE] - xi * x[_V.PITCH_RATE] + yi * x[_V.ROLL_RATE]
+    return zc - x[HUB_SLOTS[c]], vc - x[HUB_RATE_SLOTS[c]]
+
+
+@jit_inline
+def road_height(p: VehicleKernel, road: WheelRoad, x: NDArray[np.float64], c: int) -> float:
+    """The road's height under wheel ``c`` [m] (the front wheels a ahead, the rear b behind)."""
+    xi, _ = wheel_position(p, c)
+    return elevation_at(road.elevation, road.elevation_dx, x[_V.DISTANCE] + xi)
+
+
+@jit_inline
+def tyre_load(p: VehicleKernel, road: WheelRoad, x: NDArray[np.float64], c: int) -> float:
+    """Wheel ``c``'s load [N] from its tyre's deflection (it only pushes)."""
+    return max(wheel_loads(p, 0.0, 0.0, c)
+               + p.k_tyre_vertical * (road_height(p, road, x, c) - x[HUB_SLOTS[c]]), 0.0)
+
+
+@jit_inline
+def suspension_deriv(p: VehicleKernel, x: NDArray[np.float64], dx: NDArray[np.float64],
+                     ax: float, ay: float) -> None:
+    """The suspension's derivatives, the wheels' Fx and Fz in ``p.work[_WHEELS]``.
+
+    Heights up from the static equilibrium on a flat road; pitch θ nose down, roll φ with
+    the left side up; the corner's height z − x_i θ + y_i φ.  The force on the body at a
+    corner (beyond its static share): −k d − c d' of the spring and damper, −k_bar (d − d_o)
+    of the axle's anti-roll bar (d_o the other wheel's travel), and the linkage's −e Fx_i
+    (anti-dive e = anti_dive h / L on the front, −anti_lift h / L on the rear)::
+
+        m_s z''  = Σ F_i,   I_pitch θ'' = −Σ x_i F_i − m a_x h,   I_roll φ'' = Σ y_i F_i + m a_y h
+        m_u z_u'' = (Fz_i − Fz0_i) − F_i
+
+    The whole car's m h loads the body's pitch and roll (the unsprung masses' share of the
+    inertial moments goes through the springs, not straight to the tyres), so that in a
+    steady manoeuvre the loads are exactly the quasi-static m a h / L transfer.
+    """
+    wk = p.work[_WHEELS]
+    L = p.a + p.b
+    fz_sum, m_pitch, m_roll = 0.0, 0.0, 0.0
+    for c in range(4):
+        front = c < 2
+        d, dv = corner_travel(p, x, c)
+        d_other, _ = corner_travel(p, x, c ^ 1)
+        f = -(p.k_spring_front if front else p.k_spring_rear) * d
+        f -= (p.c_damper_front if front else p.c_damper_rear) * dv
+        f -= (p.k_bar_front if front else p.k_bar_rear) * (d - d_other)
+        e = p.anti_dive * p.h / L if front else -p.anti_lift * p.h / L
+        f -= e * wk[c]
+        xi, yi = wheel_position(p, c)
+        fz_sum += f
+        m_pitch -= xi * f
+        m_roll += yi * f
+        dx[HUB_SLOTS[c]] = x[HUB_RATE_SLOTS[c]]
+        dx[HUB_RATE_SLOTS[c]] = ((wk[4 + c] - wheel_loads(p, 0.0, 0.0, c)) - f) / (
+            p.m_uf if front else p.m_ur)
+    m_s = p.m - 2.0 * (p.m_uf + p.m_ur)
+    dx[_V.HEAVE] = x[_V.HEAVE_RATE]
+    dx[_V.PITCH] = x[_V.PITCH_RATE]
+    dx[_V.ROLL] = x[_V.ROLL_RATE]
+    dx[_V.HEAVE_RATE] = fz_sum / m_s
+    dx[_V.PITCH_RATE] = (m_pitch - p.m * ax * p.h) / p.I_pitch
+    dx[_V.ROLL_RATE] = (m_roll + p.m * ay * p.h) / p.I_roll
+
+
 @jit_inline
 def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
              fz: float, mirror: bool) -> tuple[float, float, float, float]:
@@ -436,17 +583,17 @@ def front_angles(p: VehicleKernel, delta: float) -> tuple[float, float]:
 
 
 @jit_inline
-def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKernel, float,
-                                                          float],
+def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
                   drive: NDArray[np.float64], x: NDArray[np.float64],
                   dx: NDArray[np.float64], out: NDArray[np.float64], record: bool) -> None:
     """The state derivative ``dx`` at ``x``; each wheel's forces into ``out`` if ``record``.
 
-    ``sides``: the road under the left and the right wheels (their curves) and each side's
-    Magic Formula scale λ_μ (the road's peak μ over the tyre's p_Dx1).
+    ``road``: the road under the left and the right wheels (their curves), each side's
+    Magic Formula scale λ_μ (the road's peak μ over the tyre's p_Dx1), and its height.
     """
     p = plant.params
-    curve_l, curve_r, lam_l, lam_r = sides
+    curve_l, curve_r, lam_l, lam_r = road.left, road.right, road.lam_left, road.lam_right
+    wk = p.work[_WHEELS]
     vx, vy, r = x[_V.VX], x[_V.VY], x[_V.YAW_RATE]
     ax_l, ay_l = x[_V.AX], x[_V.AY]
     d_l, d_r = front_angles(p, x[_V.STEER])
@@ -464,7 +611,7 @@ def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKern
         else:
             ca, sa = 1.0, 0.0
         u, w = hx * ca + hy * sa, -hx * sa + hy * ca
-        fz = wheel_loads(p, ax_l, ay_l, c)
+        fz = tyre_load(p, road, x, c) if p.suspension else wheel_loads(p, ax_l, ay_l, c)
         omega, torque = x[i_w], x[i_t]
         if p.tyre_mf:
             right = c % 2 == 1
@@ -479,6 +626,8 @@ def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKern
         if c < 2:  # the force at the contact patch, behind and outboard of the kingpin
             outboard = p.scrub_radius if c == 0 else -p.scrub_radius
             kingpin += -(p.caster_trail + trail) * fyw - outboard * fxw
+        wk[c] = fxw
+        wk[4 + c] = fz
         fxb, fyb = fxw * ca - fyw * sa, fxw * sa + fyw * ca
         fx_sum += fxb
         fy_sum += fyb
@@ -515,6 +664,11 @@ def vehicle_deriv(plant: VehiclePlantKernel, sides: tuple[CurveKernel, CurveKern
     dx[_V.PATH_OFFSET] = 0.0
     dx[_V.PATH_HEADING] = 0.0
     dx[_V.HANDWHEEL] = 0.0  # the driver's, held over the sample
+    if p.suspension:
+        suspension_deriv(p, x, dx, ax, ay)
+    else:
+        for i in range(_FIRST_SUSPENSION_SLOT, N_STATES):
+            dx[i] = 0.0
 
 
 @jit_inline
@@ -643,7 +797,7 @@ def vehicle_side(p: VehicleKernel, c: int) -> int:
 
 #: The body's state recorded in a run's signals, besides vx (``v_car``): consecutive slots.
 BODY_SIGNALS = ("vy", "yaw_rate", "x", "y", "heading", "steer", "path_offset", "path_heading",
-                "handwheel")
+                "handwheel", "pitch", "roll")
 _BODY_SLOTS = tuple(int(VehicleSlot[n.upper()]) for n in BODY_SIGNALS)
 
 
@@ -698,10 +852,12 @@ def vehicle_advance(plant: VehiclePlantKernel, road: object, seg: int,
                     substeps: int, out: NDArray[np.float64]) -> tuple[bool, bool]:
     """Classical RK4 over the whole state, ``substeps`` steps, clipped after each."""
     p = plant.params
-    sides = (segment_side_curve(road, seg, LEFT),  # type: ignore[arg-type]
-             segment_side_curve(road, seg, RIGHT),  # type: ignore[arg-type]
-             road.mu_peak[seg] / p.tyre.p_dx1,  # type: ignore[attr-defined]
-             road.right_mu_peak[seg] / p.tyre.p_dx1)  # type: ignore[attr-defined]
+    rk = road
+    sides = WheelRoad(segment_side_curve(rk, seg, LEFT),  # type: ignore[arg-type]
+                      segment_side_curve(rk, seg, RIGHT),  # type: ignore[arg-type]
+                      rk.mu_peak[seg] / p.tyre.p_dx1,  # type: ignore[attr-defined]
+                      rk.right_mu_peak[seg] / p.tyre.p_dx1,  # type: ignore[attr-defined]
+                      rk.elevation, rk.elevation_dx)  # type: ignore[attr-defined]
     wk = p.work
     h = ts / substeps
     n = x.size
@@ -952,6 +1108,16 @@ class Vehicle(Plant):
         of ``x``.  On a straight path ``x`` is the start.
         """
         prm = self.params
+        if prm.suspension and road.elevation.size:  # at rest on the road's heights
+            x = x.copy()
+            k = prm.kernel()
+            heights = [float(elevation_at(road.elevation, road.elevation_dx,
+                                          float(x[_V.DISTANCE]) + wheel_position(k, c)[0]))
+                       for c in range(4)]
+            for c in range(4):
+                x[HUB_SLOTS[c]] = heights[c]
+            x[_V.PITCH] = (heights[2] - heights[0]) / (prm.a + prm.b)
+            x[_V.HEAVE] = heights[0] + prm.a * x[_V.PITCH]
         if prm.path_radius == 0.0:
             return x
         x = x.copy()
