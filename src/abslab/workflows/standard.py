@@ -30,6 +30,12 @@ from abslab.core.plants.actuators import accepted_actuators
 from abslab.core.plants.quarter_car import PRODUCTION_RELAXATION_LENGTH
 from abslab.core.plants.registry import plant_entry, plant_kinds
 from abslab.core.plants.valves import PRODUCTION_VALVES
+from abslab.core.plants.vehicle import (
+    PRODUCTION_RELAXATION_X,
+    PRODUCTION_RELAXATION_Y,
+    SIMILARITY_TYRE,
+    VEHICLE_SETS,
+)
 from abslab.core.roads import SURFACE_SETS
 from abslab.core.sensors import SENSING_PRESETS
 from abslab.errors import ConfigError
@@ -304,8 +310,15 @@ def on_actuator(d: dict[str, Any], controller: dict[str, Any],
 #: paper's: valves that switch at once, a controller stepped every sample, a tyre without
 #: lag); ``"production"``, what a car's ABS runs on (docs/production.md): the valve modulator
 #: with solenoid response and the ECU's pressure estimate, an ECU period of 5 ms, and the
-#: quarter car's tyre relaxation (the car's tyres get theirs with its chassis).
+#: tyres' relaxation (the quarter car's, and the car's on its Magic Formula tyres).
 HARDWARE = ("ideal", "production")
+
+
+def _car_tyre(plant: dict[str, Any]) -> str:
+    """The tyre of a car scenario's plant table (its set's, or its override)."""
+    base = VEHICLE_SETS.get(plant.get("params") or "sedan")
+    own = (plant.get("overrides") or {}).get("tyre")
+    return str(own if own is not None else (base.tyre if base is not None else ""))
 
 
 def on_hardware(d: dict[str, Any], hardware: str | None) -> dict[str, Any]:
@@ -330,6 +343,10 @@ def on_hardware(d: dict[str, Any], hardware: str | None) -> dict[str, Any]:
     if plant.get("kind") == "quarter_car":
         plant["overrides"] = {**(plant.get("overrides") or {}),
                               "relaxation_length": PRODUCTION_RELAXATION_LENGTH}
+    if plant.get("kind") == "vehicle" and _car_tyre(plant) != SIMILARITY_TYRE:
+        plant["overrides"] = {**(plant.get("overrides") or {}),
+                              "relaxation_length_x": PRODUCTION_RELAXATION_X,
+                              "relaxation_length_y": PRODUCTION_RELAXATION_Y}
     d.setdefault("sim", {})["control_period"] = PRODUCTION_CONTROL_PERIOD
     return d
 

@@ -83,9 +83,17 @@ from abslab.core.plants.core import (
 )
 from abslab.core.plants.inteco import slip_and_sign
 from abslab.core.plants.kernel import PlantFunctions, WheelChannels, register_plant_kernel
+from abslab.core.plants.quarter_car import V_LOW_DAMPING
 from abslab.core.plants.registry import PlantEntry, register_plant
 from abslab.core.roads import LEFT, RIGHT, RoadKernel, segment_side_curve
-from abslab.core.tyre import TYRE_SETS, TyreKernel, TyreParams, mf_forces, mf_trail
+from abslab.core.tyre import (
+    TYRE_SETS,
+    TyreKernel,
+    TyreParams,
+    mf_cornering_stiffness,
+    mf_forces,
+    mf_trail,
+)
 from abslab.errors import ConfigError
 
 G = 9.81
@@ -103,7 +111,8 @@ VehicleSlot = slots("VehicleSlot", (
     "steer", "path_offset", "path_heading", "ax", "ay", "handwheel",
     "heave", "pitch", "roll", "heave_rate", "pitch_rate", "roll_rate",
     "hub_fl", "hub_fr", "hub_rl", "hub_rr", "hub_rate_fl", "hub_rate_fr", "hub_rate_rl",
-    "hub_rate_rr"))
+    "hub_rate_rr", "slip_fl", "slip_fr", "slip_rl", "slip_rr", "side_fl", "side_fr", "side_rl",
+    "side_rr", "tyre_work"))
 _V = VehicleSlot
 N_STATES = len(VehicleSlot)
 #: Scratch rows of the RK4: the stage state, four stage derivatives, the start state; and one
@@ -113,6 +122,10 @@ _STAGE, _K1, _START, _WHEELS = 0, 1, 5, 6
 HUB_SLOTS = (_V.HUB_FL, _V.HUB_FR, _V.HUB_RL, _V.HUB_RR)
 HUB_RATE_SLOTS = (_V.HUB_RATE_FL, _V.HUB_RATE_FR, _V.HUB_RATE_RL, _V.HUB_RATE_RR)
 _FIRST_SUSPENSION_SLOT = int(_V.HEAVE)
+#: Each tyre's transient longitudinal slip (braking positive) and lateral slip (tan α) in the
+#: state: their contact patch's deflections over the relaxation lengths.
+SLIP_SLOTS = (_V.SLIP_FL, _V.SLIP_FR, _V.SLIP_RL, _V.SLIP_RR)
+SIDE_SLOTS = (_V.SIDE_FL, _V.SIDE_FR, _V.SIDE_RL, _V.SIDE_RR)
 #: Cornering over braking slip stiffness of the CommonRoad tyre (parameters_tire.yaml:
 #: p_Ky1 / p_Kx1 = 21.92 / 22.303), the default of both axles.
 KAPPA_COMMONROAD = 21.92 / 22.303
@@ -125,6 +138,10 @@ REAR_BRAKE_GAIN = (1.0 - 0.66) / 0.66
 YAW_DELAY_BAND = 50.0
 #: The largest front-wheel steering angle [rad] (``steer``'s bound; it bounds ``path_radius``).
 STEER_MAX = 0.6
+#: The production hardware's tyre relaxation on the car (``hardware = "production"``): the
+#: quarter car's longitudinal 0.15 m, and the lateral length of the MF 6.1 example tyre at its
+#: nominal load, σ_α = p_Ty1 sin(2 atan(1 / p_Ty2)) R0 = 1.8 sin(2 atan(1/1.8)) 0.3135 m.
+PRODUCTION_RELAXATION_X, PRODUCTION_RELAXATION_Y = 0.15, 0.48
 #: The speed below which no slip is formed (the wheel and the car at rest) [m/s].
 _V_EPS = 1e-6
 #: ``VehicleParams.tyre``: the combined-slip-by-similarity tyre on the road's own curve.
@@ -187,6 +204,8 @@ class VehicleKernel(NamedTuple):
     I_pitch: float
     anti_dive: float
     anti_lift: float
+    sigma_x: float
+    sigma_y: float
     work: NDArray[np.float64]
 
 
@@ -322,6 +341,12 @@ class VehicleParams(ParamModel):
     anti_lift: float = Field(0.0, ge=0, le=1.5,
                              description="rear anti-lift under braking, the same of the rear "
                                          "brakes' force [-]")
+    relaxation_length_x: float = Field(
+        0.0, ge=0, le=2.0, description="the Magic Formula tyres' longitudinal relaxation "
+                                       "length [m]; 0: no lag (production hardware: 0.15)")
+    relaxation_length_y: float = Field(
+        0.0, ge=0, le=2.0, description="their lateral relaxation length [m]; 0: no lag "
+                                       "(production hardware: 0.48)")
     roll_share_front: float = Field(
         0.0, ge=0, le=1, description="the front axle's share of the lateral load transfer "
                                      "(its share of the roll stiffness); 0: the static weight "
@@ -337,6 +362,10 @@ class VehicleParams(ParamModel):
             raise ValueError(f"unsprung_mass_front = {self.unsprung_mass_front:g}, "
                              f"unsprung_mass_rear = {self.unsprung_mass_rear:g}: the four "
                              f"must weigh less than the car (m = {self.m:g} kg)")
+        relaxing = self.relaxation_length_x > 0.0 or self.relaxation_length_y > 0.0
+        if relaxing and self.tyre == SIMILARITY_TYRE:
+            raise ValueError("relaxation_length_x, relaxation_length_y: tyre relaxation "
+                             "needs a Magic Formula tyre (tyre = 'similarity' has none)")
         if self.steering_hold == "torque" and self.steering_compliance == 0.0:
             raise ValueError("steering_hold = 'torque' needs a steering_compliance > 0 (a rigid "
                              "steering has no torque to hold)")
@@ -380,7 +409,8 @@ class VehicleParams(ParamModel):
             float(self.k_spring_front), float(self.k_spring_rear), float(self.c_damper_front),
             float(self.c_damper_rear), float(self.k_bar_front), float(self.k_bar_rear),
             float(self.k_tyre_vertical), float(self.I_roll), float(self.I_pitch),
-            float(self.anti_dive), float(self.anti_lift), np.zeros((7, N_STATES)))
+            float(self.anti_dive), float(self.anti_lift), float(self.relaxation_length_x),
+            float(self.relaxation_length_y), np.zeros((7, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
@@ -545,22 +575,58 @@ def suspension_deriv(p: VehicleKernel, x: NDArray[np.float64], dx: NDArray[np.fl
 
 @jit_inline
 def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
-             fz: float, mirror: bool) -> tuple[float, float, float, float]:
-    """(Fx_w, Fy_w, longitudinal slip, pneumatic trail) of one wheel on the Magic Formula tyre.
+             fz: float, mirror: bool, z: tuple[float, float]
+             ) -> tuple[float, float, float, float, float, float, float]:
+    """One wheel on the Magic Formula tyre, from its hub's velocity (u, w) in its own frame.
 
-    κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking; bounded to ±1 where the
-    MF's own |V_x| in the denominator would blow up at a spinning wheel), α = atan2(w, |u|).
-    A ``mirror`` tyre (mounted the other way round) gives Fy(α) = −Fy_MF(−α).
+    Returns (Fx_w, Fy_w, longitudinal slip, pneumatic trail, z_x', z_y', the power stored in
+    the contact patch [W]).  κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking;
+    bounded to ±1 where the MF's own |V_x| in the denominator would blow up at a spinning
+    wheel), α = atan2(w, |u|).  A ``mirror`` tyre (mounted the other way round) gives
+    Fy(α) = −Fy_MF(−α).
+
+    **Relaxation** (``sigma_x``, ``sigma_y`` > 0): the tyre's slips are the contact patch's
+    deflections ``z`` = (z_x, z_y) over the relaxation lengths, the quarter car's transient
+    model in both directions (Pacejka, ch. 7; the deflection form of Bernard and Clover, SAE
+    950311, well posed at standstill)::
+
+        σ_x z_x' = (u − Rω) − max(|u|, Rω) z_x,    κ' = −z_x
+        σ_y z_y' = w − |u| z_y,                      α' = atan z_y
+
+    in steady state κ' = κ and tan α' = tan α, today's forces.  Below :data:`V_LOW_DAMPING`
+    each direction gets MF-Tyre's low-speed damping, critical for its mode (the wheel's spin
+    on C_x = K_x / σ_x, the wheel's share of the mass on C_y = |K_y| / σ_y), faded in as
+    ½(1 + cos(π V / V_low)).
     """
     rw = p.R * max(omega, 0.0)
     lam, _ = slip_and_sign(u, rw)
     denom = max(abs(u), rw)
-    if fz <= 0.0 or (denom < _V_EPS and abs(w) < _V_EPS):
-        return 0.0, 0.0, lam, 0.0
-    kappa = min(max((rw - u) / denom, -1.0), 1.0) if denom >= _V_EPS else 0.0
-    alpha = -math.atan2(w, abs(u)) if mirror else math.atan2(w, abs(u))
+    relax_x, relax_y = p.sigma_x > 0.0, p.sigma_y > 0.0
+    dzx = ((u - rw) - denom * z[0]) / p.sigma_x if relax_x else 0.0
+    dzy = (w - abs(u) * z[1]) / p.sigma_y if relax_y else 0.0
+    if fz <= 0.0 or (denom < _V_EPS and abs(w) < _V_EPS and not (relax_x or relax_y)):
+        return 0.0, 0.0, lam, 0.0, dzx, dzy, 0.0
+    if relax_x:
+        kappa = -min(max(z[0], -1.0), 1.0)
+    else:
+        kappa = min(max((rw - u) / denom, -1.0), 1.0) if denom >= _V_EPS else 0.0
+    alpha = math.atan(z[1]) if relax_y else math.atan2(w, abs(u))
+    if mirror:
+        alpha = -alpha
     fx, fy = mf_forces(p.tyre, kappa, alpha, fz, lam_mu)
-    return fx, -fy if mirror else fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu)
+    if mirror:
+        fy = -fy
+    power = -fx * p.sigma_x * dzx - fy * p.sigma_y * dzy  # the springs' forces on the patch
+    if (relax_x or relax_y) and denom < V_LOW_DAMPING:
+        fade = 0.5 * (1.0 + math.cos(math.pi * denom / V_LOW_DAMPING))
+        dfz = (fz - p.tyre.fz0) / p.tyre.fz0
+        if relax_x:
+            kx = fz * (p.tyre.p_kx1 + p.tyre.p_kx2 * dfz) * math.exp(p.tyre.p_kx3 * dfz)
+            fx -= fade * 2.0 * math.sqrt(kx / p.sigma_x * p.J) / p.R * p.sigma_x * dzx
+        if relax_y:
+            ky = abs(mf_cornering_stiffness(p.tyre, fz))
+            fy -= fade * 2.0 * math.sqrt(ky / p.sigma_y * fz / p.g) * p.sigma_y * dzy
+    return fx, fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu), dzx, dzy, power
 
 
 @jit_inline
@@ -598,6 +664,7 @@ def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
     ax_l, ay_l = x[_V.AX], x[_V.AY]
     d_l, d_r = front_angles(p, x[_V.STEER])
     kingpin = 0.0  # the moment of the front tyres' forces about the kingpins [N m]
+    tyre_power = 0.0
     fx_sum = 0.0
     fy_sum = 0.0
     mz = 0.0
@@ -615,14 +682,20 @@ def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
         omega, torque = x[i_w], x[i_t]
         if p.tyre_mf:
             right = c % 2 == 1
-            fxw, fyw, lam, trail = mf_wheel(p, lam_r if right else lam_l, u, w, omega, fz,
-                                            right and p.tyre_mirrored)
+            fxw, fyw, lam, trail, dzx, dzy, power = mf_wheel(
+                p, lam_r if right else lam_l, u, w, omega, fz, right and p.tyre_mirrored,
+                (x[SLIP_SLOTS[c]], x[SIDE_SLOTS[c]]))
+            dx[SLIP_SLOTS[c]] = dzx
+            dx[SIDE_SLOTS[c]] = dzy
+            tyre_power += power
         else:
             kappa = (p.kappa_f if c < 2 else p.kappa_r) * load_factor(
                 p, fz, wheel_loads(p, 0.0, 0.0, c))
             fxw, fyw, lam, _ = tyre_force(p, curve_l if c % 2 == 0 else curve_r, u, w, omega,
                                           fz, kappa)
             trail = 0.0
+            dx[SLIP_SLOTS[c]] = 0.0
+            dx[SIDE_SLOTS[c]] = 0.0
         if c < 2:  # the force at the contact patch, behind and outboard of the kingpin
             outboard = p.scrub_radius if c == 0 else -p.scrub_radius
             kingpin += -(p.caster_trail + trail) * fyw - outboard * fxw
@@ -664,10 +737,11 @@ def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
     dx[_V.PATH_OFFSET] = 0.0
     dx[_V.PATH_HEADING] = 0.0
     dx[_V.HANDWHEEL] = 0.0  # the driver's, held over the sample
+    dx[_V.TYRE_WORK] = tyre_power
     if p.suspension:
         suspension_deriv(p, x, dx, ax, ay)
     else:
-        for i in range(_FIRST_SUSPENSION_SLOT, N_STATES):
+        for i in range(_FIRST_SUSPENSION_SLOT, _FIRST_SUSPENSION_SLOT + 14):
             dx[i] = 0.0
 
 
@@ -831,11 +905,11 @@ def vehicle_speed(p: VehicleKernel, x: NDArray[np.float64]) -> float:
 
 @jit_inline
 def vehicle_energy(p: VehicleKernel, x: NDArray[np.float64]) -> float:
-    """Kinetic energy [J]: translation, yaw and the four wheels."""
+    """Kinetic energy [J]: translation, yaw and the four wheels; and the tyres' stored work."""
     spin = (x[_V.OMEGA_FL] ** 2 + x[_V.OMEGA_FR] ** 2 + x[_V.OMEGA_RL] ** 2
             + x[_V.OMEGA_RR] ** 2)
     return float(0.5 * p.m * (x[_V.VX] ** 2 + x[_V.VY] ** 2)
-                 + 0.5 * p.I_z * x[_V.YAW_RATE] ** 2 + 0.5 * p.J * spin)
+                 + 0.5 * p.I_z * x[_V.YAW_RATE] ** 2 + 0.5 * p.J * spin + x[_V.TYRE_WORK])
 
 
 @jit_inline
@@ -1048,6 +1122,7 @@ class Vehicle(Plant):
         k = self.params.kernel()
         for c in range(4):
             x[wheel_slots(k, c)[0]] = speed * (1.0 - slip) / self.params.R
+            x[SLIP_SLOTS[c]] = slip  # a relaxed tyre's transient slip, at its steady value
         return x
 
     def speed_over_ground(self, x: NDArray[np.float64]) -> float:
