@@ -87,6 +87,9 @@ def test_an_abs_stop_on_production_hardware_passes_the_energy_check():
 
 
 def test_relaxation_needs_the_magic_formula():
+    from abslab.core.plants import VehicleParams
+
     with pytest.raises(ConfigError, match="tyre relaxation needs a Magic Formula tyre"):
-        VEHICLE_SETS["bmw-320i"].model_copy().model_validate(
-            VEHICLE_SETS["bmw-320i"].model_dump() | {"relaxation_length_x": 0.1})
+        VehicleParams.named("bmw-320i", relaxation_length_x=0.1)
+    with pytest.raises(ConfigError, match="tyre relaxation needs a Magic Formula tyre"):
+        VehicleParams(relaxation_length_y=0.3)
