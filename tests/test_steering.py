@@ -186,12 +186,7 @@ def test_commonroads_model_with_its_own_tyre(validation_script):
     # abslab's car on CommonRoad's tyre (the Magic Formula at its set) still matches
     # CommonRoad's multi-body model: the straight stop closer than with the similarity tyre
     mod = validation_script
-    real = mod.VehicleParams
-    try:
-        mod.VehicleParams = lambda **kw: real(**kw, tyre="commonroad", tyre_mirrored=False)
-        cases = {c.name: mod.agreement(c) for c in mod.CASES}
-    finally:
-        mod.VehicleParams = real
+    cases = {c.name: mod.agreement(c, "magic-formula") for c in mod.CASES}
     g = cases["straight-braking"]
     assert g["vx"] < 0.01 and g["vy"] < 0.005 and g["path_gap"] < 0.02  # 0.005, 0.001, 0.006
     g = cases["braking-in-a-turn"]

@@ -72,3 +72,17 @@ def test_the_comparison_can_fail(validation):
     finally:
         validation.VehicleParams = real
     assert g["yaw_rate_end"] > 0.2 * g["yaw_rate_peak"]
+
+
+def test_with_commonroads_tyre_and_the_suspension_it_agrees_closer(validation):
+    # CommonRoad's own tyre and abslab's suspension at CommonRoad's suspension parameters:
+    # the path in the turn and the pitch under braking (measured 0.02 m after 30 m, 28.2
+    # against 30.4 mrad), the roll in the steering step (78.0 against 73.6 mrad)
+    g = validation.agreement(_case(validation, "braking-in-a-turn"), "suspension")
+    assert g["path_gap"] < 0.06 and g["yaw_rate"] < 0.05 * g["yaw_rate_peak"]
+    s = validation.agreement(_case(validation, "straight-braking"), "suspension")
+    assert s["pitch_end"] == pytest.approx(s["pitch_end_cr"], rel=0.12)
+    assert s["pitch_end"] > 0.02  # nose down, about 1.6°
+    r = validation.agreement(_case(validation, "steering-step"), "suspension")
+    assert r["roll_end"] == pytest.approx(r["roll_end_cr"], rel=0.1)
+    assert r["roll_end"] > 0.05  # the left side up in a left turn
