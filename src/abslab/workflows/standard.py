@@ -120,8 +120,10 @@ def vehicle_tests() -> dict[str, dict[str, Any]]:
     - ``car-mujump-high-low``, ``car-mujump-low-high``: its μ-jump pair, 20 m then the other,
       the driver keeping the line;
     - ``split-mu-100`` (ISO 14512): from 100 km/h with the left wheels on dry asphalt and the
-      right ones on snow, the steering held; ``split-mu-100-driver``: the same with the
-      driver keeping the car on its straight line;
+      right ones on snow, the steering wheel's angle held; ``split-mu-100-hands-loose``: the
+      same with the driver's hands loosely on it (no torque: the steering system and the
+      scrub radius steer the wheels); ``split-mu-100-driver``: the same with the driver
+      keeping the car on its straight line;
     - ``brake-in-turn-80`` (ISO 7975): from steady cornering at 80 km/h on a 100 m radius
       on dry asphalt (a_y ≈ 4.9 m/s²), the steering then held;
     - ``r13h-split-50``: UN R13-H Annex 6's split-μ test as abslab reads it, from 50 km/h,
@@ -147,6 +149,10 @@ def vehicle_tests() -> dict[str, dict[str, Any]]:
     tests["split-mu-100"] = _car(
         "split-mu-100", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} right) from "
         "100 km/h, steering held", V100, split)
+    tests["split-mu-100-hands-loose"] = _car(
+        "split-mu-100-hands-loose", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} "
+        "right) from 100 km/h, the driver's hands loosely on the steering wheel (no torque)",
+        V100, split, overrides={"steering_hold": "torque", "steering_torque": 0.0})
     tests["split-mu-100-driver"] = _car(
         "split-mu-100-driver", f"car, ISO 14512: split μ ({CAR_HIGH} left, {CAR_LOW} "
         "right) from 100 km/h, the driver keeping the line", V100, split, overrides=CAR_DRIVER)
