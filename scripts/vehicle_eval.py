@@ -180,10 +180,10 @@ def report(df: pd.DataFrame, seconds: float) -> str:
           "Stops: the six straight-line stops and the two μ-jumps; the ideal is the point "
           "mass braked at the road's μ* (drag and rolling resistance let a car beat it on "
           f"ice). Locks and turning away: over the {df['test'].nunique() - 1} tests other "
-          "than the split-μ one with the steering wheel's angle held. A car that turns away slides on with its wheels "
-          "across its path, which counts as locked. R13-H: the driver's steering correction "
-          "at most 120° in the first 2 s and 240° in all (abslab's reading, "
-          "docs/vehicle.md).", ""]
+          "than the split-μ one with the steering wheel's angle held. A car that turns "
+          "away slides on with its wheels across its path, which counts as locked. R13-H: "
+          "the driver's steering correction at most 120° in the first 2 s and 240° in all "
+          "(abslab's reading, docs/vehicle.md).", ""]
     for mode in MODES:
         for value, title, nd in (
                 ("stop_distance", "Stopping distance [m]", 1),

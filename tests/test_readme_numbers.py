@@ -78,3 +78,20 @@ def test_the_production_hardware_table_is_the_generated_one():
         assert row in generated, row
     header = next(line for line in README.splitlines() if line.startswith("| set | controller"))
     assert header in generated
+
+
+def test_the_car_table_is_the_generated_one():
+    # issue 35: the README's car verdict is the summary of docs/vehicle-results.md, row for row
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "vehicle-results.md").read_text().splitlines()
+    start = text.index("## Summary (production; [ideal] in brackets where given)") + 2
+    rows = []
+    for line in text[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append(line)
+    assert len(rows) > 3
+    assert "\n".join(rows) in README
+    # the headline's figures are the table's
+    rule = next(r for r in rows if r.startswith("| rule_based "))
+    assert rule.split(" | ")[1].startswith("1.33 ") and "1.33 × the ideal" in README

@@ -177,7 +177,7 @@ def _understeer(params: VehicleParams) -> float:
 
 def test_the_production_car_understeers_as_a_mid_size_car():
     sedan = _understeer(VEHICLE_SETS["sedan"])
-    assert 1.5 <= sedan <= 3.0, sedan  # measured 2.0 deg/g
+    assert 1.5 <= sedan <= 3.0, sedan  # measured 1.93 deg/g
     # the CommonRoad set is (nearly) neutral, as the issue measured
     assert abs(_understeer(VEHICLE_SETS["bmw-320i"])) < 0.3
 

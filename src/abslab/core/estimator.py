@@ -97,7 +97,9 @@ EstimatorSlot = slots("EstimatorSlot", (
     # the probe method: time in the cycle, and per half (low, high) the sums of μ̂ and the
     # slip over its settled part and their count
     "probe_t", "probe_mu_lo", "probe_lam_lo", "probe_n_lo", "probe_mu_hi", "probe_lam_hi",
-    "probe_n_hi", "probe_no_peak"))
+    "probe_n_hi", "probe_no_peak",
+    # the channel's nominal load over the estimator's Fz (a car's wheels carry their own)
+    "load"))
 _E = EstimatorSlot
 
 
@@ -233,8 +235,10 @@ class NoEstimator(NamedTuple):
 
 
 def new_state() -> Array:
-    """A fresh estimator state."""
-    return np.zeros(len(EstimatorSlot))
+    """A fresh estimator state (the channel's load at the estimator's own Fz)."""
+    st = np.zeros(len(EstimatorSlot))
+    st[_E.LOAD] = 1.0
+    return st
 
 
 def reference_slip(est: Any, st: Array, t: float, ts: float, w_m: float, v_m: float,
@@ -281,7 +285,7 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
         st[_E.PEAK] = est.initial_peak
         st[_E.MU] = 0.0
         st[_E.LAM_F] = lam_m
-        st[_E.M_MU] = st[_E.TQ] / (est.r * est.fz)
+        st[_E.M_MU] = st[_E.TQ] / (est.r * est.fz * st[_E.LOAD])
         st[_E.M_LAM] = lam_m
         st[_E.M_DW] = 0.0
         for i in range(6):
@@ -294,7 +298,8 @@ def estimate_reference(est: EstimatorKernel, st: Array, t: float, ts: float, w_m
     st[_E.PREV_W] = w_m
     st[_E.DW] += a * (dw - st[_E.DW])
     st[_E.TQ] += a * (est.gain * torque - st[_E.TQ])
-    mu = (est.J * st[_E.DW] + st[_E.TQ] + est.d * max(w_m, 0.0)) / (est.r * est.fz)
+    mu = ((est.J * st[_E.DW] + st[_E.TQ] + est.d * max(w_m, 0.0))
+          / (est.r * est.fz * st[_E.LOAD]))
     st[_E.MU] = mu
     if est.slope_method:
         return _slope_step(est, st, t, ts, lam_m, v_m, mu, a)
@@ -355,7 +360,7 @@ def _slope_step(est: EstimatorKernel, st: Array, t: float, ts: float, lam_m: flo
     b = ts / (est.tau_slope + ts)
     y = mu - st[_E.M_MU]
     x1 = st[_E.LAM_F] - st[_E.M_LAM]
-    x2 = (st[_E.DW] - st[_E.M_DW]) * est.J / (est.r * est.fz)
+    x2 = (st[_E.DW] - st[_E.M_DW]) * est.J / (est.r * est.fz * st[_E.LOAD])
     st[_E.M_MU] += b * y
     st[_E.M_LAM] += b * x1
     st[_E.M_DW] += b * (st[_E.DW] - st[_E.M_DW])

@@ -997,7 +997,7 @@ def simulate(
     paused = (trace or sensor_model.noisy) and n_max > block
     timing = Timing(float(Ts), int(substeps), int(n_max), float(v_stop),
                     block if paused else 0, every)
-    buf = sensor_model.buffers(block, rng, n_ch)
+    buf = sensor_model.buffers(block, rng, n_ch, plant.channel_loads())
     for ctl in controllers:
         _reset_controller(ctl, Ts * every, plant.command_range, rng)
     road_k = road.kernel()

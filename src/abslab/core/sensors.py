@@ -39,7 +39,7 @@ and compiled ``sense`` (registered with :func:`register_sensor_model` and
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
@@ -48,7 +48,13 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from abslab.core._jit import TypeRegistry, jit_inline
-from abslab.core.estimator import EstimatorKernel, NoEstimator, PeakEstimator, new_state
+from abslab.core.estimator import (
+    EstimatorKernel,
+    EstimatorSlot,
+    NoEstimator,
+    PeakEstimator,
+    new_state,
+)
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.core.plants.core import StateSlot, state_speed, wheel_slots
@@ -206,10 +212,12 @@ class SensorModel(ParamModel):
         return NoEstimator(False)
 
     def buffers(self, n_samples: int, rng: np.random.Generator,
-                n_wheels: int = 1) -> SensorBuffers:
+                n_wheels: int = 1, loads: Sequence[float] | None = None) -> SensorBuffers:
         """Fresh state, delay ring and this run's first ``n_samples`` noise draws.
 
-        One of each per wheel channel (``n_wheels``, the first axis).  The simulator draws
+        One of each per wheel channel (``n_wheels``, the first axis).  ``loads``: each
+        channel's nominal load over the estimator's (:meth:`Plant.channel_loads`; 1 each
+        by default), which the estimator's μ̂ divides by.  The simulator draws
         the noise in blocks (:meth:`draw_noise`), so that a long run needs one block of
         memory, not one row per sample of its horizon.
         """
@@ -218,6 +226,8 @@ class SensorModel(ParamModel):
                             np.zeros((n, n_samples if self.noisy else 1,
                                       self.noise_columns)),
                             np.stack([new_state() for _ in range(n)]))
+        if loads is not None:
+            buf.est[:, EstimatorSlot.LOAD] = np.asarray(loads, dtype=float)
         self.draw_noise(buf, rng)
         return buf
 

@@ -187,7 +187,8 @@ class Stepper:
         run_seed = self.default_seed if seed is None else check_seed(seed)
         self.rng = np.random.default_rng(check_seed(run_seed))
         self.seed = run_seed
-        self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels)
+        self.buf = self.sensor_model.buffers(self.block, self.rng, self.n_wheels,
+                                             self.plant.channel_loads())
         self.x = self.plant.settle(
             self.plant.initial_state(self.initial.speed, self.initial.slip), self._world.road)
         self.trace.acc[:] = 0.0
@@ -202,7 +203,8 @@ class Stepper:
         if self._fast is None:  # resolved once, on scratch copies (the types are what count)
             x, sample = self.x.copy(), new_sample(self.n_wheels)
             trace = new_trace(False, 1, 0, len(self.road_names), self.n_wheels)
-            buf = self.sensor_model.buffers(1, np.random.default_rng(0), self.n_wheels)
+            buf = self.sensor_model.buffers(1, np.random.default_rng(0), self.n_wheels,
+                                            self.plant.channel_loads())
             begin, both, self._finish = _kernels_for(world)
             self._fast = (_entry(begin, (world, buf, x, 0, sample)),
                           _entry(both, (world, buf, x, 0, sample, trace)))

@@ -307,12 +307,15 @@ def mf_forces(t: TyreKernel, kappa: float, alpha: float, fz: float,
     dfz = (fz - t.fz0) / t.fz0
     fx0 = mf_fx0(t, kappa, fz, lam_mu)
     fy0, mu_y = mf_fy0(t, alpha, fz, lam_mu)
-    gx = _weight(t.r_bx1 * math.cos(math.atan(t.r_bx2 * kappa)), t.r_cx1,
-                 t.r_ex1 + t.r_ex2 * dfz, alpha + t.r_hx1, t.r_hx1)
+    # cos(atan x) = 1 / √(1 + x²): the same number, three transcendental calls fewer
+    bk, ba = t.r_bx2 * kappa, t.r_by2 * (alpha - t.r_by3)
+    gx = _weight(t.r_bx1 / math.sqrt(1.0 + bk * bk), t.r_cx1, t.r_ex1 + t.r_ex2 * dfz,
+                 alpha + t.r_hx1, t.r_hx1)
     shy = t.r_hy1 + t.r_hy2 * dfz
-    gy = _weight(t.r_by1 * math.cos(math.atan(t.r_by2 * (alpha - t.r_by3))), t.r_cy1,
-                 t.r_ey1 + t.r_ey2 * dfz, kappa + shy, shy)
-    svy = (mu_y * fz * (t.r_vy1 + t.r_vy2 * dfz) * math.cos(math.atan(t.r_vy4 * alpha))
+    gy = _weight(t.r_by1 / math.sqrt(1.0 + ba * ba), t.r_cy1, t.r_ey1 + t.r_ey2 * dfz,
+                 kappa + shy, shy)
+    va = t.r_vy4 * alpha
+    svy = (mu_y * fz * (t.r_vy1 + t.r_vy2 * dfz) / math.sqrt(1.0 + va * va)
            * math.sin(t.r_vy5 * math.atan(t.r_vy6 * kappa)))
     return gx * fx0, gy * fy0 + svy
 

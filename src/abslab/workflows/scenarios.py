@@ -6,10 +6,11 @@ then one :func:`~abslab.core.loop.simulate` call.
 
 from __future__ import annotations
 
+import inspect
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from abslab.core.controllers import Controller
 from abslab.core.controllers.registry import build_controller as _build_from_config
@@ -167,9 +168,36 @@ def build_road(sc: Scenario) -> RoadProfile:
     return sc.road.profile(seed=sc.seed)
 
 
+class _WheelView:
+    """A plant of several wheels as one wheel's controller is built on: its own nominal model."""
+
+    def __init__(self, plant: Plant, wheel: int) -> None:
+        self._plant, self._wheel = plant, wheel
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def nominal_model(self) -> dict[str, float]:
+        return self._plant.nominal_model(self._wheel)  # type: ignore[call-arg]
+
+
 def build_controller(sc: Scenario, plant: Plant | None = None) -> Controller:
     """The controller object of a scenario (``plant`` for model-based controllers)."""
     return _build_from_config(sc.controller, plant if plant is not None else build_plant(sc))
+
+
+def build_wheel_controllers(sc: Scenario, plant: Plant) -> Controller | list[Controller]:
+    """The scenario's controller for each wheel channel of ``plant``.
+
+    On a plant whose wheels have nominal models of their own (``nominal_model(wheel)``: the
+    car's), one controller per wheel, each built on its wheel's (issue 35: the SMC's mass and
+    load were the front left's on every wheel); otherwise one, which the run copies for each
+    wheel.
+    """
+    if plant.n_wheels == 1 or "wheel" not in inspect.signature(plant.nominal_model).parameters:
+        return build_controller(sc, plant)
+    return [build_controller(sc, cast(Plant, _WheelView(plant, c)))
+            for c in range(plant.n_wheels)]
 
 
 def build_stepper(sc: Scenario) -> Stepper:
@@ -203,7 +231,7 @@ def run_scenario(sc: Scenario | dict[str, Any] | str | Path, *, seed: int | None
     run_seed = sc.seed if seed is None else seed
     config = sc.model_dump(mode="json") | {"seed": run_seed}  # the manifest: the seed used
     return simulate(
-        plant, build_road(sc), build_controller(sc, plant), sensors=build_sensors(sc),
+        plant, build_road(sc), build_wheel_controllers(sc, plant), sensors=build_sensors(sc),
         speed=sc.initial.speed,
         slip0=sc.initial.slip, Ts=s.Ts, substeps=s.substeps, t_max=s.t_max, v_stop=s.v_stop,
         seed=run_seed, config=config,

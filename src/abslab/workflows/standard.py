@@ -103,7 +103,7 @@ CAR_PEDAL = {"pedal_time": 0.13}
 
 
 def _car(name: str, description: str, speed: float, segments: list[dict[str, Any]], *,
-         by: str = "time", overrides: dict[str, float] | None = None) -> dict[str, Any]:
+         by: str = "time", overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     d = _base(name, description, speed, segments, by)
     d["plant"] = {"kind": "vehicle", "actuator": "hydraulic",
                   "overrides": CAR_PEDAL | (overrides or {})}

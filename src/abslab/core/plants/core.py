@@ -646,6 +646,13 @@ class Plant:
         """Signals computed from a run's recorded ones after it (none here)."""
         return {}
 
+    def channel_loads(self) -> list[float]:
+        """Each wheel channel's nominal load over the nominal model's ``Fz`` (1 for each).
+
+        The estimator divides its μ̂ by the channel's load; a car's wheels carry their own.
+        """
+        return [1.0] * self.n_wheels
+
     def settle(self, x: Array, road: RoadKernel) -> Array:
         """The run's first state from :meth:`initial_state`'s ``x`` on the run's ``road``.
 

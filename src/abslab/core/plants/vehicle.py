@@ -418,18 +418,18 @@ class VehicleParams(ParamModel):
         return named_set(VEHICLE_SETS, name, overrides, "vehicle")
 
 
-#: The production car (``"sedan"``): the CommonRoad BMW 320i's body (mass, inertia, geometry)
-#: on the 205/60 R15 tyre of the MF 6.1 example set (that car's own tyre size; loaded radius
-#: 0.30 m), with what a production chassis adds and the CommonRoad set lacks, each abslab's
-#: choice within the usual range (docs/vehicle.md, "The production car"): a steering system
-#: of 1e-4 rad/(N m) compliance at the road wheels, 30 mm caster trail, a negative scrub
-#: radius of −10 mm (so that a front brake-force difference steers against the yaw it makes),
-#: half Ackermann; 65 % of the roll stiffness on the front axle; a fixed 70/30 brake split
-#: (the ideal distribution's at 0.65 g).  Understeer gradient 2.0 deg/g (measured on a
-#: 100 m bend, docs/vehicle.md), in the 1.5-3 deg/g of mid-size cars.
+#: The production car (``"sedan"``): the CommonRoad BMW 320i's body (mass, inertia, geometry,
+#: its multi-body model's suspension) on the 205/60 R15 tyre of the MF 6.1 example set (that
+#: car's own tyre size; loaded radius 0.30 m), with what a production chassis adds and the
+#: CommonRoad set lacks, each abslab's choice within the usual range (docs/vehicle.md, "The
+#: production car"): a steering system of 1e-4 rad/(N m) compliance at the road wheels, 30 mm
+#: caster trail, a negative scrub radius of −10 mm (so that a front brake-force difference
+#: steers against the yaw it makes), half Ackermann; anti-roll bars for a front roll share of
+#: 0.62 (``roll_share_front`` the same, for the car with its suspension off), 30 % anti-dive
+#: and 20 % anti-lift; a fixed 70/30 brake split (the ideal distribution's at 0.65 g).
 SEDAN = VehicleParams(
     tyre="mf61-205-60r15", R=0.30, steering_compliance=1e-4, steering_damping=300.0,
-    caster_trail=0.03, scrub_radius=-0.010, ackermann=0.5, roll_share_front=0.65,
+    caster_trail=0.03, scrub_radius=-0.010, ackermann=0.5, roll_share_front=0.62,
     rear_brake_gain=0.3 / 0.7, suspension=True, k_bar_front=11000.0, k_bar_rear=3500.0,
     anti_dive=0.3, anti_lift=0.2)
 
@@ -579,8 +579,8 @@ def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
              ) -> tuple[float, float, float, float, float, float, float]:
     """One wheel on the Magic Formula tyre, from its hub's velocity (u, w) in its own frame.
 
-    Returns (Fx_w, Fy_w, longitudinal slip, pneumatic trail, z_x', z_y', the power stored in
-    the contact patch [W]).  κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking;
+    Returns (Fx_w, Fy_w, longitudinal slip, the slip angle the tyre sees (its pneumatic
+    trail's, :func:`mf_trail`), z_x', z_y', the power stored in the contact patch [W]).  κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking;
     bounded to ±1 where the MF's own |V_x| in the denominator would blow up at a spinning
     wheel), α = atan2(w, |u|).  A ``mirror`` tyre (mounted the other way round) gives
     Fy(α) = −Fy_MF(−α).
@@ -626,7 +626,7 @@ def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
         if relax_y:
             ky = abs(mf_cornering_stiffness(p.tyre, fz))
             fy -= fade * 2.0 * math.sqrt(ky / p.sigma_y * fz / p.g) * p.sigma_y * dzy
-    return fx, fy, lam, mf_trail(p.tyre, alpha, fz, lam_mu), dzx, dzy, power
+    return fx, fy, lam, alpha, dzx, dzy, power
 
 
 @jit_inline
@@ -682,9 +682,13 @@ def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
         omega, torque = x[i_w], x[i_t]
         if p.tyre_mf:
             right = c % 2 == 1
-            fxw, fyw, lam, trail, dzx, dzy, power = mf_wheel(
-                p, lam_r if right else lam_l, u, w, omega, fz, right and p.tyre_mirrored,
+            lam_mu = lam_r if right else lam_l
+            fxw, fyw, lam, alpha, dzx, dzy, power = mf_wheel(
+                p, lam_mu, u, w, omega, fz, right and p.tyre_mirrored,
                 (x[SLIP_SLOTS[c]], x[SIDE_SLOTS[c]]))
+            # the pneumatic trail only where a steering system feels it
+            steered = c < 2 and p.steering_compliance > 0.0
+            trail = mf_trail(p.tyre, alpha, fz, lam_mu) if steered else 0.0
             dx[SLIP_SLOTS[c]] = dzx
             dx[SIDE_SLOTS[c]] = dzy
             tyre_power += power
@@ -1108,10 +1112,19 @@ class Vehicle(Plant):
         """Normal load [N] of wheel ``wheel`` (0-3: fl, fr, rl, rr) at rest."""
         return float(wheel_loads(self.params.kernel(), 0.0, 0.0, int(wheel)))
 
-    def nominal_model(self) -> dict[str, float]:
-        """A front wheel as a quarter car: its share of the mass at rest."""
-        fz = self.static_load(0)
+    def nominal_model(self, wheel: int = 0) -> dict[str, float]:
+        """Wheel ``wheel`` (0-3: fl, fr, rl, rr) as a quarter car: its share of the mass at rest.
+
+        The default, the front left, is what one controller for every wheel is told; the
+        scenario's controllers are built wheel by wheel (:meth:`channel_loads` for the
+        estimator).
+        """
+        fz = self.static_load(wheel)
         return {"J": self.params.J, "r": self.params.R, "m": fz / G, "Fz": fz}
+
+    def channel_loads(self) -> list[float]:
+        """Each wheel's static load over the front left's (the estimator's ``Fz``)."""
+        return [self.static_load(c) / self.static_load(0) for c in range(4)]
 
     def initial_state(self, speed: float, slip: float = 0.0) -> NDArray[np.float64]:
         """Straight ahead at ``speed`` [m/s], every wheel at braking slip ``slip``."""
@@ -1185,9 +1198,9 @@ class Vehicle(Plant):
         prm = self.params
         if prm.suspension and road.elevation.size:  # at rest on the road's heights
             x = x.copy()
-            k = prm.kernel()
+            pk = prm.kernel()
             heights = [float(elevation_at(road.elevation, road.elevation_dx,
-                                          float(x[_V.DISTANCE]) + wheel_position(k, c)[0]))
+                                          float(x[_V.DISTANCE]) + wheel_position(pk, c)[0]))
                        for c in range(4)]
             for c in range(4):
                 x[HUB_SLOTS[c]] = heights[c]
