@@ -304,8 +304,9 @@ def test_the_standard_tests_of_each_set():
 
     paper, realistic, car, every = (standard_tests(), standard_tests("realistic"),
                                     standard_tests("car"), standard_tests(None))
-    # the realistic set: 6 surfaces × 2 speeds, 2 μ-jumps and 3 rough roads (issue 34)
-    assert len(paper) == 10 and len(realistic) == 17 and len(car) == 12
+    # the realistic set: 6 surfaces × 2 speeds, 2 μ-jumps and 3 rough roads (issue 34); the
+    # car's: its stops, μ-jumps, split μ held, hands loose (issue 35) and corrected, the turn
+    assert len(paper) == 10 and len(realistic) == 17 and len(car) == 13
     assert sum(1 for t in realistic.values() if t["road"].get("profile")) == 3
     assert every == paper | realistic | car
     assert "mujump-high-low" in paper and "mujump-high-low-realistic" in realistic

@@ -57,7 +57,7 @@ from typing import ClassVar, Literal, NamedTuple
 
 from pydantic import Field
 
-from abslab.core._jit import jit_inline
+from abslab.core._jit import jit, jit_inline
 from abslab.core.params import ParamModel, kernel_struct, named_set
 
 #: The lowest peak force coefficient Dx/Fz, Dy/Fz a degressive tyre is given (see the module).
@@ -298,7 +298,7 @@ def mf_fy0(t: TyreKernel, alpha: float, fz: float, lam_mu: float) -> tuple[float
     return _mf(by, t.p_cy1, dy, ey, ay) + fz * (t.p_vy1 + t.p_vy2 * dfz) * lam_mu, mu_y
 
 
-@jit_inline
+@jit  # called, not inlined: the car's four wheels and RK4 stages compiled it 4× larger
 def mf_forces(t: TyreKernel, kappa: float, alpha: float, fz: float,
               lam_mu: float) -> tuple[float, float]:
     """(Fx, Fy) [N] of combined slip ``kappa``, ``alpha`` at load ``fz``, road scale ``lam_mu``."""
@@ -320,7 +320,7 @@ def mf_forces(t: TyreKernel, kappa: float, alpha: float, fz: float,
     return gx * fx0, gy * fy0 + svy
 
 
-@jit_inline
+@jit
 def mf_trail(t: TyreKernel, alpha: float, fz: float, lam_mu: float) -> float:
     """The pneumatic trail t [m] at slip angle ``alpha``: the aligning torque is −t Fy."""
     if fz <= 0.0:

@@ -1,9 +1,10 @@
-"""A two-track car: four braked wheels, load transfer and combined-slip tyre forces.
+"""A two-track car: four braked wheels, tyres, a steering system, load transfer or suspension.
 
 Body frame x forward, y left, yaw rate r counter-clockwise; wheels fl, fr, rl, rr at
 (a, ±t_f/2) and (−b, ±t_r/2) from the centre of gravity; the front wheels steered by δ, the
-driver's (held, or following a path).  Planar motion of the sprung body, no suspension
-states::
+driver's (held, or following a path), or the steering system's (:func:`steer_rate`).
+Planar motion of the body (its bounce, pitch and roll, with the suspension, are
+:func:`suspension_deriv`'s)::
 
     m (vx' − r vy) = Σ Fx_i − (½ ρ Cd A |v| + C_rr m g / |v|) vx     (while |v| > 0)
     m (vy' + r vx) = Σ Fy_i − (½ ρ Cd A |v| + C_rr m g / |v|) vy
@@ -38,15 +39,19 @@ the lagged accelerations a_x, a_y give::
 with a_x = vx' − r vy, a_y = vy' + r vx.  In a steady deceleration the front axle carries
 m a h / L more than at rest (a test checks it).
 
-The default set is the BMW 320i of the CommonRoad vehicle models ("vehicle 2", Althoff and
-Würsching, 2020; ``commonroad-vehicle-models``, BSD licence): mass, CG position and height,
-tracks, yaw inertia, wheel radius and inertia.  Drag area and rolling resistance are not in
-that set: 0.68 m² and 0.010, as the quarter car's.
+The set ``"bmw-320i"`` is the BMW 320i of the CommonRoad vehicle models ("vehicle 2", Althoff
+and Würsching, 2020; ``commonroad-vehicle-models``, BSD licence): mass, CG position and
+height, tracks, yaw inertia, wheel radius and inertia, with the tyre above and the road wheels
+held (the car as validated against CommonRoad's model).  Drag area and rolling resistance are
+not in that set: 0.68 m² and 0.010, as the quarter car's.  The default car, ``"sedan"``
+(:data:`SEDAN`), is that body on Magic Formula tyres (:mod:`abslab.core.tyre`,
+:func:`mf_wheel`, with relaxation) with a steering system and a suspension.
 
-State layout: the one-wheel layout's first six slots (ω_fl, vx, T_fl, s, θ_fl, the angle of vx),
-then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ, the driver's steering angle, path offset
-and path heading (held over each sample), and the two lagged accelerations
-(:data:`VehicleSlot`).
+State layout (:data:`VehicleSlot`): the one-wheel layout's first six slots (ω_fl, vx, T_fl,
+s, θ_fl, the angle of vx), then ω, T, θ of fr, rl, rr, then vy, r, X, Y, ψ, the road wheels'
+angle, path offset and path heading, the two lagged accelerations, the steering wheel's
+angle; the suspension's bounce, pitch, roll, their rates and the four hubs' heights and
+rates; each tyre's transient longitudinal and lateral slip and their stored work.
 
 The driver (:func:`vehicle_coordinate`: a held steering wheel or pure pursuit of a straight
 or circular path, the pedal ramp) and the ECU's axle logic (rear select-low, the yaw-moment
@@ -62,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from abslab.core._jit import jit_inline, kernel
+from abslab.core._jit import jit, jit_inline, kernel
 from abslab.core.elevation import elevation_at
 from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.kinds import slots
@@ -580,10 +585,10 @@ def mf_wheel(p: VehicleKernel, lam_mu: float, u: float, w: float, omega: float,
     """One wheel on the Magic Formula tyre, from its hub's velocity (u, w) in its own frame.
 
     Returns (Fx_w, Fy_w, longitudinal slip, the slip angle the tyre sees (its pneumatic
-    trail's, :func:`mf_trail`), z_x', z_y', the power stored in the contact patch [W]).  κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking;
-    bounded to ±1 where the MF's own |V_x| in the denominator would blow up at a spinning
-    wheel), α = atan2(w, |u|).  A ``mirror`` tyre (mounted the other way round) gives
-    Fy(α) = −Fy_MF(−α).
+    trail's, :func:`mf_trail`), z_x', z_y', the power stored in the contact patch [W]).
+    κ = (Rω − u) / max(|u|, Rω) (the MF's sign: negative braking; bounded to ±1 where the
+    MF's own |V_x| in the denominator would blow up at a spinning wheel), α = atan2(w, |u|).
+    A ``mirror`` tyre (mounted the other way round) gives Fy(α) = −Fy_MF(−α).
 
     **Relaxation** (``sigma_x``, ``sigma_y`` > 0): the tyre's slips are the contact patch's
     deflections ``z`` = (z_x, z_y) over the relaxation lengths, the quarter car's transient
@@ -648,7 +653,7 @@ def front_angles(p: VehicleKernel, delta: float) -> tuple[float, float]:
     return delta + p.ackermann * (dl - delta), delta + p.ackermann * (dr - delta)
 
 
-@jit_inline
+@jit  # called from the RK4's two sites, not inlined: 100 s of cold compile fell to 34 s
 def vehicle_deriv(plant: VehiclePlantKernel, road: WheelRoad,
                   drive: NDArray[np.float64], x: NDArray[np.float64],
                   dx: NDArray[np.float64], out: NDArray[np.float64], record: bool) -> None:
