@@ -121,7 +121,7 @@ def test_bad_profiles_and_plants_without_a_vertical_model_are_refused():
         scenario_from_dict(d)
     rig = configured(TEST, controller="pid", plant="inteco")
     rig["road"]["profile"] = {"kind": "iso8608", "class": "B"}
-    with pytest.raises(ConfigError, match="a rough road needs the quarter car's vertical"):
+    with pytest.raises(ConfigError, match="a rough road needs a vertical model"):
         scenario_from_dict(rig)
     with pytest.raises(ConfigError, match="rough-road test: it runs on the quarter car"):
         configured(standard_tests("realistic")["rough-b-100-burckhardt-dry-asphalt"],
