@@ -71,7 +71,7 @@ from abslab.core._jit import jit, jit_inline, kernel
 from abslab.core.elevation import elevation_at
 from abslab.core.friction import CurveKernel, mu_of
 from abslab.core.kinds import slots
-from abslab.core.params import ParamModel, named_set
+from abslab.core.params import ParamModel, kernel_struct, named_set
 from abslab.core.plants.actuators import (
     Actuator,
     ActuatorKernel,
@@ -394,28 +394,18 @@ class VehicleParams(ParamModel):
 
     def kernel(self) -> VehicleKernel:
         """The parameters for the compiled core (with a fresh RK4 scratch)."""
-        return VehicleKernel(
-            float(self.m), float(self.a), float(self.b), float(self.t_f), float(self.t_r),
-            float(self.h), float(self.I_z), float(self.R), float(self.J),
-            0.5 * self.rho * self.CdA, float(self.C_rr), float(self.kappa_f), float(self.kappa_r),
-            float(self.tau_load), float(self.load_sensitivity), float(self.steer),
-            float(self.driver_preview),
-            float(self.driver_preview_min), float(self.driver_steer_rate),
-            float(self.path_radius), float(self.pedal_time), float(self.rear_brake_gain),
-            bool(self.rear_select_low),
-            float(self.yaw_delay), float(self.yaw_delay_offset), float(self.yaw_delay_rate),
-            G, self.tyre != SIMILARITY_TYRE,
-            TyreParams.named(self.tyre if self.tyre in TYRE_SETS else "commonroad").kernel(),
-            float(self.steering_ratio), float(self.steering_compliance),
-            float(self.steering_damping), float(self.caster_trail), float(self.scrub_radius),
-            float(self.ackermann), self.steering_hold == "torque", float(self.steering_torque),
-            float(self.roll_share_front), bool(self.tyre_mirrored), bool(self.suspension),
-            float(self.unsprung_mass_front), float(self.unsprung_mass_rear),
-            float(self.k_spring_front), float(self.k_spring_rear), float(self.c_damper_front),
-            float(self.c_damper_rear), float(self.k_bar_front), float(self.k_bar_rear),
-            float(self.k_tyre_vertical), float(self.I_roll), float(self.I_pitch),
-            float(self.anti_dive), float(self.anti_lift), float(self.relaxation_length_x),
-            float(self.relaxation_length_y), np.zeros((7, N_STATES)))
+        return kernel_struct(
+            VehicleKernel, self,
+            omit=("CdA", "rho", "driver_preview", "driver_preview_min", "driver_steer_rate",
+                  "steering_hold", "unsprung_mass_front", "unsprung_mass_rear",
+                  "relaxation_length_x", "relaxation_length_y"),
+            k_aero=0.5 * self.rho * self.CdA, preview=self.driver_preview,
+            preview_min=self.driver_preview_min, steer_rate=self.driver_steer_rate, g=G,
+            tyre_mf=self.tyre != SIMILARITY_TYRE,
+            tyre=TyreParams.named(self.tyre if self.tyre in TYRE_SETS else "commonroad").kernel(),
+            hold_torque=self.steering_hold == "torque", m_uf=self.unsprung_mass_front,
+            m_ur=self.unsprung_mass_rear, sigma_x=self.relaxation_length_x,
+            sigma_y=self.relaxation_length_y, work=np.zeros((7, N_STATES)))
 
     @classmethod
     def named(cls, name: str, **overrides: float) -> VehicleParams:
