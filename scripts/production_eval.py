@@ -49,12 +49,40 @@ from abslab.workflows.standard import (
 from abslab.workflows.yardsticks import adhesion_coefficients, ideal_distance
 
 CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
-               "nf_gradient", "pid_production", "neurofuzzy_production", "rule_based",
-               "rule_based_adaptive", "five_phase")
+               "nf_gradient", "pid_valve_tuned", "neurofuzzy_valve_tuned", "pid_production",
+               "neurofuzzy_production", "pid_production_tuned", "neurofuzzy_production_tuned",
+               "rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase")
 #: The rule-based controllers (valve commands, no slip reference).
-RULE_BASED = ("rule_based", "rule_based_adaptive", "five_phase")
+RULE_BASED = ("rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase")
 SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gradient",
-                    "pid_production", "neurofuzzy_production")
+                    "pid_valve_tuned", "neurofuzzy_valve_tuned", "pid_production",
+                    "neurofuzzy_production", "pid_production_tuned",
+                    "neurofuzzy_production_tuned")
+#: The production designs (issue 36) and the baselines they are held against.
+PRODUCTION_DESIGNS = ("pid_production", "neurofuzzy_production", "pid_production_tuned",
+                      "neurofuzzy_production_tuned")
+BASELINES = ("rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned")
+#: The tests the tuned presets were tuned on (``*_tuned``; scheme.py has the command):
+#: reported apart from the other standard tests and the held-out roads.
+TUNING_TRAIN = ("stop-100-burckhardt-dry-asphalt", "stop-20-mf-ice-sharp",
+                "stop-100-compact-snow", "mujump-high-low-realistic",
+                "rough-c-100-burckhardt-wet-asphalt", "stop-20-burckhardt-snow")
+#: The production layers one at a time (``abslab.core.controllers.supervisor``), on
+#: production sensing, the estimated reference and production hardware: each variant is the
+#: preset with some layers made inert (thresholds out of reach, no ramp, the slip filter at
+#: 500 Hz) or the law's gain changed.
+_INERT_SUPERVISOR = {"lock_decel": 500.0, "lock_margin": 0.5, "lock_slip": 0.99}
+LAYER_VARIANTS: dict[str, tuple[str, dict[str, Any] | None, float | None]] = {
+    # name: (preset, its production table (None: no layers), the law's alpha (None: as is))
+    "pid_production~filters": ("pid_production", {**_INERT_SUPERVISOR, "jump_rate": 0.0},
+                               None),
+    "pid_production~ramp": ("pid_production", {"jump_rate": 0.5}, None),
+    "neurofuzzy_production~bare": ("neurofuzzy_production", None, None),
+    "neurofuzzy_production~filters": ("neurofuzzy_production",
+                                      {**_INERT_SUPERVISOR, "jump_rate": 0.0}, None),
+    "neurofuzzy_production~ramp": ("neurofuzzy_production", {"jump_rate": 0.5}, None),
+    "neurofuzzy_production~alpha10": ("neurofuzzy_production", {}, 10.0),
+}
 SENSING = ("ideal", "production")
 REFERENCES = ("oracle", "estimated")
 PEAK_TOL, PEAK_AFTER, PEAK_MAX = 0.03, 0.5, 0.3
@@ -183,6 +211,29 @@ def cells(tests: dict[str, dict[str, Any]]) -> list[Scenario]:
     return out
 
 
+def layer_cells(tests: dict[str, dict[str, Any]]) -> list[Scenario]:
+    """The production layers' variants (:data:`LAYER_VARIANTS`) on every test.
+
+    Production sensing, the estimated reference, production hardware.
+    """
+    out = []
+    for name, test in tests.items():
+        t = copy.deepcopy(test)
+        t["name"] = f"{name}~production~estimated"
+        t.setdefault("sensors", {})["reference"] = "estimated"
+        for variant, (preset, layers, alpha) in LAYER_VARIANTS.items():
+            sc = on_production(with_controller(t, preset, None, "production", "valves"))
+            d = sc.model_dump(mode="json", exclude_none=True)
+            d["controller"].pop("production", None)
+            if layers is not None:
+                d["controller"]["production"] = layers
+            if alpha is not None:
+                d["controller"]["network"]["learning"]["alpha"] = alpha
+            d["name"] = f"{d['name'].partition('/')[0]}/{variant}"
+            out.append(Scenario.model_validate(d))
+    return out
+
+
 def on_production(sc: Scenario) -> Scenario:
     """The cell ``sc`` on production hardware (its name marked ``~hw``)."""
     d = on_hardware(sc.model_dump(mode="json", exclude_none=True), "production")
@@ -195,7 +246,7 @@ def run(store: Path, workers: int | None) -> pd.DataFrame:
     """The grid's rows, from the store where they are (it resumes)."""
     std = quarter_car_tests()
     sets = {n: ("paper" if n in standard_tests("paper") else "realistic") for n in std}
-    grid = cells(std) + cells(HELDOUT)
+    grid = cells(std) + cells(HELDOUT) + layer_cells({**std, **HELDOUT})
     br = run_batch(grid, workers=workers, progress=True, metrics_fn=cell_metrics, store=store)
     df = pd.DataFrame(br.rows)
     df["test"] = df["test"].str.split("~").str[0]
@@ -253,6 +304,90 @@ def targets(df: pd.DataFrame) -> list[str]:
             f"{within(std, 0.05)} | {within(ho, 0.10)} | "
             f"{int((p.switches_per_s <= 50).sum())}/{len(p)} | "
             f"{int((p.reversals_per_s <= 50).sum())}/{len(p)} |")
+    return lines
+
+
+def _gm(ratios: pd.Series) -> str:
+    """The geometric mean of the finite ratios, and how many runs did not stop."""
+    ok = ratios[np.isfinite(ratios)]
+    miss = len(ratios) - len(ok)
+    gm = float(np.exp(np.log(ok).mean())) if len(ok) else math.nan
+    return _fmt(gm) + (f" ({miss} did not stop)" if miss else "")
+
+
+def _on_hw(full: pd.DataFrame) -> pd.DataFrame:
+    return full[(full.sensing == "production") & (full.reference == "estimated")
+                & (full.hardware == "production")]
+
+
+def _groups(p: pd.DataFrame) -> str:
+    """Geometric-mean ratios: the tuning set / the other standard tests / the held-out roads."""
+    train = p.test.isin(TUNING_TRAIN)
+    std = (p.set != "held-out") & ~train
+    return " / ".join(_gm(p[m].ratio) for m in (train, std, p.set == "held-out"))
+
+
+def production_targets(full: pd.DataFrame) -> list[str]:
+    """Issue 36's targets for the production designs, counted on production hardware.
+
+    Production sensing, the estimated reference; every test (standard and held-out).
+    """
+    cells = _on_hw(full)
+    base = {b: cells[cells.controller == b].set_index("test").stop_distance
+            for b in BASELINES}
+    lines = ["| controller | no lock > 0.1 s above 5 m/s (longest) | ratio to the ideal, "
+             "geometric mean: tuning set / other standard / held-out roads | shorter than "
+             "rule_based_adaptive | shorter than rule_based | valve changes / s (median) |",
+             "|---|---|---|---|---|---|"]
+    for c in (*PRODUCTION_DESIGNS, "pid", "neurofuzzy", *BASELINES):
+        p = cells[cells.controller == c]
+        if not len(p):
+            continue
+
+        def shorter(b: str, p: pd.DataFrame = p, c: str = c) -> str:
+            if c == b:
+                return "–"
+            d = p.set_index("test").stop_distance
+            both = d.index.intersection(base[b].index)
+            won = int(sum(1 for t in both if d[t] < base[b][t]))
+            return f"{won}/{len(both)} ({100 * won / max(len(both), 1):.0f} %)"
+        lines.append(
+            f"| {c} | {int((p.longest_lock_s <= 0.1).sum())}/{len(p)} "
+            f"({p.longest_lock_s.max():.2f} s) | {_groups(p)} | "
+            f"{shorter('rule_based_adaptive')} | {shorter('rule_based')} | "
+            f"{p.switches_per_s.median():.0f} |")
+    return lines
+
+
+#: How :func:`layers_table` names each row.
+LAYER_ROWS = (
+    ("pid", "PID, bare (the quarter car's gains)"),
+    ("pid_production~filters", "+ filtered slip (100 Hz)"),
+    ("pid_production", "+ lock supervisor: `pid_production`"),
+    ("pid_production~ramp", "+ μ-jump ramp (0.5 of the range per second)"),
+    ("neurofuzzy", "the paper's scheme, bare (α = 10)"),
+    ("neurofuzzy_production~bare", "bare, α = 1"),
+    ("neurofuzzy_production~filters", "α = 1 + filtered slip"),
+    ("neurofuzzy_production", "α = 1 + lock supervisor: `neurofuzzy_production`"),
+    ("neurofuzzy_production~ramp", "α = 1 + μ-jump ramp (0.5 of the range per second)"),
+    ("neurofuzzy_production~alpha10", "every layer, α = 10"),
+)
+
+
+def layers_table(full: pd.DataFrame) -> list[str]:
+    """What each production layer costs or saves, one added at a time (production hardware)."""
+    cells = _on_hw(full)
+    lines = ["| controller and layers | locks > 0.1 s above 5 m/s (longest) | ratio, "
+             "geometric mean: tuning set / other standard / held-out roads | valve changes "
+             "/ s (median) |",
+             "|---|---|---|---|"]
+    for c, label in LAYER_ROWS:
+        p = cells[cells.controller == c]
+        if not len(p):
+            continue
+        lines.append(f"| {label} | {int((p.longest_lock_s > 0.1).sum())} of {len(p)} "
+                     f"({p.longest_lock_s.max():.2f} s) | {_groups(p)} "
+                     f"| {p.switches_per_s.median():.0f} |")
     return lines
 
 
@@ -380,6 +515,19 @@ def main() -> None:
             "timed within it, the ECU's own pressure estimate, tyre relaxation 0.15 m; "
             "[production.md](production.md)). The held-out roads apart.", "",
             *hardware_table(full), "",
+            "### The production designs against the issue's targets (issue 36)", "",
+            "Production sensing, estimated reference, production hardware, every test "
+            "(standard and held-out). `pid_production` and `neurofuzzy_production` are PID "
+            "and the paper's scheme inside the production layers "
+            "(`abslab.core.controllers.supervisor`); `*_tuned` are them and the adaptive "
+            "baseline tuned with equal budgets on the tuning set "
+            f"({', '.join(TUNING_TRAIN)}), reported apart. The targets: no lock anywhere, "
+            "within 10 % of the ideal on the held-out roads, shorter than the baseline on 70 % "
+            "of the tests, at most 150 valve changes per second.", "",
+            *production_targets(full), "",
+            "### What each production layer costs or saves", "",
+            "The same cells, the layers added one at a time to the same gains and law (the "
+            "others inert).", "", *layers_table(full), "",
             "### Adhesion utilisation ε (UN R13-H Annex 6) on production hardware", "",
             "z_AL over 45 → 15 km/h in the run; k measured on the same quarter car braked "
             "without ABS at its best constant torque (Annex 6, Appendix 2; "

@@ -75,10 +75,11 @@ def test_builtin_registry_is_complete():
 
     assert list(CONTROLLERS)[:9] == ["constant", "relay", "bang_bang", "smc", "pid",
                                      "neurofuzzy", "rule_based", "five_phase", "python"]
-    assert list(PRESETS["quarter_car"]) == ["none", "relay", "bang_bang", "smc", "pid",
-                                            "pid_production", "neurofuzzy", "nf_smooth",
-                                            "nf_gradient", "neurofuzzy_production",
-                                            "rule_based", "rule_based_adaptive", "five_phase"]
+    assert list(PRESETS["quarter_car"]) == [
+        "none", "relay", "bang_bang", "smc", "pid", "pid_valve_tuned", "pid_production",
+        "pid_production_tuned", "neurofuzzy", "nf_smooth", "nf_gradient",
+        "neurofuzzy_valve_tuned", "neurofuzzy_production", "neurofuzzy_production_tuned",
+        "rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase"]
 
 
 @pytest.mark.slow  # cold-compile subprocesses

@@ -455,12 +455,19 @@ def cmd_tune(args: argparse.Namespace) -> int:
         fields["train"] = args.train
     if args.holdout:
         fields["holdout"] = args.holdout
-    if args.sensing:
+    if args.sensing or args.reference:
         from abslab.core.sensors import SensorModel
+        from abslab.workflows.tune import REALISTIC_SENSORS
 
-        fields["sensors"] = SensorModel(preset=args.sensing)
+        sensors: dict[str, Any] = ({"preset": args.sensing} if args.sensing
+                                   else REALISTIC_SENSORS.model_dump())
+        if args.reference:
+            sensors["reference"] = args.reference
+        fields["sensors"] = SensorModel(**sensors)
     if args.actuator:
         fields["actuator"] = args.actuator
+    if args.hardware:
+        fields["hardware"] = args.hardware
     if args.w_switch is not None:
         fields["w_switch"] = args.w_switch
     tune(TuneConfig(**fields), args.out, scheduler=args.scheduler, workers=args.workers,
@@ -618,6 +625,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the brake: the lagged hydraulic (default) or the valve modulator")
     s.add_argument("--w-switch", type=float, default=None, metavar="W",
                    help="objective weight of 100 valve changes per second (default 0)")
+    s.add_argument("--reference", choices=["oracle", "estimated"], default=None,
+                   help="the controllers' slip reference: the road's (oracle, default) or "
+                        "the peak-slip estimator's")
+    s.add_argument("--hardware", choices=["ideal", "production"], default=None,
+                   help="hardware preset: production is the valves with their response, the "
+                        "5 ms ECU and tyre relaxation (needs --actuator valves; default "
+                        "ideal)")
     s.add_argument("--holdout-draws", type=_integer, default=20,
                    help="perturbed cars per held-out test (default 20)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler")

@@ -156,6 +156,10 @@ class StudyConfig(ParamModel):
         None, description="run the bases with this sensing preset (SENSING_PRESETS); None: "
                           "their own")
     presets: str | None = Field(None, description="TOML file of extra (tuned) presets")
+    hardware: Literal["ideal", "production"] | None = Field(
+        None, description="run every run on this hardware preset "
+                          "(abslab.workflows.standard.on_hardware; 'production' needs the "
+                          "valve modulator); None: the bases' own")
     fixed: dict[str, Scalar | dict[str, Any] | list[Any]] = Field(
         default_factory=dict, description="dotted field -> value, set in every run")
     factors: list[Factor] = Field(default_factory=list)
@@ -369,7 +373,7 @@ class StudyRuns(Sequence[Run]):
 
     def _base_run(self, bi: int, ci: int) -> dict[str, Any]:
         """Base ``bi`` with controller ``ci`` and the study's fixed values (cached)."""
-        from abslab.workflows.standard import on_actuator, on_plant, on_sensing
+        from abslab.workflows.standard import on_actuator, on_hardware, on_plant, on_sensing
 
         if (bi, ci) in self._d0:
             return self._d0[(bi, ci)]
@@ -390,6 +394,7 @@ class StudyRuns(Sequence[Run]):
                 raise ConfigError(f"study.fixed.{exc}") from None
         if isinstance(d0.get("controller"), dict):  # a kind that commands the valves gets
             d0 = on_actuator(d0, d0["controller"], None)  # the modulator, as in compare
+        d0 = on_hardware(d0, st.hardware)
         self._d0[(bi, ci)] = d0
         return d0
 

@@ -52,7 +52,7 @@ from abslab.core.sensors import SensorModel
 from abslab.workflows.config import Scenario, scenario_from_dict, set_dotted
 from abslab.workflows.engine import Engine, Run, run_key
 from abslab.workflows.executors import Executor, ExecutorName
-from abslab.workflows.standard import on_actuator
+from abslab.workflows.standard import on_actuator, on_hardware
 from abslab.workflows.study import (
     Factor,
     StudyConfig,
@@ -107,6 +107,11 @@ class TuneConfig(ParamModel):
         "hydraulic", description="the brake of the tuning and held-out runs: the lagged "
                                  "hydraulic, or the valve modulator (torque commands through "
                                  "its valve driver)")
+    hardware: Literal["ideal", "production"] = Field(
+        "ideal", description="the hardware preset of the tuning and held-out runs "
+                             "(abslab.workflows.standard.on_hardware): 'production' is the "
+                             "valves with their response and the ECU's pressure estimate, "
+                             "the 5 ms ECU period and the tyre's relaxation")
 
     @model_validator(mode="after")
     def _held_out_is_held_out(self) -> TuneConfig:
@@ -115,6 +120,10 @@ class TuneConfig(ParamModel):
         check_unique(self.controllers, lambda i: f"tune.controllers[{i}]")
         check_unique(self.train, lambda i: f"tune.train[{i}]")
         check_unique(self.holdout, lambda i: f"tune.holdout[{i}]")
+        if self.hardware == "production" and self.actuator != "valves":
+            raise ValueError(f"hardware = 'production': the brake is {self.actuator!r}; "
+                             "production hardware is the valve modulator (actuator = "
+                             "'valves')")
         both = [t for t in self.holdout if t in self.train]
         if both:
             raise ValueError(f"holdout = {both[0]!r}: also in tune.train; a held-out test "
@@ -184,6 +193,30 @@ def _controller_table(kind_or_preset: str, params: dict[str, float]) -> dict[str
     return table
 
 
+def controller_space(name: str) -> dict[str, tuple[float, float, bool]]:
+    """What ``abslab tune`` searches for ``name``: a kind's space, or a quarter-car preset's.
+
+    A preset is tuned over its kind's space, and a preset with the production layers
+    (``production``) over theirs too (:data:`abslab.core.controllers.supervisor.TUNING`).
+    """
+    from abslab.core.controllers.supervisor import TUNING as LAYERS
+    from abslab.errors import ConfigError
+    from abslab.workflows.standard import PRESETS
+
+    spaces = tuning_spaces()
+    if name in spaces:
+        return spaces[name]
+    table = PRESETS["quarter_car"].get(name)
+    if table is None or table.get("kind") not in spaces:
+        presets = [p for p, t in PRESETS["quarter_car"].items() if t.get("kind") in spaces]
+        raise ConfigError(f"tune.controllers: {name!r} has no tuning space; tunable: "
+                          f"{', '.join(spaces)} and the presets {', '.join(presets)}")
+    space = dict(spaces[table["kind"]])
+    if table.get("production") is not None:
+        space |= {f"production.{f}": r for f, r in LAYERS.items()}
+    return space
+
+
 def _preset_params(name: str, space: dict[str, tuple[float, float, bool]]) -> dict[str, float]:
     """The preset's values of the tuned gains (clipped into the space), Optuna's first trial."""
     from abslab.core.controllers.registry import CONTROLLERS
@@ -215,13 +248,7 @@ def tune(cfg: TuneConfig | None = None, out: str | Path | None = None, *,
 
     cfg = cfg or TuneConfig()
     say = say or (lambda _s: None)
-    spaces = tuning_spaces()
-    for c in cfg.controllers:
-        if c not in spaces:
-            from abslab.errors import ConfigError
-
-            raise ConfigError(f"tune.controllers: {c!r} has no tuning space; tunable: "
-                              f"{', '.join(spaces)}")
+    spaces = {c: controller_space(c) for c in cfg.controllers}
     if cfg.holdout:
         holdout_mass(cfg)  # refuse a mixed hold-out before the tuning runs
         check_holdout_size(cfg)  # and one too large (it was refused after the tuning)
@@ -269,7 +296,8 @@ def _tune_locked(d: Path, cfg: TuneConfig,
                         sd = copy.deepcopy(test)
                         sd["controller"] = _controller_table(ctrl, params)
                         # a kind that commands the valves gets the modulator, as in compare
-                        sd = on_actuator(sd, sd["controller"], cfg.actuator)
+                        sd = on_hardware(on_actuator(sd, sd["controller"], cfg.actuator),
+                                         cfg.hardware)
                         sd["name"] = f"{sd['name']}/{ctrl}/trial{tr.number}"
                         sc = scenario_from_dict(sd)
                         runs.append(Run(sc, run_key(sc), {}))
@@ -409,6 +437,7 @@ def _holdout_study(cfg: TuneConfig, presets: Path) -> StudyConfig:
                  Factor(field="road.mu_scale", dist="truncnormal", mean=1.0, std=0.1,
                         low=0.8, high=1.2),
                  ],
+        hardware=cfg.hardware,
         fixed={"sensors": cfg.sensors.model_dump(),
                **{f"plant.{k}": v for k, v in _actuator_fields(cfg).items()}},
     )
@@ -456,6 +485,10 @@ def _report(cfg: TuneConfig, best: dict[str, dict[str, float]],
     kinds = {_standard_test(t, "train")["plant"].get("kind") for t in cfg.train}
     plant = "the two-track car" if kinds == {"vehicle"} else (
         "the quarter car" if kinds == {"quarter_car"} else ", ".join(sorted(map(str, kinds))))
+    if cfg.sensors.reference == "estimated":
+        sensing += " and the estimated reference"
+    if cfg.hardware == "production":
+        brake += " on production hardware"
     lines = ["# Equal-budget tuning", "",
              f"{cfg.trials} evaluations per controller ({cfg.sampler}, seed {cfg.seed}), each "
              f"on {len(cfg.train)} training tests ({', '.join(cfg.train)}) on {plant} "

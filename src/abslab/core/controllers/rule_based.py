@@ -559,7 +559,12 @@ VALVE_COMMANDS = {"actuator": "valves", "actuator_params": {"command": "valves"}
 
 register(ControllerEntry("rule_based", RuleBasedConfig, RuleBased.build, presets={
     "quarter_car": {"rule_based": {"kind": "rule_based"},
-                    "rule_based_adaptive": {"kind": "rule_based", "adaptive": True}},
+                    "rule_based_adaptive": {"kind": "rule_based", "adaptive": True},
+                    # tuned with the production designs, the same budget (scheme.py's
+                    # _TUNED_PID gives the command)
+                    "rule_based_adaptive_tuned": {"kind": "rule_based", "adaptive": True,
+                                                  "decel": 5.718, "accel": 14.55,
+                                                  "slip": 0.2391, "pulse_hold": 0.03487}},
 }, tuning={"decel": (5.0, 60.0, True), "accel": (1.0, 20.0, True),
            "slip": (0.03, 0.3, True), "pulse_hold": (0.002, 0.05, True)},
     plant=VALVE_COMMANDS))

@@ -28,6 +28,21 @@ from pydantic import Field
 
 from abslab.core.controllers.base import CompiledController, Measurement, StepContext, register_step
 from abslab.core.controllers.registry import ControllerEntry, register
+from abslab.core.controllers.supervisor import (
+    HANDS_BACK,
+    HOLDS,
+    SUPERVISOR_SIGNALS,
+    SupervisorConfig,
+    SupervisorKernel,
+    dump_target,
+    handed_back,
+    holding,
+    jump_ramp,
+    record,
+    sense,
+    supervisor_kernel,
+    supervisor_state,
+)
 from abslab.core.fuzzy import Layout, Net, initial_theta, ts_output
 from abslab.core.kinds import slots
 from abslab.core.learning import COUNTER_NAMES, LawInput, LawKernel, LearningLaw, law_step
@@ -59,6 +74,10 @@ class PIDConfig(ParamModel):
     k_int: float = Field(PAPER_K_INT, ge=0, description="integral gain of the integrator")
     derivative_tf: float = Field(PAPER_DERIVATIVE_TF, ge=0,
                                  description="time constant of the ė filter [s]; 0: raw")
+    production: SupervisorConfig | None = Field(
+        None, description="the production layers (filtered slip, lock supervisor, μ-jump "
+                          "detector; abslab.core.controllers.supervisor); None: the paper's "
+                          "bare scheme")
 
 
 class NetworkConfig(ParamModel):
@@ -200,13 +219,19 @@ class SchemeGains(NamedTuple):
 
 
 class SchemeSpec(NamedTuple):
-    """The compiled scheme: gains, state (:data:`SchemeSlot`), guard counts, network, law."""
+    """The compiled scheme: gains, state (:data:`SchemeSlot`), guard counts, network, law.
+
+    ``sup`` and ``sup_state`` are the production layers and their state
+    (:mod:`abslab.core.controllers.supervisor`; off for the paper's bare scheme).
+    """
 
     gains: SchemeGains
     state: Array
     counts: NDArray[np.int64]
     net: Net
     law: LawKernel
+    sup: SupervisorKernel
+    sup_state: Array
 
 
 @register_step(SchemeSpec)
@@ -217,8 +242,10 @@ def scheme_step(spec: SchemeSpec, m: Measurement, ctx: StepContext, sig: Array,
     ``spec.net.theta`` is updated in place by the learning law when the network is on.
     """
     g, st = spec.gains, spec.state
+    sup, sst = spec.sup, spec.sup_state
     ts = ctx.Ts
-    e = m.slip_ref - m.slip
+    lam, a_w, ref = sense(sup, sst, m.slip, m.wheel_speed, m.slip_ref, ts)
+    e = ref - lam
     if st[_ST.HAVE_PREV] > 0.5:
         st[_ST.DE] = g.a_filter * st[_ST.DE] + (1.0 - g.a_filter) * (e - st[_ST.E_PREV]) / ts
     st[_ST.E_PREV] = e
@@ -233,13 +260,25 @@ def scheme_step(spec: SchemeSpec, m: Measurement, ctx: StepContext, sig: Array,
         x2 = de / g.de_scale
         tau_n = ts_output(spec.net, x1, x2)
     tau = tau_c - tau_n
+    held = holding(sup, sst, lam, a_w, ref, m.vehicle_speed)
     integral = st[_ST.INTEGRAL] + ts * tau
+    if held == HOLDS:
+        integral = st[_ST.INTEGRAL]
+    elif sup.on and g.k_int > 0.0:
+        if held == HANDS_BACK:
+            integral = (handed_back(sst) - g.k_out * tau) / g.k_int
+        else:
+            integral += jump_ramp(sup, sst, e, m.vehicle_speed, ctx.u_max - ctx.u_min,
+                                  ts) / g.k_int
     u = g.k_out * tau + g.k_int * integral
     sat_hi = u > ctx.u_max
     sat_lo = u < ctx.u_min
-    if (sat_hi and tau > 0.0) or (sat_lo and tau < 0.0):
+    if held != HANDS_BACK and ((sat_hi and tau > 0.0) or (sat_lo and tau < 0.0)):
         integral = st[_ST.INTEGRAL]
         u = g.k_out * tau + g.k_int * integral
+    if held == HOLDS:
+        u = dump_target(sup, sst, ctx.u_min, ctx.u_max - ctx.u_min, ts)
+    record(sup, sst, u, a_w, ref, sig, row)
     st[_ST.INTEGRAL] = integral
     sig[row, _SIG.E], sig[row, _SIG.DE], sig[row, _SIG.TAU_C] = e, de, tau_c
     sig[row, _SIG.TAU_N], sig[row, _SIG.TAU], sig[row, _SIG.INTEGRAL] = tau_n, tau, integral
@@ -252,10 +291,11 @@ def scheme_step(spec: SchemeSpec, m: Measurement, ctx: StepContext, sig: Array,
         for k in range(theta.size):
             sig[row, _THETA_AT + k] = theta[k]
         # Learning moves τ towards sgn(τc); while the command is saturated on that side the
-        # move cannot act and would only wind the network up (see freeze_when_saturated).
+        # move cannot act and would only wind the network up (see freeze_when_saturated);
+        # while the supervisor holds the brake the command is not the network's at all.
         if g.freeze and ((sat_hi and tau_c > 0.0) or (sat_lo and tau_c < 0.0)):
             st[_ST.FROZEN] += 1.0
-        else:
+        elif held != HOLDS:
             st[_ST.ALPHA] = law_step(spec.law, spec.net, st[_ST.ALPHA],
                                      LawInput(x1, x2, dx1, dx2, tau_c), ts, counts, True)
         sig[row, _SIG.X1], sig[row, _SIG.X2] = x1, x2
@@ -282,6 +322,12 @@ class SlipControlScheme(CompiledController):
         0 for the raw difference.
     network
         ``None`` for "PID alone"; otherwise the network to train online.
+    production
+        The production layers (:class:`~abslab.core.controllers.supervisor.SupervisorConfig`:
+        filtered slip, lock supervisor, μ-jump detector); ``None``: the paper's bare scheme.
+    radius
+        The wheel radius [m] the supervisor's wheel acceleration uses (the plant's; the
+        layers' own ``radius`` wins when set).
     """
 
     step_fn = scheme_step
@@ -296,10 +342,14 @@ class SlipControlScheme(CompiledController):
         k_int: float = PAPER_K_INT,
         derivative_tf: float = PAPER_DERIVATIVE_TF,
         network: NetworkSpec | None = None,
+        production: SupervisorConfig | None = None,
+        radius: float = 0.31,
     ) -> None:
         self.config = PIDConfig(kind="pid", kp=kp, kd=kd, k_out=k_out, k_int=k_int,
-                                derivative_tf=derivative_tf)
+                                derivative_tf=derivative_tf, production=production)
         c = self.config
+        self.production = c.production
+        self.radius = float(radius)
         self.kp, self.kd, self.k_out, self.k_int = c.kp, c.kd, c.k_out, c.k_int
         self.derivative_tf = c.derivative_tf
         self.network = network
@@ -310,6 +360,9 @@ class SlipControlScheme(CompiledController):
             lay = network.layout
             self.signal_vectors = {"theta": {"layout": "ts_network", "I": lay.I, "J": lay.J,
                                              "columns": lay.names()}}
+        self._signals_at = len(names)
+        if self.production is not None:
+            names += list(SUPERVISOR_SIGNALS)
         self.signal_names = tuple(names)
 
     @property
@@ -335,7 +388,9 @@ class SlipControlScheme(CompiledController):
             network = net.layout.net(theta)
             law = net.law.kernel()
             state[_ST.ALPHA] = net.law.alpha
-        return SchemeSpec(gains, state, counts, network, law)
+        sup = supervisor_kernel(self.production, radius=self.radius,
+                                signals_at=self._signals_at)
+        return SchemeSpec(gains, state, counts, network, law, sup, supervisor_state())
 
     @property
     def theta(self) -> Array:
@@ -365,6 +420,8 @@ class SlipControlScheme(CompiledController):
                 "freeze_when_saturated": net.freeze_when_saturated,
                 "law": net.law.model_dump(),
             }
+        if self.production is not None:
+            d["production"] = self.production.model_dump()
         return d
 
 
@@ -389,12 +446,18 @@ def _gains(c: PIDConfig) -> dict[str, Any]:
             "derivative_tf": c.derivative_tf}
 
 
+def _radius(plant: Any) -> float:
+    """The plant's wheel radius, for the production layers (the rig's too)."""
+    return float(getattr(plant, "r_wheel", 0.31))
+
+
 def _build_pid(cfg: PIDConfig, plant: Any) -> SlipControlScheme:
-    return SlipControlScheme(**_gains(cfg))
+    return SlipControlScheme(**_gains(cfg), production=cfg.production, radius=_radius(plant))
 
 
 def _build_nf(cfg: NeuroFuzzyConfig, plant: Any) -> SlipControlScheme:
-    return SlipControlScheme(**_gains(cfg), network=NetworkSpec.from_config(cfg.network))
+    return SlipControlScheme(**_gains(cfg), network=NetworkSpec.from_config(cfg.network),
+                             production=cfg.production, radius=_radius(plant))
 
 
 # The rig's presets are the paper scenario's; the quarter car's come from a small grid on the
@@ -417,17 +480,44 @@ def _learning_row(res: Result) -> dict[str, Any]:
 #: --actuator valves --w-switch 0.05 --controllers pid neurofuzzy --trials 40 --train
 #: stop-100-burckhardt-dry-asphalt stop-20-mf-ice-sharp stop-20-burckhardt-snow
 #: mujump-high-low-realistic --holdout stop-20-mf-dry-sharp stop-100-burckhardt-wet-asphalt
-#: stop-20-ice-peaked mujump-low-high-realistic --holdout-draws 10`` (seed 0), 2026-12-16:
-#: on the held-out cars they trade 6-10 % of stopping distance against the presets for lock-up
-#: cut from 0.50-0.56 s to 0.02-0.08 s and command chatter from 173-251 to 4-6 full-scale
-#: swings per second; valve switching stays at 400-680 changes per second
-#: (docs/production.md).
-_PRODUCTION_PID = {"kp": 4.327, "kd": 0.002523, "k_out": 104.0, "k_int": 9293.0}
-_PRODUCTION_NF = {"kp": 5.615, "kd": 0.002439, "k_out": 14.99, "k_int": 28197.0}
+#: stop-20-ice-peaked mujump-low-high-realistic --holdout-draws 10`` (seed 0), 2026-12-16,
+#: on ideal hardware.  They were the presets ``*_production`` until issue 36 and are kept as
+#: ``pid_valve_tuned`` and ``neurofuzzy_valve_tuned``: on production hardware (solenoid
+#: response, the 5 ms ECU) they lock on 3-4 of 27 standard roads (docs/production.md).
+_VALVE_TUNED_PID = {"kp": 4.327, "kd": 0.002523, "k_out": 104.0, "k_int": 9293.0}
+_VALVE_TUNED_NF = {"kp": 5.615, "kd": 0.002439, "k_out": 14.99, "k_int": 28197.0}
+#: The production designs (issue 36): the quarter car's gains (and, for the paper's scheme,
+#: its learning law unchanged) inside the production layers of
+#: :mod:`abslab.core.controllers.supervisor`, at their defaults.
+_PRODUCTION_LAYERS: dict[str, dict[str, Any]] = {"production": {}}
+#: The paper's learning law at the ECU's 5 ms: its gain α lowered from the quarter car's 10
+#: to 1 (each step moves θ by α Ts sgn(·), ten times the paper's 0.5 ms step at the same α;
+#: on the 27 standard tests on production hardware α = 10 locked on 9 of them, α = 1 on 1,
+#: and its geometric-mean ratio to the ideal fell from 1.20 to 1.14; docs/production.md).
+PRODUCTION_ALPHA = 1.0
+#: The production designs tuned with equal budgets on production hardware (issue 36):
+#: ``abslab tune --controllers pid_production neurofuzzy_production rule_based_adaptive
+#: --trials 200 --seed 0 --train stop-100-burckhardt-dry-asphalt stop-20-mf-ice-sharp
+#: stop-100-compact-snow mujump-high-low-realistic rough-c-100-burckhardt-wet-asphalt
+#: stop-20-burckhardt-snow --holdout stop-20-mf-wet-tarmac stop-100-ice-peaked
+#: mujump-low-high-realistic --holdout-draws 4 --sensing production --reference estimated
+#: --actuator valves --hardware production --w-switch 0.05`` (2026-12-25; docs/production.md
+#: reports them on the training tests, the other standard tests and the held-out roads
+#: apart).
+_TUNED_PID = {"kind": "pid", "kp": 2.481, "kd": 0.01593, "k_out": 1242.0, "k_int": 74910.0,
+              "production": {"lock_margin": 0.2101, "dump_rate": 47.33, "jump_rate": 3.345,
+                             "slip_filter_hz": 109.9}}
+_TUNED_NF = {"kind": "neurofuzzy", "kp": 0.1349, "kd": 0.00227, "k_out": 8009.0,
+             "k_int": 141800.0,
+             "production": {"lock_margin": 0.2527, "dump_rate": 9.847, "jump_rate": 3.875,
+                            "slip_filter_hz": 296.0},
+             "network": {"learning": {"alpha": 0.1535}}}
 
 register(ControllerEntry("pid", PIDConfig, _build_pid, presets={
     "quarter_car": {"pid": {"kind": "pid", **_QC_GAINS},
-                    "pid_production": {"kind": "pid", **_PRODUCTION_PID}},
+                    "pid_valve_tuned": {"kind": "pid", **_VALVE_TUNED_PID},
+                    "pid_production": {"kind": "pid", **_QC_GAINS, **_PRODUCTION_LAYERS},
+                    "pid_production_tuned": _TUNED_PID},
     "inteco": {"pid": {"kind": "pid"}},
 }, tuning=_PID_SPACE))
 # nf_smooth: the boundary layer sat(τc/φ) in place of sgn(τc) in the learning law (Slotine &
@@ -444,8 +534,11 @@ register(ControllerEntry("neurofuzzy", NeuroFuzzyConfig, _build_nf, tuning=_PID_
                       "network": {"learning": {"alpha": 10.0, "boundary_layer": 1.0}}},
         "nf_gradient": {"kind": "neurofuzzy", **_QC_GAINS,
                         "network": {"learning": {"variant": "gradient", "eta": 100.0}}},
-        "neurofuzzy_production": {"kind": "neurofuzzy", **_PRODUCTION_NF,
-                                  "network": {"learning": {"alpha": 0.1425}}},
+        "neurofuzzy_valve_tuned": {"kind": "neurofuzzy", **_VALVE_TUNED_NF,
+                                   "network": {"learning": {"alpha": 0.1425}}},
+        "neurofuzzy_production": {"kind": "neurofuzzy", **_QC_GAINS, **_PRODUCTION_LAYERS,
+                                  "network": {"learning": {"alpha": PRODUCTION_ALPHA}}},
+        "neurofuzzy_production_tuned": _TUNED_NF,
     },
     "inteco": {
         "neurofuzzy": {"kind": "neurofuzzy"},

@@ -145,6 +145,13 @@ def export(source: str | Path | dict[str, Any] | ControllerSource, fmt: str,
         raise ConfigError(f"range {', '.join(checked)}: only the network formats "
                           f"({', '.join(takes)}) take input ranges; format = {fmt!r} has none")
     src = source if isinstance(source, ControllerSource) else load_source(source, wheel=wheel)
+    if src.config.production is not None and not EXPORTERS[fmt].needs_network:
+        # the C and FMU forms are the bare scheme's: the layers would be dropped silently
+        raise ConfigError(f"controller.production: format = {fmt!r} writes the paper's bare "
+                          "scheme, and the production layers (abslab.core.controllers."
+                          "supervisor) have no form in it yet; export a controller without "
+                          "them (the preset 'pid' or 'neurofuzzy'), or the network alone "
+                          "(fll, fis)")
     if checked:
         src = dataclasses.replace(src, ranges={**src.ranges, **checked})
     return EXPORTERS[fmt].write(src, Path(out))
