@@ -81,17 +81,30 @@ def test_the_production_hardware_table_is_the_generated_one():
 
 
 def test_the_car_table_is_the_generated_one():
-    # issue 35: the README's car verdict is the summary of docs/vehicle-results.md, row for row
+    # issues 35-36: the README's car verdict is rows of the production-hardware summary of
+    # docs/vehicle-results.md, each row as generated
     root = Path(__file__).resolve().parents[1]
     text = (root / "docs" / "vehicle-results.md").read_text().splitlines()
-    start = text.index("## Summary (production; [ideal] in brackets where given)") + 2
+    start = next(i for i, line in enumerate(text)
+                 if line.startswith("## Summary on production hardware"))
+    table = next(i for i in range(start, len(text)) if text[i].startswith("| controller"))
+    generated = []
+    for line in text[table:]:
+        if not line.startswith("|"):
+            break
+        generated.append(line)
+    header = generated[0]
+    assert header in README
+    lines = README.splitlines()
+    at = lines.index(header)
     rows = []
-    for line in text[start:]:
+    for line in lines[at + 2:]:
         if not line.startswith("|"):
             break
         rows.append(line)
-    assert len(rows) > 3
-    assert "\n".join(rows) in README
+    assert len(rows) >= 4
+    for row in rows:
+        assert row in generated, row
     # the headline's figures are the table's
     rule = next(r for r in rows if r.startswith("| rule_based "))
     median = rule.split(" | ")[1].split(" ")[0]

@@ -15,6 +15,10 @@ Euler and frozen while the command is saturated in the direction τ pushes it (c
 integration, a standard anti-windup; the paper does not say).
 
 Without the network the same class is "PID alone": PD followed by the integrating block.
+
+``production`` (:mod:`abslab.core.controllers.supervisor`) wraps either in the layers that
+make it buildable on a car's ECU (filtered slip, a lock supervisor, a μ-jump ramp) without
+touching the law: the presets ``pid_production`` and ``neurofuzzy_production``.
 """
 
 from __future__ import annotations
@@ -503,14 +507,14 @@ PRODUCTION_ALPHA = 1.0
 #: mujump-low-high-realistic --holdout-draws 4 --sensing production --reference estimated
 #: --actuator valves --hardware production --w-switch 0.05`` (2026-12-25; docs/production.md
 #: reports them on the training tests, the other standard tests and the held-out roads
-#: apart).
+#: apart).  They keep ``v_off = 2`` m/s, the layers' default when they were tuned.
 _TUNED_PID = {"kind": "pid", "kp": 2.481, "kd": 0.01593, "k_out": 1242.0, "k_int": 74910.0,
               "production": {"lock_margin": 0.2101, "dump_rate": 47.33, "jump_rate": 3.345,
-                             "slip_filter_hz": 109.9}}
+                             "slip_filter_hz": 109.9, "v_off": 2.0}}
 _TUNED_NF = {"kind": "neurofuzzy", "kp": 0.1349, "kd": 0.00227, "k_out": 8009.0,
              "k_int": 141800.0,
              "production": {"lock_margin": 0.2527, "dump_rate": 9.847, "jump_rate": 3.875,
-                            "slip_filter_hz": 296.0},
+                            "slip_filter_hz": 296.0, "v_off": 2.0},
              "network": {"learning": {"alpha": 0.1535}}}
 
 register(ControllerEntry("pid", PIDConfig, _build_pid, presets={

@@ -26,7 +26,9 @@ law or on what comes out of it.
    this road carries: on a jump to ice it is ice's, not the asphalt's the law had reached).
    While it holds the brake the integrator and the network's learning are frozen: the
    command is not theirs, and learning from it would teach the network the supervisor's
-   dump.
+   dump.  It also bounds the reference the law is given at ``lock_slip − lock_margin``: a
+   reference nearer the lock than that cannot be tracked at a 5 ms period without a dive
+   each time (with 0.6 on peaked ice the bare law locked the wheel for 1.4-2.5 s).
 4. **μ-jump detector.**  *Up* (a higher-grip road): a slip error above ``jump_margin`` for
    ``jump_time`` means the torque is far below what the road carries; the integrator then
    ramps the command at ``jump_rate`` × the command range per second while it lasts (a
@@ -63,8 +65,9 @@ cycle's −a and +a, the margins a few per cent of slip.  What each layer costs 
 measured in docs/production.md.
 
 Signals (``ctrl.<name>``, after the scheme's own): ``slip_filtered``, ``wheel_accel``,
-``slip_ref_used`` (the reference after the cap), ``supervisor`` (0: the law acts, 1: the
-supervisor dumps, 2: the μ-jump-up ramp), ``interventions`` (dives caught so far).
+``slip_ref_used`` (the reference after the bound and the cap), ``supervisor`` (0: the law
+acts, 1: the supervisor dumps, 2: the μ-jump-up ramp), ``interventions`` (dives caught so
+far).
 """
 
 from __future__ import annotations
