@@ -11,9 +11,10 @@ law or on what comes out of it.
    measured slip through a critically damped second-order low-pass
    (:func:`~abslab.core.controllers.rule_based.filter_step`), since the backward difference
    of the raw slip (tone-wheel staircase, noise) makes ė hundreds per second.  Its cost is
-   its lag, about 1/(π f): at 25 Hz (13 ms) the paper's scheme stopped 1.77× the ideal on
-   sharp ice against 1.31× bare, so the default is 100 Hz (3 ms, under the 5 ms ECU period),
-   which takes the tone wheel's staircase and leaves the loop's bandwidth alone.
+   its lag, about 1/(π f): at 25 Hz (13 ms) the paper's scheme (α = 10) stopped 1.77× the
+   ideal on sharp ice against 1.31× bare, so the default is 100 Hz (3 ms, under the 5 ms
+   ECU period), which takes the tone wheel's staircase and leaves the loop's bandwidth
+   alone.
 2. **Wheel acceleration** a_w = r ω̇ from the same filter on the wheel speed (``filter_hz``),
    the rule-based cycle's signal, for the supervisor.
 3. **Lock supervisor** (the rule-based cycle's dive detection as a safety layer): when the
@@ -35,16 +36,17 @@ law or on what comes out of it.
    low-gain integral alone takes about 0.3 s to climb from ice's torque to asphalt's).  The
    same rule gives the first build of a stop its pace.  Off by default (``jump_rate = 0``):
    with the quarter car's gains (k_out 3,000) the law's own step is as fast, and at 0.5 the
-   ramp cost the paper's scheme 1-2 % on the standard tests (docs/production.md); the tuned
+   ramp cost the paper's scheme about 1 % on the standard tests (docs/production.md); the tuned
    presets, with lower gains, ramp at 3.3-3.9.  *Down* (a lower-grip road): the
    dive it causes is the supervisor's, whose hand-back resets the law's operating point to
    the new road's.  ``ref_cap`` > 0 also caps the reference, after a dive, at that share of
    the slip at which the dive began, relaxing at ``ref_recover`` per second (relative); it
    is off by default, since with the estimated reference the cap starves the estimator's
-   probes (it is told a reference the controller does not follow) and λ̂* collapses: on the
-   100 km/h dry-asphalt stop it took the slip from 0.25 to 0.05 and the stop from 42 to
-   54 m.  The estimator's own λ̂* is not reset: it is the sensing layer's, and its probe
-   finds a new road's peak within a period or two (:mod:`abslab.core.estimator`).
+   probes (it is told a reference the controller does not follow) and λ̂* collapses: with
+   it on at 0.85, PID's 100 km/h dry-asphalt stop ran at 0.05-0.1 slip instead of 0.2-0.35
+   and took 54 m instead of 42 m.  The estimator's own λ̂* is not reset: it is the
+   sensing layer's, and its probe finds a new road's peak within a period or two
+   (:mod:`abslab.core.estimator`).
 5. **Pressure-target output with a valve schedule**: the command is a brake torque, i.e. a
    caliper-pressure target u / k_T, that the ECU's valve driver (``actuator_params.command
    = "torque"`` on the valve modulator, :mod:`abslab.core.plants.valves`) meets with one
@@ -53,8 +55,8 @@ law or on what comes out of it.
 
 Below ``v_off`` (the measured vehicle speed, 4 m/s) the supervisor and the μ-jump detector
 are off and the bare scheme acts, as production ABS lets the wheel lock near standstill.  It
-is 1 m/s under the speed where the lock criteria stop counting (5 m/s), so that a wheel
-does not lock above it for the reference speed's error; and above where the tyre's
+is 1 m/s under the speed where the lock criteria stop counting (5 m/s), a margin for the
+reference speed's error; and above where the tyre's
 relaxation lag σ/v passes 40 ms: at 3.4 m/s (with ``v_off`` at 2) a dump on dry asphalt let
 the lagged tyre force spin the wheel past the car's speed and back within 15 ms, which the
 plant's plausibility check stopped as implausible.
