@@ -24,8 +24,29 @@ import numpy as np
 from numba.extending import overload
 from numpy.typing import NDArray
 
-from abslab.core._jit import kernel
+from abslab.core._jit import jit_inline, kernel
 from abslab.errors import SensorError
+
+
+@jit_inline
+def filter_step(x_f: float, dx_f: float, x: float, omega_n: float,
+                ts: float) -> tuple[float, float]:
+    """One sample of a critically damped 2nd-order state-variable filter of ``x``.
+
+    Shared by the compiled controllers that filter what they measure (the rule-based
+    cycles' wheel and reference speeds, the production layers' slip and wheel speed).
+
+    x_f'' = ωn² (x − x_f) − 2 ωn x_f', by explicit Euler sub-steps no longer than 0.5/ωn;
+    returns the filtered value and its derivative.
+    """
+    h = min(ts, 0.5 / omega_n)
+    n_sub = math.ceil(ts / h)
+    h = ts / n_sub
+    for _ in range(n_sub):
+        dd = omega_n * omega_n * (x - x_f) - 2.0 * omega_n * dx_f
+        x_f += h * dx_f
+        dx_f += h * dd
+    return x_f, dx_f
 
 
 class Measurement(NamedTuple):

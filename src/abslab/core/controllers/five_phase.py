@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from abslab.core.controllers.base import Measurement, StepContext, register_step
+from abslab.core.controllers.base import Measurement, StepContext, filter_step, register_step
 from abslab.core.controllers.registry import ControllerEntry, register
 from abslab.core.controllers.rule_based import (
     BUILD,
@@ -58,7 +58,6 @@ from abslab.core.controllers.rule_based import (
     VALVE_COMMANDS,
     ValveCycle,
     ValveCycleConfig,
-    filter_step,
     pulse_command,
 )
 from abslab.core.kinds import slots

@@ -62,7 +62,10 @@ the wheel speed and the reference speed; every rule and number is abslab's own:
 - **pressure steps**: the stepped re-apply's pulses grow by a quarter for every
   ``step_target`` it lasts beyond 1.5 of them, and shrink by a fifth after one shorter than
   2/3 of it.
-- **a lock guard**: above 80 % slip it dumps whatever the phase.
+- **a lock guard**: above 60 % slip it dumps whatever the phase (at 80 %, its first value,
+  the wheel locked on ``stop-100-ice-peaked`` and ``ho-ice-nopeak``; at 60 %, over the 34
+  roads of the production comparison, it locks on 1 instead of 3, and no stop is more than
+  1.1 % longer; the high-slip mode's ceiling, 50 %, stays below it).
 
 Signals: ``slip_threshold`` (λ1), ``mode`` (the bits), ``decel`` and ``decel_best`` (the
 reference deceleration, and this cycle's best: 0 for the fixed calibration).  What it
@@ -80,7 +83,13 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from abslab.core._jit import jit_inline
-from abslab.core.controllers.base import CompiledController, Measurement, StepContext, register_step
+from abslab.core.controllers.base import (
+    CompiledController,
+    Measurement,
+    StepContext,
+    filter_step,
+    register_step,
+)
 from abslab.core.controllers.registry import ControllerEntry, register
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, kernel_struct
@@ -105,7 +114,7 @@ RuleSlot = slots("RuleSlot", ("phase", "w_filt", "dw_filt", "started", "pulse_t"
 _R = RuleSlot
 INITIAL_BUILD, HOLD_DECEL, DUMP, HOLD_RECOVER, BUILD_A, HOLD_A, STEPPED, PROBE = range(8)
 #: The adaptive cycle releases at once above this slip, whatever its phase (a lock guard).
-LOCK_GUARD = 0.8
+LOCK_GUARD = 0.6
 #: The ``mode`` signal's bits: the high-slip (off-road) mode, the rough-road widening, the
 #: low-μ (single-dump) logic.
 MODE_HIGH_SLIP, MODE_ROUGH, MODE_LOW_MU = 1.0, 2.0, 4.0
@@ -241,24 +250,6 @@ class RuleBasedSpec(NamedTuple):
     radius: float
     adapt: RuleAdaptation
     state: NDArray[np.float64]
-
-
-@jit_inline
-def filter_step(x_f: float, dx_f: float, x: float, omega_n: float,
-                ts: float) -> tuple[float, float]:
-    """One sample of a critically damped 2nd-order state-variable filter of ``x``.
-
-    x_f'' = ωn² (x − x_f) − 2 ωn x_f', by explicit Euler sub-steps no longer than 0.5/ωn;
-    returns the filtered value and its derivative.
-    """
-    h = min(ts, 0.5 / omega_n)
-    n_sub = math.ceil(ts / h)
-    h = ts / n_sub
-    for _ in range(n_sub):
-        dd = omega_n * omega_n * (x - x_f) - 2.0 * omega_n * dx_f
-        x_f += h * dx_f
-        dx_f += h * dd
-    return x_f, dx_f
 
 
 def check_valve_range(kind: str, command_range: tuple[float, float]) -> None:
@@ -561,7 +552,7 @@ register(ControllerEntry("rule_based", RuleBasedConfig, RuleBased.build, presets
     "quarter_car": {"rule_based": {"kind": "rule_based"},
                     "rule_based_adaptive": {"kind": "rule_based", "adaptive": True},
                     # tuned with the production designs, the same budget (scheme.py's
-                    # _TUNED_PID gives the command)
+                    # _TUNED_PID gives the command), with the lock guard then at 80 %
                     "rule_based_adaptive_tuned": {"kind": "rule_based", "adaptive": True,
                                                   "decel": 5.718, "accel": 14.55,
                                                   "slip": 0.2391, "pulse_hold": 0.03487}},

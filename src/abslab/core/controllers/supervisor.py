@@ -9,7 +9,7 @@ law or on what comes out of it.
 
 1. **Filtered slip** (``slip_filter_hz``): the slip error the law sees is that of the
    measured slip through a critically damped second-order low-pass
-   (:func:`~abslab.core.controllers.rule_based.filter_step`), since the backward difference
+   (:func:`~abslab.core.controllers.base.filter_step`), since the backward difference
    of the raw slip (tone-wheel staircase, noise) makes ė hundreds per second.  Its cost is
    its lag, about 1/(π f): at 25 Hz (13 ms) the paper's scheme (α = 10) stopped 1.77× the
    ideal on sharp ice against 1.31× bare, so the default is 100 Hz (3 ms, under the 5 ms
@@ -82,7 +82,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from abslab.core._jit import jit_inline
-from abslab.core.controllers.rule_based import filter_step
+from abslab.core.controllers.base import filter_step
 from abslab.core.kinds import slots
 from abslab.core.params import ParamModel, kernel_struct
 from abslab.errors import ConfigError
