@@ -7,8 +7,11 @@ Every controller's gains are tuned by Optuna with the same number of evaluations
 1. For each controller, an Optuna study (seeded TPE, or CMA-ES) over the gains of
    :data:`SPACES`, starting from the controller's preset (its first trial), with exactly
    ``trials`` evaluations.  An evaluation runs the controller on every training test, on the
-   quarter car with its hydraulic brake and :data:`REALISTIC_SENSORS`, through the
-   distributed engine (:mod:`abslab.workflows.engine`), ``batch`` trials at a time.
+   quarter car with its hydraulic brake and :data:`REALISTIC_SENSORS` (or the valves,
+   production sensing, the estimated reference and ``hardware = "production"``: the way a
+   car runs them), through the distributed engine (:mod:`abslab.workflows.engine`),
+   ``batch`` trials at a time.  A controller is a kind or a quarter-car preset
+   (:func:`controller_space`).
 2. The objective (lower is better), averaged over the training tests:
 
    J = w_distance · d / d_ideal + w_iae · IAE + w_lockup · t_lock + w_chatter · chatter
