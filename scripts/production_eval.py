@@ -316,6 +316,7 @@ def _gm(ratios: pd.Series) -> str:
 
 
 def _on_hw(full: pd.DataFrame) -> pd.DataFrame:
+    """The cells of production sensing, the estimated reference and production hardware."""
     return full[(full.sensing == "production") & (full.reference == "estimated")
                 & (full.hardware == "production")]
 
@@ -427,8 +428,8 @@ def epsilon_table(df: pd.DataFrame) -> list[str]:
     Production hardware; the standard tests and the held-out roads apart: the lowest and the
     median, and how many reach 0.75 (the regulation) and 0.85 (issue 36's target).
     """
-    cells = df[(df.sensing == "production") & (df.reference == "estimated")
-               & (df.hardware == "production") & df.epsilon.notna()]
+    cells = _on_hw(df)
+    cells = cells[cells.epsilon.notna()]
     lines = ["| set | controller | ε lowest | ε median | ≥ 0.75 | ≥ 0.85 |",
              "|---|---|---|---|---|---|"]
     for st in ("standard", "held-out"):
@@ -449,8 +450,8 @@ def loose_table(df: pd.DataFrame) -> list[str]:
     Production sensing, estimated reference, production hardware (issue 36's target: at most
     1.3× the locked wheel).
     """
-    cells = df[(df.sensing == "production") & (df.reference == "estimated")
-               & (df.hardware == "production") & df.test.isin(LOOSE)]
+    cells = _on_hw(df)
+    cells = cells[cells.test.isin(LOOSE)]
     piv = cells.pivot_table(index="test", columns="controller", values="stop_distance",
                             aggfunc="first")
     if piv.empty or "none" not in piv.columns:
