@@ -51,9 +51,9 @@ from abslab.workflows.yardsticks import adhesion_coefficients, ideal_distance
 CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
                "nf_gradient", "pid_valve_tuned", "neurofuzzy_valve_tuned", "pid_production",
                "neurofuzzy_production", "pid_production_tuned", "neurofuzzy_production_tuned",
-               "rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase")
+               "rule_based", "rule_based_fixed", "rule_based_tuned", "five_phase")
 #: The rule-based controllers (valve commands, no slip reference).
-RULE_BASED = ("rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase")
+RULE_BASED = ("rule_based", "rule_based_fixed", "rule_based_tuned", "five_phase")
 SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gradient",
                     "pid_valve_tuned", "neurofuzzy_valve_tuned", "pid_production",
                     "neurofuzzy_production", "pid_production_tuned",
@@ -61,7 +61,7 @@ SLIP_CONTROLLERS = ("bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth", "nf_gr
 #: The production designs (issue 36) and the baselines they are held against.
 PRODUCTION_DESIGNS = ("pid_production", "neurofuzzy_production", "pid_production_tuned",
                       "neurofuzzy_production_tuned")
-BASELINES = ("rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned")
+BASELINES = ("rule_based", "rule_based_fixed", "rule_based_tuned")
 #: The tests the tuned presets were tuned on (``*_tuned``; scheme.py has the command):
 #: reported apart from the other standard tests and the held-out roads.
 TUNING_TRAIN = ("stop-100-burckhardt-dry-asphalt", "stop-20-mf-ice-sharp",
@@ -338,7 +338,7 @@ def production_targets(full: pd.DataFrame) -> list[str]:
             for b in BASELINES}
     lines = ["| controller | no lock > 0.1 s above 5 m/s (longest) | ratio to the ideal, "
              "geometric mean: tuning set / other standard / held-out roads | shorter than "
-             "rule_based_adaptive | shorter than rule_based | valve changes / s (median) |",
+             "rule_based | shorter than rule_based_fixed | valve changes / s (median) |",
              "|---|---|---|---|---|---|"]
     for c in (*PRODUCTION_DESIGNS, "pid", "neurofuzzy", *BASELINES):
         p = cells[cells.controller == c]
@@ -355,7 +355,7 @@ def production_targets(full: pd.DataFrame) -> list[str]:
         lines.append(
             f"| {c} | {int((p.longest_lock_s <= 0.1).sum())}/{len(p)} "
             f"({p.longest_lock_s.max():.2f} s) | {_groups(p)} | "
-            f"{shorter('rule_based_adaptive')} | {shorter('rule_based')} | "
+            f"{shorter('rule_based')} | {shorter('rule_based_fixed')} | "
             f"{p.switches_per_s.median():.0f} |")
     return lines
 
@@ -504,9 +504,11 @@ def main() -> None:
             "resistance, to the run's stop speed (`abslab.workflows.yardsticks.ideal_stop`; "
             "the earlier yardstick had neither, and flattered every low-μ stop by 5-38 %). "
             "The held-out roads were built for this evaluation and nothing was tuned on "
-            "them. `rule_based_adaptive` is the production baseline's adaptations as far as "
-            "they are built (work in progress, [production.md](production.md)); "
-            "`rule_based` is the fixed calibration.", "",
+            "them. `rule_based` is the production baseline with its adaptations (road "
+            "recognition, high-slip mode, single dump on low μ, rough-road widening; "
+            "[production.md](production.md)); `rule_based_fixed` is the one calibration of "
+            "issues 19-35, and `rule_based_tuned` the adaptive cycle tuned with the "
+            "production designs.", "",
             "## Headline", "", *headline(df), "",
             "## On production hardware (issue 34)", "",
             "Production sensing, estimated reference: the same cells on today's ideal "

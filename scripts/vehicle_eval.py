@@ -38,13 +38,21 @@ from abslab.workflows.yardsticks import ideal_distance
 CONTROLLERS = ("none", "relay", "bang_bang", "smc", "pid", "neurofuzzy", "nf_smooth",
                "nf_gradient", "pid_valve_tuned", "neurofuzzy_valve_tuned", "pid_production",
                "neurofuzzy_production", "pid_production_tuned", "neurofuzzy_production_tuned",
-               "rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase")
+               "rule_based", "rule_based_fixed", "rule_based_tuned", "five_phase")
 #: How each cell is run: (sensing preset, reference, hardware preset).
 MODES: dict[str, tuple[str, str, str | None]] = {
     "hardware": ("production", "estimated", "production"),
     "production": ("production", "estimated", None),
     "ideal": ("ideal", "oracle", None),
 }
+#: The axle logic's variants on split μ with the driver correcting (:func:`axle_cells`):
+#: plant overrides by name.
+AXLE_LOGIC: dict[str, dict[str, Any]] = {
+    "individual control on every wheel": {"rear_select_low": False, "yaw_delay": 0.0},
+    "rear select-low": {"yaw_delay": 0.0},
+    "select-low and the yaw-moment build-up delay (the default)": {},
+}
+AXLE_CONTROLLERS = ("rule_based", "rule_based_fixed", "pid")
 #: A car whose heading was ever this far from its path's turned away [rad].
 SPUN = 0.5
 #: The straight-line stops and μ-jumps (their ratio to the ideal point mass is pooled).
@@ -73,6 +81,45 @@ def cells() -> list[Scenario]:
     return out
 
 
+def axle_cells() -> list[Scenario]:
+    """The axle logic one layer at a time, on split μ with the driver correcting.
+
+    Production sensing, the estimated reference, production hardware; each cell named
+    ``split-mu-100-driver~axle<i>/<controller>`` for the ``i``-th of :data:`AXLE_LOGIC`.
+    """
+    out = []
+    sensing, ref, hardware = MODES["hardware"]
+    for i, overrides in enumerate(AXLE_LOGIC.values()):
+        t = copy.deepcopy(vehicle_tests()["split-mu-100-driver"])
+        t["name"] = f"split-mu-100-driver~axle{i}"
+        t.setdefault("sensors", {})["reference"] = ref
+        for c in AXLE_CONTROLLERS:
+            sc = with_controller(t, c, "vehicle", sensing, "valves", hardware)
+            d = sc.model_dump(mode="json", exclude_none=True)
+            d["plant"].setdefault("overrides", {}).update(overrides)
+            out.append(Scenario.model_validate(d))
+    return out
+
+
+def axle_table(df: pd.DataFrame) -> list[str]:
+    """Per axle logic and controller: the largest heading, the steering and the distance."""
+    lines = ["| axle logic | " + " | ".join(
+        f"{c}: largest heading off the path [rad] / steering [deg] / distance [m]"
+        for c in AXLE_CONTROLLERS) + " |", "|---" * (len(AXLE_CONTROLLERS) + 1) + "|"]
+    for i, label in enumerate(AXLE_LOGIC):
+        row = []
+        for c in AXLE_CONTROLLERS:
+            r = df[(df["mode"] == f"axle{i}") & (df["controller"] == c)]
+            if r.empty:
+                row.append("–")
+                continue
+            r0 = r.iloc[0]
+            row.append(f"{_f(r0['max_heading_change'], 2)} / "
+                       f"{_f(r0['steering_correction'], 0)} / {_f(r0['stop_distance'], 1)}")
+        lines.append(f"| {label} | " + " | ".join(row) + " |")
+    return lines
+
+
 def _f(v: Any, nd: int) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–"
@@ -93,6 +140,11 @@ def _pivot(df: pd.DataFrame, mode: str, value: str, nd: int) -> list[str]:
     return lines
 
 
+def _nostop(cell: dict[str, Any]) -> str:
+    """How many of the stops did not stop within the test's time (left out of the ratios)."""
+    return f"; {cell['nostop']} did not stop" if cell["nostop"] else ""
+
+
 def summary(df: pd.DataFrame, main: str = "production", bracket: str = "ideal") -> list[str]:
     """One row per controller: the car's verdict in mode ``main``, ``bracket``'s in brackets."""
     def cell(c: str, mode: str) -> dict[str, Any]:
@@ -101,6 +153,7 @@ def summary(df: pd.DataFrame, main: str = "production", bracket: str = "ideal") 
         driven = sub.drop(index="split-mu-100")  # the held split-μ test spins every car
         return {
             "ratio": float(stops["ratio"].median()), "worst": float(stops["ratio"].max()),
+            "nostop": int(stops["ratio"].isna().sum()),
             "lock": float(driven["longest_lock_s"].max()),
             "locks": int((driven["longest_lock_s"] > 0.1).sum()), "of": len(driven),
             "spun": int((driven["max_heading_change"] > SPUN).sum()),
@@ -129,7 +182,8 @@ def summary(df: pd.DataFrame, main: str = "production", bracket: str = "ideal") 
             continue
         p, i = cell(c, main), cell(c, bracket)
         lines.append(
-            f"| {c} | {p['ratio']:.2f} ({p['worst']:.2f}) [{i['ratio']:.2f}] | "
+            f"| {c} | {p['ratio']:.2f} ({p['worst']:.2f}{_nostop(p)}) [{i['ratio']:.2f}"
+            f"{_nostop(i)}] | "
             f"{_f(p['eps'], 2)} | {p['locks']} of {p['of']} ({p['lock']:.2f} s) "
             f"[{i['locks']} ({i['lock']:.2f} s)] | {p['spun']} [{i['spun']}] | "
             f"{p['held_peak']:.2f} / {p['held']:.2f} | {p['loose_peak']:.2f} | "
@@ -160,7 +214,8 @@ def report(df: pd.DataFrame, seconds: float) -> str:
           "`*_tuned` presets were tuned on the quarter car (docs/production.md); none on "
           "the car.", "", *summary(df, "hardware", "production"), "",
           "## Summary (production; [ideal] in brackets where given)", "", *summary(df), "",
-          "Stops: the six straight-line stops and the two μ-jumps; the ideal is the point "
+          "Stops: the six straight-line stops and the two μ-jumps (one that did not stop "
+          "within the test's time is left out of the ratios and counted); the ideal is the point "
           "mass braked at the road's μ* with the car's drag and rolling resistance "
           "(abslab.workflows.yardsticks); ε is R13-H's, k_M measured on the car axle by "
           f"axle. Locks and turning away: over the {df['test'].nunique() - 1} tests other "
@@ -168,6 +223,10 @@ def report(df: pd.DataFrame, seconds: float) -> str:
           "away slides on with its wheels across its path, which counts as locked. R13-H: "
           "the driver's steering correction at most 120° in the first 2 s and 240° in all "
           "(abslab's reading, docs/vehicle.md).", ""]
+    md += ["## The axle logic on split μ (production hardware)", "",
+           "`split-mu-100-driver` (the driver correcting) on production hardware, the axle "
+           "logic's layers one at a time ([vehicle.md](vehicle.md)); the steering wheel's "
+           "stop is 550°.", "", *axle_table(df), ""]
     for mode in MODES:
         for value, title, nd in (
                 ("stop_distance", "Stopping distance [m]", 1),
@@ -196,7 +255,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=None)
     args = ap.parse_args()
     t0 = time.perf_counter()
-    grid = cells()
+    grid = cells() + axle_cells()
     br = run_batch(grid, workers=args.workers, progress=True, metrics_fn=metrics,
                    store=Path(args.store))
     # R13-H's ε: the coefficients of adhesion measured once, here, not in every worker

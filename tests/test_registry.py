@@ -79,7 +79,7 @@ def test_builtin_registry_is_complete():
         "none", "relay", "bang_bang", "smc", "pid", "pid_valve_tuned", "pid_production",
         "pid_production_tuned", "neurofuzzy", "nf_smooth", "nf_gradient",
         "neurofuzzy_valve_tuned", "neurofuzzy_production", "neurofuzzy_production_tuned",
-        "rule_based", "rule_based_adaptive", "rule_based_adaptive_tuned", "five_phase"]
+        "rule_based", "rule_based_fixed", "rule_based_tuned", "five_phase"]
 
 
 @pytest.mark.slow  # cold-compile subprocesses

@@ -37,13 +37,17 @@ def test_it_needs_the_valves_in_valve_mode():
 
 @pytest.mark.parametrize("name", ["stop-20-dry-asphalt", "stop-100-burckhardt-dry-asphalt"])
 @pytest.mark.parametrize("sensing", [None, "production"])
-def test_a_few_cycles_per_second_on_asphalt(name, sensing):
-    res = run_scenario(with_controller(standard_tests(None)[name], "rule_based", None, sensing))
+@pytest.mark.parametrize("preset", ["rule_based", "rule_based_fixed"])
+def test_a_few_cycles_per_second_on_asphalt(name, sensing, preset):
+    res = run_scenario(with_controller(standard_tests(None)[name], preset, None, sensing))
     f = cycles_per_s(res)
     # production ABS cycles several times per second on high grip (abs-practice.md)
     assert 3.0 <= f <= 15.0, f
     m = braking_metrics(res)
-    assert m["lockup_time_fast"] == 0.0
+    if preset == "rule_based_fixed":
+        assert m["lockup_time_fast"] == 0.0
+    else:  # the adaptive cycle, nearer the peak, may touch 90 % slip briefly (17 ms measured)
+        assert m["longest_lock_s"] <= 0.1, m["longest_lock_s"]
     # it uses the grip: within 20 % of the ideal point mass braked at the peak
     mu = get_surface(standard_tests(None)[name]["road"]["segments"][0]["surface"]).curve.peak[1]
     v0 = res["v_car"][0]

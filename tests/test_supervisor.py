@@ -128,7 +128,7 @@ def test_tune_searches_a_production_presets_layers_and_runs_it_on_production_har
     space = controller_space("pid_production")
     assert {"kp", "k_int", "production.lock_margin", "production.dump_rate"} <= set(space)
     assert "production.lock_margin" not in controller_space("pid")
-    assert set(controller_space("rule_based_adaptive")) == set(controller_space("rule_based"))
+    assert set(controller_space("rule_based_fixed")) == set(controller_space("rule_based"))
     with pytest.raises(ConfigError, match="'five' has no tuning space"):
         controller_space("five")
     with pytest.raises(ValueError, match="hardware = 'production'"):

@@ -35,10 +35,11 @@ sources describe, tuned by hand on the realistic dry-asphalt and sharp-ice stops
 The command is the valve duty, so it runs on ``plant.actuator = "valves"`` with
 ``actuator_params.command = "valves"`` (the standard tests set this for it).
 
-**The adaptations** (``adaptive = true``, the preset ``rule_based_adaptive``; issue 36, work
-in progress: the default is the fixed calibration above).  What production ABS adapts (Bosch
-Automotive Handbook; Burckhardt 1993; ``abs-practice.md``), built here from what the ECU has,
-the wheel speed and the reference speed; every rule and number is abslab's own:
+**The adaptations** (``adaptive = true``, the default since issue 36; ``adaptive = false``,
+the preset ``rule_based_fixed``, is the fixed calibration above).  What production ABS
+adapts (Bosch Automotive Handbook; Burckhardt 1993; ``abs-practice.md``), built here from
+what the ECU has, the wheel speed and the reference speed; every rule and number is
+abslab's own:
 
 - **road recognition of λ1**: λ1 starts at ``slip``.  Crossing it, the cycle holds (phase 7,
   **probe**) for ``probe_time`` and watches the reference speed's deceleration (filtered at
@@ -46,7 +47,9 @@ the wheel speed and the reference speed; every rule and number is abslab's own:
   the car's): if it has fallen from this cycle's best by ``decel_tol`` + ``decel_rel`` of it,
   with the slip ``probe_rise`` past where it was best, the slip is past the peak: dump, and λ1
   becomes the smaller of ``slip_shrink`` × the probe's slip and ``dive_margin`` × the slip of
-  the best deceleration.  Otherwise the wheel is stable there and λ1 grows by ``slip_grow``.
+  the best deceleration (a fall counts only above ``slip_min``: below it, on the car, the
+  rear wheels took the car's falling deceleration for their own).  Otherwise the wheel is
+  stable there and λ1 grows by ``slip_grow``.
   A dive (−a) that slips past λ1 caps λ1 at ``dive_margin`` × the slip where it began.  So λ1
   climbs to 30-50 % on the paper's snow and ice, whose curves peak there, and stays near 10 %
   on sharp low peaks.
@@ -56,6 +59,11 @@ the wheel speed and the reference speed; every rule and number is abslab's own:
   wheel creep to a lock.  The ``mode`` signal's bit 1 says λ1 is above ``slip_high``.
 - **low μ and μ-jumps**: on low μ a dump goes on until the slip is back below λ1 (or +A), once,
   instead of ending at +a with the wheel still slipping and dumping again in pulses (bit 4).
+  The road's grip is the last cycle's best deceleration; a cycle whose build found none
+  (the wheel dived again before it recovered, as after a jump onto ice) leaves the
+  reference deceleration at its dump instead (before, it left the high-μ road's, and on
+  ``ho-concrete-sharpice`` the high-slip mode then let λ1 climb to 50 % on the ice: 274 m
+  against 196 m).
 - **rough road**: the wheel acceleration above an 8 Hz low-pass, its RMS measured in the
   quiet re-apply, widens −a, +a, +A and the deceleration tolerance in proportion above
   ``rough_rms`` (bit 2): wheel hop is not taken for a dive.
@@ -69,8 +77,8 @@ the wheel speed and the reference speed; every rule and number is abslab's own:
 
 Signals: ``slip_threshold`` (λ1), ``mode`` (the bits), ``decel`` and ``decel_best`` (the
 reference deceleration, and this cycle's best: 0 for the fixed calibration).  What it
-achieves, and what it does not yet (it locks on 3 of 34 roads on production hardware), is in
-docs/production.md.
+achieves, and what it does not (ε ≥ 0.85 on every road; no lock on the jump from concrete
+onto sharp ice), is in docs/production.md.
 """
 
 from __future__ import annotations
@@ -172,12 +180,12 @@ class RuleBasedConfig(ValveCycleConfig):
     hold_max: float = Field(0.05, gt=0, le=1,
                             description="recovery hold: longest wait for +a before the "
                                         "stepped re-apply [s]")
-    adaptive: bool = Field(False, description="the production adaptations (road recognition "
-                                             "of λ1, high-slip mode, single dump on low μ, "
-                                             "rough-road widening, pressure-step "
-                                             "adaptation; work in progress, "
-                                             "docs/production.md); false: one fixed "
-                                             "calibration")
+    adaptive: bool = Field(True, description="the production adaptations (road recognition "
+                                            "of λ1, high-slip mode, single dump on low μ, "
+                                            "rough-road widening, pressure-step "
+                                            "adaptation; docs/production.md); false: one "
+                                            "fixed calibration (the preset "
+                                            "rule_based_fixed)")
     slip_min: float = Field(0.05, gt=0, lt=1, description="adaptive λ1: lowest [-]")
     slip_max: float = Field(0.5, gt=0, lt=1, description="adaptive λ1: highest [-]")
     slip_high: float = Field(0.3, gt=0, lt=1,
@@ -330,7 +338,7 @@ def _adaptive_phase(spec: RuleBasedSpec, st: NDArray[np.float64], a_w: float, ph
     d_now = -st[_R.DV_FILT]
     fallen = (st[_R.D_MAX] > 0.0
               and st[_R.D_MAX] - d_now > (ad.decel_tol + ad.decel_rel * st[_R.D_MAX]) * rough
-              and lam > st[_R.LAM_DMAX] + ad.probe_rise)
+              and lam > max(st[_R.LAM_DMAX] + ad.probe_rise, ad.slip_min))
     if phase == INITIAL_BUILD:
         if a_w < -dec:
             phase = HOLD_DECEL
@@ -448,8 +456,9 @@ def rule_based_step(spec: RuleBasedSpec, m: Measurement, ctx: StepContext,
         if ad.on and phase == DUMP:
             _adapt_steps(ad, st, True)
             # a new cycle
-            if st[_R.D_MAX] > 0.0:
-                st[_R.D_LAST] = st[_R.D_MAX]
+            # the road's grip: this cycle's best deceleration, or where the build found
+            # none (a wheel that dives again before it recovered), the deceleration now
+            st[_R.D_LAST] = st[_R.D_MAX] if st[_R.D_MAX] > 0.0 else -st[_R.DV_FILT]
             st[_R.D_MAX], st[_R.LAM_DMAX], st[_R.D_MIN] = 0.0, 0.0, -st[_R.DV_FILT]
             st[_R.BUILD_T] = 0.0
         if phase == PROBE or phase == HOLD_DECEL:
@@ -550,12 +559,13 @@ VALVE_COMMANDS = {"actuator": "valves", "actuator_params": {"command": "valves"}
 
 register(ControllerEntry("rule_based", RuleBasedConfig, RuleBased.build, presets={
     "quarter_car": {"rule_based": {"kind": "rule_based"},
-                    "rule_based_adaptive": {"kind": "rule_based", "adaptive": True},
+                    # the one calibration of issues 19-35, before the adaptations
+                    "rule_based_fixed": {"kind": "rule_based", "adaptive": False},
                     # tuned with the production designs, the same budget (scheme.py's
                     # _TUNED_PID gives the command), with the lock guard then at 80 %
-                    "rule_based_adaptive_tuned": {"kind": "rule_based", "adaptive": True,
-                                                  "decel": 5.718, "accel": 14.55,
-                                                  "slip": 0.2391, "pulse_hold": 0.03487}},
+                    "rule_based_tuned": {"kind": "rule_based", "adaptive": True,
+                                         "decel": 5.718, "accel": 14.55,
+                                         "slip": 0.2391, "pulse_hold": 0.03487}},
 }, tuning={"decel": (5.0, 60.0, True), "accel": (1.0, 20.0, True),
            "slip": (0.03, 0.3, True), "pulse_hold": (0.002, 0.05, True)},
     plant=VALVE_COMMANDS))

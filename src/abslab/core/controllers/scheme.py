@@ -508,6 +508,8 @@ PRODUCTION_ALPHA = 1.0
 #: --actuator valves --hardware production --w-switch 0.05`` (2026-12-25; docs/production.md
 #: reports them on the training tests, the other standard tests and the held-out roads
 #: apart).  They keep ``v_off = 2`` m/s, the layers' default when they were tuned.
+#: ``rule_based_adaptive`` was then the adaptive cycle's preset name; its tuned preset is
+#: ``rule_based_tuned`` (the adaptive cycle is now ``rule_based``'s default).
 _TUNED_PID = {"kind": "pid", "kp": 2.481, "kd": 0.01593, "k_out": 1242.0, "k_int": 74910.0,
               "production": {"lock_margin": 0.2101, "dump_rate": 47.33, "jump_rate": 3.345,
                              "slip_filter_hz": 109.9, "v_off": 2.0}}
