@@ -115,3 +115,19 @@ def test_the_single_dump_acts_on_low_mu_only():
     """
     assert _mode_share(_run_on("mf-ice-sharp"), MODE_LOW_MU) > 0.3
     assert _mode_share(_run_on("burckhardt-dry-asphalt"), MODE_LOW_MU) == 0.0
+
+
+def test_the_pressure_steps_grow_where_the_re_apply_runs_long():
+    """The stepped re-apply's build pulses lengthen while it lasts past its 0.1 s target.
+
+    The valve duty in the stepped phase (phase 6) reads the pulses' length: the fixed
+    cycle's is its 2 ms in 17 ms (0.11); the adaptive one's is longer on dry asphalt and on
+    sharp ice (measured 0.16 and 0.14), where its re-apply would otherwise take longer.
+    """
+    def stepped_duty(res):
+        on = (res["ctrl.phase"] == 6) & (res["v_car"] > LOCK_SPEED)
+        return float(np.mean(np.clip(res["command"][on], 0.0, None)))
+    for surface in ("burckhardt-dry-asphalt", "mf-ice-sharp"):
+        fixed = stepped_duty(_run_on(surface, "rule_based_fixed"))
+        assert fixed == pytest.approx(0.002 / 0.017, rel=0.15)
+        assert stepped_duty(_run_on(surface)) > 1.15 * fixed, surface
