@@ -21,8 +21,10 @@ from abslab.workflows.standard import standard_tests, with_controller
 
 
 def _run(test, preset):
-    sc = with_controller(standard_tests(None)[test], preset, None, "production", "valves",
-                         "production")
+    """``preset`` on ``test`` (a standard test's name or dict) on production hardware."""
+    if isinstance(test, str):
+        test = standard_tests(None)[test]
+    sc = with_controller(test, preset, None, "production", "valves", "production")
     d = sc.model_dump(mode="json", exclude_none=True, by_alias=True)
     d["sensors"]["reference"] = "estimated"
     d["sim"]["t_max"] = 60.0
@@ -51,11 +53,14 @@ def test_it_finds_the_high_peak_slip_of_the_papers_snow_and_ice(test):
     assert float(np.max(fixed["ctrl.slip_threshold"])) == pytest.approx(0.1)
 
 
+def _mode_share(res, bit):
+    fast = res["v_car"] > LOCK_SPEED
+    return float(np.mean((res["ctrl.mode"][fast].astype(int) & int(bit)) > 0))
+
+
 def test_rough_road_widening_acts_on_rough_roads_only():
     def rough_share(test):
-        res = _run(test, "rule_based")
-        fast = res["v_car"] > LOCK_SPEED
-        return float(np.mean((res["ctrl.mode"][fast].astype(int) & int(MODE_ROUGH)) > 0))
+        return _mode_share(_run(test, "rule_based"), MODE_ROUGH)
     assert rough_share("stop-100-burckhardt-dry-asphalt") == 0.0
     assert rough_share("washboard-20-burckhardt-dry-asphalt") > 0.5
     assert rough_share("rough-c-100-burckhardt-wet-asphalt") > 0.3
@@ -71,16 +76,7 @@ def _run_on(surface, preset="rule_based", speed=20.0):
          "road": {**d["road"], "slip_ref": 0.5,
                   "segments": [{**d["road"]["segments"][0], "surface": surface}]},
          "initial": {**d.get("initial", {}), "speed": speed}}
-    sc = with_controller(d, preset, None, "production", "valves", "production")
-    dd = sc.model_dump(mode="json", exclude_none=True, by_alias=True)
-    dd["sensors"]["reference"] = "estimated"
-    dd["sim"]["t_max"] = 60.0
-    return run_scenario(scenario_from_dict(dd))
-
-
-def _mode_share(res, bit):
-    fast = res["v_car"] > LOCK_SPEED
-    return float(np.mean((res["ctrl.mode"][fast].astype(int) & int(bit)) > 0))
+    return _run(d, preset)
 
 
 def _mean_slip(res):
