@@ -446,8 +446,8 @@ def measure(world: World, buf: SensorBuffers, x: Array, k: int, seg: int, c: int
             and math.isfinite(v_m))
 
 
-@kernel
-def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, sample: Sample) -> int:
+@jit_inline
+def sample_begin(world: World, buf: SensorBuffers, x: Array, k: int, sample: Sample) -> int:
     """Start sample ``k``: ``_RUNNING`` (every channel's measurement in ``sample``) or its end.
 
     Nothing is written when the run ends before measuring (stop speed, horizon, a bad
@@ -556,8 +556,8 @@ def accumulate(trace: Trace, c: int, seg: int, k: int, sample: Sample, speed: fl
     prev[_PV.DISCRETE] = discrete
 
 
-@kernel
-def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) -> int:
+@jit_inline
+def sample_finish(world: World, x: Array, k: int, sample: Sample, trace: Trace) -> int:
     """Apply the commands ``sample.u`` to sample ``k``: advance ``x``, record, accumulate.
 
     The plant is advanced by its own advance (a one-wheel plant: by
@@ -611,6 +611,23 @@ def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) 
     return _RUNNING
 
 
+# The compiled loop inlines the two halves of a sample (:func:`sample_begin`,
+# :func:`sample_finish`); a driver in Python calls them as these kernels.  numba passes a
+# struct argument as its flattened fields (a World is 121 of them, a sample's call about 210
+# in all): the two calls per sample had cost the loop about half its time (issue 37,
+# benchmarks/bench_stages.py).
+@kernel
+def begin_sample(world: World, buf: SensorBuffers, x: Array, k: int, sample: Sample) -> int:
+    """:func:`sample_begin`, compiled on its own: for drivers in Python."""
+    return sample_begin(world, buf, x, k, sample)
+
+
+@kernel
+def finish_sample(world: World, x: Array, k: int, sample: Sample, trace: Trace) -> int:
+    """:func:`sample_finish`, compiled on its own: for drivers in Python."""
+    return sample_finish(world, x, k, sample, trace)
+
+
 @jit_inline
 def samples_done(k: int, status: int) -> int:
     """The samples done when sample ``k`` ended with ``status`` (``k + 1`` if it was kept)."""
@@ -634,7 +651,7 @@ def advance_sample(world: World, buf: SensorBuffers, specs: Any, x: Array, k: in
     controllers are stepped once per control period (``timing.every`` samples, with the
     period as their ``Ts``); in between their commands and signals are held.
     """
-    status = begin_sample(world, buf, x, k, sample)
+    status = sample_begin(world, buf, x, k, sample)
     if status != _RUNNING:
         return status
     timing = world.timing
@@ -647,7 +664,7 @@ def advance_sample(world: World, buf: SensorBuffers, specs: Any, x: Array, k: in
                                           trace.ctrl[c], row)
     else:
         hold_signals(trace, row)
-    return finish_sample(world, x, k, sample, trace)
+    return sample_finish(world, x, k, sample, trace)
 
 
 @jit_inline
@@ -707,7 +724,7 @@ def uncached_loop_functions() -> tuple[Any, Any, Any]:
     could not load.
     """
     begin, finish = uncached(begin_sample), uncached(finish_sample)
-    step = uncached(advance_sample, begin_sample=begin, finish_sample=finish)
+    step = uncached(advance_sample, sample_begin=begin, sample_finish=finish)
     return uncached(run_loop, advance_sample=step), begin, finish
 
 

@@ -39,6 +39,8 @@ from abslab.core.loop import (
     new_sample,
     new_trace,
     run_settings,
+    sample_begin,
+    sample_finish,
     signal_columns,
     uncached_loop_functions,
 )
@@ -63,10 +65,10 @@ def finish_and_begin(world: World, buf: SensorBuffers, x: Array, k: int, sample:
 
     One call instead of two.
     """
-    status = finish_sample(world, x, k, sample, trace)
+    status = sample_finish(world, x, k, sample, trace)
     if status != RUNNING:
         return status
-    return begin_sample(world, buf, x, k + 1, sample)
+    return sample_begin(world, buf, x, k + 1, sample)
 
 
 def _kernels_for(world: World) -> tuple[Any, Any, Any]:
@@ -80,7 +82,7 @@ def _kernels_for(world: World) -> tuple[Any, Any, Any]:
     if is_builtin_world(world):
         return begin_sample, finish_and_begin, finish_sample
     _, begin, finish = uncached_loop_functions()
-    return begin, uncached(finish_and_begin, finish_sample=finish, begin_sample=begin), finish
+    return begin, uncached(finish_and_begin, sample_finish=finish, sample_begin=begin), finish
 
 
 def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
