@@ -96,6 +96,8 @@ def _entry(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     from numba.core.typing.typeof import Purpose
 
     dispatcher(*args)  # compiled, or loaded from the cache, for these types
+    if not hasattr(dispatcher, "overloads"):  # NUMBA_DISABLE_JIT=1: the plain function
+        return dispatcher
     typeof: Any = numba.typeof
     sig = tuple(typeof(a, Purpose.argument) for a in args)
     overload = dispatcher.overloads.get(sig)

@@ -260,5 +260,6 @@ class BrakingEnv(gym.Env[Array, NDArray[np.float64]]):
 for _id, _name in ENVIRONMENTS.items():
     if _id not in gym.registry:
         gym.register(id=_id, entry_point="abslab.interop.gym:BrakingEnv",
+                     vector_entry_point="abslab.interop.gym_vector:BrakingVectorEnv",
                      kwargs={"scenario": _name},
                      max_episode_steps=get_scenario(_name).sim.n_samples)
