@@ -11,7 +11,17 @@ since this machine is shared and noisy):
   returns a stored observation: Gymnasium's own overhead plus the least a Python env costs;
 - ``stepper``: ``abslab.core.stepping.Stepper.step`` alone (the compiled sample, no Gymnasium).
 
-Target (issue 12): abslab − null ≤ 5 µs per step.  Writes benchmarks/results/gym_<date>.json.
+Target (issue 12): abslab − null ≤ 5 µs per step.
+
+Then the vectorised environment (issue 37) on ``abslab/QuarterCarBraking-v0``, environment
+steps per second, the best of the repeats, interleaved:
+
+- ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`` (abslab's
+  :class:`~abslab.interop.gym_vector.BrakingVectorEnv`, one compiled call per step of all N)
+  against ``vectorization_mode="sync"`` (``SyncVectorEnv`` over N single environments) at
+  N = 64 (target ≥ 20×), and at N = 1 against one single environment (target: within 1.2×).
+
+Writes benchmarks/results/gym_<date>.json.
 """
 
 from __future__ import annotations
@@ -79,6 +89,43 @@ def stepper_loop(st: Stepper, steps: int) -> float:
     return (time.perf_counter() - t0) / steps
 
 
+VECTOR_ENV = "abslab/QuarterCarBraking-v0"
+
+
+def vector_loop(env: Any, steps: int) -> float:
+    """Seconds per environment step of a vector environment under a constant action."""
+    action = np.full((env.num_envs, 1), 0.2)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    return (time.perf_counter() - t0) / (steps * env.num_envs)
+
+
+def bench_vector(steps: int, repeats: int) -> dict[str, Any]:
+    """The vectorised environment against SyncVectorEnv (N = 64) and a single env (N = 1)."""
+    envs = {f"{mode}_{n}": gym.make_vec(VECTOR_ENV, num_envs=n, vectorization_mode=mode)
+            for n in (1, 64) for mode in ("vector_entry_point", "sync")}
+    single = gym.make(VECTOR_ENV)
+    for env in envs.values():
+        env.reset(seed=0)
+        vector_loop(env, 200)  # warm: compiled or loaded, caches settled
+    loop(single, 2000)
+    best = dict.fromkeys([*envs, "single"], np.inf)
+    for _ in range(repeats):
+        for name, env in envs.items():
+            n = env.num_envs
+            best[name] = min(best[name], vector_loop(env, max(steps // n, 200)))
+        best["single"] = min(best["single"], loop(single, steps))
+    rate = {k: 1.0 / v for k, v in best.items()}
+    return {
+        "env": VECTOR_ENV, "env_steps_per_s": {k: round(v) for k, v in rate.items()},
+        "vector_over_sync_64": rate["vector_entry_point_64"] / rate["sync_64"],
+        "target_over_sync_64": 20.0,
+        "vector_1_over_single_time": best["vector_entry_point_1"] / best["single"],
+        "target_1_over_single_time": 1.2,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=20000)
@@ -104,6 +151,7 @@ def main() -> None:
         "us_per_step": {k: round(v, 3) for k, v in us.items()},
         "abslab_above_gymnasium_us": round(above, 3), "target_us": 5.0,
         "met": above <= 5.0,
+        "vector": bench_vector(args.steps, args.repeats),
     }
     print(json.dumps(result, indent=2))
     out = HERE / "results" / f"gym_{result['date']}.json"

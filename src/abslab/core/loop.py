@@ -1068,8 +1068,11 @@ def simulate(
     layouts: dict[str, dict[str, Any]] = {}
     if trace:
         rest = k - len(blocks) * rows
-        plant_rows = np.concatenate([b[0] for b in blocks] + [out.plant[:rest]])
-        ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:, :rest]], axis=1)
+        if blocks:
+            plant_rows = np.concatenate([b[0] for b in blocks] + [out.plant[:rest]])
+            ctrl_rows = np.concatenate([b[1] for b in blocks] + [out.ctrl[:, :rest]], axis=1)
+        else:  # one block: its rows as they are (trace_signals copies them column-major)
+            plant_rows, ctrl_rows = out.plant[:rest], out.ctrl[:, :rest]
         signals = trace_signals(plant, plant_rows, ctrl_rows, ctrl_names)
         vectors, layouts = trace_vectors(plant, controllers, ctrl_names, signals)
     return Result(
