@@ -26,7 +26,8 @@ The counter is turned into ns against ``time.perf_counter`` over the run; each s
 has the cost of one back-to-back counter read subtracted (measured here).  The counter does
 not serialise the CPU, so stages smear into their neighbours by a few tens of cycles; the
 total is the loop's own, measured without the counter.  Beside them, the plain C loop of the
-same step (``benchmarks/c_reference/paper_loop.c``, ``cc -O2``) gives its total.
+neuro-fuzzy step (``benchmarks/c_reference/paper_loop.c``, ``cc -O2``) gives its total, run
+between each run's repeats (the machine is shared: the two are compared in the same minutes).
 
 Writes ``benchmarks/results/stages_<date>.json``.
 """
@@ -230,16 +231,22 @@ def _now() -> int:
     return cycles()
 
 
-def profile(name: str, run: Any, repeats: int, rate: float, read: float) -> dict[str, Any]:
-    """Stage profile of one run (see the module docstring)."""
+def profile(name: str, run: Any, repeats: int, rate: float, read: float,
+            c_loop: Any) -> dict[str, Any]:
+    """Stage profile of one run (see the module docstring).
+
+    ``c_loop()`` runs the C loop once and returns its ns per sample: it is run between the
+    loop's repeats, so that the two totals are measured in the same minutes.
+    """
     args = capture(run)
-    # the loop itself, on copies: its total
-    totals = []
+    # the loop itself, on copies: its total, the C loop's beside it
+    totals, c_ns = [], []
     for _ in range(repeats):
         a = copy.deepcopy(args)
         t0 = time.perf_counter_ns()
         k, status = L.run_loop(*a)
         totals.append(time.perf_counter_ns() - t0)
+        c_ns.append(c_loop())
     ref_x, ref_acc = a[3].copy(), a[5].acc.copy()
     n = int(k)
     per_stage: list[list[float]] = [[] for _ in STAGES]
@@ -262,22 +269,28 @@ def profile(name: str, run: Any, repeats: int, rate: float, read: float) -> dict
                                                                               strict=True)}
     stages["loop"] = max(total - sum(stages.values()), 0.0)
     return {"samples": n, "total_ns": total, "instrumented_ns": statistics.median(instrumented) / n,
-            "stages_ns": stages, "same_state_as_loop": same}
+            "stages_ns": stages, "same_state_as_loop": same,
+            "c_loop_ns_beside": statistics.median(c_ns)}
 
 
-def c_total(repeats: int) -> dict[str, Any]:
-    """Nanoseconds per sample of the plain C loop of the paper's step (1 RK4 step per sample)."""
+def c_loop_runner(tmp: str) -> Any:
+    """Compile the plain C loop of the paper's step (1 RK4 step per sample) into ``tmp``.
+
+    Returns a callable that runs it once (three repeats, its median) and returns its ns per
+    sample.
+    """
     cc = os.environ.get("CC", "cc")
     src = HERE / "c_reference" / "paper_loop.c"
     curve = RoadProfile.constant("rough-ice").surfaces[0].curve
-    with tempfile.TemporaryDirectory() as tmp:
-        exe = Path(tmp) / "paper_loop"
-        subprocess.run([cc, "-std=c99", "-O2", "-o", str(exe), str(src), "-lm"], check=True)
-        args = [str(exe), "30", "20", repr(curve.peak[0]), str(repeats),
-                *(repr(float(getattr(curve, f))) for f in ("B", "C", "D", "E"))]
+    exe = Path(tmp) / "paper_loop"
+    subprocess.run([cc, "-std=c99", "-O2", "-o", str(exe), str(src), "-lm"], check=True)
+    args = [str(exe), "30", "20", repr(curve.peak[0]), "3",
+            *(repr(float(getattr(curve, f))) for f in ("B", "C", "D", "E"))]
+
+    def run() -> float:
         fields = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split()
-    n, median = int(fields[0]), float(fields[5])
-    return {"samples": n, "total_ns": 1e9 * median / n, "compiler": f"{cc} -O2"}
+        return 1e9 * float(fields[5]) / int(fields[0])
+    return run
 
 
 def _paper_long(controller: str) -> Scenario:
@@ -321,16 +334,22 @@ def main() -> None:
     rate = ticks_per_ns()
     read = counter_cost(1_000_000)
     table: dict[str, Any] = {}
-    for name, run in runs().items():
-        if args.only and name not in args.only:
-            continue
-        run()  # compiled and warm
-        table[name] = profile(name, run, args.repeats, rate, read)
-        row = table[name]
-        print(f"{name:28s} total {row['total_ns']:7.0f} ns  "
-              + "  ".join(f"{s} {v:5.0f}" for s, v in row["stages_ns"].items()), file=sys.stderr)
-    table["c_loop"] = c_total(args.repeats)
-    print(f"{'c_loop':28s} total {table['c_loop']['total_ns']:7.0f} ns", file=sys.stderr)
+    with tempfile.TemporaryDirectory() as tmp:
+        c_loop = c_loop_runner(tmp)
+        for name, run in runs().items():
+            if args.only and name not in args.only:
+                continue
+            run()  # compiled and warm
+            table[name] = profile(name, run, args.repeats, rate, read, c_loop)
+            row = table[name]
+            print(f"{name:28s} total {row['total_ns']:7.0f} ns (C beside: "
+                  f"{row['c_loop_ns_beside']:4.0f})  "
+                  + "  ".join(f"{s} {v:5.0f}" for s, v in row["stages_ns"].items()),
+                  file=sys.stderr)
+    # the C loop's total: beside the run of the same step (the rig's neuro-fuzzy loop)
+    first = table.get("rig_neurofuzzy_1rk4") or next(iter(table.values()))
+    table["c_loop"] = {"total_ns": first["c_loop_ns_beside"], "compiler": "cc -O2",
+                       "beside": "rig_neurofuzzy_1rk4"}
     report = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),

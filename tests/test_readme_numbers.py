@@ -29,40 +29,24 @@ def test_the_cars_test_count_and_the_export_formats():
     assert m is not None and m.group(1).split("|") == list(EXPORTERS)
 
 
-def test_the_speed_table_is_the_benchmark_file_it_names():
-    # issue 32: documented figures that no longer held (the car's 4.4x, the end-to-end 0.52x)
-    import json
-    from pathlib import Path
+def test_the_speed_tables_are_the_ones_written_from_the_files_they_name():
+    # issue 32: documented figures that no longer held (the car's 4.4x, the end-to-end
+    # 0.52x); issue 37: the tables are written by benchmarks/speed_table.py, in the README
+    # and in docs/benchmarks.md, from the result files the marker names
+    import importlib.util
 
     root = Path(__file__).resolve().parents[1]
-    name = re.search(r"raw\s+figures in `benchmarks/results/(bench_[\d-]+\.json)`", README)
-    assert name is not None
-    b = json.loads((root / "benchmarks" / "results" / name.group(1)).read_text())
-
-    def row(label):
-        return next(line for line in README.splitlines() if line.startswith(f"| {label}"))
-    c = b["c"]
-    assert f"{c['c']['steps_per_s'] / 1e6:.2f} M steps/s" in row("plain C loop")
-    loop = row("abslab, same run, compiled loop")
-    assert (f"{c['metrics_only']['loop_steps_per_s'] / 1e6:.2f} / "
-            f"{c['full_traces']['loop_steps_per_s'] / 1e6:.2f} M steps/s") in loop
-    assert (f"{c['metrics_only']['ratio_to_c']:.2f}× / {c['full_traces']['ratio_to_c']:.2f}× C"
-            in loop)
-    assert f"{c['run_scenario']['ratio_to_c']:.2f}× C" in row("one `run_scenario` end to end")
-    rep = b["reproduce"]
-    assert f"{rep['cold_s']:.1f} s / {rep['warm_s']:.1f} s" in row("`abslab reproduce`")
-    assert f"{b['batch']['speedup']:.2f}×" in row("batch, 400 distinct runs")
-    car = b["vehicle"]
-    assert f"{car['vehicle_over_quarter_car']:.1f}×" in row("the two-track car per sample")
-    assert f"{car['sedan_over_bmw']:.2f}×" in row("the production car per sample")
-    assert f"{car['open_loop_stop']['same_step_over_abslab']:.0f}×" in row("the same open-loop")
-    hw = b["hardware"]
-    ratios = (f"{hw['pid_production_over_ideal']:.2f}× / "
-              f"{hw['rule_based_production_over_ideal']:.2f}×")
-    assert ratios in row("a production quarter-car sample")
-    gym = json.loads((root / "benchmarks" / "results" / name.group(1).replace("bench", "gym"))
-                     .read_text())
-    assert f"{gym['abslab_above_gymnasium_us']:.1f} µs" in row("Gymnasium step")
+    spec = importlib.util.spec_from_file_location("speed_table",
+                                                  root / "benchmarks" / "speed_table.py")
+    assert spec is not None and spec.loader is not None
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    for text, readme in ((README, True), ((root / "docs" / "benchmarks.md").read_text(), False)):
+        day = table.marked_day(text)
+        assert table.marked_block(text) == table.block(day, readme)
+    # the stage profile is there, beside the C loop's total
+    assert "| ns per sample | start | sensors | controller |" in README
+    assert "| plain C loop (the neuro-fuzzy run) |" in README
 
 
 def test_the_production_hardware_table_is_the_generated_one():
