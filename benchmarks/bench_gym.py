@@ -145,6 +145,7 @@ def main() -> None:
     above = us["abslab"] - us["null"]
     result = {
         "date": datetime.now(UTC).date().isoformat(),
+        "time_utc": datetime.now(UTC).strftime("%H:%M"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "python": platform.python_version(), "gymnasium": gym.__version__,
         "steps": args.steps, "repeats": args.repeats,

@@ -156,11 +156,14 @@ def block(day: str, readme: bool = False) -> str:
     b = r["bench"]
     m = b["machine"]
     when = b["date"][11:16]
+    gym_when = f" (at {r['gym']['time_utc']})" if "time_utc" in r["gym"] else ""
+    stages_when = f" (at {r['stages']['date'][11:16]})"
     files = f"bench_{day}.json, gym_{day}.json, stages_{day}.json"
     lines = [
         BEGIN.format(files=files),
         f"Measured on {day} from {when} UTC, one run of `benchmarks/bench_closed_loop.py`, "
-        f"`bench_gym.py` and `bench_stages.py`, on this project's {m['cores']}-core "
+        f"`bench_gym.py`{gym_when} and `bench_stages.py`{stages_when}, on this project's "
+        f"{m['cores']}-core "
         f"{m['cpu']} machine (Python {m['python']}, numba {r['stages']['machine']['numba']}), "
         f"shared, so ratios are measured side by side; raw figures in "
         f"`benchmarks/results/bench_{day}.json`, `gym_{day}.json` and `stages_{day}.json`.",

@@ -126,6 +126,25 @@ def test_noise_blocks_redrawn_inside_a_step_equal_sync() -> None:
     assert float(out1[4]["t"][0]) > 32.8  # past the first block
 
 
+def test_threads_give_the_same_steps_bit_for_bit() -> None:
+    # each thread steps its share of the sub-environments; the autoresets in between
+    one = BrakingVectorEnv(5, scenario="stop-20-dry-asphalt", threads=1)
+    three = BrakingVectorEnv(5, scenario="stop-20-dry-asphalt", threads=3)
+    assert three._chunks == [(0, 1), (1, 3), (3, 5)]
+    np.testing.assert_array_equal(one.reset(seed=4)[0], three.reset(seed=4)[0])
+    rng = np.random.default_rng(5)
+    ended = 0
+    for _ in range(6_000):
+        a = np.where(rng.uniform(size=(5, 1)) < 0.9, 1.0, rng.uniform(-1, 1, size=(5, 1)))
+        out1, out3 = one.step(a), three.step(a)
+        for j in range(4):
+            np.testing.assert_array_equal(out1[j], out3[j])
+        ended += int(out1[2].sum())
+    assert ended >= 3
+    three.close()
+    assert three._pool is None
+
+
 def test_a_callable_reward_equals_sync() -> None:
     def wheel_speed_reward(sample: Any) -> float:
         return -float(sample["omega_wheel"]) * 1e-3
@@ -200,6 +219,7 @@ def test_disabled_autoreset_needs_a_reset_mask() -> None:
     ({"num_envs": 2, "autoreset_mode": "sometimes"}, "autoreset_mode = 'sometimes'"),
     ({"num_envs": 2, "reward": "fast"}, "reward = 'fast'"),
     ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps = 0"),
+    ({"num_envs": 2, "threads": 3}, r"threads = 3: must be an integer in \[1, 2\]"),
 ])
 def test_bad_settings_are_refused_in_one_line(kwargs: dict[str, Any], message: str) -> None:
     with pytest.raises(ConfigError, match=message):

@@ -29,6 +29,10 @@ stepped by the same compiled halves of a sample as :func:`~abslab.core.loop.simu
 - ``DISABLED``: an ended sub-environment is reset by ``reset(options={"reset_mask": m})``;
   stepping it before is refused.
 
+**Threads**: ``threads`` (default: one per 32 sub-environments, at most one per core) splits
+the sub-environments between threads, each running the compiled step, which holds no GIL, on
+its share; the results are the same to the bit.
+
 **Infos** follow the vector API (each key with its ``_key`` mask): ``t`` [s] of every
 sub-environment, ``command`` (the plant commands, an array of N, or N × wheels on the car),
 ``status`` and ``reason`` where an episode ended, ``seed`` where one was reset.
@@ -40,6 +44,8 @@ rewards are computed in the compiled step.
 
 from __future__ import annotations
 
+import itertools
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -78,6 +84,10 @@ BoolArray = NDArray[np.bool_]
 
 #: The most sub-environments one vector environment holds.
 MAX_ENVS = 65_536
+#: ``threads=None``: one thread per this many sub-environments, at most one per core.
+THREAD_ENVS = 32
+#: The most threads the step runs in.
+MAX_THREADS = 256
 #: ``VecStep.kind`` of each built-in reward; a callable is :data:`_CALLABLE`.
 _REWARD_KIND = {name: i for i, name in enumerate(REWARDS)}
 _STOPPING, _SLIP_ERROR, _DISTANCE = (_REWARD_KIND[n] for n in ("stopping", "slip_error",
@@ -150,14 +160,17 @@ class VecStep(NamedTuple):
     t: Array  # out: each one's time [s]
 
 
-def _vector_step(world: World, vs: VecState, step: VecStep, actions: Array) -> int:
+def _vector_step(world: World, vs: VecState, step: VecStep, actions: Array, lo: int,
+                 hi: int) -> int:
     """One step of every active sub-environment (:class:`VecState`), with its reward.
 
     Each one's step is :meth:`Stepper.step <abslab.core.stepping.Stepper.step>`'s: the
     command held over the control period's samples (fewer where the episode ends), each
     sample finished and the next begun; a sub-environment that reaches the end of its noise
     block pauses (``code`` = :data:`_PAUSED`) after finishing the sample, and goes on when
-    called again with the block drawn.  Writes every sub-environment's outputs into
+    called again with the block drawn.  Only the sub-environments ``lo`` to ``hi - 1``: the
+    ranges of several threads are disjoint (the function holds no GIL, and every write is
+    to its sub-environments' rows).  Writes every sub-environment's outputs into
     ``step`` (the ones not stepped: their observation, no reward, neither flag) and returns
     how many need Python: ended, cut by the step limit or paused.
 
@@ -168,7 +181,7 @@ def _vector_step(world: World, vs: VecState, step: VecStep, actions: Array) -> i
     """
     n_ch = vs.sample.u.shape[1]
     attention = 0
-    for env in range(vs.x.shape[0]):
+    for env in range(lo, hi):
         if not vs.active[env]:
             _outputs(vs, step, env, n_ch)
             step.reward[env] = 0.0
@@ -290,7 +303,8 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
                  scenario: str | Path | dict[str, Any] | Scenario = "paper",
                  reward: str | RewardFn = "stopping", dtype: str = "float64",
                  max_episode_steps: int | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP) -> None:
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 threads: int | None = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or not (
                 1 <= num_envs <= MAX_ENVS):
             raise ConfigError(f"num_envs = {num_envs!r}: must be an integer in [1, {MAX_ENVS}]")
@@ -305,6 +319,17 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
             raise ConfigError(f"max_episode_steps = {max_episode_steps!r}: must be an integer "
                               ">= 1 (or None: the scenario's own end)")
         self.num_envs = n = int(num_envs)
+        if threads is None:  # a thread per THREAD_ENVS sub-environments, at most one a core
+            threads = max(1, min(os.cpu_count() or 1, n // THREAD_ENVS))
+        elif isinstance(threads, bool) or not isinstance(threads, int | np.integer) or not (
+                1 <= threads <= min(n, MAX_THREADS)):
+            raise ConfigError(f"threads = {threads!r}: must be an integer in [1, "
+                              f"{min(n, MAX_THREADS)}] (at most num_envs), or None")
+        #: Threads the compiled step runs in (each on its share of the sub-environments).
+        self.threads = int(threads)
+        bounds = np.linspace(0, n, self.threads + 1).astype(int)
+        self._chunks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        self._pool: Any = None
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         #: The single environment the sub-environments are copies of: its spaces, its action
@@ -458,7 +483,8 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
                                   terminated=st.terminated.copy(),
                                   truncated=st.truncated.copy(), t=st.t.copy())
             self._kernel = _entry(f, (self._world, idle, scratch,
-                                      np.zeros((self.num_envs, self.n_wheels))))
+                                      np.zeros((self.num_envs, self.n_wheels)), 0,
+                                      self.num_envs))
         return self._kernel
 
     def step(self, actions: Any) -> tuple[Array, Array, Any, Any, dict[str, Any]]:
@@ -486,7 +512,7 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
             vs.active[:] = True
             self._all_active = True
         step = self._compiled()
-        attention = step(self._world, vs, st, acts)
+        attention = self._run(step, acts)
         if attention:
             attention = self._paused(step, acts)
         obs: Array = st.obs.astype(self.dtype)
@@ -526,6 +552,21 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
                 self._any_ended = bool(self._ended.any())
         return obs, rewards, terminated, truncated, infos
 
+    def _run(self, step: Any, acts: Array) -> int:
+        """The compiled step over every sub-environment, in :attr:`threads` threads."""
+        vs, st, chunks = self._state, self._step, self._chunks
+        if len(chunks) == 1:
+            return int(step(self._world, vs, st, acts, 0, self.num_envs))
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(len(chunks) - 1,
+                                            thread_name_prefix="abslab-vector-env")
+        later = [self._pool.submit(step, self._world, vs, st, acts, lo, hi)
+                 for lo, hi in chunks[1:]]
+        attention = int(step(self._world, vs, st, acts, *chunks[0]))
+        return attention + sum(int(f.result()) for f in later)
+
     def _paused(self, step: Any, acts: Array) -> int:
         """Draw the next noise block of each paused sub-environment and finish its step."""
         vs = self._state
@@ -539,7 +580,7 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
             keep = [np.copy(a) for a in self._step[-5:]]
             was = vs.active.copy()
             vs.active[:] = paused
-            attention = step(self._world, vs, self._step, acts)
+            attention = step(self._world, vs, self._step, acts, 0, self.num_envs)
             for a, kept in zip(self._step[-5:], keep, strict=True):
                 a[~paused] = kept[~paused]
             vs.active[:] = was
@@ -557,5 +598,8 @@ class BrakingVectorEnv(VectorEnv[Array, Array, Array]):
             raise ConfigError(f"reward = {short_repr(self.reward_kind)}: returned "
                               f"{short_repr(value)}, not a real number") from None
 
-    def close_extras(self, **kwargs: Any) -> None:  # noqa: D102 (nothing to close)
-        return None
+    def close_extras(self, **kwargs: Any) -> None:
+        """Stop the step's threads, if any."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
