@@ -29,7 +29,7 @@ stepped by the same compiled halves of a sample as :func:`~abslab.core.loop.simu
 - ``DISABLED``: an ended sub-environment is reset by ``reset(options={"reset_mask": m})``;
   stepping it before is refused.
 
-**Threads**: ``threads`` (default: one per 32 sub-environments, at most one per core) splits
+**Threads**: ``threads`` (default: one per 128 sub-environments, at most one per core) splits
 the sub-environments between threads, each running the compiled step, which holds no GIL, on
 its share; the results are the same to the bit.
 
@@ -84,8 +84,9 @@ BoolArray = NDArray[np.bool_]
 
 #: The most sub-environments one vector environment holds.
 MAX_ENVS = 65_536
-#: ``threads=None``: one thread per this many sub-environments, at most one per core.
-THREAD_ENVS = 32
+#: ``threads=None``: one thread per this many sub-environments, at most one per core (on 2
+#: cores, 2 threads took 0.75× one's time per step at 256 and 1.2× at 64: docs/gym.md).
+THREAD_ENVS = 128
 #: The most threads the step runs in.
 MAX_THREADS = 256
 #: ``VecStep.kind`` of each built-in reward; a callable is :data:`_CALLABLE`.
